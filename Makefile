@@ -1,0 +1,41 @@
+# `make` builds ./Raytracer exactly as the assignment compiles it.
+CXX      ?= g++
+CXXFLAGS ?= -std=c++17 -O3 -march=x86-64-v2 -ffp-contract=off -Wall -Wextra -pthread
+LDFLAGS  ?= -pthread
+SRCS     := $(wildcard native/*.cpp)
+HDRS     := $(wildcard native/*.h)
+VENV     := .venv
+PY       := $(VENV)/bin/python
+
+.PHONY: all demo test test-python test-native-sanitizers bench-native venv llvm clean
+
+all: Raytracer
+
+Raytracer: $(SRCS) $(HDRS)
+	$(CXX) $(CXXFLAGS) -o $@ $(SRCS) $(LDFLAGS)
+
+# The native tests run once more against this build (AddressSanitizer + UBSan).
+build/Raytracer-asan: $(SRCS) $(HDRS)
+	@mkdir -p build
+	$(CXX) -std=c++17 -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined -Wall -Wextra -pthread -o $@ $(SRCS)
+
+$(VENV)/.installed: pyproject.toml
+	scripts/setup-venv.sh
+
+venv: $(VENV)/.installed
+
+llvm:
+	@scripts/ensure-libllvm.sh
+
+# Render a bundled scene with both engines and show how they compare.
+demo: Raytracer venv llvm
+	scripts/demo.sh
+
+test: Raytracer build/Raytracer-asan venv llvm
+	$(PY) -m pytest -q tests
+
+bench-native: Raytracer venv
+	$(PY) -m ceng2mi.procedural bench-native
+
+clean:
+	rm -rf Raytracer build out

@@ -1,0 +1,52 @@
+"""The ``ceng2mi`` command: subcommands render, export, compare, bench.
+
+Each subcommand lives in its own module with ``add_arguments(parser)`` and ``run(args)``;
+errors the user can fix (``UserError``) become one line on stderr and exit status 2.
+"""
+
+import argparse
+import importlib
+import sys
+
+from .errors import SceneError, UserError
+
+# subcommand -> (module, one-line help)
+SUBCOMMANDS = {
+    "render": ("ceng2mi.render_cmd", "render a scene (.txt or exported .xml) to PPM/EXR/PNG"),
+    "export": ("ceng2mi.export", "write the scene as Mitsuba 3 XML (+ PLY meshes)"),
+    "compare": ("ceng2mi.compare", "compare a native tracer's images with ceng2mi's"),
+    "bench": ("ceng2mi.bench", "speed against accuracy, stability and scaling charts"),
+}
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog="ceng2mi", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as e:
+            if e.name != module_name:
+                raise
+            continue  # not built yet
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        module.add_arguments(p)
+        p.set_defaults(run=module.run)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args) or 0
+    except UserError as e:
+        # A scene error is the exact line the native tracer prints; others get our prefix.
+        print(str(e) if isinstance(e, SceneError) else f"ceng2mi: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ceng2mi: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
