@@ -1,0 +1,322 @@
+"""``ceng2mi compare``: does a native tracer follow the rules? Pixel counts against ceng2mi.
+
+Each scene is rendered with ceng2mi and with the native tracer (run as the assignment runs it,
+see native_runner.py) or read from a given PPM, and the two 8-bit images are compared
+(image_diff.py). Exit status: 0 when every scene agrees within tolerance, 1 when one does not
+or the native side gave no image, 2 for an invalid scene or bad usage.
+"""
+
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import image_diff, native_runner
+from .errors import UserError
+from .imageio import read_ppm, to_8bit, write_ppm
+
+DEFAULT_TOLERANCE_PCT = 0.05
+# Rounding instead of truncating moves about half the channels of every lit pixel by one step,
+# while float32 against double precision moves only the few values that sit on an integer
+# (measured well under 1 % of the pixels, see tests/python/test_compare_variants.py).
+DEFAULT_OFF_BY_1_PCT = 1.0
+
+
+def add_arguments(parser):
+    parser.add_argument("scenes", nargs="+", metavar="SCENE", help="scene files (.txt)")
+    parser.add_argument("--native", metavar="PATH",
+                        help="the native tracer to run (default: the project's ./Raytracer)")
+    parser.add_argument("--image", metavar="PPM",
+                        help="compare with this PPM (P3 or P6) instead of running a tracer; "
+                             "one scene only")
+    parser.add_argument("--report", metavar="DIR",
+                        help="write per scene a JSON of the numbers and PNGs: side by side, "
+                             "difference heat map, mask of pixels off by more than 1")
+    parser.add_argument("--tolerance", metavar="PCT", type=float, default=DEFAULT_TOLERANCE_PCT,
+                        help="most pixels off by more than 1 that still pass, in %% of the "
+                             "image (default %(default)s)")
+    parser.add_argument("--tolerance-off-by-1", metavar="PCT", type=float,
+                        default=DEFAULT_OFF_BY_1_PCT, dest="tolerance_off_by_1",
+                        help="most pixels off by exactly 1 that still pass, in %% "
+                             "(default %(default)s; catches rounding instead of truncating)")
+    parser.add_argument("--timeout", metavar="S", type=float,
+                        default=native_runner.DEFAULT_TIMEOUT_S,
+                        help="time limit per scene for the native tracer, in seconds "
+                             "(default %(default)s, as the assignment)")
+    parser.add_argument("--variant", default="llvm_ad_rgb",
+                        help="Mitsuba variant ceng2mi renders with (default %(default)s)")
+    parser.add_argument("--reflection-miss", choices=("background", "black"),
+                        default="background", dest="reflection_miss",
+                        help="what a reflected ray that hits nothing gives in ceng2mi's render "
+                             "(default %(default)s, as RULES.md)")
+    parser.add_argument("--threads", type=int, metavar="N",
+                        help="threads for ceng2mi's render (default: all cores)")
+
+
+@dataclass
+class SceneResult:
+    scene: str
+    passed: bool = False
+    reason: str = ""  # one line: why it passed or failed
+    stats: image_diff.DiffStats = None
+    ceng2mi_s: float = None
+    native_s: float = None
+    native_run: native_runner.NativeRun = None
+    ours: object = None  # ceng2mi's HxWx3 uint8 image
+    theirs: object = None  # the native image, None when there is none
+    report: dict = field(default_factory=dict)  # kind -> file name in the report folder
+
+
+def run(args):
+    _check_usage(args)
+    native = None if args.image else find_native(args.native)
+    report_dir = Path(args.report) if args.report else None
+    if report_dir:
+        _make_report_dir(report_dir)
+    stems = _report_stems(args.scenes)
+    results = []
+    for index, scene in enumerate(args.scenes, 1):
+        side = f"--image {args.image}" if args.image else str(native)
+        print(f"[{index}/{len(args.scenes)}] {scene}: ceng2mi ({args.variant}) against {side}",
+              file=sys.stderr, flush=True)
+        result = compare_scene(scene, args, native)
+        print_scene(result, args)
+        if report_dir:
+            write_report(report_dir, stems[index - 1], result, args, native)
+        results.append(result)
+    if len(results) > 1:
+        print_summary(results)
+    if report_dir and len(results) > 1:
+        _write_json(report_dir / "summary.json", [_summary_row(r) for r in results])
+    return 0 if all(r.passed for r in results) else 1
+
+
+def _check_usage(args):
+    if args.image and len(args.scenes) > 1:
+        raise UserError(f"--image compares with one scene, {len(args.scenes)} given")
+    if args.image and args.native:
+        raise UserError("--image and --native exclude each other")
+    for name in ("tolerance", "tolerance_off_by_1"):
+        if not 0 <= getattr(args, name) <= 100:
+            raise UserError(f"--{name.replace('_', '-')} is a percentage (0..100), "
+                            f"found {getattr(args, name):g}")
+    if not args.timeout > 0:
+        raise UserError(f"--timeout must be positive, found {args.timeout:g}")
+    for scene in args.scenes:
+        if not Path(scene).is_file():
+            raise UserError(f"{scene}: cannot read file: no such file")
+    if args.image and not Path(args.image).is_file():
+        raise UserError(f"{args.image}: cannot read file: no such file")
+    _check_scenes(args.scenes)
+
+
+def _check_scenes(scenes):
+    """Refuse an invalid scene before anything runs (a native run may take 15 minutes)."""
+    from .parser import parse_file
+
+    for scene in scenes:
+        if Path(scene).suffix.lower() != ".xml":
+            parse_file(scene)  # raises SceneError: FILE:LINE: message, exit 2
+
+
+def find_native(given):
+    """The tracer to run: --native, else ./Raytracer in the current folder, else the one the
+    project's `make` builds at the repository root."""
+    if given:
+        exe = Path(given)
+        if not exe.is_file():
+            raise UserError(f"--native {given}: no such file")
+        if not _executable(exe):
+            raise UserError(f"--native {given}: not executable (chmod +x?)")
+        return exe
+    repo_root = Path(__file__).resolve().parents[2]
+    candidates = [Path.cwd() / "Raytracer", repo_root / "Raytracer"]
+    for exe in candidates:
+        if exe.is_file() and _executable(exe):
+            return exe
+    raise UserError(f"no native tracer: {candidates[-1]} does not exist; run `make` in "
+                    f"{repo_root} to build it, or name one with --native PATH")
+
+
+def _executable(path):
+    return os.access(path, os.X_OK)
+
+
+def compare_scene(scene, args, native):
+    result = SceneResult(scene)
+    result.ours, result.ceng2mi_s = render_ceng2mi(scene, args)
+    ours = result.ours
+    if args.image:
+        theirs = _read_given_image(args.image)
+    else:
+        run_ = native_runner.run_native(native, scene, timeout_s=args.timeout)
+        result.native_run, result.native_s = run_, run_.wall_s
+        if not run_.ok:
+            result.reason = f"native tracer {run_.failure}"
+            return result
+        theirs = run_.image
+    result.theirs = theirs
+    if ours.shape != theirs.shape:
+        result.reason = (f"image sizes differ: ceng2mi {image_diff.size_text(ours)}, "
+                         f"native {image_diff.size_text(theirs)}")
+        return result
+    stats = result.stats = image_diff.diff_stats(ours, theirs)
+    more, one = stats.pct(stats.off_by_more), stats.pct(stats.off_by_1)
+    failures = []
+    if more > args.tolerance:
+        failures.append(f"{more:.4g}% of pixels off by more than 1 (tolerance {args.tolerance:g}%)")
+    if one > args.tolerance_off_by_1:
+        failures.append(f"{one:.4g}% of pixels off by 1 "
+                        f"(tolerance {args.tolerance_off_by_1:g}%)")
+    result.passed = not failures
+    result.reason = ("; ".join(failures) if failures else
+                     f"{more:.4g}% off by more than 1, {one:.4g}% off by 1: within tolerance")
+    return result
+
+
+def render_ceng2mi(scene, args):
+    """ceng2mi's 8-bit image of the scene (truncated as RULES.md says) and the wall time."""
+    from .render import render_file
+
+    start = time.perf_counter()
+    rendered = render_file(scene, variant=args.variant, threads=args.threads,
+                           reflection_miss=args.reflection_miss)
+    wall_s = time.perf_counter() - start
+    return to_8bit(rendered.image), wall_s
+
+
+def _read_given_image(path):
+    try:
+        return read_ppm(path)
+    except (ValueError, OSError) as e:
+        raise UserError(f"{path}: not a readable PPM: {e}") from None
+
+
+# ---- stdout ------------------------------------------------------------------------------
+
+def print_scene(result, args):
+    out = [f"{result.scene}"]
+    run_ = result.native_run
+    if result.stats is None:
+        out.append(f"  FAIL: {result.reason}")
+        if run_ is not None and not run_.ok:
+            tail = run_.stderr_tail or run_.stdout_tail
+            which = "stderr" if run_.stderr_tail else "stdout"
+            if tail:
+                out.append(f"  last lines of its {which}:")
+                out.extend("    | " + line for line in tail.splitlines())
+            else:
+                out.append("  (it printed nothing)")
+        out.append(f"  wall time: ceng2mi {_fmt_s(result.ceng2mi_s)}, "
+                   f"native {_fmt_s(result.native_s)}")
+        print("\n".join(out), flush=True)
+        return
+    s = result.stats
+    out.append(f"  {s.width} x {s.height} = {s.pixels} pixels        pixels         %")
+    for label, count in (("identical", s.identical), ("off by 1", s.off_by_1),
+                         ("off by more than 1", s.off_by_more)):
+        out.append(f"  {label:<28}{count:>10}  {s.pct(count):>8.4f}")
+    out.append(f"  {'max difference':<28}{s.max_diff:>10}")
+    out.append(f"  {'PSNR':<28}{_fmt_psnr(s.psnr_db):>10} dB")
+    out.append(f"  {'mean absolute error':<28}{s.mae:>10.4f}")
+    native_label = "image" if args.image else "native"
+    out.append(f"  {'wall time':<28}ceng2mi {_fmt_s(result.ceng2mi_s)}, "
+               f"{native_label} {_fmt_s(result.native_s)}")
+    if run_ is not None and run_.output_name != "output.ppm":
+        out.append(f"  (the native tracer wrote {run_.output_name}, not output.ppm)")
+    out.append(f"  {'PASS' if result.passed else 'FAIL'}: {result.reason}")
+    print("\n".join(out), flush=True)
+
+
+def print_summary(results):
+    width = max(len("scene"), *(len(r.scene) for r in results))
+    head = (f"{'scene':<{width}}  {'identical %':>11}  {'off by 1 %':>10}  {'off >1 %':>9}  "
+            f"{'max':>4}  {'PSNR dB':>7}  {'ceng2mi s':>9}  {'native s':>9}  verdict")
+    lines = ["", "summary", head, "-" * len(head)]
+    for r in results:
+        s = r.stats
+        if s is None:
+            cells = f"{'-':>11}  {'-':>10}  {'-':>9}  {'-':>4}  {'-':>7}"
+        else:
+            cells = (f"{s.pct(s.identical):>11.3f}  {s.pct(s.off_by_1):>10.3f}  "
+                     f"{s.pct(s.off_by_more):>9.3f}  {s.max_diff:>4}  "
+                     f"{_fmt_psnr(s.psnr_db):>7}")
+        verdict = "PASS" if r.passed else "FAIL" + ("" if s else f" ({r.reason})")
+        lines.append(f"{r.scene:<{width}}  {cells}  {_fmt_s(r.ceng2mi_s, ''):>9}  "
+                     f"{_fmt_s(r.native_s, ''):>9}  {verdict}")
+    passed = sum(r.passed for r in results)
+    lines.append(f"{passed} of {len(results)} scenes pass")
+    print("\n".join(lines), flush=True)
+
+
+def _fmt_s(seconds, unit=" s"):
+    return "-" if seconds is None else f"{seconds:.3f}{unit}"
+
+
+def _fmt_psnr(db):
+    return "inf" if db == float("inf") else f"{db:.2f}"
+
+
+# ---- report folder -----------------------------------------------------------------------
+
+def _make_report_dir(folder):
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UserError(f"--report {folder}: cannot create the folder: {e.strerror}") from None
+
+
+def _report_stems(scenes):
+    """File name stems for the report, unique even when scenes share a name (a/input.txt,
+    b/input.txt)."""
+    stems = [Path(s).stem for s in scenes]
+    return [f"{stem}-{i + 1}" if stems.count(stem) > 1 else stem for i, stem in enumerate(stems)]
+
+
+def write_report(folder, stem, result, args, native):
+    ours, theirs = result.ours, result.theirs
+    write_ppm(folder / f"{stem}-ceng2mi.ppm", ours)
+    result.report["ceng2mi_ppm"] = f"{stem}-ceng2mi.ppm"
+    if theirs is not None:
+        write_ppm(folder / f"{stem}-native.ppm", theirs)
+        result.report["native_ppm"] = f"{stem}-native.ppm"
+        title = f"{Path(result.scene).name}: |native - ceng2mi|"
+        result.report.update(image_diff.write_report_images(folder, stem, ours, theirs, title))
+    data = {
+        "scene": result.scene,
+        "verdict": "PASS" if result.passed else "FAIL",
+        "reason": result.reason,
+        "tolerance_pct": {"off_by_more": args.tolerance, "off_by_1": args.tolerance_off_by_1},
+        "ceng2mi": {"variant": args.variant, "reflection_miss": args.reflection_miss,
+                    "wall_s": result.ceng2mi_s, "size": list(ours.shape[1::-1])},
+        "native": _native_json(result, args, native),
+        "diff": result.stats.to_dict() if result.stats else None,
+        "files": result.report,
+        "side_by_side": "left: ceng2mi, right: native",
+    }
+    _write_json(folder / f"{stem}.json", data)
+
+
+def _native_json(result, args, native):
+    theirs = result.theirs
+    size = None if theirs is None else list(theirs.shape[1::-1])
+    if args.image:
+        return {"image": str(args.image), "size": size}
+    return {"path": str(native), "size": size, "timeout_s": args.timeout,
+            **result.native_run.to_dict()}
+
+
+def _summary_row(r):
+    row = {"scene": r.scene, "verdict": "PASS" if r.passed else "FAIL", "reason": r.reason,
+           "ceng2mi_s": r.ceng2mi_s, "native_s": r.native_s}
+    row.update(r.stats.to_dict() if r.stats else {})
+    return row
+
+
+def _write_json(path, data):
+    from .imageio import _atomic_write
+
+    text = json.dumps(data, indent=2) + "\n"
+    _atomic_write(path, lambda tmp: Path(tmp).write_text(text))
