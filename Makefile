@@ -7,7 +7,7 @@ HDRS     := $(wildcard native/*.h)
 VENV     := .venv
 PY       := $(VENV)/bin/python
 
-.PHONY: all demo test test-python test-native-sanitizers bench-native venv llvm clean
+.PHONY: all demo test test-python test-native-sanitizers bench-native venv llvm clean broken-variants
 
 all: Raytracer
 
@@ -18,6 +18,20 @@ Raytracer: $(SRCS) $(HDRS)
 build/Raytracer-asan: $(SRCS) $(HDRS)
 	@mkdir -p build
 	$(CXX) -std=c++17 -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined -Wall -Wextra -pthread -o $@ $(SRCS)
+
+# Deliberately broken tracers for the compare tests: each breaks one rule of RULES.md
+# (see the BREAK_* macros in native/).
+BROKEN := rounding normal-offset gated-specular black-miss
+BREAK_FLAG_rounding       := -DBREAK_ROUNDING
+BREAK_FLAG_normal-offset  := -DBREAK_NORMAL_OFFSET
+BREAK_FLAG_gated-specular := -DBREAK_GATED_SPECULAR
+BREAK_FLAG_black-miss     := -DBREAK_BLACK_MISS
+
+broken-variants: $(addprefix build/Raytracer-,$(BROKEN))
+
+$(addprefix build/Raytracer-,$(BROKEN)): build/Raytracer-%: $(SRCS) $(HDRS)
+	@mkdir -p build
+	$(CXX) $(CXXFLAGS) $(BREAK_FLAG_$*) -o $@ $(SRCS) $(LDFLAGS)
 
 $(VENV)/.installed: pyproject.toml
 	scripts/setup-venv.sh
