@@ -104,11 +104,13 @@ def _check_usage(args):
                             f"found {getattr(args, name):g}")
     if not args.timeout > 0:
         raise UserError(f"--timeout must be positive, found {args.timeout:g}")
-    for scene in args.scenes:
-        if not Path(scene).is_file():
-            raise UserError(f"{scene}: cannot read file: no such file")
     if args.image and not Path(args.image).is_file():
         raise UserError(f"{args.image}: cannot read file: no such file")
+    if not args.image:
+        for scene in args.scenes:
+            if Path(scene).suffix.lower() == ".xml":
+                raise UserError(f"{scene}: a native tracer reads the text format, not Mitsuba "
+                                f"XML; compare an exported scene with --image PPM")
     _check_scenes(args.scenes)
 
 
@@ -117,7 +119,10 @@ def _check_scenes(scenes):
     from .parser import parse_file
 
     for scene in scenes:
-        if Path(scene).suffix.lower() != ".xml":
+        if Path(scene).suffix.lower() == ".xml":
+            if not Path(scene).is_file():
+                raise UserError(f"{scene}: cannot read file: no such file")
+        else:
             parse_file(scene)  # raises SceneError: FILE:LINE: message, exit 2
 
 
