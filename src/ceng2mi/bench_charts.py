@@ -1,0 +1,171 @@
+"""The charts of ``ceng2mi bench`` (matplotlib's object API: no pyplot state, no display).
+
+Kept small (about 800x500 pixels, few colours) so that they can be committed under docs/.
+"""
+
+import math
+
+from .imageio import _atomic_write
+
+ONE_LEVEL = 1  # "1 level of 8 bits": a pixel off by more than this is wrong
+
+# One colour per method family, one marker per setting, stable across charts.
+COLOURS = {"native": "#1f77b4", "ceng2mi": "#d62728", "mitsuba": "#2ca02c"}
+MARKERS = "osD^v<>pX*"
+
+
+def _figure(width=8.0, height=5.0):
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width, height), dpi=100)
+
+
+def _save(fig, path):
+    fig.tight_layout()
+    _atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
+
+
+def pareto_front(points):
+    """The points (x, y) no other point beats on both (smaller is better on both), by x."""
+    front, best_y = [], math.inf
+    for x, y in sorted(points):
+        if y < best_y:
+            front.append((x, y))
+            best_y = y
+    return front
+
+
+def _colour(method):
+    return COLOURS.get(method, "#7f7f7f")
+
+
+def time_vs_error(path, rows, title):
+    """Two panels, one point per method+setting: wall time against the share of pixels off by
+    more than 1, and against PSNR; the Pareto front (faster and more exact) drawn on each."""
+    rows = [r for r in rows if r.get("wall_s") is not None and r.get("pct_off_gt1") is not None]
+    fig = _figure(11.0, 4.8)
+    ax_off, ax_psnr = fig.subplots(1, 2)
+    finite_psnr = [r["psnr_db"] for r in rows if math.isfinite(r["psnr_db"])]
+    exact_psnr = max(finite_psnr + [40.0]) + 10.0  # where "identical" is drawn
+    settings = sorted({r["setting"] for r in rows})
+    for r in rows:
+        psnr = r["psnr_db"] if math.isfinite(r["psnr_db"]) else exact_psnr
+        marker = MARKERS[settings.index(r["setting"]) % len(MARKERS)]
+        label = f"{r['method']} ({r['setting']})"
+        for ax, y in ((ax_off, r["pct_off_gt1"]), (ax_psnr, psnr)):
+            ax.scatter([r["wall_s"]], [y], color=_colour(r["method"]), marker=marker, s=40,
+                       zorder=3)
+            ax.annotate(label, (r["wall_s"], y), fontsize=6.5, xytext=(4, 3),
+                        textcoords="offset points")
+    front = pareto_front([(r["wall_s"], r["pct_off_gt1"]) for r in rows])
+    if front:
+        ax_off.step(*zip(*front), where="post", color="k", lw=1, ls="--", zorder=2,
+                    label="Pareto front")
+    front = pareto_front([(r["wall_s"], -(r["psnr_db"] if math.isfinite(r["psnr_db"])
+                                         else exact_psnr)) for r in rows])
+    if front:
+        ax_psnr.step([x for x, _ in front], [-y for _, y in front], where="post", color="k",
+                     lw=1, ls="--", zorder=2, label="Pareto front")
+    for ax in (ax_off, ax_psnr):
+        ax.set_xscale("log")
+        ax.set_xlabel("wall time (s, median, log scale)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    ax_off.set_yscale("symlog", linthresh=0.01)
+    ax_off.set_ylim(bottom=0)
+    ax_off.set_ylabel("pixels off by more than 1 (%, symlog)")
+    ax_off.set_title("error against the native double-precision image", fontsize=9)
+    ax_psnr.set_ylabel(f"PSNR (dB; identical drawn at {exact_psnr:.0f})")
+    ax_psnr.set_title("PSNR against the native double-precision image", fontsize=9)
+    fig.suptitle(title, fontsize=10)
+    _save(fig, path)
+
+
+def stability(path, sweep, rows, xlabel, log_x=True, pass_pct=0.01, breaks="high"):
+    """Each method's error against the swept value: the largest difference (with a dashed line
+    at 1 level of 8 bits) and the share of pixels off by more than 1 (with a dashed line at the
+    pass threshold); a circle where each method first fails, seen from the safe end."""
+    fig = _figure(10.0, 4.2)
+    ax_max, ax_pct = fig.subplots(1, 2)
+    series = {}
+    for r in rows:
+        if r["sweep"] == sweep and r.get("max_diff") is not None:
+            series.setdefault(r["label"], []).append(r)
+    styles = ["-", "--", ":", "-."]
+    palette = ["#d62728", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#2ca02c",
+               "#1f77b4", "#bcbd22"]
+    for i, (label, pts) in enumerate(sorted(series.items())):
+        pts.sort(key=lambda r: r["value"])
+        xs = [r["value"] for r in pts]
+        for ax, key in ((ax_max, "max_diff"), (ax_pct, "pct_off_gt1")):
+            ax.plot(xs, [r[key] for r in pts], marker="o", ms=3, lw=1.2,
+                    ls=styles[i % len(styles)], color=palette[i % len(palette)], label=label)
+        # Walk from the safe end of the sweep: the first value that fails is its limit.
+        walk = pts if breaks == "high" else pts[::-1]
+        first = next((r for r in walk if r["pct_off_gt1"] > pass_pct), None)
+        if first is not None:
+            for ax, key in ((ax_max, "max_diff"), (ax_pct, "pct_off_gt1")):
+                ax.scatter([first["value"]], [first[key]], s=110, facecolors="none",
+                           edgecolors=palette[i % len(palette)], lw=1.5, zorder=4)
+    ax_max.axhline(ONE_LEVEL, color="k", lw=0.8, ls="--")
+    ax_max.text(0.01, ONE_LEVEL, " 1 level of 8 bits", transform=ax_max.get_yaxis_transform(),
+                fontsize=7, va="bottom")
+    ax_pct.axhline(pass_pct, color="k", lw=0.8, ls="--")
+    ax_pct.text(0.01, pass_pct, f" {pass_pct:g} % (pass)", transform=ax_pct.get_yaxis_transform(),
+                fontsize=7, va="bottom")
+    for ax in (ax_max, ax_pct):
+        if log_x:
+            ax.set_xscale("log")
+        ax.set_xlabel(xlabel, fontsize=8)
+        ax.grid(True, which="both", alpha=0.3)
+    ax_max.set_yscale("symlog", linthresh=1)
+    ax_max.set_ylim(bottom=0, top=300)
+    ax_max.set_ylabel("max difference (0..255, symlog)")
+    ax_pct.set_yscale("symlog", linthresh=0.01)
+    ax_pct.set_ylim(bottom=0, top=150)
+    ax_pct.set_ylabel("pixels off by more than 1 (%, symlog)")
+    ax_max.legend(fontsize=7, loc="best")
+    fig.suptitle(f"stability: {sweep} (circles: the first value that fails)", fontsize=10)
+    _save(fig, path)
+
+
+def scaling(path, rows, x_key, xlabel, fits=None, title=""):
+    """Wall time (and the render alone, where the method reports it) against ``x_key``, log-log,
+    one line per method; a second panel with time per primary ray against the same axis and the
+    fitted line ``a + b log10(x)`` where ``fits`` gives it."""
+    fig = _figure(10.0, 4.2)
+    ax_time, ax_ray = fig.subplots(1, 2)
+    by_label = {}
+    for r in rows:
+        if r.get("wall_s") is not None:
+            by_label.setdefault(r["label"], []).append(r)
+    for label, pts in sorted(by_label.items()):
+        pts.sort(key=lambda r: r[x_key])
+        xs = [r[x_key] for r in pts]
+        colour = _colour(pts[0]["method"])
+        ax_time.plot(xs, [r["wall_s"] for r in pts], marker="o", ms=3, color=colour,
+                     label=f"{label}: wall")
+        if any(r.get("kernel_s") for r in pts):
+            kx = [r[x_key] for r in pts if r.get("kernel_s")]
+            ax_time.plot(kx, [r["kernel_s"] for r in pts if r.get("kernel_s")], marker="s",
+                         ms=3, ls="--", color=colour, label=f"{label}: render only")
+        key = "kernel_s" if all(r.get("kernel_s") for r in pts) else "wall_s"
+        ax_ray.plot(xs, [1e9 * r[key] / r["pixels"] for r in pts], marker="o", ms=3,
+                    color=colour, label=f"{label} ({'render' if key == 'kernel_s' else 'wall'})")
+        fit = (fits or {}).get(label)
+        if fit:
+            fx = [min(xs), max(xs)]
+            ax_ray.plot(fx, [fit["a_ns"] + fit["b_ns"] * math.log10(x) for x in fx], ls=":",
+                        color=colour, lw=1,
+                        label=f"fit {fit['a_ns']:.0f} + {fit['b_ns']:.0f} log10(N) ns")
+    ax_time.set_xscale("log")
+    ax_time.set_yscale("log")
+    ax_time.set_ylabel("time (s, log)")
+    ax_ray.set_xscale("log")
+    ax_ray.set_ylabel("time per primary ray (ns)")
+    for ax in (ax_time, ax_ray):
+        ax.set_xlabel(xlabel)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=6.5, loc="best")
+    fig.suptitle(title, fontsize=10)
+    _save(fig, path)

@@ -1,0 +1,348 @@
+"""The methods ``ceng2mi bench`` times, each run in its own child process.
+
+A child process per run gives every method the same footing: the wall time is what a user
+waits for (start-up, parsing and kernel compilation included), the peak memory is the child's
+own ``ru_maxrss`` (``os.wait4``), and a cold kernel cache is just a fresh ``DRJIT_CACHE_DIR``.
+The Python methods run ``python -m ceng2mi.bench_worker``, which reports the render's own
+timings (kernel, compile) as JSON lines.
+"""
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .imageio import read_ppm, to_8bit
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@dataclass
+class ChildRun:
+    returncode: int
+    wall_s: float
+    peak_mem_mb: float
+    stdout: str
+    stderr: str
+    timed_out: bool = False
+
+
+def run_child(cmd, env=None, cwd=None, timeout_s=None):
+    """Run ``cmd`` to completion; its wall time and its own peak resident memory."""
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        start = time.perf_counter()
+        proc = subprocess.Popen([str(c) for c in cmd], stdin=subprocess.DEVNULL, stdout=out,
+                                stderr=err, env=env, cwd=cwd)
+        killed = threading.Event()
+
+        def kill():
+            killed.set()
+            proc.kill()
+
+        timer = threading.Timer(timeout_s, kill) if timeout_s else None
+        if timer:
+            timer.start()
+        try:
+            # wait4, not wait: its rusage is this child's alone (RUSAGE_CHILDREN would add up
+            # every child this process ever had).
+            _, status, usage = os.wait4(proc.pid, 0)
+        finally:
+            if timer:
+                timer.cancel()
+        wall = time.perf_counter() - start
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        err.seek(0)
+        return ChildRun(proc.returncode, wall, usage.ru_maxrss / 1024.0,  # KiB on Linux
+                        out.read().decode(errors="replace"), err.read().decode(errors="replace"),
+                        killed.is_set())
+
+
+@dataclass
+class Sample:
+    """One timed run of one method on one scene."""
+
+    wall_s: float
+    image: np.ndarray  # HxWx3 uint8, RULES.md's truncation applied
+    kernel_s: float = None  # rendering proper (no start-up, parsing, compilation)
+    compile_s: float = None  # kernel compilation (0 with a warm cache)
+    peak_mem_mb: float = None
+
+
+class MethodFailed(RuntimeError):
+    pass
+
+
+def _tail(text, lines=6):
+    return "\n".join(text.strip().splitlines()[-lines:])
+
+
+def _check(run, what):
+    if run.timed_out:
+        raise MethodFailed(f"{what}: timed out after {run.wall_s:.0f} s")
+    if run.returncode != 0:
+        raise MethodFailed(f"{what}: exit status {run.returncode}: {_tail(run.stderr)}")
+
+
+def _module_missing(name):
+    # find_spec, not import: the parent stays free of Mitsuba (only the children load it).
+    import importlib.util
+
+    return None if importlib.util.find_spec(name) else f"{name} not built yet"
+
+
+def python_env(cache_dir=None, threads=None):
+    env = dict(os.environ)
+    # The repo's sources first, so a checkout that is not installed still works.
+    env["PYTHONPATH"] = os.pathsep.join(
+        p for p in (str(REPO / "src"), env.get("PYTHONPATH", "")) if p)
+    if cache_dir is not None:
+        env["DRJIT_CACHE_DIR"] = str(cache_dir)
+    return env
+
+
+# ---- the methods ------------------------------------------------------------------------------
+
+class Method:
+    """``name`` and ``setting`` identify a row of results.csv. ``prepare`` runs once per scene,
+    untimed (exports, a warm-up render); ``run`` is one timed run; ``run_batch`` renders many
+    scenes in as few processes as the method allows (for the stability sweeps)."""
+
+    name = "?"
+    setting = ""
+
+    @property
+    def label(self):
+        return f"{self.name} ({self.setting})" if self.setting else self.name
+
+    def missing(self):
+        """Why this method cannot run here (None when it can)."""
+        return None
+
+    def prepare(self, scene, work):
+        pass
+
+    def run(self, scene, work):
+        raise NotImplementedError
+
+    def run_batch(self, scenes, work):
+        """[(Sample or None, error text or None)] per scene."""
+        out = []
+        for i, scene in enumerate(scenes):
+            sub = Path(work) / f"s{i}"
+            sub.mkdir(parents=True, exist_ok=True)
+            try:
+                self.prepare(scene, sub)
+                out.append((self.run(scene, sub), None))
+            except MethodFailed as e:
+                out.append((None, str(e)))
+        return out
+
+    def finish(self, work):
+        """Drop what ``prepare`` kept (caches)."""
+
+
+_NATIVE_TIME = re.compile(r"\brender ([0-9.]+) s\b")
+
+
+class Native(Method):
+    """The project's C++ tracer, double precision: the reference, and a method timed too."""
+
+    name = "native"
+
+    def __init__(self, exe=None, threads=None):
+        self.exe = Path(exe or REPO / "Raytracer")
+        self.threads = threads or os.cpu_count()
+        self.setting = f"{self.threads} thread{'s' if self.threads != 1 else ''}"
+
+    def missing(self):
+        return None if self.exe.exists() else f"{self.exe} not built (run make)"
+
+    def run(self, scene, work):
+        out = Path(work) / "native.ppm"
+        run = run_child([self.exe.resolve(), "-j", self.threads, "-o", out,
+                         Path(scene).resolve()], cwd=work)
+        _check(run, f"native tracer on {scene}")
+        return Sample(wall_s=run.wall_s, image=read_ppm(out), peak_mem_mb=run.peak_mem_mb,
+                      kernel_s=_native_render_time(run.stderr))
+
+
+def _native_render_time(stderr):
+    """The render time the tracer's summary line gives, where it gives one."""
+    m = _NATIVE_TIME.search(stderr)
+    if not m:
+        return None
+    return float(m.group(1))
+
+
+class _Worker(Method):
+    """A method that runs ``python -m ceng2mi.bench_worker``."""
+
+    def _worker(self, args, scenes, work, env, timeout_s=None):
+        out_dir = Path(work) / "worker"
+        out_dir.mkdir(parents=True, exist_ok=True)
+        cmd = [sys.executable, "-m", "ceng2mi.bench_worker", *args, "--out", out_dir,
+               *[str(Path(s).resolve()) for s in scenes]]
+        run = run_child(cmd, env=env, cwd=work, timeout_s=timeout_s)
+        _check(run, f"{self.label}")
+        results = [json.loads(line) for line in run.stdout.splitlines()
+                   if line.startswith("{")]
+        if len(results) != len(scenes):
+            raise MethodFailed(f"{self.label}: worker reported {len(results)} of "
+                               f"{len(scenes)} scenes: {_tail(run.stderr)}")
+        return run, results
+
+    @staticmethod
+    def _sample(result, wall_s, peak_mem_mb):
+        image = to_8bit(np.load(result["image"]))
+        os.unlink(result["image"])
+        return Sample(wall_s=wall_s, image=image, kernel_s=result.get("kernel_s"),
+                      compile_s=result.get("compile_s"), peak_mem_mb=peak_mem_mb)
+
+    def run(self, scene, work):
+        run, (result,) = self._worker(self.args(), [scene], work, self.env(work))
+        if result.get("error"):
+            raise MethodFailed(f"{self.label}: {result['error']}")
+        return self._sample(result, run.wall_s, run.peak_mem_mb)
+
+    def run_batch(self, scenes, work):
+        """All scenes in one process: the per-scene wall time is the worker's own."""
+        self.prepare(scenes[0], work)
+        try:
+            run, results = self._worker(self.args(), scenes, work, self.env(work))
+        except MethodFailed as e:
+            return [(None, str(e))] * len(scenes)
+        return [(None, r["error"]) if r.get("error")
+                else (self._sample(r, r["wall_s"], run.peak_mem_mb), None) for r in results]
+
+
+class Ceng2mi(_Worker):
+    """ceng2mi's exact integrator. ``cache``: 'cold' renders with an empty kernel cache each
+    time, 'warm' with one that an untimed render of the same scene filled."""
+
+    name = "ceng2mi"
+
+    def __init__(self, variant="llvm_ad_rgb", cache="warm", threads=None):
+        self.variant, self.cache, self.threads = variant, cache, threads
+        self.setting = variant if variant == "scalar_rgb" else f"{variant}, {cache} cache"
+        self._warm_dir = None
+
+    def missing(self):
+        return _module_missing("ceng2mi.render")
+
+    def args(self):
+        a = ["ceng2mi", "--variant", self.variant]
+        if self.threads:
+            a += ["--threads", str(self.threads)]
+        return a
+
+    def env(self, work):
+        if self.cache == "warm":
+            return python_env(self._warm_dir)
+        cold = Path(tempfile.mkdtemp(prefix="cold-cache-", dir=work))
+        return python_env(cold)
+
+    def prepare(self, scene, work):
+        if self.cache == "warm" and self._warm_dir is None:
+            self._warm_dir = Path(tempfile.mkdtemp(prefix="ceng2mi-bench-cache-"))
+        if self.cache == "warm" and self.variant != "scalar_rgb":
+            self._worker(self.args(), [scene], work, self.env(work))  # fills the cache
+
+    def run(self, scene, work):
+        try:
+            return super().run(scene, work)
+        finally:
+            if self.cache == "cold":
+                for d in Path(work).glob("cold-cache-*"):
+                    shutil.rmtree(d, ignore_errors=True)
+
+    def finish(self, work):
+        if self._warm_dir is not None:
+            shutil.rmtree(self._warm_dir, ignore_errors=True)
+            self._warm_dir = None
+
+
+class StockMitsuba(_Worker):
+    """The physical export (stock Mitsuba plugins only), rendered by ``mi.render`` at ``spp``
+    samples per pixel: what a Mitsuba user gets from the scene without our integrator."""
+
+    name = "mitsuba"
+
+    def __init__(self, spp=1, variant="llvm_ad_rgb"):
+        self.spp, self.variant = int(spp), variant
+        self.setting = f"physical, {self.spp} spp"
+        self._xml = {}
+        self._cache = None
+
+    def missing(self):
+        return _module_missing("ceng2mi.export")
+
+    def args(self):
+        return ["mitsuba", "--variant", self.variant, "--spp", str(self.spp)]
+
+    def env(self, work):
+        return python_env(self._cache)
+
+    def prepare(self, scene, work):
+        """Export once per scene (untimed) and warm the kernel cache."""
+        if self._cache is None:
+            self._cache = Path(tempfile.mkdtemp(prefix="ceng2mi-bench-cache-"))
+        key = str(scene)
+        if key in self._xml and Path(self._xml[key]).exists():
+            return
+        xml = Path(tempfile.mkdtemp(prefix="physical-", dir=work)) / "scene.xml"
+        run = run_child([sys.executable, "-m", "ceng2mi", "export", Path(scene).resolve(), "-o", xml,
+                         "--physical"], env=python_env(), cwd=work)
+        _check(run, f"ceng2mi export --physical {scene}")
+        self._xml[key] = xml
+        self._worker(self.args(), [xml], work, self.env(work))
+
+    def run(self, scene, work):
+        run, (result,) = self._worker(self.args(), [self._xml[str(scene)]], work,
+                                      self.env(work))
+        if result.get("error"):
+            raise MethodFailed(f"{self.label}: {result['error']}")
+        return self._sample(result, run.wall_s, run.peak_mem_mb)
+
+    # Each scene needs its own export first, so one process per scene.
+    run_batch = Method.run_batch
+
+    def finish(self, work):
+        if self._cache is not None:
+            shutil.rmtree(self._cache, ignore_errors=True)
+            self._cache = None
+        self._xml.clear()
+
+
+def default_methods(spp_list=(1, 4, 16, 64), threads=None, exe=None):
+    """The methods issue 6 asks for, in the order the table lists them."""
+    methods = [Native(exe, threads), Native(exe, 1),
+               Ceng2mi("llvm_ad_rgb", "cold", threads), Ceng2mi("llvm_ad_rgb", "warm", threads),
+               Ceng2mi("scalar_rgb", "warm", threads)]
+    methods += [StockMitsuba(spp) for spp in spp_list]
+    return methods
+
+
+# ---- error against the reference -------------------------------------------------------------
+
+def error_stats(ref, image):
+    """{'pixels_off_gt1', 'pct_off_gt1', 'max_diff', 'psnr_db', 'mae'} of ``image`` against
+    ``ref`` (HxWx3 uint8); an image of another size counts as every pixel wrong."""
+    from .image_diff import diff_stats
+
+    if ref.shape != image.shape:
+        h, w = ref.shape[:2]
+        return {"pixels_off_gt1": h * w, "pct_off_gt1": 100.0, "max_diff": 255,
+                "psnr_db": 0.0, "mae": 255.0}
+    d = diff_stats(ref, image)
+    return {"pixels_off_gt1": d.off_by_more, "pct_off_gt1": d.pct(d.off_by_more),
+            "max_diff": d.max_diff, "psnr_db": d.psnr_db, "mae": d.mae}

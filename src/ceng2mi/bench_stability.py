@@ -1,0 +1,167 @@
+"""``ceng2mi bench --stability``: where each float32 method stops agreeing with double precision.
+
+Each sweep changes one thing about a small generated scene (bench_scenes) and renders every
+value with the native tracer (the double-precision reference) and the methods under test; a
+method *passes* a value when at most 0.01 % of the pixels are off by more than 1 level of
+8 bits (the project's agreement criterion; at 128x128 that is one pixel).
+"""
+
+import json
+import math
+import tempfile
+import time
+from pathlib import Path
+
+from . import bench_scenes as gen
+
+PASS_PCT = 0.01  # % of pixels allowed off by more than 1 (issue 3's agreement criterion)
+
+STABILITY_FIELDS = ["sweep", "value", "method", "setting", "label", "pixels",
+                    "pixels_off_gt1", "pct_off_gt1", "max_diff", "psnr_db", "mae", "passes",
+                    "note"]
+
+
+def sweeps(size, quick=False):
+    """(name, x label, log x?, the direction in which it breaks, [(label suffix, [(value,
+    text)])]). ``quick``: three points a sweep, for the tests."""
+    def pick(values):
+        return values if not quick else [values[0], values[len(values) // 2], values[-1]]
+
+    eps = pick(gen.decades(-8, -1, 2))
+    return [
+        ("scale", "scene scale S (epsilon scaled with it)", True, "high",
+         [("", gen.sweep_scale(pick(gen.decades(0, 6)), size))]),
+        ("distance", "distance from the origin D (scene at (D, D, D); epsilon 1e-3)", True,
+         "high", [("", gen.sweep_distance(pick(gen.decades(0, 6, 2)), size))]),
+        ("epsilon", "#ShadowRayEpsilon (scene at (D, D, D))", True, "low",
+         [(f"D={d:g}", gen.sweep_epsilon(eps, d, size)) for d in
+          ((1.0, 1e4) if quick else (1.0, 1e2, 1e4))]),
+        ("depth", "#MaxRecursionDepth (four mirror spheres)", False, "high",
+         [("", gen.sweep_depth(pick([0, 1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 50]), size))]),
+        ("grazing", "view angle above the floor (degrees)", True, "low",
+         [("", gen.sweep_grazing(pick([45.0, 20.0, 10.0, 5.0, 2.0, 1.0, 0.5, 0.2, 0.1, 0.05,
+                                       0.02, 0.01]), size))]),
+        ("tiny-triangles", "scene size h at (1, 1, 1) (triangles ~h wide, epsilon 1e-3 h)",
+         True, "low", [("", gen.sweep_tiny_triangles(pick(gen.decades(-7, 0, 2)), size))]),
+        ("huge-triangles", "ground triangles reaching +-H (epsilon 1e-3)", True, "high",
+         [("", gen.sweep_huge_triangles(pick(gen.decades(1, 7, 2)), size))]),
+    ]
+
+
+def safe_limit(points, breaks):
+    """The edge of the range that passes, seen from the safe end: for ``breaks == 'high'`` the
+    largest value up to which every value passes, for ``'low'`` the smallest value from which
+    on every value passes. None when even the safest value fails."""
+    pts = sorted(points, key=lambda r: r["value"], reverse=(breaks == "low"))
+    limit = None
+    for r in pts:
+        if not r["passes"]:
+            break
+        limit = r["value"]
+    return limit
+
+
+def _stability_methods(args):
+    from .bench import select_methods
+
+    if args.methods is None:
+        args_methods = "llvm-warm,scalar"
+    else:
+        args_methods = args.methods
+    saved, args.methods = args.methods, args_methods
+    try:
+        methods = [m for m in select_methods(args) if m.name != "native"]
+    finally:
+        args.methods = saved
+    return methods
+
+
+def run_stability(args):
+    from . import bench_charts
+    from .bench import progress, write_csv
+    from .bench_methods import MethodFailed, Native, error_stats
+
+    out = args.output
+    reference = Native(args.raytracer, args.threads)
+    if reference.missing():
+        from .errors import UserError
+
+        raise UserError(f"bench: the reference is the native tracer: {reference.missing()}")
+    methods = [m for m in _stability_methods(args) if not m.missing()]
+    for m in _stability_methods(args):
+        if m.missing():
+            progress(f"stability: {m.label} skipped, {m.missing()}")
+    rows, summary = [], {}
+    start = time.perf_counter()
+    all_sweeps = sweeps(args.size, args.quick)
+    with tempfile.TemporaryDirectory(prefix="ceng2mi-stability-") as tmp:
+        for k, (name, xlabel, log_x, breaks, series) in enumerate(all_sweeps, 1):
+            t0 = time.perf_counter()
+            sweep_rows = []
+            for suffix, points in series:
+                folder = Path(tmp) / f"{name}{suffix.replace('=', '')}"
+                folder.mkdir()
+                scenes = []
+                for i, (value, text) in enumerate(points):
+                    path = folder / f"{name}-{i:02d}.txt"
+                    path.write_text(text)
+                    scenes.append((value, path))
+                refs = []
+                for value, path in scenes:
+                    try:
+                        refs.append(reference.run(path, folder).image)
+                    except MethodFailed as e:
+                        refs.append(None)
+                        progress(f"stability: {name} {value:g}: reference failed: {e}")
+                for m in methods:
+                    label = f"{m.label}{', ' + suffix if suffix else ''}"
+                    results = m.run_batch([p for _, p in scenes], folder / m.name)
+                    m.finish(folder)
+                    for (value, _), ref, (sample, error) in zip(scenes, refs, results):
+                        row = {"sweep": name, "value": value, "method": m.name,
+                               "setting": m.setting, "label": label, "note": error or ""}
+                        if sample is not None and ref is not None:
+                            row.update(error_stats(ref, sample.image),
+                                       pixels=ref.shape[0] * ref.shape[1])
+                            row["passes"] = row["pct_off_gt1"] <= PASS_PCT
+                        sweep_rows.append(row)
+            rows += sweep_rows
+            for label in sorted({r["label"] for r in sweep_rows}):
+                pts = [r for r in sweep_rows if r["label"] == label and "passes" in r]
+                summary.setdefault(name, {})[label] = {
+                    "safe_limit": safe_limit(pts, breaks), "breaks_toward": breaks,
+                    "worst_pct_off_gt1": max((r["pct_off_gt1"] for r in pts), default=None)}
+            chart = out / f"stability-{name}.png"
+            bench_charts.stability(chart, name, sweep_rows, xlabel, log_x, PASS_PCT, breaks)
+            write_csv(out / "stability.csv", rows, STABILITY_FIELDS)
+            progress(f"stability: [{k}/{len(all_sweeps)}] {name}: {len(sweep_rows)} renders, "
+                     f"{time.perf_counter() - t0:.0f} s; chart {chart}")
+    (out / "stability-summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    print_findings(summary)
+    progress(f"stability: done in {time.perf_counter() - start:.0f} s; {out / 'stability.csv'}")
+    return rows, summary
+
+
+def print_findings(summary):
+    print("| sweep | method | safe range (no more than 0.01 % of pixels off by > 1) |")
+    print("|---|---|---|")
+    for name, by_label in summary.items():
+        for label, s in by_label.items():
+            lim = s["safe_limit"]
+            if lim is None:
+                text = "fails at every value swept"
+            else:
+                text = f"{'up to' if s['breaks_toward'] == 'high' else 'from'} {lim:g}"
+            print(f"| {name} | {label} | {text} |")
+
+
+def relative_epsilon_threshold(summary, offsets=(1.0, 1e2, 1e4)):
+    """The smallest safe epsilon divided by the coordinate magnitude, per method and offset."""
+    out = {}
+    for label, s in summary.get("epsilon", {}).items():
+        if s["safe_limit"] is None:
+            continue
+        d = float(label.rsplit("D=", 1)[1])
+        magnitude = d + 5.0  # the base scene reaches about 5 from its own centre
+        out[label] = s["safe_limit"] / magnitude if math.isfinite(d) else None
+    return out

@@ -1,0 +1,121 @@
+"""The child process of ``ceng2mi bench``: render scenes, print one JSON line per scene.
+
+    python -m ceng2mi.bench_worker ceng2mi --variant llvm_ad_rgb [--threads N] --out DIR SCENE...
+    python -m ceng2mi.bench_worker mitsuba --variant llvm_ad_rgb --spp N --out DIR SCENE.xml...
+
+Each line holds the scene, the image (a float32 HxWx3 .npy in 0..255 units, written to DIR),
+the in-process wall time of that scene, and the render's kernel and compile times (from
+``render_file``'s timings, or from Dr.Jit's kernel history). A scene that fails gives a line
+with ``error`` and the worker goes on with the next one. Nothing but those lines on stdout.
+"""
+
+import argparse
+import json
+import sys
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+
+def kernel_times():
+    """(execution s, compilation s) of the kernels launched since the last call."""
+    import drjit as dr
+
+    exec_ms = compile_ms = 0.0
+    for k in dr.kernel_history():
+        exec_ms += k.get("execution_time", 0.0) or 0.0
+        compile_ms += (k.get("codegen_time", 0.0) or 0.0) + (k.get("backend_time", 0.0) or 0.0)
+    return exec_ms / 1000.0, compile_ms / 1000.0
+
+
+def _timing(timings, *names):
+    """The first of ``names`` that ``timings`` (a dict or an object) has, in seconds."""
+    for name in names:
+        value = timings.get(name) if isinstance(timings, dict) else getattr(timings, name, None)
+        if value is not None:
+            return float(value)
+    return None
+
+
+def render_ceng2mi(scene, args):
+    """ceng2mi's own render path, exactly what ``ceng2mi render`` runs."""
+    from ceng2mi.render import render_file
+
+    kwargs = {"variant": args.variant}
+    if args.threads:
+        kwargs["threads"] = args.threads
+    result = render_file(scene, **kwargs)
+    if isinstance(result, tuple):
+        image, timings = result[0], result[1]
+    else:
+        image, timings = result.image, getattr(result, "timings", {})
+    timings = timings or {}
+    kernel = _timing(timings, "kernel_s", "render_s", "kernel", "render")
+    compile_ = _timing(timings, "compile_s", "compile", "jit_s")
+    if args.variant != "scalar_rgb" and (kernel is None or compile_ is None):
+        k_exec, k_compile = kernel_times()
+        kernel = k_exec if kernel is None else kernel
+        compile_ = k_compile if compile_ is None else compile_
+    return np.asarray(image, dtype=np.float32), kernel, compile_
+
+
+def render_mitsuba(scene, args):
+    """Stock Mitsuba on an exported physical scene: mi.load_file + mi.render, nothing of ours."""
+    import drjit as dr
+    import mitsuba as mi
+
+    mi.set_variant(args.variant)
+    if args.variant.startswith(("llvm", "cuda")):
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+        dr.kernel_history()  # drop what came before
+    loaded = mi.load_file(str(scene))
+    image = mi.render(loaded, spp=args.spp)
+    array = np.array(image)  # waits for the kernels
+    dr.sync_thread()
+    kernel, compile_ = kernel_times() if args.variant.startswith(("llvm", "cuda")) else (None,
+                                                                                         None)
+    array = array[..., :3] * args.film_scale
+    return array.astype(np.float32), kernel, compile_
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m ceng2mi.bench_worker")
+    p.add_argument("engine", choices=["ceng2mi", "mitsuba"])
+    p.add_argument("scenes", nargs="+", type=Path)
+    p.add_argument("--variant", default="llvm_ad_rgb")
+    p.add_argument("--threads", type=int)
+    p.add_argument("--spp", type=int, default=1)
+    p.add_argument("--film-scale", type=float, default=1.0,
+                   help="multiply stock Mitsuba's film values by this to get 0..255 units")
+    p.add_argument("--out", type=Path, required=True)
+    args = p.parse_args(argv)
+
+    if args.engine == "ceng2mi" and args.variant != "scalar_rgb":
+        import drjit as dr
+
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+    render = render_ceng2mi if args.engine == "ceng2mi" else render_mitsuba
+    for i, scene in enumerate(args.scenes):
+        line = {"scene": str(scene)}
+        start = time.perf_counter()
+        try:
+            if args.engine == "ceng2mi" and args.variant != "scalar_rgb":
+                import drjit as dr
+
+                dr.kernel_history()
+            image, kernel, compile_ = render(scene, args)
+            line["wall_s"] = time.perf_counter() - start
+            path = args.out / f"image-{i}.npy"
+            np.save(path, image)
+            line.update(image=str(path), kernel_s=kernel, compile_s=compile_)
+        except Exception as e:  # reported per scene; the parent decides what it means
+            line["error"] = f"{type(e).__name__}: {e}"
+            traceback.print_exc(file=sys.stderr)
+        print(json.dumps(line), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
