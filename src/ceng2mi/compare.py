@@ -127,8 +127,8 @@ def _check_scenes(scenes):
 
 
 def find_native(given):
-    """The tracer to run: --native, else ./Raytracer in the current folder, else the one the
-    project's `make` builds at the repository root."""
+    """The tracer to run: --native, else the project's ./Raytracer that `make` builds at the
+    repository root, else ./Raytracer in the current folder (a package installed elsewhere)."""
     if given:
         exe = Path(given)
         if not exe.is_file():
@@ -137,11 +137,11 @@ def find_native(given):
             raise UserError(f"--native {given}: not executable (chmod +x?)")
         return exe
     repo_root = Path(__file__).resolve().parents[2]
-    candidates = [Path.cwd() / "Raytracer", repo_root / "Raytracer"]
+    candidates = [repo_root / "Raytracer", Path.cwd() / "Raytracer"]
     for exe in candidates:
         if exe.is_file() and _executable(exe):
             return exe
-    raise UserError(f"no native tracer: {candidates[-1]} does not exist; run `make` in "
+    raise UserError(f"no native tracer: {candidates[0]} does not exist; run `make` in "
                     f"{repo_root} to build it, or name one with --native PATH")
 
 

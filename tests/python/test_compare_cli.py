@@ -1,7 +1,9 @@
 """`ceng2mi compare` end to end: the real command, the real ./Raytracer, the fake tracers."""
 
 import json
+import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -166,3 +168,15 @@ def test_usage_errors_exit_2(ceng2mi_cmd, tmp_path, sphere, args, message):
     args = [str(image) if a == "IMG" else a for a in args]
     rc, out, err = compare(ceng2mi_cmd, sphere, sphere, *args)
     assert rc == 2 and err.strip() == f"ceng2mi: {message}", err
+
+
+def test_missing_default_tracer_says_to_run_make(tmp_path, repo_root, sphere):
+    # A copy of the package outside any checkout: no ./Raytracer beside it or in the cwd.
+    shutil.copytree(repo_root / "src" / "ceng2mi", tmp_path / "src" / "ceng2mi")
+    proc = subprocess.run([sys.executable, "-m", "ceng2mi", "compare", str(sphere)],
+                          cwd=tmp_path, capture_output=True, text=True,
+                          env={"PYTHONPATH": str(tmp_path / "src"), "PATH": "/usr/bin:/bin"})
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == (f"ceng2mi: no native tracer: {tmp_path}/Raytracer does not "
+                                   f"exist; run `make` in {tmp_path} to build it, or name one "
+                                   f"with --native PATH")
