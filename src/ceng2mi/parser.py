@@ -1,0 +1,414 @@
+"""The homework scene format (docs/scene-format.md) into the scene model.
+
+The contract is the native parser's: the same files accepted, the same first error reported with
+the same ``FILE:LINE: message``. The file is read line by line, except that the bodies of
+``#VertexList`` and ``#Mesh`` (which can hold millions of lines) are first tried in bulk with
+numpy; a body that does not pass the bulk check is re-read line by line, which finds the exact
+error, so the fast path never changes a verdict.
+"""
+
+import io
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SceneError
+from .scene import Camera, Material, Mesh, PointLight, Scene, Sphere, Triangle
+
+NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
+INTEGER = re.compile(r"[+-]?\d+")
+INT32 = (-(2 ** 31), 2 ** 31 - 1)
+MAX_PIXELS = 2 ** 26
+
+NUM, INT = "number", "integer"
+
+# tag -> fixed fields (name, kind, count), one line each
+FIELDS = {
+    "#BackgroundColor": [("colour", NUM, 3)],
+    "#MaxRecursionDepth": [("depth", INT, 1)],
+    "#ShadowRayEpsilon": [("epsilon", NUM, 1)],
+    "#Camera": [("position", NUM, 3), ("gaze", NUM, 3), ("up", NUM, 3), ("near plane", NUM, 4),
+                ("near distance", NUM, 1), ("resolution", INT, 2)],
+    "#Material": [("id", INT, 1), ("ambient", NUM, 3), ("diffuse", NUM, 3), ("specular", NUM, 3),
+                  ("phong exponent", NUM, 1), ("mirror", NUM, 3)],
+    "#AmbientLight": [("intensity", NUM, 3)],
+    "#PointLight": [("id", INT, 1), ("position", NUM, 3), ("intensity", NUM, 3)],
+    "#VertexList": [],
+    "#Sphere": [("id", INT, 1), ("material", INT, 1), ("center", INT, 1), ("radius", NUM, 1)],
+    "#Triangle": [("id", INT, 1), ("material", INT, 1), ("vertices", INT, 3)],
+    "#Mesh": [("id", INT, 1), ("material", INT, 1)],
+}
+# tags followed by any number of further lines: tag -> (field name, kind, count)
+LIST_BODY = {"#VertexList": ("vertex", NUM, 3), "#Mesh": ("face", INT, 3)}
+# missing optional singletons: tag -> (scene attribute, default, as the warning prints it)
+DEFAULTS = {
+    "#BackgroundColor": ("background", (0.0, 0.0, 0.0), "0 0 0"),
+    "#MaxRecursionDepth": ("max_depth", 0, "0"),
+    "#ShadowRayEpsilon": ("shadow_epsilon", 1e-3, "1e-3"),
+    "#AmbientLight": ("ambient", (0.0, 0.0, 0.0), "0 0 0"),
+}
+SINGLETONS = set(DEFAULTS) | {"#Camera"}
+
+# Bytes a bulk body may contain; anything else sends the body to the line-by-line reader.
+_BULK_ALLOWED = {NUM: b"0123456789+-.eE \t\r\n", INT: b"0123456789+- \t\r\n"}
+
+
+def _values_phrase(n):
+    return f"{n} value" if n == 1 else f"{n} values"
+
+
+class _Lines:
+    """The file's lines by offset, with 1-based line numbers and the bulk-body lookahead."""
+
+    def __init__(self, data):
+        self.data = data
+        self.pos = 0
+        self.lineno = 0  # number of the line last returned
+
+    def _raw_line(self):
+        if self.pos >= len(self.data):
+            return None
+        end = self.data.find(b"\n", self.pos)
+        if end < 0:
+            end = len(self.data)
+        line = self.data[self.pos:end]
+        self.pos = end + 1
+        self.lineno += 1
+        if line.endswith(b"\r"):
+            line = line[:-1]
+        return line
+
+    def next_nonblank(self):
+        """(line number, tokens) of the next non-blank line, or None at the end."""
+        while True:
+            line = self._raw_line()
+            if line is None:
+                return None
+            tokens = line.replace(b"\t", b" ").split(b" ")
+            tokens = [t.decode("utf-8", "replace") for t in tokens if t]
+            if tokens:
+                return self.lineno, tokens
+
+    def peek_nonblank(self):
+        pos, lineno = self.pos, self.lineno
+        got = self.next_nonblank()
+        self.pos, self.lineno = pos, lineno
+        return got
+
+    def body_extent(self):
+        """Byte range from here to the next tag line (or the end of the file)."""
+        m = re.compile(rb"^[ \t]*#", re.M).search(self.data, self.pos)
+        return self.pos, (m.start() if m else len(self.data))
+
+    def skip_to(self, end):
+        self.lineno += self.data.count(b"\n", self.pos, end)
+        self.pos = end
+
+
+def _bulk_body(body, kind, count):
+    """Parse a list body with numpy; None when it needs the line-by-line reader."""
+    if not body.strip():
+        return np.zeros((0, count), dtype=np.float64 if kind == NUM else np.int64)
+    if body.translate(None, _BULK_ALLOWED[kind]):
+        return None
+    if b"\r" in body:
+        body = body.replace(b"\r\n", b"\n")
+        if b"\r" in body:
+            return None
+    try:
+        values = np.loadtxt(io.BytesIO(body), dtype=np.float64 if kind == NUM else np.int64,
+                            ndmin=2, comments=None)
+    except (ValueError, OverflowError):
+        return None
+    if values.shape[1] != count:
+        return None
+    if kind == NUM:
+        if not np.isfinite(values).all():
+            return None
+    elif values.size and (values.min() < INT32[0] or values.max() > INT32[1]):
+        return None
+    return values
+
+
+class _Parser:
+    def __init__(self, path, data):
+        self.path = str(path)
+        self.lines = _Lines(data)
+        self.singleton_lines = {}
+        self.ids = {}  # (tag, id) -> line of the first definition's id
+        self.camera = None
+        self.values = {}  # singleton attribute -> value
+        self.materials = {}
+        self.lights = []
+        self.vertex_blocks = []
+        self.spheres, self.triangles, self.meshes = [], [], []
+        self.tokens = {}  # object -> {field: tokens} for messages that print the file's tokens
+
+    def error(self, line, message):
+        raise SceneError(self.path, line, message)
+
+    # -- values -------------------------------------------------------------------------------
+    def convert(self, tag, field_name, kind, count, lineno, tokens):
+        if len(tokens) != count:
+            self.error(lineno, f"{tag}: expected {_values_phrase(count)} for {field_name}, "
+                               f"found {len(tokens)}")
+        values = []
+        for tok in tokens:
+            if kind == NUM:
+                ok = NUMBER.fullmatch(tok) is not None and math.isfinite(float(tok))
+                if not ok:
+                    self.error(lineno, f"{tag}: '{tok}' is not a number ({field_name})")
+                values.append(float(tok))
+            else:
+                ok = INTEGER.fullmatch(tok) is not None and INT32[0] <= int(tok) <= INT32[1]
+                if not ok:
+                    self.error(lineno, f"{tag}: '{tok}' is not an integer ({field_name})")
+                values.append(int(tok))
+        return values
+
+    def read_fields(self, tag, tag_line):
+        """{field: (values, line, tokens)} for the tag's fixed fields."""
+        got = {}
+        for name, kind, count in FIELDS[tag]:
+            nxt = self.lines.peek_nonblank()
+            if nxt is None or nxt[1][0].startswith("#"):
+                self.error(tag_line, f"{tag}: missing {name}")
+            lineno, tokens = self.lines.next_nonblank()
+            got[name] = (self.convert(tag, name, kind, count, lineno, tokens), lineno, tokens)
+            self.check_field(tag, name, got)
+        return got
+
+    def check_field(self, tag, name, got):
+        """Range checks that belong to the line just read."""
+        values, lineno, tokens = got[name]
+        if tag == "#MaxRecursionDepth" and values[0] < 0:
+            self.error(lineno, f"#MaxRecursionDepth: depth must be >= 0, found {tokens[0]}")
+        elif tag == "#ShadowRayEpsilon" and values[0] < 0:
+            self.error(lineno, f"#ShadowRayEpsilon: epsilon must be >= 0, found {tokens[0]}")
+        elif tag == "#Sphere" and name == "radius" and values[0] <= 0:
+            sid = got["id"][2][0]
+            self.error(lineno, f"#Sphere {sid}: radius must be positive, found {tokens[0]}")
+        elif tag == "#Camera":
+            if name == "gaze" and all(c == 0 for c in values):
+                self.error(lineno, "#Camera: gaze is zero")
+            elif name == "up":
+                g = got["gaze"][0]
+                u = values
+                cross = (u[1] * g[2] - u[2] * g[1], u[2] * g[0] - u[0] * g[2],
+                         u[0] * g[1] - u[1] * g[0])
+                if all(c == 0 for c in cross):
+                    self.error(lineno, "#Camera: up is parallel to gaze")
+            elif name == "near plane":
+                left, right, bottom, top = values
+                if left == right or bottom == top:
+                    self.error(lineno, "#Camera: the near plane is empty "
+                                       "(left == right or bottom == top)")
+            elif name == "near distance" and values[0] <= 0:
+                self.error(lineno, f"#Camera: near distance must be positive, found {tokens[0]}")
+            elif name == "resolution":
+                w, h = values
+                if w <= 0 or h <= 0:
+                    self.error(lineno, f"#Camera: resolution must be positive, found "
+                                       f"{tokens[0]} x {tokens[1]}")
+                if w * h > MAX_PIXELS:
+                    self.error(lineno, f"#Camera: resolution {tokens[0]} x {tokens[1]} is too "
+                                       f"large (at most {MAX_PIXELS} pixels)")
+        elif name == "id":
+            key = (tag, values[0])
+            if key in self.ids:
+                self.error(lineno, f"{tag}: id {tokens[0]} already defined at line "
+                                   f"{self.ids[key]}")
+            self.ids[key] = lineno
+
+    def read_body(self, tag):
+        """The list lines after a #VertexList / #Mesh: ((N, 3) array, first line, line numbers)."""
+        name, kind, count = LIST_BODY[tag]
+        start, end = self.lines.body_extent()
+        first_line = self.lines.lineno + 1
+        values = _bulk_body(self.lines.data[start:end], kind, count)
+        if values is not None:
+            self.lines.skip_to(end)
+            return values, None, first_line
+        rows, line_numbers = [], []
+        while True:
+            nxt = self.lines.peek_nonblank()
+            if nxt is None or nxt[1][0].startswith("#"):
+                break
+            lineno, tokens = self.lines.next_nonblank()
+            rows.append(self.convert(tag, name, kind, count, lineno, tokens))
+            line_numbers.append(lineno)
+        dtype = np.float64 if kind == NUM else np.int64
+        values = np.array(rows, dtype=dtype).reshape(-1, count)
+        return values, np.array(line_numbers, dtype=np.int64), first_line
+
+    # -- the file -----------------------------------------------------------------------------
+    def parse(self):
+        while True:
+            got = self.lines.next_nonblank()
+            if got is None:
+                break
+            lineno, tokens = got
+            tag = tokens[0]
+            if not tag.startswith("#"):
+                self.error(lineno, f"expected a tag, found '{tag}'")
+            if tag not in FIELDS:
+                self.error(lineno, f"unknown tag '{tag}'")
+            if len(tokens) > 1:
+                self.error(lineno, f"unexpected '{tokens[1]}' after {tag}")
+            if tag in SINGLETONS:
+                if tag in self.singleton_lines:
+                    self.error(lineno, f"{tag} given twice (first at line "
+                                       f"{self.singleton_lines[tag]})")
+                self.singleton_lines[tag] = lineno
+            self.read_tag(tag, lineno)
+        self.resolve_references()
+        if self.camera is None:
+            self.error(None, "no #Camera in the scene")
+        return self.build()
+
+    def read_tag(self, tag, lineno):
+        f = self.read_fields(tag, lineno)
+
+        def v(name):
+            return f[name][0]
+
+        if tag in DEFAULTS:
+            attr = DEFAULTS[tag][0]
+            self.values[attr] = tuple(v(FIELDS[tag][0][0])) if FIELDS[tag][0][2] == 3 \
+                else v(FIELDS[tag][0][0])[0]
+        elif tag == "#Camera":
+            self.camera = Camera(tuple(v("position")), tuple(v("gaze")), tuple(v("up")),
+                                 tuple(v("near plane")), v("near distance")[0],
+                                 v("resolution")[0], v("resolution")[1], lineno)
+        elif tag == "#Material":
+            m = Material(v("id")[0], tuple(v("ambient")), tuple(v("diffuse")),
+                         tuple(v("specular")), v("phong exponent")[0], tuple(v("mirror")),
+                         f["id"][1])
+            self.materials[m.id] = m
+        elif tag == "#PointLight":
+            self.lights.append(PointLight(v("id")[0], tuple(v("position")),
+                                          tuple(v("intensity")), f["id"][1]))
+        elif tag == "#VertexList":
+            values, _, _ = self.read_body(tag)
+            self.vertex_blocks.append(values)
+        elif tag == "#Sphere":
+            s = Sphere(v("id")[0], v("material")[0], v("center")[0], v("radius")[0], lineno,
+                       f["material"][1], f["center"][1])
+            self.spheres.append(s)
+            self.tokens[id(s)] = {k: f[k][2] for k in f}
+        elif tag == "#Triangle":
+            t = Triangle(v("id")[0], v("material")[0], tuple(v("vertices")), lineno,
+                         f["material"][1], f["vertices"][1])
+            self.triangles.append(t)
+            self.tokens[id(t)] = {k: f[k][2] for k in f}
+        elif tag == "#Mesh":
+            faces, face_lines, first_line = self.read_body(tag)
+            m = Mesh(v("id")[0], v("material")[0], faces, lineno, f["material"][1], face_lines)
+            m._first_face_line = first_line
+            self.meshes.append(m)
+            self.tokens[id(m)] = {k: f[k][2] for k in f}
+
+    # -- references ---------------------------------------------------------------------------
+    def resolve_references(self):
+        """The first reference error in file order, if any."""
+        n = sum(len(b) for b in self.vertex_blocks)
+        errors = []  # (line, message): the first error of each object
+
+        def material_error(tag, obj):
+            toks = self.tokens[id(obj)]
+            if obj.material not in self.materials:
+                return (obj.material_line, f"{tag} {toks['id'][0]}: material "
+                                           f"{toks['material'][0]} is not defined")
+            return None
+
+        def vertex_message(tag, obj, token):
+            return (f"{tag} {self.tokens[id(obj)]['id'][0]}: vertex {token} does not exist "
+                    f"(the scene has {n} vertices)")
+
+        for s in self.spheres:
+            e = material_error("#Sphere", s)
+            if e is None and not 1 <= s.center <= n:
+                e = (s.center_line, vertex_message("#Sphere", s, self.tokens[id(s)]["center"][0]))
+            if e:
+                errors.append(e)
+        for t in self.triangles:
+            e = material_error("#Triangle", t)
+            if e is None:
+                for tok, k in zip(self.tokens[id(t)]["vertices"], t.vertices):
+                    if not 1 <= k <= n:
+                        e = (t.vertices_line, vertex_message("#Triangle", t, tok))
+                        break
+            if e:
+                errors.append(e)
+        for m in self.meshes:
+            e = material_error("#Mesh", m)
+            if e is None and len(m.faces):
+                bad = (m.faces < 1) | (m.faces > n)
+                if bad.any():
+                    k = int(np.flatnonzero(bad.any(axis=1))[0])
+                    line, tokens = self.face_line(m, k)
+                    col = int(np.flatnonzero(bad[k])[0])
+                    e = (line, vertex_message("#Mesh", m, tokens[col]))
+            if e:
+                errors.append(e)
+        if errors:
+            line, message = min(errors)
+            self.error(line, message)
+
+    def face_line(self, mesh, k):
+        """(line number, tokens) of the mesh's k-th face (error path only)."""
+        saved = self.lines.pos, self.lines.lineno
+        self.lines.pos, self.lines.lineno = 0, 0
+        try:
+            if mesh.face_lines is not None:
+                target = int(mesh.face_lines[k])
+                while True:
+                    lineno, tokens = self.lines.next_nonblank()
+                    if lineno == target:
+                        return lineno, tokens
+            while self.lines.lineno + 1 < mesh._first_face_line:
+                self.lines._raw_line()
+            for _ in range(k + 1):
+                lineno, tokens = self.lines.next_nonblank()
+            return lineno, tokens
+        finally:
+            self.lines.pos, self.lines.lineno = saved
+
+    def build(self):
+        scene = Scene(camera=self.camera)
+        for tag, (attr, default, shown) in DEFAULTS.items():
+            if attr in self.values:
+                setattr(scene, attr, self.values[attr])
+            else:
+                setattr(scene, attr, default)
+                scene.warnings.append(f"warning: no {tag}, using {shown}")
+        scene.materials = self.materials
+        scene.lights = self.lights
+        scene.vertices = (np.concatenate(self.vertex_blocks) if self.vertex_blocks
+                          else np.zeros((0, 3)))
+        scene.spheres, scene.triangles, scene.meshes = self.spheres, self.triangles, self.meshes
+        for m in scene.meshes:
+            if m.face_lines is None:
+                # The bulk path keeps no per-face lines; faces are consecutive non-blank lines.
+                del m._first_face_line
+        return scene
+
+
+def parse_file(path):
+    """Parse a scene file; raises SceneError with the first error, as the native parser does.
+
+    Warnings for missing optional singletons are in ``scene.warnings`` (without the file name);
+    print them as ``f"{path}: {w}"``.
+    """
+    try:
+        data = Path(path).read_bytes()
+    except OSError as e:
+        raise SceneError(path, None, f"cannot read file: {e.strerror or e}") from None
+    return _Parser(path, data).parse()
+
+
+def parse_text(text, path="<string>"):
+    """Parse a scene given as a string (tests and tools)."""
+    return _Parser(path, text.encode() if isinstance(text, str) else text).parse()

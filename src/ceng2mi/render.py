@@ -1,0 +1,120 @@
+"""Render a scene file (homework ``.txt`` or an exported Mitsuba ``.xml``) with ceng2mi.
+
+    from ceng2mi.render import render_file
+    result = render_file("scene.txt")            # llvm_ad_rgb, all cores
+    result.image                                 # (H, W, 3) float32, 0..255 scale, unclamped
+    result.timings                               # seconds: parse, load, render, total
+
+Mitsuba is imported only here, lazily, so that ``ceng2mi --help`` and scene errors stay fast.
+Dr.Jit keeps compiled kernels in its kernel cache, by default ``~/.drjit``; set
+``DRJIT_CACHE_DIR`` (or pass ``cache_dir``, or ``ceng2mi render --cache-dir``) before the first
+render in the process to move it.
+"""
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UserError
+
+VARIANTS = ("llvm_ad_rgb", "scalar_rgb", "cuda_ad_rgb")
+DEFAULT_VARIANT = "llvm_ad_rgb"
+
+
+@dataclass
+class RenderResult:
+    image: np.ndarray  # (H, W, 3) float32, unclamped, row 0 at the top
+    variant: str
+    timings: dict = field(default_factory=dict)  # seconds
+    warnings: list = field(default_factory=list)  # "FILE: warning: ..." lines
+    scene: object = None  # the scene model (None for .xml input)
+
+
+def set_variant(variant=DEFAULT_VARIANT, threads=None, cache_dir=None):
+    """Select the Mitsuba variant (checking libLLVM first) and register our plugins."""
+    if variant not in VARIANTS:
+        raise UserError(f"unknown variant '{variant}' (choose from {', '.join(VARIANTS)})")
+    if cache_dir is not None:
+        import sys
+
+        if "drjit" in sys.modules and os.environ.get("DRJIT_CACHE_DIR") != str(cache_dir):
+            raise UserError("cache_dir must be set before Dr.Jit is imported")
+        Path(cache_dir).mkdir(parents=True, exist_ok=True)
+        os.environ["DRJIT_CACHE_DIR"] = str(cache_dir)
+    if variant.startswith("llvm"):
+        from .llvm import check_libllvm
+
+        check_libllvm()
+    import drjit as dr
+    import mitsuba as mi
+
+    if mi.variant() != variant:
+        try:
+            mi.set_variant(variant)
+        except Exception as e:  # e.g. no CUDA device
+            raise UserError(f"cannot use variant {variant}: {e}") from None
+    import ceng2mi_plugins
+
+    ceng2mi_plugins.register()
+    if threads is not None:
+        if threads < 1:
+            raise UserError(f"--threads must be >= 1, found {threads}")
+        dr.set_thread_count(threads)
+    return mi
+
+
+def load_scene(path, variant=DEFAULT_VARIANT, reflection_miss=None, threads=None,
+               cache_dir=None, model=None):
+    """(mi.Scene, scene model or None, warnings, timings) for a .txt or .xml file."""
+    t0 = time.perf_counter()
+    timings, warnings = {}, []
+    path = str(path)
+    is_xml = path.lower().endswith(".xml")
+    if not is_xml and model is None:
+        from .parser import parse_file
+
+        model = parse_file(path)
+        warnings = [f"{path}: {w}" for w in model.warnings]
+    timings["parse"] = time.perf_counter() - t0
+    mi = set_variant(variant, threads, cache_dir)
+    t1 = time.perf_counter()
+    if is_xml:
+        try:
+            scene = mi.load_file(path)
+        except Exception as e:
+            message = str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__
+            raise UserError(f"{path}: cannot load Mitsuba scene: {message}") from None
+        if reflection_miss is not None and hasattr(scene.integrator(), "reflection_miss"):
+            scene.integrator().reflection_miss = reflection_miss
+    else:
+        from .translate import scene_dict
+
+        scene = mi.load_dict(scene_dict(model, reflection_miss or "background"))
+    timings["load"] = time.perf_counter() - t1
+    return scene, model, warnings, timings
+
+
+def render_loaded(scene):
+    """Render a loaded Mitsuba scene with its integrator: ((H, W, 3) float32, seconds)."""
+    import drjit as dr
+
+    t0 = time.perf_counter()
+    image = scene.integrator().render(scene, scene.sensors()[0])
+    dr.sync_thread()  # dr.eval returns before an LLVM kernel finishes
+    image = np.array(image, dtype=np.float32)
+    return image, time.perf_counter() - t0
+
+
+def render_file(path, variant=DEFAULT_VARIANT, threads=None, reflection_miss=None,
+                cache_dir=None, model=None):
+    """Parse/load and render ``path``; see RenderResult. ``model`` skips parsing (tests)."""
+    t0 = time.perf_counter()
+    scene, model, warnings, timings = load_scene(path, variant, reflection_miss, threads,
+                                                 cache_dir, model)
+    image, timings["render"] = render_loaded(scene)
+    timings["total"] = time.perf_counter() - t0
+    return RenderResult(image=image, variant=variant, timings=timings, warnings=warnings,
+                        scene=model)

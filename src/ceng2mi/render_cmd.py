@@ -1,0 +1,53 @@
+"""``ceng2mi render``: a scene (.txt, or an exported .xml) to the homework PPM, EXR and PNG.
+
+Bad input behaves as the native tracer: one ``FILE:LINE: message`` line, exit status 2, nothing
+written and any old output left as it was (the images are written only after a successful
+render, each through a temporary file renamed into place).
+"""
+
+import sys
+
+from .render import DEFAULT_VARIANT, VARIANTS
+
+
+def add_arguments(p):
+    p.add_argument("input", help="scene file: the homework .txt format, or a ceng2mi .xml export")
+    p.add_argument("-o", "--output", default="output.ppm",
+                   help="8-bit PPM, truncated as RULES.md says (default: output.ppm here)")
+    p.add_argument("--exr", metavar="FILE", help="also write the unclamped float image (OpenEXR)")
+    p.add_argument("--png", metavar="FILE", help="also write an 8-bit PNG preview")
+    p.add_argument("--variant", default=DEFAULT_VARIANT, choices=VARIANTS,
+                   help=f"Mitsuba variant (default {DEFAULT_VARIANT})")
+    p.add_argument("--threads", type=int, metavar="N", help="Dr.Jit threads (default: all cores)")
+    p.add_argument("--reflection-miss", choices=("background", "black"), default=None,
+                   help="what a mirror ray that hits nothing adds (default: background)")
+    p.add_argument("--cache-dir", metavar="DIR",
+                   help="Dr.Jit kernel cache folder (default: $DRJIT_CACHE_DIR or ~/.drjit)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no summary line")
+
+
+def run(args):
+    from . import imageio
+    from .render import render_file
+
+    result = render_file(args.input, variant=args.variant, threads=args.threads,
+                         reflection_miss=args.reflection_miss, cache_dir=args.cache_dir)
+    for w in result.warnings:
+        print(w, file=sys.stderr)
+    rgb8 = imageio.to_8bit(result.image)
+    imageio.write_ppm(args.output, rgb8)
+    written = [args.output]
+    if args.exr:
+        imageio.write_exr(args.exr, result.image)
+        written.append(args.exr)
+    if args.png:
+        imageio.write_png(args.png, rgb8)
+        written.append(args.png)
+    if not args.quiet:
+        h, w, _ = result.image.shape
+        t = result.timings
+        print(f"ceng2mi: {args.input} -> {', '.join(written)}: {w}x{h}, {result.variant}, "
+              f"parse {t['parse'] * 1e3:.0f} ms, load {t['load'] * 1e3:.0f} ms, "
+              f"render {t['render'] * 1e3:.0f} ms, total {t['total'] * 1e3:.0f} ms",
+              file=sys.stderr)
+    return 0

@@ -1,0 +1,114 @@
+"""The scene model into a Mitsuba 3 scene dict that models no more than the scene needs.
+
+- each material that some shape uses: one ``ceng2mi_material`` BSDF (``material_id`` = file id),
+  created once and shared by its shapes, so every material is one BSDF object;
+- each sphere: a Mitsuba ``sphere``;
+- all triangles and mesh faces of one material: ONE in-memory ``mi.Mesh`` holding only the
+  vertices those faces use, vertices in file order within each face (the normal's orientation);
+- the camera: ``ceng2mi_camera``; the rendering rules: ``ceng2mi_whitted``.
+
+Needs a Mitsuba variant set and ``ceng2mi_plugins`` registered (``render.py`` does both).
+Keys (stable, for export and tests): ``camera``, ``integrator``, ``material_<id>``,
+``sphere_<id>``, ``mesh_material_<id>``.
+"""
+
+import numpy as np
+
+REFLECTION_MISS = ("background", "black")
+
+
+def _floats(values):
+    return [float(c) for c in values]
+
+
+def material_dict(m):
+    return {"type": "ceng2mi_material", "material_id": int(m.id),
+            "ambient": _floats(m.ambient), "diffuse": _floats(m.diffuse),
+            "specular": _floats(m.specular), "phong": float(m.phong),
+            "mirror": _floats(m.mirror)}
+
+
+def camera_dict(c):
+    left, right, bottom, top = c.near_plane
+    return {"type": "ceng2mi_camera", "position": _floats(c.position), "gaze": _floats(c.gaze),
+            "up": _floats(c.up), "left": float(left), "right": float(right),
+            "bottom": float(bottom), "top": float(top), "near_distance": float(c.near_distance),
+            "film": {"type": "hdrfilm", "width": int(c.width), "height": int(c.height),
+                     "pixel_format": "rgb", "rfilter": {"type": "box"}}}
+
+
+def integrator_dict(scene, reflection_miss="background"):
+    from ceng2mi_plugins.integrator import format_light_table
+
+    if reflection_miss not in REFLECTION_MISS:
+        raise ValueError(f"reflection_miss must be one of {REFLECTION_MISS}")
+    return {"type": "ceng2mi_whitted", "max_depth": int(scene.max_depth),
+            "shadow_epsilon": float(scene.shadow_epsilon), "ambient": _floats(scene.ambient),
+            "background": _floats(scene.background), "reflection_miss": reflection_miss,
+            "lights": format_light_table([(l.position, l.intensity) for l in scene.lights])}
+
+
+def faces_by_material(scene):
+    """{material id: (F, 3) int64 array of 0-based vertex indices}, triangles then mesh faces
+    in file order, materials in order of first use."""
+    groups = {}
+    for t in scene.triangles:
+        groups.setdefault(t.material, []).append(np.asarray([t.vertices], dtype=np.int64))
+    for m in scene.meshes:
+        if len(m.faces):
+            groups.setdefault(m.material, []).append(np.asarray(m.faces, dtype=np.int64))
+    return {mid: np.concatenate(parts) - 1 for mid, parts in groups.items()}
+
+
+def compact(vertices, faces):
+    """(used vertices in index order, faces re-indexed into them)."""
+    used = np.zeros(len(vertices), dtype=bool)
+    used[faces.ravel()] = True
+    new_index = np.cumsum(used, dtype=np.int64) - 1
+    return vertices[used], new_index[faces]
+
+
+def used_material_ids(scene):
+    ids = {s.material for s in scene.spheres}
+    ids.update(faces_by_material(scene))
+    return [mid for mid in scene.materials if mid in ids]  # file order
+
+
+def build_mesh(name, vertices, faces, bsdf):
+    """An in-memory mi.Mesh from numpy arrays (float64 vertices are rounded to float32)."""
+    import drjit as dr
+    import mitsuba as mi
+
+    props = mi.Properties()
+    props["bsdf"] = bsdf
+    mesh = mi.Mesh(name, len(vertices), len(faces), props)
+    params = mi.traverse(mesh)
+    params["vertex_positions"] = dr.ravel(mi.Point3f(np.ascontiguousarray(vertices.T,
+                                                                        dtype=np.float32)))
+    params["faces"] = mi.UInt32(np.ascontiguousarray(faces, dtype=np.uint32).ravel())
+    params.update()
+    return mesh
+
+
+def scene_dict(scene, reflection_miss="background"):
+    """The Mitsuba scene dict (materials and meshes already as Mitsuba objects)."""
+    import mitsuba as mi
+
+    import ceng2mi_plugins  # noqa: F401  (registers the plugins for the current variant)
+
+    ceng2mi_plugins.register()
+    result = {"type": "scene", "camera": camera_dict(scene.camera),
+              "integrator": integrator_dict(scene, reflection_miss)}
+    bsdfs = {}
+    for mid in used_material_ids(scene):
+        bsdfs[mid] = mi.load_dict(material_dict(scene.materials[mid]))
+        result[f"material_{mid}"] = bsdfs[mid]
+    for s in scene.spheres:
+        result[f"sphere_{s.id}"] = {"type": "sphere",
+                                    "center": _floats(scene.vertices[s.center - 1]),
+                                    "radius": float(s.radius), "bsdf": bsdfs[s.material]}
+    for mid, faces in faces_by_material(scene).items():
+        vertices, local_faces = compact(scene.vertices, faces)
+        name = f"mesh_material_{mid}"
+        result[name] = build_mesh(name, vertices, local_faces, bsdfs[mid])
+    return result
