@@ -64,6 +64,7 @@ class SceneResult:
     ceng2mi_s: float = None
     native_s: float = None
     native_run: native_runner.NativeRun = None
+    ceng2mi_timings: dict = None  # render_file's: parse, load, render, total
     ours: object = None  # ceng2mi's HxWx3 uint8 image
     theirs: object = None  # the native image, None when there is none
     report: dict = field(default_factory=dict)  # kind -> file name in the report folder
@@ -71,6 +72,7 @@ class SceneResult:
 
 def run(args):
     _check_usage(args)
+    models = parse_scenes(args.scenes)
     native = None if args.image else find_native(args.native)
     report_dir = Path(args.report) if args.report else None
     if report_dir:
@@ -81,7 +83,10 @@ def run(args):
         side = f"--image {args.image}" if args.image else str(native)
         print(f"[{index}/{len(args.scenes)}] {scene}: ceng2mi ({args.variant}) against {side}",
               file=sys.stderr, flush=True)
-        result = compare_scene(scene, args, native)
+        model = models.get(scene)
+        for warning in model.warnings if model else ():
+            print(f"{scene}: {warning}", file=sys.stderr)
+        result = compare_scene(scene, args, native, model)
         print_scene(result, args)
         if report_dir:
             write_report(report_dir, stems[index - 1], result, args, native)
@@ -111,19 +116,21 @@ def _check_usage(args):
             if Path(scene).suffix.lower() == ".xml":
                 raise UserError(f"{scene}: a native tracer reads the text format, not Mitsuba "
                                 f"XML; compare an exported scene with --image PPM")
-    _check_scenes(args.scenes)
 
 
-def _check_scenes(scenes):
-    """Refuse an invalid scene before anything runs (a native run may take 15 minutes)."""
+def parse_scenes(scenes):
+    """{scene: model} for the text scenes, refusing an invalid one before anything runs (a
+    native run may take 15 minutes)."""
     from .parser import parse_file
 
+    models = {}
     for scene in scenes:
         if Path(scene).suffix.lower() == ".xml":
             if not Path(scene).is_file():
                 raise UserError(f"{scene}: cannot read file: no such file")
         else:
-            parse_file(scene)  # raises SceneError: FILE:LINE: message, exit 2
+            models[scene] = parse_file(scene)  # raises SceneError: FILE:LINE: message, exit 2
+    return models
 
 
 def find_native(given):
@@ -149,9 +156,9 @@ def _executable(path):
     return os.access(path, os.X_OK)
 
 
-def compare_scene(scene, args, native):
+def compare_scene(scene, args, native, model=None):
     result = SceneResult(scene)
-    result.ours, result.ceng2mi_s = render_ceng2mi(scene, args)
+    result.ours, result.ceng2mi_s, result.ceng2mi_timings = render_ceng2mi(scene, args, model)
     ours = result.ours
     if args.image:
         theirs = _read_given_image(args.image)
@@ -181,15 +188,18 @@ def compare_scene(scene, args, native):
     return result
 
 
-def render_ceng2mi(scene, args):
-    """ceng2mi's 8-bit image of the scene (truncated as RULES.md says) and the wall time."""
+def render_ceng2mi(scene, args, model=None):
+    """ceng2mi's 8-bit image of the scene (truncated as RULES.md says), the wall time, and
+    render_file's own timings (parse, load, render)."""
     from .render import render_file
 
     start = time.perf_counter()
     rendered = render_file(scene, variant=args.variant, threads=args.threads,
-                           reflection_miss=args.reflection_miss)
+                           reflection_miss=args.reflection_miss, model=model)
     wall_s = time.perf_counter() - start
-    return to_8bit(rendered.image), wall_s
+    for warning in rendered.warnings:
+        print(warning, file=sys.stderr)
+    return to_8bit(rendered.image), wall_s, rendered.timings
 
 
 def _read_given_image(path):
@@ -219,13 +229,14 @@ def print_scene(result, args):
         print("\n".join(out), flush=True)
         return
     s = result.stats
-    out.append(f"  {s.width} x {s.height} = {s.pixels} pixels        pixels         %")
+    out[0] += f" ({s.width} x {s.height}, {s.pixels} pixels)"
+    out.append(f"  {'':<28}{'pixels':>10}  {'%':>8}")
     for label, count in (("identical", s.identical), ("off by 1", s.off_by_1),
                          ("off by more than 1", s.off_by_more)):
         out.append(f"  {label:<28}{count:>10}  {s.pct(count):>8.4f}")
     out.append(f"  {'max difference':<28}{s.max_diff:>10}")
     out.append(f"  {'PSNR':<28}{_fmt_psnr(s.psnr_db):>10} dB")
-    out.append(f"  {'mean absolute error':<28}{s.mae:>10.4f}")
+    out.append(f"  {'mean absolute error':<28}{s.mae:>10.4g}")
     native_label = "image" if args.image else "native"
     out.append(f"  {'wall time':<28}ceng2mi {_fmt_s(result.ceng2mi_s)}, "
                f"{native_label} {_fmt_s(result.native_s)}")
@@ -295,7 +306,8 @@ def write_report(folder, stem, result, args, native):
         "reason": result.reason,
         "tolerance_pct": {"off_by_more": args.tolerance, "off_by_1": args.tolerance_off_by_1},
         "ceng2mi": {"variant": args.variant, "reflection_miss": args.reflection_miss,
-                    "wall_s": result.ceng2mi_s, "size": list(ours.shape[1::-1])},
+                    "wall_s": result.ceng2mi_s, "timings_s": result.ceng2mi_timings,
+                    "size": list(ours.shape[1::-1])},
         "native": _native_json(result, args, native),
         "diff": result.stats.to_dict() if result.stats else None,
         "files": result.report,
