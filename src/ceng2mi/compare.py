@@ -18,9 +18,10 @@ from .errors import UserError
 from .imageio import read_ppm, to_8bit, write_ppm
 
 DEFAULT_TOLERANCE_PCT = 0.05
-# Rounding instead of truncating moves about half the channels of every lit pixel by one step,
-# while float32 against double precision moves only the few values that sit on an integer
-# (measured well under 1 % of the pixels, see tests/python/test_compare_variants.py).
+# Rounding instead of truncating moves about half the channels of every lit pixel up by one
+# step, while float32 (ceng2mi) against double precision (./Raytracer) moves only the few values
+# that sit on an integer: measured 0.0013 % of scenes/demo.txt's pixels off by 1, 0.007 % of
+# scenes/generated/mesh-100k.txt's, against 16.8 % for the rounding build on a small lit sphere.
 DEFAULT_OFF_BY_1_PCT = 1.0
 
 

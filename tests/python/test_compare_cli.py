@@ -180,3 +180,15 @@ def test_missing_default_tracer_says_to_run_make(tmp_path, repo_root, sphere):
     assert proc.stderr.strip() == (f"ceng2mi: no native tracer: {tmp_path}/Raytracer does not "
                                    f"exist; run `make` in {tmp_path} to build it, or name one "
                                    f"with --native PATH")
+
+
+def test_scenes_of_the_same_name_get_their_own_report_files(ceng2mi_cmd, raytracer, tmp_path):
+    for sub in ("a", "b"):
+        (tmp_path / sub).mkdir()
+        write_scene(tmp_path / sub, "input", LIT_SPHERE)
+    report = tmp_path / "report"
+    rc, out, err = compare(ceng2mi_cmd, tmp_path / "a" / "input.txt",
+                           tmp_path / "b" / "input.txt", "--report", report)
+    assert rc == 0, out + err
+    scenes = [json.loads((report / f"input-{i}.json").read_text())["scene"] for i in (1, 2)]
+    assert scenes == [str(tmp_path / "a" / "input.txt"), str(tmp_path / "b" / "input.txt")]
