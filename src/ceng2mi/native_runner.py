@@ -54,7 +54,8 @@ class NativeRun:
 def run_native(exe, scene, timeout_s=DEFAULT_TIMEOUT_S):
     """Run ``exe input.txt`` in a fresh temporary folder holding a copy of ``scene``."""
     exe = Path(exe).resolve()
-    with tempfile.TemporaryDirectory(prefix="ceng2mi-native-") as root:
+    with tempfile.TemporaryDirectory(prefix="ceng2mi-native-",
+                                     ignore_cleanup_errors=True) as root:
         # The logs live beside the run folder, not in it, so the folder holds only what the
         # tracer wrote (the one-PPM rule looks at everything in it).
         work = Path(root) / "run"
@@ -147,6 +148,9 @@ def _seconds(s):
 
 def _tail(path):
     """The last lines of a log, as text."""
-    data = path.read_bytes()[-TAIL_CHARS:]
+    with open(path, "rb") as f:
+        f.seek(0, os.SEEK_END)
+        f.seek(max(0, f.tell() - TAIL_CHARS))  # a chatty tracer may print megabytes
+        data = f.read()
     lines = data.decode("utf-8", errors="replace").splitlines()
     return "\n".join(lines[-TAIL_LINES:])

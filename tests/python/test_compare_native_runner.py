@@ -110,3 +110,21 @@ def test_real_raytracer(raytracer, scene):
     assert run.ok, run.failure + run.stderr_tail
     # 2x2, nothing in the scene, no #BackgroundColor: black (RULES.md default).
     assert np.array_equal(run.image, np.zeros((2, 2, 3), np.uint8))
+
+
+def test_stderr_tail_is_the_last_lines_of_a_chatty_tracer(tmp_path, scene):
+    exe = tmp_path / "chatty.sh"
+    exe.write_text("#!/bin/sh\nseq 1 200000 >&2\nexit 1\n")
+    exe.chmod(0o755)
+    run = run_native(exe, scene)
+    assert run.failure == "failed: exit status 1"
+    assert run.stderr_tail.splitlines() == [str(i) for i in range(199981, 200001)]
+
+
+def test_the_one_ppm_may_be_in_a_subfolder(tmp_path, scene):
+    exe = tmp_path / "subfolder.sh"
+    exe.write_text("#!/bin/sh\nmkdir out\nprintf 'P6\\n1 1\\n255\\n\\001\\002\\003' > out/Input.PPM\n")
+    exe.chmod(0o755)
+    run = run_native(exe, scene)
+    assert run.ok and run.output_name == "out/Input.PPM"
+    assert np.array_equal(run.image, [[[1, 2, 3]]])
