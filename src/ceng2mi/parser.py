@@ -52,11 +52,8 @@ DEFAULTS = {
 SINGLETONS = set(DEFAULTS) | {"#Camera"}
 
 # Bytes a bulk body may contain; anything else sends the body to the line-by-line reader.
+_TO_SPACE = bytes.maketrans(b"\t\r", b"  ")
 _BULK_ALLOWED = {NUM: b"0123456789+-.eE \t\r\n", INT: b"0123456789+- \t\r\n"}
-
-
-def _values_phrase(n):
-    return f"{n} value" if n == 1 else f"{n} values"
 
 
 class _Lines:
@@ -76,8 +73,6 @@ class _Lines:
         line = self.data[self.pos:end]
         self.pos = end + 1
         self.lineno += 1
-        if line.endswith(b"\r"):
-            line = line[:-1]
         return line
 
     def next_nonblank(self):
@@ -86,7 +81,8 @@ class _Lines:
             line = self._raw_line()
             if line is None:
                 return None
-            tokens = line.replace(b"\t", b" ").split(b" ")
+            # Tokens are separated by spaces, tabs and carriage returns (CRLF reads like LF).
+            tokens = line.translate(_TO_SPACE).split(b" ")
             tokens = [t.decode("utf-8", "replace") for t in tokens if t]
             if tokens:
                 return self.lineno, tokens
@@ -99,7 +95,7 @@ class _Lines:
 
     def body_extent(self):
         """Byte range from here to the next tag line (or the end of the file)."""
-        m = re.compile(rb"^[ \t]*#", re.M).search(self.data, self.pos)
+        m = re.compile(rb"^[ \t\r]*#", re.M).search(self.data, self.pos)
         return self.pos, (m.start() if m else len(self.data))
 
     def skip_to(self, end):
@@ -113,10 +109,7 @@ def _bulk_body(body, kind, count):
         return np.zeros((0, count), dtype=np.float64 if kind == NUM else np.int64)
     if body.translate(None, _BULK_ALLOWED[kind]):
         return None
-    if b"\r" in body:
-        body = body.replace(b"\r\n", b"\n")
-        if b"\r" in body:
-            return None
+    body = body.translate(_TO_SPACE)
     try:
         values = np.loadtxt(io.BytesIO(body), dtype=np.float64 if kind == NUM else np.int64,
                             ndmin=2, comments=None)
@@ -152,7 +145,7 @@ class _Parser:
     # -- values -------------------------------------------------------------------------------
     def convert(self, tag, field_name, kind, count, lineno, tokens):
         if len(tokens) != count:
-            self.error(lineno, f"{tag}: expected {_values_phrase(count)} for {field_name}, "
+            self.error(lineno, f"{tag}: expected {count} value(s) for {field_name}, "
                                f"found {len(tokens)}")
         values = []
         for tok in tokens:
@@ -194,11 +187,14 @@ class _Parser:
             if name == "gaze" and all(c == 0 for c in values):
                 self.error(lineno, "#Camera: gaze is zero")
             elif name == "up":
+                # As the native parser: u = normalize(cross(up, w)) must exist.
                 g = got["gaze"][0]
+                g_len = math.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
+                w = (-(g[0] / g_len), -(g[1] / g_len), -(g[2] / g_len))
                 u = values
-                cross = (u[1] * g[2] - u[2] * g[1], u[2] * g[0] - u[0] * g[2],
-                         u[0] * g[1] - u[1] * g[0])
-                if all(c == 0 for c in cross):
+                c = (u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2],
+                     u[0] * w[1] - u[1] * w[0])
+                if not math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]) > 0:
                     self.error(lineno, "#Camera: up is parallel to gaze")
             elif name == "near plane":
                 left, right, bottom, top = values

@@ -7,6 +7,11 @@
   vertices those faces use, vertices in file order within each face (the normal's orientation);
 - the camera: ``ceng2mi_camera``; the rendering rules: ``ceng2mi_whitted``.
 
+Coordinates are shifted (in double precision, before Mitsuba rounds them to float32) so that
+the camera sits at the origin: the image does not change, but float32 keeps its precision where
+the rays start, so that large coordinates and small shadow epsilons agree with the native
+(double precision) tracer. ``scene_dict(..., recenter=False)`` keeps the file's coordinates.
+
 Needs a Mitsuba variant set and ``ceng2mi_plugins`` registered (``render.py`` does both).
 Keys (stable, for export and tests): ``camera``, ``integrator``, ``material_<id>``,
 ``sphere_<id>``, ``mesh_material_<id>``.
@@ -28,16 +33,17 @@ def material_dict(m):
             "mirror": _floats(m.mirror)}
 
 
-def camera_dict(c):
+def camera_dict(c, shift=(0.0, 0.0, 0.0)):
     left, right, bottom, top = c.near_plane
-    return {"type": "ceng2mi_camera", "position": _floats(c.position), "gaze": _floats(c.gaze),
+    position = [p - o for p, o in zip(_floats(c.position), shift)]
+    return {"type": "ceng2mi_camera", "position": position, "gaze": _floats(c.gaze),
             "up": _floats(c.up), "left": float(left), "right": float(right),
             "bottom": float(bottom), "top": float(top), "near_distance": float(c.near_distance),
             "film": {"type": "hdrfilm", "width": int(c.width), "height": int(c.height),
                      "pixel_format": "rgb", "rfilter": {"type": "box"}}}
 
 
-def integrator_dict(scene, reflection_miss="background"):
+def integrator_dict(scene, reflection_miss="background", shift=(0.0, 0.0, 0.0)):
     from ceng2mi_plugins.integrator import format_light_table
 
     if reflection_miss not in REFLECTION_MISS:
@@ -45,7 +51,8 @@ def integrator_dict(scene, reflection_miss="background"):
     return {"type": "ceng2mi_whitted", "max_depth": int(scene.max_depth),
             "shadow_epsilon": float(scene.shadow_epsilon), "ambient": _floats(scene.ambient),
             "background": _floats(scene.background), "reflection_miss": reflection_miss,
-            "lights": format_light_table([(l.position, l.intensity) for l in scene.lights])}
+            "lights": format_light_table([([p - o for p, o in zip(l.position, shift)], l.intensity)
+                                            for l in scene.lights])}
 
 
 def faces_by_material(scene):
@@ -90,25 +97,27 @@ def build_mesh(name, vertices, faces, bsdf):
     return mesh
 
 
-def scene_dict(scene, reflection_miss="background"):
+def scene_dict(scene, reflection_miss="background", recenter=True):
     """The Mitsuba scene dict (materials and meshes already as Mitsuba objects)."""
     import mitsuba as mi
 
     import ceng2mi_plugins  # noqa: F401  (registers the plugins for the current variant)
 
     ceng2mi_plugins.register()
-    result = {"type": "scene", "camera": camera_dict(scene.camera),
-              "integrator": integrator_dict(scene, reflection_miss)}
+    shift = _floats(scene.camera.position) if recenter else [0.0, 0.0, 0.0]
+    vertices = np.asarray(scene.vertices, dtype=np.float64) - np.asarray(shift)
+    result = {"type": "scene", "camera": camera_dict(scene.camera, shift),
+              "integrator": integrator_dict(scene, reflection_miss, shift)}
     bsdfs = {}
     for mid in used_material_ids(scene):
         bsdfs[mid] = mi.load_dict(material_dict(scene.materials[mid]))
         result[f"material_{mid}"] = bsdfs[mid]
     for s in scene.spheres:
         result[f"sphere_{s.id}"] = {"type": "sphere",
-                                    "center": _floats(scene.vertices[s.center - 1]),
+                                    "center": _floats(vertices[s.center - 1]),
                                     "radius": float(s.radius), "bsdf": bsdfs[s.material]}
     for mid, faces in faces_by_material(scene).items():
-        vertices, local_faces = compact(scene.vertices, faces)
+        used, local_faces = compact(vertices, faces)
         name = f"mesh_material_{mid}"
-        result[name] = build_mesh(name, vertices, local_faces, bsdfs[mid])
+        result[name] = build_mesh(name, used, local_faces, bsdfs[mid])
     return result
