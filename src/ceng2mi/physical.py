@@ -1,0 +1,262 @@
+"""The homework scene as a Mitsuba scene dict of stock plugins only (the ``--physical`` export).
+
+Every choice is an approximation of RULES.md by a physically based renderer; docs/export.md
+states each one and the table of how far the result is from the exact render. Radiance is in
+units of 1/255 of the homework scale: a film value v is the homework colour v*255.
+
+``physical_dict(scene)`` returns ``(scene_dict, warnings, mesh_children)``; the dict holds one
+in-memory ``mi.Mesh`` per material, which ``xml_writer.write_scene`` writes as PLY, giving each
+the BSDF reference and ambient emitter ``mesh_children(mesh, key)`` names.
+"""
+
+import math
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+SCALE = 255.0  # homework colours are 0..255, Mitsuba film values 0..1
+DEFAULT_SPP = 16
+# Point lights x k, diffuse and glossy reflectances / k: direct light stays as it is, light that
+# reaches a surface after a diffuse or glossy bounce (which the homework does not have) is k
+# times weaker. 1 gives the plausible physical scene; see docs/export.md for the comparison.
+DEFAULT_LIGHT_FACTOR = 1000.0
+
+
+def material_key(material_id):
+    return f"material_{material_id}"
+
+
+def _rgb(values):
+    return {"type": "rgb", "value": [float(v) for v in values]}
+
+
+def _blinn_phong_alpha(phong):
+    """Beckmann roughness with the same highlight width as cos^n (Walter et al. 2007)."""
+    return math.sqrt(2.0 / (max(phong, 0.0) + 2.0))
+
+
+def _glossy_weight(material):
+    """Reflectance of the microfacet lobe whose peak radiance matches ks*(n.h)^n under point light.
+
+    A Beckmann lobe with specular_reflectance s and alpha^2 = 2/(n+2) gives, for intensity pi*I,
+    a peak radiance I/d^2 * s*(n+2)/(8 cos(theta_o)); s = 8 ks/(n+2) matches ks at normal view.
+    """
+    return [8.0 * k / (max(material.phong, 0.0) + 2.0) for k in material.specular]
+
+
+def light_exchange_factor(scene, requested=None):
+    """The factor k: at least the smallest k such that every material's diffuse/k + glossy/k +
+    mirror fits one blendbsdf, and at least ``requested`` (default DEFAULT_LIGHT_FACTOR).
+
+    Mitsuba RGB reflectances must lie in [0, 1] and blendbsdf mixes (weights sum to 1), so the
+    sum of a material's components must not exceed 1. Dividing diffuse and glossy reflectances by
+    k and multiplying point-light intensities by k leaves all direct lighting unchanged.
+    """
+    k = 1.0
+    for m in scene.materials.values():
+        mirror = max(m.mirror)
+        rest = max(m.diffuse) + max(_glossy_weight(m))
+        if rest > 0 and mirror < 1.0:
+            k = max(k, rest / (1.0 - mirror))
+    return max(k, DEFAULT_LIGHT_FACTOR if requested is None else requested)
+
+
+def material_bsdf(material, k):
+    """twosided(blend of diffuse, Beckmann roughconductor, smooth conductor), component sum <= 1."""
+    parts = []  # (max channel, rgb, kind)
+    kd = [c / k for c in material.diffuse]
+    ks = [c / k for c in _glossy_weight(material)]
+    km = list(material.mirror)
+    for rgb, kind in ((kd, "diffuse"), (ks, "glossy"), (km, "mirror")):
+        if max(rgb) > 0:
+            parts.append([max(rgb), rgb, kind])
+    clipped = False
+    total = sum(p[0] for p in parts)
+    if total > 1.0:  # only a mirror reflectance near 1 with other components gets here
+        clipped = True
+        for p in parts:
+            p[1] = [c / total for c in p[1]]
+            p[0] /= total
+        total = 1.0
+    if not parts:
+        return {"type": "diffuse", "reflectance": _rgb((0, 0, 0))}, clipped
+
+    def leaf(weight, rgb, kind):
+        # Each component scaled by 1/weight so that the blend's sum reproduces it exactly.
+        value = _rgb([c / weight for c in rgb])
+        if kind == "diffuse":
+            return {"type": "diffuse", "reflectance": value}
+        if kind == "glossy":
+            return {"type": "roughconductor", "material": "none", "distribution": "beckmann",
+                    "alpha": _blinn_phong_alpha(material.phong), "specular_reflectance": value}
+        return {"type": "conductor", "material": "none", "specular_reflectance": value}
+
+    # Weights proportional to each component's largest channel (importance sampling follows
+    # the weights), normalised to 1; each leaf's largest channel is then `total` <= 1.
+    weights = [p[0] / total for p in parts]
+    leaves = [leaf(w, p[1], p[2]) for w, p in zip(weights, parts)]
+    # Nest: blend(w0 | rest) where rest = blend(w1 | w2); blendbsdf's weight selects the second.
+    bsdf = leaves[-1]
+    remaining = weights[-1]
+    for w, node in zip(reversed(weights[:-1]), reversed(leaves[:-1])):
+        bsdf = {"type": "blendbsdf", "weight": remaining / (remaining + w), "a": node, "b": bsdf}
+        remaining += w
+    return {"type": "twosided", "bsdf": bsdf}, clipped
+
+
+def _mesh(name, vertices, faces):
+    """An in-memory mi.Mesh of the faces (0-based indices), holding only the vertices it uses."""
+    used, inverse = np.unique(faces.ravel(), return_inverse=True)
+    v = np.ascontiguousarray(vertices[used], dtype=np.float32)
+    f = inverse.reshape(-1, 3).astype(np.uint32)
+    mesh = mi.Mesh(name, len(v), len(f))
+    params = mi.traverse(mesh)
+    params["vertex_positions"] = dr.ravel(mi.Point3f(v.T))
+    params["faces"] = dr.ravel(mi.Vector3u(f.T))
+    params.update()
+    return mesh
+
+
+def faces_by_material(scene):
+    """{material id: (F, 3) 0-based faces}: #Triangle faces then #Mesh faces, file order."""
+    groups = {}
+    for t in scene.triangles:
+        groups.setdefault(t.material, []).append(np.asarray([t.vertices], dtype=np.int64) - 1)
+    for m in scene.meshes:
+        if len(m.faces):
+            groups.setdefault(m.material, []).append(np.asarray(m.faces, dtype=np.int64) - 1)
+    return {mid: np.concatenate(parts) for mid, parts in groups.items()}
+
+
+def _scene_bounds(scene):
+    points = [np.asarray(scene.vertices, dtype=np.float64).reshape(-1, 3)]
+    for s in scene.spheres:
+        c = np.asarray(scene.vertices[s.center - 1], dtype=np.float64)
+        points.append(np.array([c - s.radius, c + s.radius]))
+    pts = np.concatenate(points) if points else np.zeros((0, 3))
+    if len(pts) == 0:
+        return None
+    return pts.min(axis=0), pts.max(axis=0)
+
+
+def sensor_dict(scene, spp, warnings):
+    cam = scene.camera
+    l, r, b, t = (float(x) for x in cam.near_plane)
+    d = float(cam.near_distance)
+    width, height = int(cam.width), int(cam.height)
+    pixel_w, pixel_h = (r - l) / width, (t - b) / height
+    if not math.isclose(pixel_w, pixel_h, rel_tol=1e-9):
+        # perspective has square pixels: keep the field of view and the width, fit the height.
+        fitted = max(1, round(width * (t - b) / (r - l)))
+        warnings.append(
+            f"non-square pixels ({pixel_w:g} x {pixel_h:g} on the near plane) cannot be "
+            f"expressed: the film is {width} x {fitted} instead of {width} x {height}, "
+            f"same field of view")
+        height = fitted
+    e = np.asarray(cam.position, dtype=np.float64)
+    bounds = _scene_bounds(scene)
+    far = 1e4
+    if bounds is not None:
+        lo, hi = bounds
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                            for z in (lo[2], hi[2])])
+        far = max(far, 2.0 * float(np.max(np.linalg.norm(corners - e, axis=1))) + 1.0)
+    to_world = mi.ScalarTransform4d().look_at(
+        [float(x) for x in e], [float(x) for x in e + np.asarray(cam.gaze, dtype=np.float64)],
+        [float(x) for x in cam.up])
+    return {
+        "type": "perspective",
+        "fov_axis": "x",
+        "fov": math.degrees(2.0 * math.atan((r - l) / (2.0 * d))),
+        # The near plane's centre ((l+r)/2, (b+t)/2) in film widths/heights (Mitsuba's film y
+        # points down).
+        "principal_point_offset_x": (l + r) / 2.0 / (r - l) + 0.0,  # + 0.0: no "-0"
+        "principal_point_offset_y": -(b + t) / 2.0 / (t - b) + 0.0,
+        "near_clip": far * 1e-7,
+        "far_clip": far,
+        "to_world": to_world,
+        "film": {"type": "hdrfilm", "width": width, "height": height, "pixel_format": "rgb",
+                 "component_format": "float32", "rfilter": {"type": "box"}},
+        "sampler": {"type": "independent", "sample_count": int(spp)},
+    }
+
+
+def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
+    """(Mitsuba scene dict of stock plugins, one-line warnings, mesh_children) for a scene."""
+    warnings = []
+    k = light_exchange_factor(scene, light_factor)
+    if light_factor is not None and k > light_factor:
+        warnings.append(f"light factor {light_factor:g} is too small for these materials, "
+                        f"using {k:.6g}")
+    mirrors = any(m.mirrors for m in scene.materials.values())
+    depth = int(scene.max_depth) if mirrors else 0
+    # path: max_depth 1 = emitters seen directly, 2 = + direct lighting, each mirror bounce +1.
+    max_depth = depth + 2
+    d = {"type": "scene",
+         "integrator": {"type": "path", "max_depth": max_depth,
+                        # no Russian roulette: the homework never terminates paths at random
+                        "rr_depth": max_depth + 1},
+         "sensor": sensor_dict(scene, spp, warnings)}
+    if depth > 0:
+        warnings.append(f"the path tracer follows {depth} bounce(s) for the mirrors, so it also "
+                        "adds diffuse interreflection the homework does not have")
+
+    for mid, m in scene.materials.items():
+        bsdf, clipped = material_bsdf(m, k)
+        if clipped:
+            warnings.append(f"material {mid}: mirror {max(m.mirror):g} plus diffuse/specular "
+                            "exceed a reflectance of 1; all its components are scaled down")
+        d[material_key(mid)] = bsdf  # the key is the id the shapes refer to
+
+    ambient = [float(a) for a in scene.ambient]
+    has_points = bool(scene.lights)
+
+    def ambient_emitter(material):
+        radiance = [ka * ia / SCALE for ka, ia in zip(material.ambient, ambient)]
+        if max(radiance) <= 0:
+            return None
+        # Never picked by next-event estimation (weight 0) while point lights exist: the
+        # ambient term is what a camera or mirror ray sees on the surface itself.
+        return {"type": "area", "radiance": _rgb(radiance),
+                "sampling_weight": 0.0 if has_points else 1.0}
+
+    self_meshes = {}
+    for mid, faces in faces_by_material(scene).items():
+        key = f"mesh_{material_key(mid)}"
+        mesh = _mesh(key, np.asarray(scene.vertices, dtype=np.float64), faces)
+        d[key] = mesh
+        self_meshes[key] = mid
+    for s in scene.spheres:
+        c = scene.vertices[s.center - 1]
+        node = {"type": "sphere", "center": [float(x) for x in c], "radius": float(s.radius),
+                "bsdf": {"type": "ref", "id": material_key(s.material)}}
+        emitter = ambient_emitter(scene.materials[s.material])
+        if emitter:
+            node["emitter"] = emitter
+        d[f"sphere_{s.id}"] = node
+
+    for light in scene.lights:
+        d[f"light_{light.id}"] = {
+            "type": "point", "position": [float(x) for x in light.position],
+            # E = I_mitsuba/d^2 and a diffuse surface returns rho/pi * E, so pi*I/255 gives kd*I/d^2
+            "intensity": _rgb([math.pi * k * i / SCALE for i in light.intensity]),
+            # next-event estimation picks one light per sample: by power, to lower the noise
+            "sampling_weight": max(sum(float(i) for i in light.intensity), 1e-6)}
+
+    background = [float(c) / SCALE for c in scene.background]
+    if max(background) > 0:
+        d["background"] = {"type": "constant", "radiance": _rgb(background),
+                           "sampling_weight": 0.0 if has_points else 1.0}
+        warnings.append("the background colour is a constant environment light: it also lights "
+                        "the scene")
+
+    def mesh_children(mesh, key):
+        mid = self_meshes[key]
+        children = {"bsdf": {"type": "ref", "id": material_key(mid)}}
+        emitter = ambient_emitter(scene.materials[mid])
+        if emitter:
+            children["emitter"] = emitter
+        return children
+
+    return d, warnings, mesh_children
