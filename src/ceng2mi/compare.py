@@ -312,7 +312,9 @@ def write_report(folder, stem, result, args, native):
         "native": _native_json(result, args, native),
         "diff": result.stats.to_dict() if result.stats else None,
         "files": result.report,
-        "side_by_side": "left: ceng2mi, right: native",
+        "notes": {"side_by_side": "left: ceng2mi, right: native",
+                  "diff": "per pixel the largest channel difference, 0..255; mean_signed is "
+                          "the mean of native - ceng2mi over all channels (> 0: native brighter)"},
     }
     _write_json(folder / f"{stem}.json", data)
 
