@@ -54,6 +54,10 @@ def add_arguments(p):
                    help="--scaling: the largest triangle count (default 2e6)")
     p.add_argument("--max-pixels", type=float, default=1024 * 1024,
                    help="--scaling: the largest pixel count (default 1024x1024)")
+    p.add_argument("--sweeps", default=None,
+                   help="--stability: comma-separated subset of the sweeps (default: all of "
+                        "scale, distance, epsilon, depth, grazing, tiny-triangles, "
+                        "huge-triangles)")
     p.add_argument("--quick", action="store_true",
                    help="fewer sweep points (what the tests run)")
 

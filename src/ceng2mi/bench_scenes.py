@@ -73,16 +73,23 @@ class SceneText:
         ia, ib, ic, id_ = (self.add_vertex(p) for p in (a, b, c, d))
         self.meshes.append((material, [(ia, ib, ic), (ia, ic, id_)]))
 
-    def transform(self, scale=1.0, offset=(0.0, 0.0, 0.0), scale_epsilon=True):
-        """The same scene with every point mapped to ``scale * p + offset``. Lengths (near
+    def transform(self, scale=1.0, offset=(0.0, 0.0, 0.0), scale_epsilon=True, rotation=None):
+        """The same scene with every point mapped to ``scale * R p + offset`` (``rotation`` R a
+        3x3 row-major matrix, default none) and the gaze and up vectors rotated. Lengths (near
         plane, near distance, radii, and the epsilon when ``scale_epsilon``) scale, light
         intensities scale by scale^2 so that I/d^2 stays the same: in exact arithmetic the image
         does not change, so every pixel that does is a rounding error."""
+        rot = rotation or ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+        def turn(v):
+            return tuple(sum(r * c for r, c in zip(row, v)) for row in rot)
+
         def move(p):
-            return tuple(scale * c + o for c, o in zip(p, offset))
+            return tuple(scale * c + o for c, o in zip(turn(p), offset))
 
         out = SceneText(**{k: getattr(self, k) for k in (
-            "width", "height", "background", "depth", "gaze", "up", "ambient_light")})
+            "width", "height", "background", "depth", "ambient_light")})
+        out.gaze, out.up = turn(self.gaze), turn(self.up)
         out.epsilon = self.epsilon * scale if scale_epsilon else self.epsilon
         out.eye = move(self.eye)
         out.near_plane = tuple(scale * x for x in self.near_plane)
@@ -121,9 +128,29 @@ class SceneText:
         return "\n".join(out) + "\n"
 
 
-def base_scene(size=128):
+def rotation(ax, ay, az):
+    """The rotation about x, then y, then z by the given angles (radians), row-major."""
+    cx, sx, cy, sy, cz, sz = (math.cos(ax), math.sin(ax), math.cos(ay), math.sin(ay),
+                              math.cos(az), math.sin(az))
+    rx = ((1, 0, 0), (0, cx, -sx), (0, sx, cx))
+    ry = ((cy, 0, sy), (0, 1, 0), (-sy, 0, cy))
+    rz = ((cz, -sz, 0), (sz, cz, 0), (0, 0, 1))
+
+    def mul(a, b):
+        return tuple(tuple(sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3))
+                     for i in range(3))
+
+    return mul(rz, mul(ry, rx))
+
+
+# An arbitrary turn for the sweep scenes: an axis-aligned floor (y exactly 0 at every vertex)
+# makes the intersection arithmetic exact and would hide the rounding the sweeps look for.
+TILT = rotation(0.31, 0.53, 0.17)
+
+
+def base_scene(size=128, tilted=True):
     """Ground plane, a diffuse and a mirror sphere, a triangle, two lights: every coordinate
-    within about 5 of the origin."""
+    within about 5 of the origin; turned by ``TILT`` unless ``tilted`` is false."""
     s = SceneText(width=size, height=size, depth=2, epsilon=1e-3,
                   eye=(0.0, 1.5, 5.0), gaze=(0.0, -0.25, -1.0), up=(0.0, 1.0, 0.0),
                   near_plane=(-0.5, 0.5, -0.5, 0.5), near_distance=1.0)
@@ -140,7 +167,7 @@ def base_scene(size=128):
     s.add_sphere(red, (-0.9, 0.6, 0.0), 0.6)
     s.add_sphere(mirror, (0.8, 0.7, -0.6), 0.7)
     s.add_triangle(blue, (-0.2, 0.0, 1.2), (0.8, 0.0, 1.4), (0.3, 1.0, 1.0))
-    return s
+    return s.transform(rotation=TILT) if tilted else s
 
 
 # ---- the sweeps: each is a list of (swept value, scene text) --------------------------------
@@ -179,7 +206,7 @@ def mirror_box(size=128, depth=0):
                   ambient_light=(30.0, 30.0, 30.0))
     mirror = s.add_material(Material(ambient=(0.0, 0.0, 0.0), diffuse=(0.02, 0.02, 0.02),
                                      specular=(0.2, 0.2, 0.2), phong=100.0,
-                                     mirror=(0.92, 0.92, 0.92)))
+                                     mirror=(1.0, 1.0, 1.0)))
     colours = [(0.9, 0.2, 0.2), (0.2, 0.9, 0.2), (0.2, 0.3, 0.9), (0.9, 0.9, 0.2),
                (0.9, 0.5, 0.1), (0.6, 0.2, 0.8)]
     walls = [s.add_material(Material(ambient=c, diffuse=c, specular=(0.0, 0.0, 0.0)))
@@ -237,12 +264,18 @@ def sweep_grazing(values, size=128):
     return [(v, checker_floor(size, v).text()) for v in values]
 
 
-def sweep_tiny_triangles(values, size=128):
-    """The base scene shrunk to size h (epsilon shrunk with it) and placed at (1, 1, 1): its
-    triangles are h wide with coordinates near 1, so float32 can only place their vertices
-    to about 1e-7 / h of their size."""
+def sweep_tiny_triangles(values, size=128, epsilon=None):
+    """The base scene shrunk to size h and placed at (1, 1, 1): its triangles are h wide with
+    coordinates near 1, so float32 can only place their vertices to about 1e-7 / h of their
+    size. The epsilon shrinks with the scene (1e-3 h) unless ``epsilon`` fixes it."""
     base = base_scene(size)
-    return [(v, base.transform(scale=v, offset=(1.0, 1.0, 1.0)).text()) for v in values]
+    out = []
+    for v in values:
+        s = base.transform(scale=v, offset=(1.0, 1.0, 1.0))
+        if epsilon is not None:
+            s.epsilon = epsilon
+        out.append((v, s.text()))
+    return out
 
 
 def sweep_huge_triangles(values, size=128):
@@ -250,12 +283,12 @@ def sweep_huge_triangles(values, size=128):
     hit points on it are computed from vertices of magnitude H."""
     out = []
     for h in values:
-        s = base_scene(size)
+        s = base_scene(size, tilted=False)
         ground = s.meshes[0][1]
         for idx in {i for face in ground for i in face}:
             x, y, z = s.vertices[idx - 1]
             s.vertices[idx - 1] = (math.copysign(h, x), y, math.copysign(h, z))
-        out.append((h, s.text()))
+        out.append((h, s.transform(rotation=TILT).text()))
     return out
 
 

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 from . import bench_scenes as gen
+from .errors import UserError
 
 PASS_PCT = 0.01  # % of pixels allowed off by more than 1 (issue 3's agreement criterion)
 
@@ -27,7 +28,7 @@ def sweeps(size, quick=False):
     def pick(values):
         return values if not quick else [values[0], values[len(values) // 2], values[-1]]
 
-    eps = pick(gen.decades(-8, -1, 2))
+    eps = pick(gen.decades(-8, -1, 4))
     return [
         ("scale", "scene scale S (epsilon scaled with it)", True, "high",
          [("", gen.sweep_scale(pick(gen.decades(0, 6)), size))]),
@@ -35,14 +36,16 @@ def sweeps(size, quick=False):
          "high", [("", gen.sweep_distance(pick(gen.decades(0, 6, 2)), size))]),
         ("epsilon", "#ShadowRayEpsilon (scene at (D, D, D))", True, "low",
          [(f"D={d:g}", gen.sweep_epsilon(eps, d, size)) for d in
-          ((1.0, 1e4) if quick else (1.0, 1e2, 1e4))]),
+          ((1.0, 1e4) if quick else (1.0, 1e2, 1e3, 1e4))]),
         ("depth", "#MaxRecursionDepth (four mirror spheres)", False, "high",
          [("", gen.sweep_depth(pick([0, 1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 50]), size))]),
         ("grazing", "view angle above the floor (degrees)", True, "low",
          [("", gen.sweep_grazing(pick([45.0, 20.0, 10.0, 5.0, 2.0, 1.0, 0.5, 0.2, 0.1, 0.05,
-                                       0.02, 0.01]), size))]),
-        ("tiny-triangles", "scene size h at (1, 1, 1) (triangles ~h wide, epsilon 1e-3 h)",
-         True, "low", [("", gen.sweep_tiny_triangles(pick(gen.decades(-7, 0, 2)), size))]),
+                                       0.02, 0.01, 0.005, 0.002, 0.001]), size))]),
+        ("tiny-triangles", "scene size h at (1, 1, 1) (triangles about h wide)", True, "low",
+         [("epsilon 1e-3 h", gen.sweep_tiny_triangles(pick(gen.decades(-7, 0, 2)), size)),
+          ("epsilon 1e-4", gen.sweep_tiny_triangles(pick(gen.decades(-7, 0, 2)), size,
+                                                    epsilon=1e-4))]),
         ("huge-triangles", "ground triangles reaching +-H (epsilon 1e-3)", True, "high",
          [("", gen.sweep_huge_triangles(pick(gen.decades(1, 7, 2)), size))]),
     ]
@@ -62,18 +65,16 @@ def safe_limit(points, breaks):
 
 
 def _stability_methods(args):
+    """The float32 methods by default (the native tracer is the reference); --methods picks."""
     from .bench import select_methods
 
+    saved = args.methods
     if args.methods is None:
-        args_methods = "llvm-warm,scalar"
-    else:
-        args_methods = args.methods
-    saved, args.methods = args.methods, args_methods
+        args.methods = "llvm-warm,scalar"
     try:
-        methods = [m for m in select_methods(args) if m.name != "native"]
+        return select_methods(args)
     finally:
         args.methods = saved
-    return methods
 
 
 def run_stability(args):
@@ -84,8 +85,6 @@ def run_stability(args):
     out = args.output
     reference = Native(args.raytracer, args.threads)
     if reference.missing():
-        from .errors import UserError
-
         raise UserError(f"bench: the reference is the native tracer: {reference.missing()}")
     methods = [m for m in _stability_methods(args) if not m.missing()]
     for m in _stability_methods(args):
@@ -94,6 +93,14 @@ def run_stability(args):
     rows, summary = [], {}
     start = time.perf_counter()
     all_sweeps = sweeps(args.size, args.quick)
+    if getattr(args, "sweeps", None):
+        wanted = [w.strip() for w in args.sweeps.split(",") if w.strip()]
+        known = [s[0] for s in all_sweeps]
+        for w in wanted:
+            if w not in known:
+                raise UserError(f"--sweeps: unknown sweep '{w}' (choose from "
+                                f"{', '.join(known)})")
+        all_sweeps = [s for s in all_sweeps if s[0] in wanted]
     with tempfile.TemporaryDirectory(prefix="ceng2mi-stability-") as tmp:
         for k, (name, xlabel, log_x, breaks, series) in enumerate(all_sweeps, 1):
             t0 = time.perf_counter()

@@ -30,35 +30,21 @@ def kernel_times():
     return exec_ms / 1000.0, compile_ms / 1000.0
 
 
-def _timing(timings, *names):
-    """The first of ``names`` that ``timings`` (a dict or an object) has, in seconds."""
-    for name in names:
-        value = timings.get(name) if isinstance(timings, dict) else getattr(timings, name, None)
-        if value is not None:
-            return float(value)
-    return None
-
-
 def render_ceng2mi(scene, args):
-    """ceng2mi's own render path, exactly what ``ceng2mi render`` runs."""
+    """ceng2mi's own render path, exactly what ``ceng2mi render`` runs. On the JIT variants the
+    kernel and compile times come from Dr.Jit's kernel history (execution, and codegen +
+    backend compilation, summed over the kernels); on scalar_rgb the render phase is all
+    kernel."""
     from ceng2mi.render import render_file
 
-    kwargs = {"variant": args.variant}
-    if args.threads:
-        kwargs["threads"] = args.threads
-    result = render_file(scene, **kwargs)
-    if isinstance(result, tuple):
-        image, timings = result[0], result[1]
-    else:
-        image, timings = result.image, getattr(result, "timings", {})
-    timings = timings or {}
-    kernel = _timing(timings, "kernel_s", "render_s", "kernel", "render")
-    compile_ = _timing(timings, "compile_s", "compile", "jit_s")
-    if args.variant != "scalar_rgb" and (kernel is None or compile_ is None):
-        k_exec, k_compile = kernel_times()
-        kernel = k_exec if kernel is None else kernel
-        compile_ = k_compile if compile_ is None else compile_
-    return np.asarray(image, dtype=np.float32), kernel, compile_
+    result = render_file(scene, variant=args.variant, threads=args.threads)
+    render_s = (result.timings or {}).get("render")
+    kernel = compile_ = None
+    if args.variant != "scalar_rgb":
+        kernel, compile_ = kernel_times()
+    if not kernel:
+        kernel = render_s
+    return np.asarray(result.image, dtype=np.float32), kernel, compile_
 
 
 def render_mitsuba(scene, args):
@@ -107,7 +93,7 @@ def main(argv=None):
                 dr.kernel_history()
             image, kernel, compile_ = render(scene, args)
             line["wall_s"] = time.perf_counter() - start
-            path = args.out / f"image-{i}.npy"
+            path = args.out.resolve() / f"image-{i}.npy"
             np.save(path, image)
             line.update(image=str(path), kernel_s=kernel, compile_s=compile_)
         except Exception as e:  # reported per scene; the parent decides what it means
