@@ -113,3 +113,11 @@ def _read_png(path):
     import matplotlib.image
 
     return matplotlib.image.imread(path)
+
+
+def test_rounding_passes_when_off_by_1_is_tolerated(ceng2mi_cmd, broken_variants, scenes):
+    # Rounding only ever moves a channel by one step: the off-by-more-than-1 rule alone
+    # cannot see it, which is why the off-by-1 tolerance exists.
+    rc, out, err = compare(ceng2mi_cmd, scenes["rounding"], "--native",
+                           broken_variants["rounding"], "--tolerance-off-by-1", "100")
+    assert rc == 0, out + err
