@@ -75,6 +75,7 @@ def run(args):
     _check_usage(args)
     models = parse_scenes(args.scenes)
     native = None if args.image else find_native(args.native)
+    given = _read_given_image(args.image) if args.image else None  # before a render is wasted
     report_dir = Path(args.report) if args.report else None
     if report_dir:
         _make_report_dir(report_dir)
@@ -87,7 +88,7 @@ def run(args):
         model = models.get(scene)
         for warning in model.warnings if model else ():
             print(f"{scene}: {warning}", file=sys.stderr)
-        result = compare_scene(scene, args, native, model)
+        result = compare_scene(scene, args, native, model, given)
         print_scene(result, args)
         if report_dir:
             write_report(report_dir, stems[index - 1], result, args, native)
@@ -157,12 +158,12 @@ def _executable(path):
     return os.access(path, os.X_OK)
 
 
-def compare_scene(scene, args, native, model=None):
+def compare_scene(scene, args, native, model=None, given=None):
     result = SceneResult(scene)
     result.ours, result.ceng2mi_s, result.ceng2mi_timings = render_ceng2mi(scene, args, model)
     ours = result.ours
-    if args.image:
-        theirs = _read_given_image(args.image)
+    if given is not None:
+        theirs = given
     else:
         run_ = native_runner.run_native(native, scene, timeout_s=args.timeout)
         result.native_run, result.native_s = run_, run_.wall_s

@@ -192,3 +192,12 @@ def test_scenes_of_the_same_name_get_their_own_report_files(ceng2mi_cmd, raytrac
     assert rc == 0, out + err
     scenes = [json.loads((report / f"input-{i}.json").read_text())["scene"] for i in (1, 2)]
     assert scenes == [str(tmp_path / "a" / "input.txt"), str(tmp_path / "b" / "input.txt")]
+
+
+def test_given_image_that_is_not_a_ppm_exits_2(ceng2mi_cmd, tmp_path, sphere):
+    image = tmp_path / "notes.ppm"
+    image.write_text("P5\n1 1\n255\n")  # a greyscale PGM, not a colour PPM
+    rc, out, err = compare(ceng2mi_cmd, sphere, "--image", image)
+    assert rc == 2
+    assert err.strip().splitlines()[-1] == (f"ceng2mi: {image}: not a readable PPM: not a "
+                                            f"P3/P6 PPM (magic b'P5')")
