@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <thread>
+
+#include <smmintrin.h>  // SSE4.1 (x86-64-v2)
 
 namespace {
 
@@ -10,101 +13,108 @@ constexpr int kBins = 16;
 constexpr int kMaxLeaf = 8;
 constexpr int kMaxDepth = 60;  // traversal stacks hold 2 entries per level
 constexpr double kTraversalCost = 1.0;  // relative to one primitive test
+constexpr int kParallelDepth = 3;       // the top levels build their halves on 2 threads: 8 tasks
+constexpr uint32_t kParallelMin = 50000;
 
+// Build-time boxes are SSE registers (lanes x, y, z, and an ignored 4th lane).
 struct Box {
-    float lo[3], hi[3];
-    void reset() {
-        for (int k = 0; k < 3; k++) lo[k] = std::numeric_limits<float>::infinity(), hi[k] = -lo[k];
+    __m128 lo, hi;
+    static Box empty() {
+        return {_mm_set1_ps(std::numeric_limits<float>::infinity()), _mm_set1_ps(-std::numeric_limits<float>::infinity())};
     }
-    void grow(const Box& b) {
-        for (int k = 0; k < 3; k++) lo[k] = std::min(lo[k], b.lo[k]), hi[k] = std::max(hi[k], b.hi[k]);
-    }
+    void grow(__m128 l, __m128 h) { lo = _mm_min_ps(lo, l), hi = _mm_max_ps(hi, h); }
+    void grow(const Box& b) { grow(b.lo, b.hi); }
+    float axis_lo(int k) const { alignas(16) float f[4]; _mm_store_ps(f, lo); return f[k]; }
+    float axis_hi(int k) const { alignas(16) float f[4]; _mm_store_ps(f, hi); return f[k]; }
     double area() const {
-        const double x = double(hi[0]) - lo[0], y = double(hi[1]) - lo[1], z = double(hi[2]) - lo[2];
+        alignas(16) float l[4], h[4];
+        _mm_store_ps(l, lo), _mm_store_ps(h, hi);
+        const double x = double(h[0]) - l[0], y = double(h[1]) - l[1], z = double(h[2]) - l[2];
         return x * y + y * z + z * x;
     }
 };
 
-float round_down(double v) {
-    float f = float(v);
-    return f > v ? std::nextafter(f, -std::numeric_limits<float>::infinity()) : f;
-}
-float round_up(double v) {
-    float f = float(v);
-    return f < v ? std::nextafter(f, std::numeric_limits<float>::infinity()) : f;
-}
+// A primitive while the tree is built: its padded box and where it came from (32 bytes; the
+// builder partitions this array itself, so every pass reads memory in order).
+struct alignas(16) BuildPrim {
+    float lo[3];
+    uint32_t index;
+    float hi[4];
+    // Lane 3 of lo holds the index's bits, a denormal as a float (slow): zero it on load.
+    __m128 vlo() const { return _mm_and_ps(_mm_load_ps(lo), _mm_castsi128_ps(_mm_setr_epi32(-1, -1, -1, 0))); }
+    __m128 vhi() const { return _mm_load_ps(hi); }
+};
 
 struct Builder {
-    std::vector<uint32_t>& index;
-    const std::vector<Box>& boxes;
-    std::vector<BvhNode>& nodes;
+    BuildPrim* prims;
 
-    float centroid(uint32_t p, int axis) const { return 0.5f * (boxes[p].lo[axis] + boxes[p].hi[axis]); }
-
-    void build(uint32_t begin, uint32_t end, int depth) {
-        const uint32_t node = uint32_t(nodes.size());
-        nodes.push_back(BvhNode{});
-        Box bounds, cbounds;
-        bounds.reset();
-        cbounds.reset();
+    // Emits the subtree of prims[begin, end) into `out` in depth-first order; interior offsets are
+    // positions in `out`. The two halves of the top few levels are built on two threads.
+    void build(uint32_t begin, uint32_t end, int depth, std::vector<BvhNode>& out) const {
+        const uint32_t node = uint32_t(out.size());
+        out.push_back(BvhNode{});
+        const __m128 half = _mm_set1_ps(0.5f);
+        Box bounds = Box::empty(), cbounds = Box::empty();
         for (uint32_t i = begin; i < end; i++) {
-            const uint32_t p = index[i];
-            bounds.grow(boxes[p]);
-            for (int k = 0; k < 3; k++) {
-                const float c = centroid(p, k);
-                cbounds.lo[k] = std::min(cbounds.lo[k], c);
-                cbounds.hi[k] = std::max(cbounds.hi[k], c);
-            }
+            const __m128 l = prims[i].vlo(), h = prims[i].vhi();
+            bounds.grow(l, h);
+            const __m128 c = _mm_mul_ps(_mm_add_ps(l, h), half);
+            cbounds.grow(c, c);
         }
-        for (int k = 0; k < 3; k++) nodes[node].lo[k] = bounds.lo[k], nodes[node].hi[k] = bounds.hi[k];
+        for (int k = 0; k < 3; k++) out[node].lo[k] = bounds.axis_lo(k), out[node].hi[k] = bounds.axis_hi(k);
         const uint32_t n = end - begin;
-        auto make_leaf = [&] { nodes[node].offset = begin; nodes[node].count = n; };
+        auto make_leaf = [&] { out[node].offset = begin; out[node].count = n; };
         if (n <= 1 || depth >= kMaxDepth) return make_leaf();
 
         // Binned SAH over the three axes at once.
+        // Small nodes (most of them) get fewer bins: the per-node cost then stays in proportion.
+        const int bins = int(std::min<uint32_t>(kBins, std::max<uint32_t>(4, n)));
+        alignas(16) float scale_f[4] = {0, 0, 0, 0};
+        for (int k = 0; k < 3; k++) {
+            const float extent = cbounds.axis_hi(k) - cbounds.axis_lo(k);
+            scale_f[k] = extent > 0 ? bins / extent : 0;
+        }
+        const __m128 scale = _mm_load_ps(scale_f), clo = cbounds.lo;
+        const __m128i max_bin = _mm_set1_epi32(bins - 1), zero = _mm_setzero_si128();
+        auto bins_of = [&](const BuildPrim& p) {  // bin of the centroid along x, y, z
+            const __m128 c = _mm_mul_ps(_mm_add_ps(p.vlo(), p.vhi()), half);
+            const __m128i b = _mm_cvttps_epi32(_mm_mul_ps(_mm_sub_ps(c, clo), scale));
+            return _mm_min_epi32(_mm_max_epi32(b, zero), max_bin);
+        };
         Box bin_box[3][kBins];
         uint32_t bin_count[3][kBins] = {};
-        double scale[3];
-        for (int k = 0; k < 3; k++) {
-            for (int b = 0; b < kBins; b++) bin_box[k][b].reset();
-            const double extent = double(cbounds.hi[k]) - cbounds.lo[k];
-            scale[k] = extent > 0 ? kBins / extent : 0;
-        }
-        auto bin_of = [&](uint32_t p, int k) {
-            const int b = int((double(centroid(p, k)) - cbounds.lo[k]) * scale[k]);
-            return std::min(std::max(b, 0), kBins - 1);
-        };
+        for (int k = 0; k < 3; k++)
+            for (int b = 0; b < bins; b++) bin_box[k][b] = Box::empty();
         for (uint32_t i = begin; i < end; i++) {
-            const uint32_t p = index[i];
+            alignas(16) int32_t b[4];
+            _mm_store_si128(reinterpret_cast<__m128i*>(b), bins_of(prims[i]));
+            const __m128 l = prims[i].vlo(), h = prims[i].vhi();
             for (int k = 0; k < 3; k++) {
-                if (scale[k] == 0) continue;
-                const int b = bin_of(p, k);
-                bin_count[k][b]++;
-                bin_box[k][b].grow(boxes[p]);
+                bin_count[k][b[k]]++;
+                bin_box[k][b[k]].grow(l, h);
             }
         }
         double best_cost = std::numeric_limits<double>::infinity();
         int best_axis = -1, best_split = 0;
         for (int k = 0; k < 3; k++) {
-            if (scale[k] == 0) continue;
+            if (scale_f[k] == 0) continue;
             double right_area[kBins];
             uint32_t right_count[kBins];
-            Box acc;
-            acc.reset();
+            Box acc = Box::empty();
             uint32_t cnt = 0;
-            for (int b = kBins - 1; b > 0; b--) {
+            for (int b = bins - 1; b > 0; b--) {
                 acc.grow(bin_box[k][b]);
                 cnt += bin_count[k][b];
                 right_area[b] = cnt ? acc.area() : 0;
                 right_count[b] = cnt;
             }
-            acc.reset();
+            acc = Box::empty();
             cnt = 0;
-            for (int b = 0; b < kBins - 1; b++) {
+            for (int b = 0; b < bins - 1; b++) {
                 acc.grow(bin_box[k][b]);
                 cnt += bin_count[k][b];
                 if (cnt == 0 || right_count[b + 1] == 0) continue;
-                const double cost = (cnt ? acc.area() * cnt : 0) + right_area[b + 1] * right_count[b + 1];
+                const double cost = acc.area() * cnt + right_area[b + 1] * right_count[b + 1];
                 if (cost < best_cost) best_cost = cost, best_axis = k, best_split = b + 1;
             }
         }
@@ -118,16 +128,32 @@ struct Builder {
             mid = begin + n / 2;
         } else {
             if (n <= kMaxLeaf && split_cost >= leaf_cost) return make_leaf();
-            uint32_t* first = index.data() + begin;
-            uint32_t* cut = std::partition(first, index.data() + end,
-                                           [&](uint32_t p) { return bin_of(p, best_axis) < best_split; });
-            mid = uint32_t(cut - index.data());
+            BuildPrim* cut = std::partition(prims + begin, prims + end, [&](const BuildPrim& p) {
+                alignas(16) int32_t b[4];
+                _mm_store_si128(reinterpret_cast<__m128i*>(b), bins_of(p));
+                return b[best_axis] < best_split;
+            });
+            mid = uint32_t(cut - prims);
             if (mid == begin || mid == end) mid = begin + n / 2;  // cannot happen with non-empty bins; be safe
         }
-        build(begin, mid, depth + 1);
-        nodes[node].offset = uint32_t(nodes.size());
-        nodes[node].count = 0;
-        build(mid, end, depth + 1);
+        out[node].count = 0;
+        if (depth < kParallelDepth && n > kParallelMin) {
+            std::vector<BvhNode> right;
+            right.reserve(2 * size_t(end - mid));  // address space only: untouched pages cost nothing
+            std::thread worker([&] { build(mid, end, depth + 1, right); });
+            build(begin, mid, depth + 1, out);
+            worker.join();
+            const uint32_t base = uint32_t(out.size());
+            out[node].offset = base;
+            for (BvhNode r : right) {
+                if (r.count == 0) r.offset += base;
+                out.push_back(r);
+            }
+        } else {
+            build(begin, mid, depth + 1, out);
+            out[node].offset = uint32_t(out.size());
+            build(mid, end, depth + 1, out);
+        }
     }
 };
 
@@ -160,7 +186,7 @@ inline double intersect(const PrimGeom& g, uint32_t meta, const Vec3& o, const V
 Bvh::Bvh(Scene& scene) : prims_(scene.prims), meta_(scene.prim_meta) {
     const size_t n = scene.prims.size();
     if (n == 0) return;
-    std::vector<Box> boxes(n);
+    std::vector<BuildPrim> build(n);
     double scale = 0;
     for (size_t i = 0; i < n; i++) {
         const PrimGeom& g = scene.prims[i];
@@ -174,24 +200,28 @@ Bvh::Bvh(Scene& scene) : prims_(scene.prims), meta_(scene.prim_meta) {
             }
         }
         for (int k = 0; k < 3; k++) {
-            boxes[i].lo[k] = round_down(lo[k]), boxes[i].hi[k] = round_up(hi[k]);
+            build[i].lo[k] = float(lo[k]), build[i].hi[k] = float(hi[k]);
             scale = std::max({scale, std::fabs(lo[k]), std::fabs(hi[k])});
         }
+        build[i].hi[3] = 0;
+        build[i].index = uint32_t(i);
     }
-    // Pad every box by a small fraction of the scene's size: slab tests have rounding errors of
-    // their own and a flat box (an axis-aligned triangle) must still be entered.
-    const double pad = scale * 1e-6 + 1e-30;
-    for (Box& b : boxes)
-        for (int k = 0; k < 3; k++) b.lo[k] = round_down(b.lo[k] - pad), b.hi[k] = round_up(b.hi[k] + pad);
+    // Pad every box by a small fraction of the scene's size (2e-6, over ten times a float's
+    // rounding error at that size): the float boxes then surely contain the double ones, and the
+    // slab test's own rounding cannot lose a flat box (an axis-aligned triangle).
+    const float pad = float(scale * 2e-6 + 1e-30);
+    for (BuildPrim& p : build)
+        for (int k = 0; k < 3; k++) p.lo[k] -= pad, p.hi[k] += pad;
 
-    std::vector<uint32_t> index(n);
-    for (size_t i = 0; i < n; i++) index[i] = uint32_t(i);
-    nodes_.reserve(std::max<size_t>(1, n / 2));
-    Builder{index, boxes, nodes_}.build(0, uint32_t(n), 0);
-    std::vector<Box>().swap(boxes);
-    nodes_.shrink_to_fit();
+    // A tree has at most 2n - 1 nodes; reserving that much is address space only (the pages
+    // that are never written are never resident), and the vector never moves while it grows.
+    nodes_.reserve(2 * n);
+    Builder{build.data()}.build(0, uint32_t(n), 0, nodes_);
 
     // Permute the primitives in place into leaf order (following cycles: no second copy).
+    std::vector<uint32_t> index(n);
+    for (size_t i = 0; i < n; i++) index[i] = build[i].index;
+    std::vector<BuildPrim>().swap(build);
     file_index_ = index;
     for (size_t i = 0; i < n; i++) {
         if (index[i] == i) continue;

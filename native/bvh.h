@@ -50,10 +50,15 @@ inline double intersect_triangle(const PrimGeom& g, const Vec3& o, const Vec3& d
     const double det = dot(g.b, pvec);
     if (det == 0) return -1;
     const Vec3 tvec = o - g.a;
-    const double u = dot(tvec, pvec) / det;
+    const double u_num = dot(tvec, pvec);
+    // u = u_num / det < 0 exactly when the signs differ: most misses need no division.
+    if (det > 0 ? u_num < 0 : u_num > 0) return -1;
+    const double u = u_num / det;
     if (!(u >= 0 && u <= 1)) return -1;  // written so that NaN misses
     const Vec3 qvec = cross(tvec, g.b);
-    const double v = dot(d, qvec) / det;
+    const double v_num = dot(d, qvec);
+    if (det > 0 ? v_num < 0 : v_num > 0) return -1;
+    const double v = v_num / det;
     if (!(v >= 0 && u + v <= 1)) return -1;
     return dot(g.c, qvec) / det;
 }
