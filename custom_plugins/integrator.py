@@ -125,7 +125,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         """(ka, kd, ks, phong, km) of the hit's material."""
         t = self.t
         if not t.jit:
-            m = t.by_id.get(getattr(si.bsdf(), "material_id", None))
+            # (si.bsdf() of a miss would dereference a null shape)
+            m = t.by_id.get(getattr(si.bsdf(), "material_id", None)) if active else None
             if m is None:
                 z = mi.Color3f(0.0)
                 return z, z, z, mi.Float(1.0), z

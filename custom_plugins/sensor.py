@@ -16,7 +16,7 @@ VARIANT = mi.variant()
 
 
 def _vec(props, name):
-    if not props.has_property(name):
+    if name not in props:
         raise ValueError(f"ceng2mi_camera: '{name}' is required")
     value = tuple(float(c) for c in props.get(name))
     if len(value) != 3:

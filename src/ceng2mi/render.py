@@ -92,7 +92,17 @@ def load_scene(path, variant=DEFAULT_VARIANT, reflection_miss=None, threads=None
     else:
         from .translate import scene_dict
 
-        scene = mi.load_dict(scene_dict(model, reflection_miss or "background"))
+        d = scene_dict(model, reflection_miss or "background")
+        if variant.startswith("scalar"):
+            # Mitsuba warns that Python integrators are slow in scalar modes: we know.
+            level = mi.log_level()
+            mi.set_log_level(mi.LogLevel.Error)
+            try:
+                scene = mi.load_dict(d)
+            finally:
+                mi.set_log_level(level)
+        else:
+            scene = mi.load_dict(d)
     timings["load"] = time.perf_counter() - t1
     return scene, model, warnings, timings
 

@@ -83,16 +83,18 @@ def used_material_ids(scene):
 
 def build_mesh(name, vertices, faces, bsdf):
     """An in-memory mi.Mesh from numpy arrays (float64 vertices are rounded to float32)."""
-    import drjit as dr
     import mitsuba as mi
 
     props = mi.Properties()
     props["bsdf"] = bsdf
     mesh = mi.Mesh(name, len(vertices), len(faces), props)
     params = mi.traverse(mesh)
-    params["vertex_positions"] = dr.ravel(mi.Point3f(np.ascontiguousarray(vertices.T,
-                                                                        dtype=np.float32)))
-    params["faces"] = mi.UInt32(np.ascontiguousarray(faces, dtype=np.uint32).ravel())
+    # Flat arrays in the mesh's own storage types (Dr.Jit arrays on llvm/cuda, dynamic
+    # arrays on scalar), vertex-major: x0 y0 z0 x1 ...
+    positions = type(params["vertex_positions"])
+    indices = type(params["faces"])
+    params["vertex_positions"] = positions(np.ascontiguousarray(vertices, dtype=np.float32).ravel())
+    params["faces"] = indices(np.ascontiguousarray(faces, dtype=np.uint32).ravel())
     params.update()
     return mesh
 

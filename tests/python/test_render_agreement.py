@@ -1,0 +1,106 @@
+"""ceng2mi's image against the native tracer's, scene by scene (RULES.md agreement).
+
+Every scene in scenes/ (the generated big ones included) and the feature scenes in
+tests/python/data/: more than 1 level off in at most 0.01 % of the pixels. Where they disagree
+the failure message says which side the float64 reference tracer takes.
+"""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from render_helpers import REPO, assert_agree, bad_pixels, native_image
+
+DATA = Path(__file__).parent / "data"
+SCENES = sorted((REPO / "scenes").rglob("*.txt"))
+FEATURE_SCENES = sorted(DATA.glob("*.txt"))
+
+
+def ours(scene, **kw):
+    from ceng2mi.imageio import to_8bit
+    from ceng2mi.render import render_file
+
+    return to_8bit(render_file(scene, **kw).image)
+
+
+@pytest.mark.parametrize("scene", SCENES + FEATURE_SCENES,
+                         ids=[str(p.relative_to(REPO)) for p in SCENES + FEATURE_SCENES])
+def test_agrees_with_native(scene, raytracer, tmp_path):
+    assert_agree(ours(scene), native_image(raytracer, scene, tmp_path), scene)
+
+
+@pytest.mark.parametrize("scene", [DATA / "mirrors.txt", DATA / "camera_asym.txt"],
+                         ids=["mirrors", "camera_asym"])
+def test_black_reflection_miss_agrees(scene, raytracer, tmp_path):
+    native = native_image(raytracer, scene, tmp_path, "--reflection-miss", "black")
+    mine = ours(scene, reflection_miss="black")
+    assert_agree(mine, native, scene, "black")
+    # ...and the option changes the image where mirrors see the background.
+    assert bad_pixels(mine, ours(scene)).sum() > 100
+
+
+def shifted(scene_text, offset):
+    """The scene with every position moved by ``offset``: the same image, big coordinates."""
+    out, tag, field = [], None, 0
+    for line in scene_text.splitlines():
+        tokens = line.split()
+        if tokens and tokens[0].startswith("#"):
+            tag, field = tokens[0], 0
+        elif tokens:
+            if (tag == "#Camera" and field == 0) or (tag == "#PointLight" and field == 1) \
+                    or tag == "#VertexList":
+                line = " ".join(repr(float(t) + offset) for t in tokens)
+            field += 1
+        out.append(line)
+    return "\n".join(out) + "\n"
+
+
+@pytest.mark.parametrize("offset", [1e3, 1e5])
+def test_big_coordinates_agree(offset, raytracer, tmp_path):
+    # float32 has ~1e-2 absolute resolution at 1e5, far coarser than the shadow epsilon; the
+    # translator recentres on the camera in double precision before Mitsuba rounds to float32.
+    scene = tmp_path / "mirrors_shifted.txt"
+    scene.write_text(shifted((DATA / "mirrors.txt").read_text(), offset))
+    native = native_image(raytracer, scene, tmp_path)
+    assert_agree(ours(scene), native, scene)
+    # the shift really leaves the image as it was
+    assert bad_pixels(native, native_image(raytracer, DATA / "mirrors.txt", tmp_path)).sum() < 5
+
+
+def test_identical_material_params_stay_apart(raytracer, tmp_path):
+    # Materials 1 and 3 have identical parameters (Mitsuba would merge identical BSDF dicts);
+    # each sphere must still find a red material, the third its green one.
+    scene = DATA / "same_params.txt"
+    img = ours(scene)
+    assert_agree(img, native_image(raytracer, scene, tmp_path), scene)
+    row = img[25]
+    left, middle, right = row[35], row[50], row[65]
+    for red in (left, middle):
+        assert red[0] > 50 and red[1] == 0 and red[2] == 0
+    assert right[1] > 50 and right[0] == 0 and right[2] == 0
+
+
+def test_scalar_variant_matches_native(raytracer, tmp_path):
+    # In a child process: the test session keeps llvm_ad_rgb.
+    scene = DATA / "camera_asym.txt"
+    out = tmp_path / "scalar.ppm"
+    proc = subprocess.run([sys.executable, "-m", "ceng2mi", "render", str(scene), "-o", str(out),
+                           "--variant", "scalar_rgb", "-q"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    from ceng2mi.imageio import read_ppm
+
+    assert_agree(read_ppm(out), native_image(raytracer, scene, tmp_path), scene)
+
+
+def test_thread_count_does_not_change_the_image():
+    scene = DATA / "mirrors.txt"
+    a = ours(scene, threads=1)
+    import drjit as dr
+
+    dr.set_thread_count(os.cpu_count() or 2)
+    b = ours(scene)
+    assert (a == b).all()
