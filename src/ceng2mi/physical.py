@@ -15,6 +15,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from .translate import compact, faces_by_material, used_material_ids
+
 SCALE = 255.0  # homework colours are 0..255, Mitsuba film values 0..1
 DEFAULT_SPP = 16
 # Point lights x k, diffuse and glossy reflectances / k: direct light stays as it is, light that
@@ -106,27 +108,15 @@ def material_bsdf(material, k):
 
 
 def _mesh(name, vertices, faces):
-    """An in-memory mi.Mesh of the faces (0-based indices), holding only the vertices it uses."""
-    used, inverse = np.unique(faces.ravel(), return_inverse=True)
-    v = np.ascontiguousarray(vertices[used], dtype=np.float32)
-    f = inverse.reshape(-1, 3).astype(np.uint32)
-    mesh = mi.Mesh(name, len(v), len(f))
+    """An in-memory mi.Mesh of the faces (0-based), holding only the vertices it uses (the
+    translator's grouping: vertices rounded to float32 once, file order kept)."""
+    used, local = compact(vertices, faces)
+    mesh = mi.Mesh(name, len(used), len(local))
     params = mi.traverse(mesh)
-    params["vertex_positions"] = dr.ravel(mi.Point3f(v.T))
-    params["faces"] = dr.ravel(mi.Vector3u(f.T))
+    params["vertex_positions"] = dr.ravel(mi.Point3f(np.ascontiguousarray(used.T, np.float32)))
+    params["faces"] = mi.UInt32(np.ascontiguousarray(local, dtype=np.uint32).ravel())
     params.update()
     return mesh
-
-
-def faces_by_material(scene):
-    """{material id: (F, 3) 0-based faces}: #Triangle faces then #Mesh faces, file order."""
-    groups = {}
-    for t in scene.triangles:
-        groups.setdefault(t.material, []).append(np.asarray([t.vertices], dtype=np.int64) - 1)
-    for m in scene.meshes:
-        if len(m.faces):
-            groups.setdefault(m.material, []).append(np.asarray(m.faces, dtype=np.int64) - 1)
-    return {mid: np.concatenate(parts) for mid, parts in groups.items()}
 
 
 def _scene_bounds(scene):
@@ -178,7 +168,9 @@ def sensor_dict(scene, spp, warnings):
         "to_world": to_world,
         "film": {"type": "hdrfilm", "width": width, "height": height, "pixel_format": "rgb",
                  "component_format": "float32", "rfilter": {"type": "box"}},
-        "sampler": {"type": "independent", "sample_count": int(spp)},
+        # stratified samples: next-event estimation picks one light per sample, and spreading
+        # those picks evenly over a pixel halves the error of the independent sampler (measured)
+        "sampler": {"type": "multijitter", "sample_count": int(spp)},
     }
 
 
@@ -202,7 +194,8 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
         warnings.append(f"the path tracer follows {depth} bounce(s) for the mirrors, so it also "
                         "adds diffuse interreflection the homework does not have")
 
-    for mid, m in scene.materials.items():
+    for mid in used_material_ids(scene):
+        m = scene.materials[mid]
         bsdf, clipped = material_bsdf(m, k)
         if clipped:
             warnings.append(f"material {mid}: mirror {max(m.mirror):g} plus diffuse/specular "

@@ -1,0 +1,422 @@
+"""`ceng2mi export`: the exact round trip, the physical file in plain Mitsuba, broken input."""
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+SCENES = sorted((REPO / "scenes").glob("*.txt"))
+
+# Everything the exact flavour must carry: spheres, triangles, a mesh, two lights, mirrors
+# at depth 2, an asymmetric near plane with non-square pixels, a shadow epsilon, a background.
+FEATURES = """\
+#BackgroundColor
+10 20 30
+#MaxRecursionDepth
+2
+#ShadowRayEpsilon
+1e-3
+#Camera
+0.25 1 6
+0 -0.1 -1
+0 1 0
+-0.9 0.6 -0.5 0.7
+1.5
+72 40
+#Material
+1
+0.1 0.1 0.1
+0.8 0.3 0.2
+0.5 0.5 0.5
+40
+0 0 0
+#Material
+2
+0.05 0.05 0.05
+0.2 0.2 0.25
+0.3 0.3 0.3
+10
+0.6 0.6 0.6
+#AmbientLight
+30 30 30
+#PointLight
+1
+-3 5 4
+4000 3500 3000
+#PointLight
+2
+4 2 3
+1500 2000 2500
+#VertexList
+-4 -1 -8
+4 -1 -8
+4 -1 4
+-4 -1 4
+0 0.2 -2
+1.6 0.4 -3
+-1.5 3 -6
+1.5 3 -6
+#Sphere
+1
+1
+5
+1
+#Sphere
+2
+2
+6
+0.6
+#Triangle
+1
+2
+1 2 3
+#Triangle
+2
+2
+1 3 4
+#Mesh
+1
+1
+1 2 7
+2 8 7
+"""
+
+# Diffuse only (no specular, no mirror, depth 0, black background): the physical flavour's
+# best case, where only the pixel filter (antialiasing) and the sampling differ.
+DIFFUSE = """\
+#BackgroundColor
+0 0 0
+#MaxRecursionDepth
+0
+#ShadowRayEpsilon
+1e-3
+#Camera
+0 1 6
+0 -0.15 -1
+0 1 0
+-0.8 0.8 -0.6 0.6
+1.4
+80 60
+#Material
+1
+0.2 0.2 0.2
+0.7 0.5 0.3
+0 0 0
+1
+0 0 0
+#Material
+2
+0.1 0.1 0.1
+0.3 0.6 0.4
+0 0 0
+1
+0 0 0
+#AmbientLight
+40 40 40
+#PointLight
+1
+-2 5 3
+3000 3000 3000
+#VertexList
+-5 -1 -9
+5 -1 -9
+5 -1 5
+-5 -1 5
+0 0 -2
+#Sphere
+1
+1
+5
+1
+#Triangle
+1
+2
+1 3 2
+#Triangle
+2
+2
+1 4 3
+"""
+
+
+def write(tmp_path, name, text):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def run_cli(cmd, *args, cwd=None):
+    proc = subprocess.run([*cmd, *map(str, args)], capture_output=True, text=True, cwd=cwd,
+                          timeout=600)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+@pytest.fixture(scope="module")
+def mi():
+    from ceng2mi.render import set_variant
+
+    return set_variant()
+
+
+def render_physical(mi, xml):
+    """A physical export rendered as plain Mitsuba does: float (H, W, 3), 0..1 film values."""
+    import drjit as dr
+
+    image = mi.render(mi.load_file(str(xml)))
+    dr.sync_thread()
+    return np.array(image, dtype=np.float64)
+
+
+# -- exact flavour -------------------------------------------------------------------------------
+
+def test_round_trip_cli_is_byte_identical_and_folder_movable(ceng2mi_cmd, tmp_path):
+    scene = write(tmp_path, "features.txt", FEATURES)
+    rc, out, err = run_cli(ceng2mi_cmd, "export", scene, "-o", tmp_path / "out" / "scene.xml")
+    assert rc == 0, err
+    assert "wrote" in out
+    # The folder is self-contained: move it, then render the XML from another directory.
+    moved = tmp_path / "moved"
+    os.rename(tmp_path / "out", moved)
+    xml = moved / "scene.xml"
+    assert sorted(p.name for p in (moved / "meshes").iterdir()) == [
+        "scene_mesh_material_1.ply", "scene_mesh_material_2.ply"]
+    text = xml.read_text()
+    assert 'filename" value="meshes/scene_mesh_material_1.ply"' in text
+    assert str(tmp_path) not in text  # no absolute paths
+    rc, _, err = run_cli(ceng2mi_cmd, "render", scene, "-o", tmp_path / "txt.ppm", "-q")
+    assert rc == 0, err
+    rc, _, err = run_cli(ceng2mi_cmd, "render", xml, "-o", tmp_path / "xml.ppm", "-q",
+                         cwd=tmp_path.parent)
+    assert rc == 0, err
+    txt_ppm, xml_ppm = (tmp_path / "txt.ppm").read_bytes(), (tmp_path / "xml.ppm").read_bytes()
+    assert txt_ppm == xml_ppm
+    # and the image is not trivially empty: the scene is seen
+    assert len(set(txt_ppm[20:])) > 20
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.name)
+def test_round_trip_of_every_bundled_scene(mi, tmp_path, scene):
+    from ceng2mi import imageio
+    from ceng2mi.export import export_file
+    from ceng2mi.render import render_file
+
+    files = export_file(scene, tmp_path / "x" / "scene.xml", warn=lambda line: None)
+    txt = imageio.to_8bit(render_file(scene).image)
+    xml = imageio.to_8bit(render_file(files[-1]).image)
+    imageio.write_ppm(tmp_path / "txt.ppm", txt)
+    imageio.write_ppm(tmp_path / "xml.ppm", xml)
+    assert (tmp_path / "txt.ppm").read_bytes() == (tmp_path / "xml.ppm").read_bytes()
+
+
+def test_exact_xml_loads_in_a_plain_program_that_imports_the_plugins(tmp_path, ceng2mi_cmd):
+    """The snippet of docs/export.md, run as it is written there."""
+    scene = write(tmp_path, "features.txt", FEATURES)
+    rc, _, err = run_cli(ceng2mi_cmd, "export", scene, "-o", tmp_path / "out" / "scene.xml")
+    assert rc == 0, err
+    program = textwrap.dedent("""
+        import sys
+        import mitsuba as mi
+        mi.set_variant("llvm_ad_rgb")
+        import ceng2mi_plugins                      # registers our sensor, BSDF, integrator
+        scene = mi.load_file("out/scene.xml")
+        image = mi.render(scene)                    # (H, W, 3), homework 0..255 scale
+        print(image.shape, float(image.numpy().mean()))
+    """)
+    proc = subprocess.run([sys.executable, "-c", program], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    shape, mean = proc.stdout.split(")")
+    assert shape == "(40, 72, 3"
+    from ceng2mi.render import render_file
+    assert float(mean) == pytest.approx(float(render_file(scene).image.mean()), rel=1e-6)
+
+
+def test_xml_reads_like_the_scene_file(mi, tmp_path):
+    from ceng2mi.export import export_file
+
+    scene = write(tmp_path, "features.txt", FEATURES)
+    text = export_file(scene, tmp_path / "x" / "s.xml", warn=lambda line: None)[-1].read_text()
+    # the file's decimals, not %.17g noise (0.80000000000000004) nor float32 digits
+    assert '<vector name="diffuse" x="0.8" y="0.3" z="0.2"/>' in text
+    assert '<float name="near_distance" value="1.5"/>' in text
+    assert '<float name="shadow_epsilon" value="0.001"/>' in text
+    assert "0000000" not in text.replace("0.0000", "")
+
+
+# -- physical flavour ----------------------------------------------------------------------------
+
+def test_physical_file_renders_in_a_fresh_process_with_mitsuba_only(ceng2mi_cmd, tmp_path):
+    scene = write(tmp_path, "features.txt", FEATURES)
+    rc, _, err = run_cli(ceng2mi_cmd, "export", scene, "--physical", "--spp", "4",
+                         "-o", tmp_path / "phys" / "scene.xml")
+    assert rc == 0, err
+    # what cannot be expressed is said, one line each
+    assert "non-square pixels" in err and "72 x 58 instead of 72 x 40" in err
+    assert all(line.startswith(f"{scene}: warning: ") for line in err.splitlines())
+    program = textwrap.dedent("""
+        import sys
+        import mitsuba as mi
+        mi.set_variant("llvm_ad_rgb")
+        scene = mi.load_file("phys/scene.xml")
+        image = mi.render(scene)
+        ours = [m for m in sys.modules if m == "ceng2mi_plugins" or m.split(".")[0] == "ceng2mi"]
+        print(ours, image.shape, float(mi.TensorXf(image).numpy().mean()))
+    """)
+    proc = subprocess.run([sys.executable, "-c", program], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("[] (58, 72, 3)"), proc.stdout
+    assert float(proc.stdout.split()[-1]) > 0.02  # lit, not black
+
+
+def test_physical_radiometry_matches_the_homework_at_a_pixel_centre(mi, tmp_path):
+    """Light at the camera, sphere straight ahead: at the image centre n.l = n.h = 1, d = 4, so
+    the homework colour is ka*Ia + I/d^2 * (kd + ks). Checked per lobe, against that sum."""
+    from ceng2mi.export import export_file
+
+    def centre_value(kd, ks, phong, ka):
+        text = textwrap.dedent(f"""\
+            #Camera
+            0 0 5
+            0 0 -1
+            0 1 0
+            -0.05 0.05 -0.05 0.05
+            1
+            21 21
+            #Material
+            1
+            {ka} {ka} {ka}
+            {kd} {kd} {kd}
+            {ks} {ks} {ks}
+            {phong}
+            0 0 0
+            #AmbientLight
+            50 50 50
+            #PointLight
+            1
+            0 0 5
+            3200 3200 3200
+            #VertexList
+            0 0 0
+            #Sphere
+            1
+            1
+            1
+            1
+            """)
+        scene = write(tmp_path, f"c{kd}{ks}{ka}.txt", text)
+        xml = tmp_path / f"c{kd}{ks}{ka}" / "s.xml"
+        export_file(scene, xml, physical=True, spp=16, warn=lambda line: None)
+        return render_physical(mi, xml)[10, 10] * 255
+
+    # diffuse: kd * I/d^2 = 0.5 * 200 = 100, exactly the point-light scale pi*I/255
+    assert centre_value(0.5, 0, 1, 0) == pytest.approx([100, 100, 100], abs=0.3)
+    # ambient through the area emitter: ka*Ia = 0.4 * 50
+    assert centre_value(0, 0, 1, 0.4) == pytest.approx([20, 20, 20], abs=0.05)
+    # Blinn-Phong peak through the Beckmann lobe: ks * I/d^2 = 0.3 * 200 = 60 (G < 1: 2 %)
+    for phong in (10, 100):
+        assert centre_value(0, 0.3, phong, 0) == pytest.approx([60, 60, 60], rel=0.02)
+
+
+def test_physical_close_to_exact_on_a_diffuse_only_scene(mi, tmp_path):
+    from ceng2mi import imageio
+    from ceng2mi.export import export_file
+    from ceng2mi.render import render_file
+
+    scene = write(tmp_path, "diffuse.txt", DIFFUSE)
+    warnings = []
+    xml = export_file(scene, tmp_path / "p" / "scene.xml", physical=True, warn=warnings.append)[-1]
+    assert not [w for w in warnings if "warning:" in w]  # nothing lost in this scene
+    exact = imageio.to_8bit(render_file(scene).image).astype(int)
+    physical = imageio.to_8bit(render_physical(mi, xml) * 255).astype(int)
+    diff = np.abs(physical - exact)
+    # Measured (16 spp, K = 1000, seeds 0-2): MAE 0.087-0.090, 0.33 % of pixels off by > 8
+    # (silhouette pixels the box filter averages), bias -0.004..-0.008, median 0.
+    assert diff.mean() < 0.25
+    assert (diff.max(axis=2) > 8).mean() < 0.01
+    assert abs((physical - exact).mean()) < 0.1
+    assert np.median(diff) == 0
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.name)
+def test_both_flavours_of_every_bundled_scene_load(mi, tmp_path, scene):
+    from ceng2mi.export import export_file
+    from ceng2mi.parser import parse_file
+
+    model = parse_file(scene)
+    shapes = len(model.spheres) + len({t.material for t in model.triangles}
+                                      | {m.material for m in model.meshes if len(m.faces)})
+    for physical in (False, True):
+        files = export_file(scene, tmp_path / str(physical) / "scene.xml", physical=physical,
+                            spp=1, warn=lambda line: None)
+        loaded = mi.load_file(str(files[-1]))
+        assert len(loaded.shapes()) == shapes
+        assert len(loaded.sensors()) == 1
+        types = {type(s.bsdf()).__name__ for s in loaded.shapes()}
+        if physical:
+            assert "HomeworkMaterial" not in types
+            assert len([e for e in loaded.emitters() if "Point" in str(e)]) == len(model.lights)
+        else:
+            assert types == {"HomeworkMaterial"}
+
+
+# -- broken input ------------------------------------------------------------------------------
+
+BROKEN = FEATURES.replace("#Sphere\n2\n2\n6\n0.6", "#Sphere\n2\n9\n6\n0.6")
+
+
+@pytest.mark.parametrize("physical", [False, True])
+def test_broken_scene_fails_like_render_and_writes_nothing(ceng2mi_cmd, tmp_path, physical):
+    scene = write(tmp_path, "broken.txt", BROKEN)
+    rc_r, out_r, err_r = run_cli(ceng2mi_cmd, "render", scene, "-o", tmp_path / "r.ppm")
+    flag = ["--physical"] if physical else []
+    rc, out, err = run_cli(ceng2mi_cmd, "export", scene, *flag, "-o", tmp_path / "new" / "s.xml")
+    assert (rc, out) == (rc_r, out_r) == (2, "")
+    assert err == err_r
+    assert err.startswith(f"{scene}:") and "material 9 is not defined" in err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "new").exists()
+
+    # An existing folder with an older export keeps every byte, and gets no temp leftovers.
+    old = tmp_path / "old"
+    (old / "meshes").mkdir(parents=True)
+    (old / "s.xml").write_text("previous export")
+    (old / "meshes" / "s_mesh_material_1.ply").write_bytes(b"previous mesh")
+    before = {p: p.read_bytes() for p in old.rglob("*") if p.is_file()}
+    rc, _, err2 = run_cli(ceng2mi_cmd, "export", scene, *flag, "-o", old / "s.xml")
+    assert rc == 2 and err2 == err_r
+    assert {p: p.read_bytes() for p in old.rglob("*") if p.is_file()} == before
+    assert sorted(p.name for p in old.iterdir()) == ["meshes", "s.xml"]
+
+
+def test_export_into_an_existing_folder_replaces_only_its_own_files(mi, tmp_path):
+    from ceng2mi.export import export_file
+
+    scene = write(tmp_path, "features.txt", FEATURES)
+    out = tmp_path / "out"
+    (out / "meshes").mkdir(parents=True)
+    (out / "notes.txt").write_text("mine")
+    (out / "meshes" / "other_mesh.ply").write_text("someone else's")
+    export_file(scene, out / "a.xml", warn=lambda line: None)
+    export_file(scene, out / "b.xml", physical=True, spp=1, warn=lambda line: None)
+    names = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
+    assert names == ["a.xml", "b.xml", "meshes/a_mesh_material_1.ply",
+                     "meshes/a_mesh_material_2.ply", "meshes/b_mesh_material_1.ply",
+                     "meshes/b_mesh_material_2.ply", "meshes/other_mesh.ply", "notes.txt"]
+    assert (out / "notes.txt").read_text() == "mine"
+    assert mi.load_file(str(out / "a.xml")) and mi.load_file(str(out / "b.xml"))
+
+
+def test_export_usage_errors(ceng2mi_cmd, tmp_path):
+    scene = write(tmp_path, "diffuse.txt", DIFFUSE)
+    rc, _, err = run_cli(ceng2mi_cmd, "export", scene, "--spp", "4", "-o", tmp_path / "x.xml")
+    assert rc == 2 and "--physical only" in err
+    (tmp_path / "taken").write_text("a file")
+    rc, _, err = run_cli(ceng2mi_cmd, "export", scene, "-o", tmp_path / "taken" / "x.xml")
+    assert rc == 2 and "is not a folder" in err and len(err.splitlines()) == 1
+    assert (tmp_path / "taken").read_text() == "a file"
