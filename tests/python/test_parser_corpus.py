@@ -1,0 +1,61 @@
+"""The Python parser against the native one over the whole shared corpus (tests/corpus/).
+
+valid/*.txt: both accept, with the same warnings. invalid/NAME.txt: NAME.err holds
+``LINE: message`` (or ``-: message`` where no line applies); the Python parser raises exactly
+that, and the real ./Raytracer prints exactly ``FILE:LINE: message`` and exits 2.
+"""
+
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from ceng2mi.errors import SceneError
+from ceng2mi.parser import parse_file
+
+CORPUS = Path(__file__).resolve().parents[1] / "corpus"
+VALID = sorted((CORPUS / "valid").glob("*.txt"))
+INVALID = sorted((CORPUS / "invalid").glob("*.txt"))
+
+
+def expected_error(scene):
+    text = scene.with_suffix(".err").read_text().strip()
+    line, message = text.split(": ", 1)
+    return (None if line == "-" else int(line)), message
+
+
+def run_native(raytracer, scene, tmp_path):
+    out = tmp_path / "out.ppm"
+    proc = subprocess.run([str(raytracer), "-o", str(out), str(scene)], capture_output=True,
+                          text=True, errors="replace")
+    return proc, out
+
+
+def test_corpus_is_there():
+    assert len(VALID) >= 5 and len(INVALID) >= 20
+    missing = [p.name for p in INVALID if not p.with_suffix(".err").exists()]
+    assert not missing, f"invalid scenes without .err: {missing}"
+
+
+@pytest.mark.parametrize("scene", VALID, ids=[p.name for p in VALID])
+def test_valid_scene(scene, raytracer, tmp_path):
+    model = parse_file(str(scene))
+    assert model.camera.width > 0 and model.camera.height > 0
+    proc, out = run_native(raytracer, scene, tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    native_warnings = [l for l in proc.stderr.splitlines() if ": warning: " in l]
+    assert [f"{scene}: {w}" for w in model.warnings] == native_warnings
+
+
+@pytest.mark.parametrize("scene", INVALID, ids=[p.name for p in INVALID])
+def test_invalid_scene(scene, raytracer, tmp_path):
+    line, message = expected_error(scene)
+    with pytest.raises(SceneError) as err:
+        parse_file(str(scene))
+    assert (err.value.line, err.value.message) == (line, message)
+    where = f"{scene}:{line}" if line is not None else f"{scene}"
+    assert str(err.value) == f"{where}: {message}"
+    proc, out = run_native(raytracer, scene, tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines()[-1] == f"{where}: {message}"
+    assert not out.exists()
