@@ -34,6 +34,11 @@ def run(args):
                          reflection_miss=args.reflection_miss, cache_dir=args.cache_dir)
     for w in result.warnings:
         print(w, file=sys.stderr)
+    if result.scene is not None:  # outside the range float32 renders exactly (bench-measured)
+        from .exactness import check_float32_range
+
+        for w in check_float32_range(result.scene):
+            print(f"{args.input}: {w}", file=sys.stderr)
     rgb8 = imageio.to_8bit(result.image)
     imageio.write_ppm(args.output, rgb8)
     written = [args.output]
