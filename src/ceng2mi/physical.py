@@ -38,37 +38,117 @@ def _blinn_phong_alpha(phong):
     return math.sqrt(2.0 / (max(phong, 0.0) + 2.0))
 
 
-def _glossy_weight(material):
+def _glossy_weight(material, view_cos=1.0):
     """Reflectance of the microfacet lobe whose peak radiance matches ks*(n.h)^n under point light.
 
     A Beckmann lobe with specular_reflectance s and alpha^2 = 2/(n+2) gives, for intensity pi*I,
-    a peak radiance I/d^2 * s*(n+2)/(8 cos(theta_o)); s = 8 ks/(n+2) matches ks at normal view.
+    a peak radiance I/d^2 * s*(n+2)/(8 cos(theta_o)) (the microfacet 1/(4 cos_o) term, G ~ 1);
+    s = 8 ks cos_o/(n+2) matches ks where the surface is seen at cos_o = ``view_cos``.
     """
-    return [8.0 * k / (max(material.phong, 0.0) + 2.0) for k in material.specular]
+    return [8.0 * k * view_cos / (max(material.phong, 0.0) + 2.0) for k in material.specular]
 
 
-def light_exchange_factor(scene, requested=None):
+def _surface_samples(scene, material_id, vertices):
+    """(points, normals, areas) over the surfaces of a material: face centroids of its triangles
+    and meshes, and 256 Fibonacci points per sphere."""
+    points, normals, areas = [], [], []
+    faces = faces_by_material(scene).get(material_id)
+    if faces is not None and len(faces):
+        v0, v1, v2 = (vertices[faces[:, i]] for i in range(3))
+        cross = np.cross(v1 - v0, v2 - v0)
+        length = np.linalg.norm(cross, axis=1)
+        keep = length > 0
+        points.append(((v0 + v1 + v2) / 3.0)[keep])
+        normals.append(cross[keep] / length[keep, None])
+        areas.append(0.5 * length[keep])
+    n = 256
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    phi = math.pi * (3.0 - math.sqrt(5.0)) * i
+    unit = np.stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z], 1)
+    for sphere in scene.spheres:
+        if sphere.material == material_id:
+            points.append(vertices[sphere.center - 1] + sphere.radius * unit)
+            normals.append(unit)
+            areas.append(np.full(n, 4.0 * math.pi * sphere.radius ** 2 / n))
+    if not points:
+        return None
+    return np.concatenate(points), np.concatenate(normals), np.concatenate(areas)
+
+
+def highlight_view_cos(scene, material_id):
+    """cos(theta_o) where this material's highlights are, as the camera sees them.
+
+    The harmonic mean of n.wo over the material's surface in view, weighted by the projected
+    area and by the homework highlight strength sum_L I_L/d^2 (n.h)^phong: the value that makes
+    the Beckmann lobe's 1/cos_o factor right on average where the highlights are. 1 when no
+    highlight is in view.
+    """
+    vertices = np.asarray(scene.vertices, dtype=np.float64)
+    samples = _surface_samples(scene, material_id, vertices)
+    material = scene.materials[material_id]
+    if samples is None or not scene.lights or max(material.specular) <= 0:
+        return 1.0
+    points, normals, areas = samples
+    cam = scene.camera
+    e = np.asarray(cam.position, dtype=np.float64)
+    to_eye = e - points
+    wo = to_eye / np.maximum(np.linalg.norm(to_eye, axis=1), 1e-300)[:, None]
+    cos_o = np.einsum("ij,ij->i", normals, wo)
+    normals = np.where(cos_o[:, None] < 0, -normals, normals)  # twosided, as the export is
+    cos_o = np.abs(cos_o)
+    # in the view frustum
+    w = -np.asarray(cam.gaze, dtype=np.float64) / np.linalg.norm(cam.gaze)
+    u = np.cross(cam.up, w)
+    u /= np.linalg.norm(u)
+    v = np.cross(w, u)
+    depth = -(points - e) @ w
+    l, r, b, t = cam.near_plane
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = (points - e) @ u / depth * cam.near_distance
+        y = (points - e) @ v / depth * cam.near_distance
+    seen = (depth > 0) & (x >= min(l, r)) & (x <= max(l, r)) & (y >= min(b, t)) & (y <= max(b, t))
+    strength = np.zeros(len(points))
+    for light in scene.lights:
+        to_light = np.asarray(light.position, dtype=np.float64) - points
+        dist2 = np.einsum("ij,ij->i", to_light, to_light)
+        wi = to_light / np.sqrt(np.maximum(dist2, 1e-300))[:, None]
+        h = wi + wo
+        h /= np.maximum(np.linalg.norm(h, axis=1), 1e-300)[:, None]
+        n_h = np.maximum(np.einsum("ij,ij->i", normals, h), 0.0)
+        strength += sum(light.intensity) / np.maximum(dist2, 1e-300) * n_h ** material.phong
+    weight = np.where(seen, areas * cos_o * strength, 0.0)
+    if not weight.sum() > 0:
+        return 1.0
+    cos_o = np.maximum(cos_o, 0.05)
+    return float(weight.sum() / (weight / cos_o).sum())
+
+
+def light_exchange_factor(scene, glossy, requested=None):
     """The factor k: at least the smallest k such that every material's diffuse/k + glossy/k +
     mirror fits one blendbsdf, and at least ``requested`` (default DEFAULT_LIGHT_FACTOR).
 
     Mitsuba RGB reflectances must lie in [0, 1] and blendbsdf mixes (weights sum to 1), so the
     sum of a material's components must not exceed 1. Dividing diffuse and glossy reflectances by
     k and multiplying point-light intensities by k leaves all direct lighting unchanged.
+    ``glossy``: material id -> the glossy lobe's reflectance (``_glossy_weight``).
     """
     k = 1.0
-    for m in scene.materials.values():
+    for mid, g in glossy.items():
+        m = scene.materials[mid]
         mirror = max(m.mirror)
-        rest = max(m.diffuse) + max(_glossy_weight(m))
+        rest = max(m.diffuse) + max(g)
         if rest > 0 and mirror < 1.0:
             k = max(k, rest / (1.0 - mirror))
     return max(k, DEFAULT_LIGHT_FACTOR if requested is None else requested)
 
 
-def material_bsdf(material, k):
-    """twosided(blend of diffuse, Beckmann roughconductor, smooth conductor), component sum <= 1."""
+def material_bsdf(material, k, glossy):
+    """twosided(blend of diffuse, Beckmann roughconductor, smooth conductor), component sum <= 1.
+    ``glossy``: the Beckmann lobe's reflectance before the division by k."""
     parts = []  # (max channel, rgb, kind)
     kd = [c / k for c in material.diffuse]
-    ks = [c / k for c in _glossy_weight(material)]
+    ks = [c / k for c in glossy]
     km = list(material.mirror)
     for rgb, kind in ((kd, "diffuse"), (ks, "glossy"), (km, "mirror")):
         if max(rgb) > 0:
@@ -177,7 +257,10 @@ def sensor_dict(scene, spp, warnings):
 def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
     """(Mitsuba scene dict of stock plugins, one-line warnings, mesh_children) for a scene."""
     warnings = []
-    k = light_exchange_factor(scene, light_factor)
+    used = used_material_ids(scene)
+    glossy = {mid: _glossy_weight(scene.materials[mid], highlight_view_cos(scene, mid))
+              for mid in used}
+    k = light_exchange_factor(scene, glossy, light_factor)
     if light_factor is not None and k > light_factor:
         warnings.append(f"light factor {light_factor:g} is too small for these materials, "
                         f"using {k:.6g}")
@@ -194,9 +277,9 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
         warnings.append(f"the path tracer follows {depth} bounce(s) for the mirrors, so it also "
                         "adds diffuse interreflection the homework does not have")
 
-    for mid in used_material_ids(scene):
+    for mid in used:
         m = scene.materials[mid]
-        bsdf, clipped = material_bsdf(m, k)
+        bsdf, clipped = material_bsdf(m, k, glossy[mid])
         if clipped:
             warnings.append(f"material {mid}: mirror {max(m.mirror):g} plus diffuse/specular "
                             "exceed a reflectance of 1; all its components are scaled down")

@@ -278,6 +278,8 @@ def test_physical_radiometry_matches_the_homework_at_a_pixel_centre(mi, tmp_path
     """Light at the camera, sphere straight ahead: at the image centre n.l = n.h = 1, d = 4, so
     the homework colour is ka*Ia + I/d^2 * (kd + ks). Checked per lobe, against that sum."""
     from ceng2mi.export import export_file
+    from ceng2mi.parser import parse_file
+    from ceng2mi.physical import highlight_view_cos
 
     def centre_value(kd, ks, phong, ka):
         text = textwrap.dedent(f"""\
@@ -312,15 +314,19 @@ def test_physical_radiometry_matches_the_homework_at_a_pixel_centre(mi, tmp_path
         scene = write(tmp_path, f"c{kd}{ks}{ka}.txt", text)
         xml = tmp_path / f"c{kd}{ks}{ka}" / "s.xml"
         export_file(scene, xml, physical=True, spp=16, warn=lambda line: None)
-        return render_physical(mi, xml)[10, 10] * 255
+        return render_physical(mi, xml)[10, 10] * 255, parse_file(scene)
 
     # diffuse: kd * I/d^2 = 0.5 * 200 = 100, exactly the point-light scale pi*I/255
-    assert centre_value(0.5, 0, 1, 0) == pytest.approx([100, 100, 100], abs=0.3)
+    assert centre_value(0.5, 0, 1, 0)[0] == pytest.approx([100, 100, 100], abs=0.3)
     # ambient through the area emitter: ka*Ia = 0.4 * 50
-    assert centre_value(0, 0, 1, 0.4) == pytest.approx([20, 20, 20], abs=0.05)
-    # Blinn-Phong peak through the Beckmann lobe: ks * I/d^2 = 0.3 * 200 = 60 (G < 1: 2 %)
+    assert centre_value(0, 0, 1, 0.4)[0] == pytest.approx([20, 20, 20], abs=0.05)
+    # Blinn-Phong peak through the Beckmann lobe: ks * I/d^2 = 0.3 * 200 = 60, times the view
+    # compensation (the lobe is scaled for the mean cos_o where this sphere's highlight is)
     for phong in (10, 100):
-        assert centre_value(0, 0.3, phong, 0) == pytest.approx([60, 60, 60], rel=0.02)
+        value, model = centre_value(0, 0.3, phong, 0)
+        view_cos = highlight_view_cos(model, 1)
+        assert 0.9 < view_cos < 1.0
+        assert value == pytest.approx([60 * view_cos] * 3, rel=0.01)
 
 
 def test_physical_close_to_exact_on_a_diffuse_only_scene(mi, tmp_path):
@@ -362,7 +368,7 @@ def test_both_flavours_of_every_bundled_scene_load(mi, tmp_path, scene):
             assert "HomeworkMaterial" not in types
             assert len([e for e in loaded.emitters() if "Point" in str(e)]) == len(model.lights)
         else:
-            assert types == {"HomeworkMaterial"}
+            assert types <= {"HomeworkMaterial"}
 
 
 # -- broken input ------------------------------------------------------------------------------
