@@ -304,7 +304,13 @@ class StockMitsuba(_Worker):
                          "--physical"], env=python_env(), cwd=work)
         _check(run, f"ceng2mi export --physical {scene}")
         self._xml[key] = xml
-        self._worker(self.args(), [xml], work, self.env(work))
+        # Warm the kernel cache. Mitsuba's first two processes on a scene compile different
+        # kernels (measured: the third is the first to hit the cache), so warm until a run
+        # compiles next to nothing.
+        for _ in range(3):
+            _, (result,) = self._worker(self.args(), [xml], work, self.env(work))
+            if result.get("error") or (result.get("compile_s") or 0.0) < 0.05:
+                break
 
     def run(self, scene, work):
         run, (result,) = self._worker(self.args(), [self._xml[str(scene)]], work,

@@ -186,14 +186,33 @@ def sweep_distance(values, size=128):
     return [(v, base.transform(offset=(v, v, v)).text()) for v in values]
 
 
-def sweep_epsilon(values, offset, size=128):
-    """The shadow epsilon swept with the scene at (offset, offset, offset)."""
-    out = []
-    for v in values:
-        s = base_scene(size).transform(offset=(offset, offset, offset))
-        s.epsilon = v
-        out.append((v, s.text()))
-    return out
+def set_epsilon(text, epsilon):
+    """Scene text with its #ShadowRayEpsilon value replaced (the tag must be there)."""
+    head, sep, rest = text.partition("#ShadowRayEpsilon")
+    if not sep:
+        raise ValueError("the scene has no #ShadowRayEpsilon")
+    lines = rest.split("\n")
+    k = next(i for i, line in enumerate(lines) if i > 0 and line.strip())
+    lines[k] = _num(epsilon)
+    return head + sep + "\n".join(lines)
+
+
+def sweep_epsilon(values, text):
+    """The shadow epsilon swept in one scene (given as text)."""
+    return [(v, set_epsilon(text, v)) for v in values]
+
+
+def bunny_text(size=128):
+    """``procedural``'s course-sized bunny scene (about 5k triangles, one light)."""
+    import tempfile
+
+    from . import procedural
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = f"{tmp}/bunny.txt"
+        procedural.write_bunny_scene(path, width=size, height=size)
+        with open(path) as f:
+            return f.read()
 
 
 def mirror_box(size=128, depth=0):

@@ -28,15 +28,21 @@ def sweeps(size, quick=False):
     def pick(values):
         return values if not quick else [values[0], values[len(values) // 2], values[-1]]
 
-    eps = pick(gen.decades(-8, -1, 4))
+    eps = pick(gen.decades(-8, -1, 3))
+    base = gen.base_scene(size)
+    eps_scenes = [(f"base scene at D={d:g}", base.transform(offset=(d, d, d)).text())
+                  for d in ((1.0, 1e4) if quick else (1.0, 1e2, 1e4))]
+    if not quick:
+        eps_scenes += [("mirror spheres, depth 4", gen.mirror_box(size, depth=4).text()),
+                       ("floor seen at 5 degrees", gen.checker_floor(size, 5.0).text()),
+                       ("course bunny (5k triangles)", gen.bunny_text(size))]
     return [
         ("scale", "scene scale S (epsilon scaled with it)", True, "high",
          [("", gen.sweep_scale(pick(gen.decades(0, 6)), size))]),
         ("distance", "distance from the origin D (scene at (D, D, D); epsilon 1e-3)", True,
          "high", [("", gen.sweep_distance(pick(gen.decades(0, 6, 2)), size))]),
-        ("epsilon", "#ShadowRayEpsilon (scene at (D, D, D))", True, "low",
-         [(f"D={d:g}", gen.sweep_epsilon(eps, d, size)) for d in
-          ((1.0, 1e4) if quick else (1.0, 1e2, 1e3, 1e4))]),
+        ("epsilon", "#ShadowRayEpsilon", True, "low",
+         [(label, gen.sweep_epsilon(eps, text)) for label, text in eps_scenes]),
         ("depth", "#MaxRecursionDepth (four mirror spheres)", False, "high",
          [("", gen.sweep_depth(pick([0, 1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 50]), size))]),
         ("grazing", "view angle above the floor (degrees)", True, "low",
@@ -49,6 +55,12 @@ def sweeps(size, quick=False):
         ("huge-triangles", "ground triangles reaching +-H (epsilon 1e-3)", True, "high",
          [("", gen.sweep_huge_triangles(pick(gen.decades(1, 7, 2)), size))]),
     ]
+
+
+def first_failure(points, breaks):
+    """The first value that fails, walking from the safe end (None when all pass)."""
+    pts = sorted(points, key=lambda r: r["value"], reverse=(breaks == "low"))
+    return next((r["value"] for r in pts if not r["passes"]), None)
 
 
 def safe_limit(points, breaks):
@@ -105,14 +117,16 @@ def run_stability(args):
         for k, (name, xlabel, log_x, breaks, series) in enumerate(all_sweeps, 1):
             t0 = time.perf_counter()
             sweep_rows = []
-            for suffix, points in series:
-                folder = Path(tmp) / f"{name}{suffix.replace('=', '')}"
+            radius = {}
+            for n_series, (suffix, points) in enumerate(series):
+                folder = Path(tmp) / f"{name}-{n_series}"
                 folder.mkdir()
                 scenes = []
                 for i, (value, text) in enumerate(points):
                     path = folder / f"{name}-{i:02d}.txt"
                     path.write_text(text)
                     scenes.append((value, path))
+                radius[suffix] = _radius(scenes[0][1])
                 refs = []
                 for value, path in scenes:
                     try:
@@ -126,7 +140,8 @@ def run_stability(args):
                     m.finish(folder)
                     for (value, _), ref, (sample, error) in zip(scenes, refs, results):
                         row = {"sweep": name, "value": value, "method": m.name,
-                               "setting": m.setting, "label": label, "note": error or ""}
+                               "setting": m.setting, "label": label, "series": suffix,
+                               "note": error or ""}
                         if sample is not None and ref is not None:
                             row.update(error_stats(ref, sample.image),
                                        pixels=ref.shape[0] * ref.shape[1])
@@ -135,9 +150,18 @@ def run_stability(args):
             rows += sweep_rows
             for label in sorted({r["label"] for r in sweep_rows}):
                 pts = [r for r in sweep_rows if r["label"] == label and "passes" in r]
-                summary.setdefault(name, {})[label] = {
-                    "safe_limit": safe_limit(pts, breaks), "breaks_toward": breaks,
-                    "worst_pct_off_gt1": max((r["pct_off_gt1"] for r in pts), default=None)}
+                series_name = next(r["series"] for r in sweep_rows if r["label"] == label)
+                entry = {"safe_limit": safe_limit(pts, breaks),
+                         "first_failure": first_failure(pts, breaks), "breaks_toward": breaks,
+                         "worst_pct_off_gt1": max((r["pct_off_gt1"] for r in pts),
+                                                  default=None),
+                         "scene_radius": radius.get(series_name)}
+                if name == "epsilon" and entry["scene_radius"]:
+                    # The finding the render warning rests on: epsilon per unit of distance.
+                    for key in ("safe_limit", "first_failure"):
+                        if entry[key] is not None:
+                            entry[key + "_per_distance"] = entry[key] / entry["scene_radius"]
+                summary.setdefault(name, {})[label] = entry
             chart = out / f"stability-{name}.png"
             bench_charts.stability(chart, name, sweep_rows, xlabel, log_x, PASS_PCT, breaks)
             write_csv(out / "stability.csv", rows, STABILITY_FIELDS)
@@ -147,6 +171,17 @@ def run_stability(args):
     print_findings(summary)
     progress(f"stability: done in {time.perf_counter() - start:.0f} s; {out / 'stability.csv'}")
     return rows, summary
+
+
+def _radius(path):
+    """The scene's reach from its camera (exactness.scene_radius), None if it will not parse."""
+    from .exactness import scene_radius
+    from .parser import parse_file
+
+    try:
+        return scene_radius(parse_file(str(path)))
+    except Exception:
+        return None
 
 
 def print_findings(summary):
@@ -159,16 +194,7 @@ def print_findings(summary):
                 text = "fails at every value swept"
             else:
                 text = f"{'up to' if s['breaks_toward'] == 'high' else 'from'} {lim:g}"
+            if s.get("safe_limit_per_distance"):
+                text += (f" ({s['safe_limit_per_distance']:.2g} x the scene's reach of "
+                         f"{s['scene_radius']:.3g} from the camera)")
             print(f"| {name} | {label} | {text} |")
-
-
-def relative_epsilon_threshold(summary, offsets=(1.0, 1e2, 1e4)):
-    """The smallest safe epsilon divided by the coordinate magnitude, per method and offset."""
-    out = {}
-    for label, s in summary.get("epsilon", {}).items():
-        if s["safe_limit"] is None:
-            continue
-        d = float(label.rsplit("D=", 1)[1])
-        magnitude = d + 5.0  # the base scene reaches about 5 from its own centre
-        out[label] = s["safe_limit"] / magnitude if math.isfinite(d) else None
-    return out

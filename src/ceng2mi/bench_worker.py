@@ -73,10 +73,15 @@ def main(argv=None):
     p.add_argument("--variant", default="llvm_ad_rgb")
     p.add_argument("--threads", type=int)
     p.add_argument("--spp", type=int, default=1)
-    p.add_argument("--film-scale", type=float, default=1.0,
-                   help="multiply stock Mitsuba's film values by this to get 0..255 units")
+    p.add_argument("--film-scale", type=float, default=None,
+                   help="multiply stock Mitsuba's film values by this to get 0..255 units "
+                        "(default: the physical export's own scale)")
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
+    if args.engine == "mitsuba" and args.film_scale is None:
+        from ceng2mi.physical import SCALE  # film value 1 = homework colour 255
+
+        args.film_scale = SCALE
 
     if args.engine == "ceng2mi" and args.variant != "scalar_rgb":
         import drjit as dr

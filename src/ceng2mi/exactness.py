@@ -59,9 +59,8 @@ def check_float32_range(scene):
     eps = float(scene.shadow_epsilon)
     if eps >= need:
         return []
-    return [f"warning: #ShadowRayEpsilon {eps:g} is too small for float32 in a scene reaching "
-            f"{radius:.3g} from the camera (exact from about {need:.2g}, "
-            f"{EPSILON_PER_DISTANCE:g} x that distance): the image may show shadow acne the "
-            f"double-precision reference does not have. For an exact image use the native "
-            f"tracer (./Raytracer, double precision), or raise the epsilon to {need:.2g} or more "
-            f"(every Mitsuba variant here, scalar_rgb included, is float32)"]
+    return [f"warning: #ShadowRayEpsilon {eps:g} is below what float32 resolves "
+            f"{radius:.3g} from the camera ({EPSILON_PER_DISTANCE:g} x that = {need:.2g}): "
+            f"llvm_ad_rgb may show shadow acne the double-precision tracer does not; for an "
+            f"exact image use ./Raytracer (double precision) or an epsilon of at least "
+            f"{need:.2g} (scalar_rgb is float32 too)"]

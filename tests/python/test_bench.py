@@ -1,0 +1,199 @@
+"""ceng2mi bench end to end at tiny sizes, and the pieces its findings rest on.
+
+Nothing here asserts on a time: the machine is shared and noisy. What is checked is that every
+method ran and was compared with the native reference, and that the numbers are consistent.
+"""
+
+import csv
+import json
+import math
+import subprocess
+
+import pytest
+
+from ceng2mi import bench_scenes as gen
+from ceng2mi.bench_charts import pareto_front
+from ceng2mi.bench_scaling import fit_log
+from ceng2mi.bench_stability import first_failure, safe_limit
+from ceng2mi.exactness import check_float32_range, scene_radius
+from ceng2mi.parser import parse_file
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def run_bench(ceng2mi_cmd, *args, timeout=900):
+    return subprocess.run([*ceng2mi_cmd, "bench", *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def read_rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture
+def small_scene(tmp_path):
+    path = tmp_path / "small.txt"
+    path.write_text(gen.base_scene(48).text())
+    return path
+
+
+def test_bench_csv_holds_every_method(tmp_path, small_scene, ceng2mi_cmd, raytracer):
+    out = tmp_path / "out"
+    r = run_bench(ceng2mi_cmd, small_scene, "-o", out, "--repeat", "1", "--spp", "1",
+                  "--raytracer", raytracer)
+    assert r.returncode == 0, r.stderr
+    rows = read_rows(out / "results.csv")
+    methods = {(row["method"], row["setting"]) for row in rows}
+    assert {m for m, _ in methods} == {"native", "ceng2mi", "mitsuba"}
+    settings = {s for _, s in methods}
+    for wanted in ("1 thread", "llvm_ad_rgb, cold cache", "llvm_ad_rgb, warm cache",
+                   "scalar_rgb", "physical, 1 spp"):
+        assert wanted in settings, settings
+    assert len(rows) == 6
+    for row in rows:
+        assert row["note"] == "", row  # nothing skipped or failed
+        assert float(row["wall_s"]) > 0 and float(row["peak_mem_mb"]) > 0
+        assert int(row["pixels"]) == 48 * 48
+    by = {(row["method"], row["setting"]): row for row in rows}
+    # The reference against itself, and the one-thread native run: identical.
+    for key in methods:
+        if key[0] == "native":
+            assert by[key]["psnr_db"] == "inf" and by[key]["pixels_off_gt1"] == "0"
+    # ceng2mi is the exact engine: within the project's 0.01 % criterion.
+    for key in methods:
+        if key[0] == "ceng2mi":
+            assert float(by[key]["pct_off_gt1"]) <= 0.01, by[key]
+            assert by[key]["kernel_s"] != ""
+    # The JIT variant reports its compilation; the physical render is an approximation.
+    assert by[("ceng2mi", "llvm_ad_rgb, cold cache")]["compile_s"] != ""
+    physical = by[("mitsuba", "physical, 1 spp")]
+    assert math.isfinite(float(physical["psnr_db"])) and int(physical["max_diff"]) > 1
+    chart = out / "time-vs-error-small.png"
+    assert chart.read_bytes()[:8] == PNG
+    assert "| small.txt | ceng2mi | llvm_ad_rgb, warm cache |" in r.stdout
+    assert "bench: " in r.stderr  # progress lines
+
+
+def test_stability_runs_every_sweep(tmp_path, ceng2mi_cmd, raytracer):
+    out = tmp_path / "stab"
+    r = run_bench(ceng2mi_cmd, "--stability", "--quick", "--size", "24", "-o", out,
+                  "--raytracer", raytracer)
+    assert r.returncode == 0, r.stderr
+    rows = read_rows(out / "stability.csv")
+    sweeps = ["scale", "distance", "epsilon", "depth", "grazing", "tiny-triangles",
+              "huge-triangles"]
+    assert sorted({row["sweep"] for row in rows}) == sorted(sweeps)
+    assert {row["setting"] for row in rows} == {"llvm_ad_rgb, warm cache", "scalar_rgb"}
+    for row in rows:
+        assert row["note"] == "" and row["passes"] in ("True", "False"), row
+    summary = json.loads((out / "stability-summary.json").read_text())
+    assert sorted(summary) == sorted(sweeps)
+    for name in sweeps:
+        assert (out / f"stability-{name}.png").read_bytes()[:8] == PNG
+    # The tiniest epsilon (1e-8 in a scene ~10 across) breaks float32; 0.1 does not.
+    eps = [row for row in rows if row["sweep"] == "epsilon" and "D=1" in row["label"]
+           and row["setting"] == "scalar_rgb" and not row["label"].endswith("D=10000")]
+    by_value = {float(row["value"]): row for row in eps}
+    assert by_value[min(by_value)]["passes"] == "False"
+    assert by_value[max(by_value)]["passes"] == "True"
+
+
+def test_scaling_runs_both_engines(tmp_path, ceng2mi_cmd, raytracer):
+    out = tmp_path / "scal"
+    r = run_bench(ceng2mi_cmd, "--scaling", "--quick", "--repeat", "1", "-o", out,
+                  "--raytracer", raytracer)
+    assert r.returncode == 0, r.stderr
+    rows = read_rows(out / "scaling.csv")
+    assert {row["method"] for row in rows} == {"native", "ceng2mi"}
+    assert {row["sweep"] for row in rows} == {"triangles", "pixels"}
+    for row in rows:
+        assert row["note"] == "" and float(row["ns_per_ray"]) > 0, row
+    tri = sorted(int(row["triangles"]) for row in rows if row["sweep"] == "triangles")
+    assert tri[0] < tri[-1]
+    fits = json.loads((out / "scaling-fit.json").read_text())
+    assert set(fits) == {"triangles", "pixels"} and len(fits["triangles"]) == 2
+    for name in ("scaling-triangles.png", "scaling-pixels.png"):
+        assert (out / name).read_bytes()[:8] == PNG
+
+
+def test_bench_usage_errors(tmp_path, ceng2mi_cmd):
+    r = run_bench(ceng2mi_cmd, "-o", tmp_path / "x")
+    assert r.returncode == 2 and "give SCENE files" in r.stderr
+    assert "Traceback" not in r.stderr
+    r = run_bench(ceng2mi_cmd, tmp_path / "missing.txt", "-o", tmp_path / "x")
+    assert r.returncode == 2 and "missing.txt" in r.stderr and "Traceback" not in r.stderr
+    r = run_bench(ceng2mi_cmd, "--stability", "--sweeps", "nope", "-o", tmp_path / "x")
+    assert r.returncode == 2 and "unknown sweep 'nope'" in r.stderr
+
+
+# ---- the pieces -------------------------------------------------------------------------------
+
+def test_pareto_front_keeps_only_undominated_points():
+    points = [(1.0, 5.0), (2.0, 3.0), (3.0, 4.0), (4.0, 0.0), (5.0, 0.0), (0.5, 9.0)]
+    assert pareto_front(points) == [(0.5, 9.0), (1.0, 5.0), (2.0, 3.0), (4.0, 0.0)]
+
+
+def test_safe_limit_walks_from_the_safe_end():
+    pts = [{"value": v, "passes": ok} for v, ok in
+           [(1e-8, False), (1e-6, False), (1e-5, True), (1e-3, True), (1e-2, False),
+            (1e-1, True)]]
+    # 'low': breaks toward small values; from 0.1 down, 1e-2 already fails.
+    assert safe_limit(pts, "low") == 1e-1 and first_failure(pts, "low") == 1e-2
+    assert safe_limit(pts, "high") is None and first_failure(pts, "high") == 1e-8
+
+
+def test_fit_log_recovers_a_line():
+    xs = [1e3, 1e4, 1e5, 1e6]
+    fit = fit_log(xs, [20.0 + 7.0 * math.log10(x) for x in xs])
+    assert fit["a"] == pytest.approx(20.0) and fit["b"] == pytest.approx(7.0)
+    assert fit["r2"] == pytest.approx(1.0)
+
+
+def test_sweep_scenes_parse_and_keep_their_values(tmp_path):
+    text = gen.set_epsilon(gen.base_scene(16).text(), 3.5e-7)
+    (tmp_path / "e.txt").write_text(text)
+    scene = parse_file(str(tmp_path / "e.txt"))
+    assert scene.shadow_epsilon == 3.5e-7 and scene.warnings == []
+    assert len(scene.spheres) == 2 and len(scene.lights) == 2 and scene.face_count == 3
+    # Moving the scene moves the camera with it: its reach from the camera stays the same.
+    moved = gen.base_scene(16).transform(offset=(1e5, 1e5, 1e5))
+    (tmp_path / "m.txt").write_text(moved.text())
+    assert scene_radius(parse_file(str(tmp_path / "m.txt"))) == pytest.approx(
+        scene_radius(scene), rel=1e-9)
+
+
+def _scene(tmp_path, text, name="s.txt"):
+    (tmp_path / name).write_text(text)
+    return parse_file(str(tmp_path / name))
+
+
+def test_exactness_check_flags_a_too_small_epsilon(tmp_path):
+    base = gen.base_scene(16)
+    assert check_float32_range(_scene(tmp_path, base.text())) == []
+    warnings = check_float32_range(_scene(tmp_path, gen.set_epsilon(base.text(), 1e-6)))
+    assert len(warnings) == 1
+    assert warnings[0].startswith("warning: #ShadowRayEpsilon 1e-06")
+    assert "./Raytracer" in warnings[0]
+    # Scaled up 1e4 times with its epsilon kept at 1e-3: out of range.
+    big = base.transform(scale=1e4, scale_epsilon=False)
+    assert len(check_float32_range(_scene(tmp_path, big.text()))) == 1
+    # No light and no mirror: no ray starts at p + epsilon, nothing to warn about.
+    dark = gen.base_scene(16)
+    dark.lights, dark.depth = [], 0
+    assert check_float32_range(_scene(tmp_path, gen.set_epsilon(dark.text(), 0.0))) == []
+
+
+def test_render_prints_the_float32_warning(tmp_path, ceng2mi_cmd):
+    scene = tmp_path / "acne.txt"
+    scene.write_text(gen.set_epsilon(gen.base_scene(16).text(), 1e-7))
+    r = subprocess.run([*ceng2mi_cmd, "render", str(scene), "-o", str(tmp_path / "o.ppm")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert f"{scene}: warning: #ShadowRayEpsilon 1e-07 is below what float32" in r.stderr
+    assert (tmp_path / "o.ppm").exists()
+    ok = tmp_path / "ok.txt"
+    ok.write_text(gen.base_scene(16).text())
+    r = subprocess.run([*ceng2mi_cmd, "render", str(ok), "-o", str(tmp_path / "k.ppm")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and "warning" not in r.stderr
