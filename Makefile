@@ -7,7 +7,7 @@ HDRS     := $(wildcard native/*.h)
 VENV     := .venv
 PY       := $(VENV)/bin/python
 
-.PHONY: all demo test test-python test-native-sanitizers bench-native venv llvm clean broken-variants
+.PHONY: all demo test test-python test-native-sanitizers bench-native bench venv llvm clean broken-variants
 
 all: Raytracer
 
@@ -50,6 +50,12 @@ test: Raytracer build/Raytracer-asan venv llvm
 
 bench-native: Raytracer venv
 	$(PY) -m ceng2mi.procedural bench-native
+
+# `make bench`: every chart and table of docs/bench.md, measured again on this machine.
+BENCH_OUT ?= docs/bench
+bench: Raytracer venv llvm
+	$(PY) -m ceng2mi.procedural generate scenes/generated/bunny-5k.txt --bunny --width 512 --height 512 --lights 1
+	$(VENV)/bin/ceng2mi bench scenes/demo.txt scenes/generated/bunny-5k.txt --stability --scaling -o $(BENCH_OUT)
 
 clean:
 	rm -rf Raytracer build out
