@@ -27,7 +27,7 @@ from ceng2mi.export import export_file  # noqa: E402
 from ceng2mi.render import render_file  # noqa: E402
 
 # (light factor, samples per pixel): the export's defaults first (they make the PNG).
-SETTINGS = [(1000.0, 16), (1000.0, 64), (1.0, 16)]
+SETTINGS = [(1000.0, 64), (1000.0, 16), (1.0, 64)]
 OFF = 8  # a pixel is "off" when a channel differs by more than this (0..255)
 
 

@@ -28,7 +28,7 @@ def add_arguments(parser):
     parser.add_argument("--physical", action="store_true",
                         help="stock Mitsuba plugins only (an approximation, see docs/export.md)")
     parser.add_argument("--spp", type=int, default=None,
-                        help="samples per pixel of the physical flavour (default 16)")
+                        help="samples per pixel of the physical flavour (default 64)")
     parser.add_argument("--light-factor", type=float, default=None, metavar="K",
                         help="physical flavour: point lights x K, diffuse and glossy reflectance"
                              " / K (default 1000: indirect light nearly off, as the homework; "

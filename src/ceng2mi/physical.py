@@ -18,7 +18,7 @@ import numpy as np
 from .translate import compact, faces_by_material, used_material_ids
 
 SCALE = 255.0  # homework colours are 0..255, Mitsuba film values 0..1
-DEFAULT_SPP = 16
+DEFAULT_SPP = 64
 # Point lights x k, diffuse and glossy reflectances / k: direct light stays as it is, light that
 # reaches a surface after a diffuse or glossy bounce (which the homework does not have) is k
 # times weaker. 1 gives the plausible physical scene; see docs/export.md for the comparison.
@@ -124,32 +124,32 @@ def highlight_view_cos(scene, material_id):
     return float(weight.sum() / (weight / cos_o).sum())
 
 
-def light_exchange_factor(scene, glossy, requested=None):
+def light_exchange_factor(scene, glossy, mirror, requested=None):
     """The factor k: at least the smallest k such that every material's diffuse/k + glossy/k +
     mirror fits one blendbsdf, and at least ``requested`` (default DEFAULT_LIGHT_FACTOR).
 
     Mitsuba RGB reflectances must lie in [0, 1] and blendbsdf mixes (weights sum to 1), so the
     sum of a material's components must not exceed 1. Dividing diffuse and glossy reflectances by
     k and multiplying point-light intensities by k leaves all direct lighting unchanged.
-    ``glossy``: material id -> the glossy lobe's reflectance (``_glossy_weight``).
+    ``glossy``, ``mirror``: material id -> the glossy lobe's and the mirror's reflectance.
     """
     k = 1.0
     for mid, g in glossy.items():
-        m = scene.materials[mid]
-        mirror = max(m.mirror)
-        rest = max(m.diffuse) + max(g)
-        if rest > 0 and mirror < 1.0:
-            k = max(k, rest / (1.0 - mirror))
+        km = max(mirror[mid])
+        rest = max(scene.materials[mid].diffuse) + max(g)
+        if rest > 0 and km < 1.0:
+            k = max(k, rest / (1.0 - km))
     return max(k, DEFAULT_LIGHT_FACTOR if requested is None else requested)
 
 
-def material_bsdf(material, k, glossy):
+def material_bsdf(material, k, glossy, mirror):
     """twosided(blend of diffuse, Beckmann roughconductor, smooth conductor), component sum <= 1.
-    ``glossy``: the Beckmann lobe's reflectance before the division by k."""
+    ``glossy``: the Beckmann lobe's reflectance before the division by k; ``mirror``: the
+    mirror's."""
     parts = []  # (max channel, rgb, kind)
     kd = [c / k for c in material.diffuse]
     ks = [c / k for c in glossy]
-    km = list(material.mirror)
+    km = list(mirror)
     for rgb, kind in ((kd, "diffuse"), (ks, "glossy"), (km, "mirror")):
         if max(rgb) > 0:
             parts.append([max(rgb), rgb, kind])
@@ -260,12 +260,17 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
     used = used_material_ids(scene)
     glossy = {mid: _glossy_weight(scene.materials[mid], highlight_view_cos(scene, mid))
               for mid in used}
-    k = light_exchange_factor(scene, glossy, light_factor)
+    mirrors = any(scene.materials[mid].mirrors for mid in used)
+    depth = int(scene.max_depth) if mirrors else 0
+    # Depth 0: the homework follows no mirror ray, and a mirror lobe would still show the
+    # emitters (background, ambient) it reflects, so there is none.
+    mirror = {mid: tuple(scene.materials[mid].mirror) if depth > 0 else (0.0, 0.0, 0.0)
+              for mid in used}
+    k = light_exchange_factor(scene, glossy, mirror, light_factor)
     if light_factor is not None and k > light_factor:
         warnings.append(f"light factor {light_factor:g} is too small for these materials, "
                         f"using {k:.6g}")
-    mirrors = any(m.mirrors for m in scene.materials.values())
-    depth = int(scene.max_depth) if mirrors else 0
+    weak = k >= 100  # indirect light at most 1 % of its physical strength
     # path: max_depth 1 = emitters seen directly, 2 = + direct lighting, each mirror bounce +1.
     max_depth = depth + 2
     d = {"type": "scene",
@@ -273,13 +278,13 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
                         # no Russian roulette: the homework never terminates paths at random
                         "rr_depth": max_depth + 1},
          "sensor": sensor_dict(scene, spp, warnings)}
-    if depth > 0:
+    if depth > 0 and not weak:
         warnings.append(f"the path tracer follows {depth} bounce(s) for the mirrors, so it also "
-                        "adds diffuse interreflection the homework does not have")
+                        f"adds diffuse interreflection the homework does not have (at 1/{k:.3g})")
 
     for mid in used:
         m = scene.materials[mid]
-        bsdf, clipped = material_bsdf(m, k, glossy[mid])
+        bsdf, clipped = material_bsdf(m, k, glossy[mid], mirror[mid])
         if clipped:
             warnings.append(f"material {mid}: mirror {max(m.mirror):g} plus diffuse/specular "
                             "exceed a reflectance of 1; all its components are scaled down")
@@ -324,8 +329,9 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
     if max(background) > 0:
         d["background"] = {"type": "constant", "radiance": _rgb(background),
                            "sampling_weight": 0.0 if has_points else 1.0}
-        warnings.append("the background colour is a constant environment light: it also lights "
-                        "the scene")
+        if not weak:
+            warnings.append("the background colour is a constant environment light: it also "
+                            f"lights the scene (at 1/{k:.3g})")
 
     def mesh_children(mesh, key):
         mid = self_meshes[key]

@@ -336,7 +336,8 @@ def test_physical_close_to_exact_on_a_diffuse_only_scene(mi, tmp_path):
 
     scene = write(tmp_path, "diffuse.txt", DIFFUSE)
     warnings = []
-    xml = export_file(scene, tmp_path / "p" / "scene.xml", physical=True, warn=warnings.append)[-1]
+    xml = export_file(scene, tmp_path / "p" / "scene.xml", physical=True, spp=16,
+                      warn=warnings.append)[-1]
     assert not [w for w in warnings if "warning:" in w]  # nothing lost in this scene
     exact = imageio.to_8bit(render_file(scene).image).astype(int)
     physical = imageio.to_8bit(render_physical(mi, xml) * 255).astype(int)
