@@ -31,8 +31,11 @@ def scene_radius(scene):
     used += [np.asarray(m.faces, dtype=np.int64).ravel() for m in scene.meshes]
     radius = 0.0
     if used and len(verts):
-        idx = np.unique(np.concatenate(used)) - 1
-        radius = float(np.max(np.linalg.norm(verts[idx] - eye, axis=1)))
+        # A mask, not np.unique: O(N) instead of a sort of every face index (1M-face meshes).
+        mask = np.zeros(len(verts), dtype=bool)
+        for u in used:
+            mask[u - 1] = True
+        radius = float(np.max(np.linalg.norm(verts[mask] - eye, axis=1)))
     for s in scene.spheres:
         centre = verts[s.center - 1]
         radius = max(radius, float(np.linalg.norm(centre - eye)) + float(s.radius))

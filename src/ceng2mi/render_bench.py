@@ -1,0 +1,160 @@
+"""Render speed figures for issue 3 (a benchmark, not a test): ``python -m ceng2mi.render_bench``.
+
+1. kernel: the whole render kernel against a kernel that casts the same rays (primary
+   ray_intersect, one ray_test per light, the same mirror rays) and does nothing else, both
+   measured in this run, warm (compiled), median of N;
+2. command: ``ceng2mi render`` on an 800x800 course-sized scene with a cold kernel cache (an
+   empty DRJIT_CACHE_DIR) and a warm one, wall time of the whole process, median of N;
+3. mesh: an 800x800 render of the 1M-triangle scene, ``ceng2mi render`` and ``./Raytracer``
+   side by side (whole commands, median of N).
+
+Figures go to stdout and to ``out/render_bench/render_bench.json``. Wall times on a shared
+machine are noisy: the medians and the ratios measured side by side are what to read.
+"""
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _with_resolution(src, dst, width, height):
+    """Copy a scene file with the #Camera resolution replaced."""
+    lines = Path(src).read_text().splitlines()
+    out, in_camera, field = [], False, 0
+    for line in lines:
+        tokens = line.split()
+        if tokens and tokens[0].startswith("#"):
+            in_camera, field = tokens[0] == "#Camera", 0
+        elif tokens and in_camera:
+            field += 1
+            if field == 6:
+                line = f"{width} {height}"
+        out.append(line)
+    Path(dst).write_text("\n".join(out) + "\n")
+    return dst
+
+
+def _median_time(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), times
+
+
+def bench_kernel(scene_path, repeats=7, threads=None):
+    """(full render kernel, cast-only kernel) seconds, warm, and the ray count."""
+    import drjit as dr
+
+    from .render import load_scene
+
+    scene, model, _, _ = load_scene(scene_path, threads=threads)
+    integrator = scene.integrator()
+    sensor = scene.sensors()[0]
+
+    def run(cast_only):
+        integrator.cast_only = cast_only
+        img = integrator.render(scene, sensor)
+        dr.eval(img)
+        dr.sync_thread()
+
+    for mode in (False, True):  # compile both first
+        run(mode)
+    full, full_all = _median_time(lambda: run(False), repeats)
+    cast, cast_all = _median_time(lambda: run(True), repeats)
+    integrator.cast_only = False
+    w, h = model.camera.width, model.camera.height
+    return {"scene": str(scene_path), "pixels": w * h, "lights": len(model.lights),
+            "max_depth": model.max_depth, "kernel_s": full, "cast_only_s": cast,
+            "ratio": full / cast, "kernel_all_s": full_all, "cast_only_all_s": cast_all}
+
+
+def _run_command(cmd, env=None):
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    elapsed = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(map(str, cmd))} failed: {proc.stderr.strip()}")
+    return elapsed
+
+
+def bench_command(scene_path, repeats=5):
+    """Whole `ceng2mi render` wall time, cold (empty kernel cache) and warm."""
+    exe = [sys.executable, "-m", "ceng2mi", "render", str(scene_path), "-q"]
+    cold, warm = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        out = ["-o", os.path.join(tmp, "o.ppm")]
+        for k in range(repeats):
+            cache = os.path.join(tmp, f"cold{k}")
+            cold.append(_run_command(exe + out, dict(os.environ, DRJIT_CACHE_DIR=cache)))
+        env = dict(os.environ, DRJIT_CACHE_DIR=os.path.join(tmp, "warm"))
+        _run_command(exe + out, env)  # fills the cache
+        for _ in range(repeats):
+            warm.append(_run_command(exe + out, env))
+    return {"scene": str(scene_path), "cold_s": statistics.median(cold),
+            "warm_s": statistics.median(warm), "cold_all_s": cold, "warm_all_s": warm}
+
+
+def bench_vs_native(scene_path, repeats=3):
+    raytracer = REPO / "Raytracer"
+    ours, native = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "o.ppm")
+        cmd_ours = [sys.executable, "-m", "ceng2mi", "render", str(scene_path), "-q", "-o", out]
+        cmd_native = [str(raytracer), "-q", "-o", out, str(scene_path)]
+        _run_command(cmd_ours)  # warm kernel cache and page cache for both
+        for _ in range(repeats):
+            ours.append(_run_command(cmd_ours))
+            native.append(_run_command(cmd_native))
+    o, n = statistics.median(ours), statistics.median(native)
+    return {"scene": str(scene_path), "ceng2mi_s": o, "native_s": n, "ratio": o / n,
+            "ceng2mi_all_s": ours, "native_all_s": native}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m ceng2mi.render_bench", description=__doc__)
+    p.add_argument("--scene", default=str(REPO / "scenes" / "demo.txt"),
+                   help="course-sized scene, rendered at 800x800 (default scenes/demo.txt)")
+    p.add_argument("--mesh", default=str(REPO / "scenes" / "generated" / "mesh-1m.txt"),
+                   help="the 1M-triangle scene, rendered at 800x800")
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--out", default=str(REPO / "out" / "render_bench"))
+    p.add_argument("--skip-mesh", action="store_true")
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    scene800 = _with_resolution(args.scene, out / "course-800.txt", 800, 800)
+    results = {"machine": {"cpus": os.cpu_count()}}
+
+    print("kernel vs cast-only (warm, 800x800)...", file=sys.stderr)
+    k = results["kernel"] = bench_kernel(scene800, repeats=max(args.repeats, 5))
+    print(f"  render kernel {k['kernel_s'] * 1e3:.1f} ms, same rays cast only "
+          f"{k['cast_only_s'] * 1e3:.1f} ms: ratio {k['ratio']:.2f} (target <= 1.25)")
+
+    print("whole command, cold and warm kernel cache...", file=sys.stderr)
+    c = results["command"] = bench_command(scene800, repeats=args.repeats)
+    print(f"  ceng2mi render 800x800: cold cache {c['cold_s']:.2f} s (target < 1.2), "
+          f"warm {c['warm_s']:.2f} s (target < 0.6)")
+
+    if not args.skip_mesh and Path(args.mesh).exists():
+        print("1M-triangle mesh vs native...", file=sys.stderr)
+        mesh800 = _with_resolution(args.mesh, out / "mesh-1m-800.txt", 800, 800)
+        m = results["mesh"] = bench_vs_native(mesh800, repeats=max(1, args.repeats // 2))
+        print(f"  1M triangles 800x800: ceng2mi {m['ceng2mi_s']:.2f} s, native "
+              f"{m['native_s']:.2f} s: ratio {m['ratio']:.2f} (target <= 1)")
+    (out / "render_bench.json").write_text(json.dumps(results, indent=2))
+    print(f"figures: {out / 'render_bench.json'}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
