@@ -45,6 +45,18 @@ def test_valid_scene(scene, raytracer, tmp_path):
     assert proc.returncode == 0, proc.stderr
     native_warnings = [l for l in proc.stderr.splitlines() if ": warning: " in l]
     assert [f"{scene}: {w}" for w in model.warnings] == native_warnings
+    # and both engines draw the same picture from it, unless the scene is outside the range
+    # float32 renders exactly (a zero shadow epsilon: acne that depends on double rounding),
+    # which `ceng2mi render` then says
+    from ceng2mi.exactness import check_float32_range
+    from ceng2mi.imageio import read_ppm, to_8bit
+    from ceng2mi.render import render_file
+    from render_helpers import assert_agree
+
+    if check_float32_range(model):
+        assert model.shadow_epsilon == 0
+        return
+    assert_agree(to_8bit(render_file(str(scene), model=model).image), read_ppm(out), scene)
 
 
 @pytest.mark.parametrize("scene", INVALID, ids=[p.name for p in INVALID])
