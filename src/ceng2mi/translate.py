@@ -71,14 +71,17 @@ def compact(vertices, faces):
     """(used vertices in index order, faces re-indexed into them)."""
     used = np.zeros(len(vertices), dtype=bool)
     used[faces.ravel()] = True
+    if used.all():  # the common big-mesh case: nothing to drop, no re-indexing
+        return vertices, faces
     new_index = np.cumsum(used, dtype=np.int64) - 1
     return vertices[used], new_index[faces]
 
 
-def used_material_ids(scene):
+def used_material_ids(scene, groups=None):
+    """Ids of the materials some shape uses, in file order (``groups``: faces_by_material)."""
     ids = {s.material for s in scene.spheres}
-    ids.update(faces_by_material(scene))
-    return [mid for mid in scene.materials if mid in ids]  # file order
+    ids.update(faces_by_material(scene) if groups is None else groups)
+    return [mid for mid in scene.materials if mid in ids]
 
 
 def build_mesh(name, vertices, faces, bsdf):
@@ -110,15 +113,16 @@ def scene_dict(scene, reflection_miss="background", recenter=True):
     vertices = np.asarray(scene.vertices, dtype=np.float64) - np.asarray(shift)
     result = {"type": "scene", "camera": camera_dict(scene.camera, shift),
               "integrator": integrator_dict(scene, reflection_miss, shift)}
+    groups = faces_by_material(scene)
     bsdfs = {}
-    for mid in used_material_ids(scene):
+    for mid in used_material_ids(scene, groups):
         bsdfs[mid] = mi.load_dict(material_dict(scene.materials[mid]))
         result[f"material_{mid}"] = bsdfs[mid]
     for s in scene.spheres:
         result[f"sphere_{s.id}"] = {"type": "sphere",
                                     "center": _floats(vertices[s.center - 1]),
                                     "radius": float(s.radius), "bsdf": bsdfs[s.material]}
-    for mid, faces in faces_by_material(scene).items():
+    for mid, faces in groups.items():
         used, local_faces = compact(vertices, faces)
         name = f"mesh_material_{mid}"
         result[name] = build_mesh(name, used, local_faces, bsdfs[mid])
