@@ -216,8 +216,9 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
     def _primary_rays(self, sensor, width, height):
         """Pixel-centre rays for all pixels, row 0 at the top, in double precision."""
         idx = dr.arange(mi.UInt32, width * height)
-        row = idx // width
-        col = idx - row * width
+        # opaque: one compiled kernel serves every resolution
+        row = idx // dr.opaque(mi.UInt32, width)
+        col = idx - row * dr.opaque(mi.UInt32, width)
         if not hasattr(sensor, "pixel_geometry"):
             pos = mi.Point2f((mi.Float(col) + 0.5) / width, (mi.Float(row) + 0.5) / height)
             ray, _ = sensor.sample_ray(0.0, 0.5, pos, mi.Point2f(0.5))
