@@ -40,14 +40,18 @@ def run(args):
         for w in check_float32_range(result.scene):
             print(f"{args.input}: {w}", file=sys.stderr)
     rgb8 = imageio.to_8bit(result.image)
-    imageio.write_ppm(args.output, rgb8)
-    written = [args.output]
-    if args.exr:
-        imageio.write_exr(args.exr, result.image)
-        written.append(args.exr)
-    if args.png:
-        imageio.write_png(args.png, rgb8)
-        written.append(args.png)
+    written = []
+    writers = [(args.output, imageio.write_ppm, rgb8), (args.exr, imageio.write_exr, result.image),
+               (args.png, imageio.write_png, rgb8)]
+    for path, write, image in writers:
+        if not path:
+            continue
+        try:
+            write(path, image)
+        except OSError as e:  # as the native tracer: one line, exit status 1
+            print(f"ceng2mi: cannot write '{path}': {e.strerror or e}", file=sys.stderr)
+            return 1
+        written.append(path)
     if not args.quiet:
         h, w, _ = result.image.shape
         t = result.timings

@@ -222,3 +222,12 @@ def test_wheel_install_renders(wheel_install, tmp_path, raytracer):
     assert proc.returncode == 0, proc.stderr
     assert_agree(read_ppm(tmp_path / "output.ppm"), native_image(raytracer, SCENE, tmp_path),
                  SCENE)
+
+
+def test_unwritable_output_like_native(tmp_path, raytracer):
+    out = tmp_path / "no" / "such" / "dir" / "o.ppm"
+    proc = ceng2mi(SCENE, "-o", out, "-q")
+    native = subprocess.run([str(raytracer), "-q", "-o", str(out), str(SCENE)],
+                            capture_output=True, text=True)
+    assert proc.returncode == native.returncode == 1
+    assert proc.stderr.replace("ceng2mi:", "Raytracer:") == native.stderr
