@@ -427,3 +427,41 @@ def test_export_usage_errors(ceng2mi_cmd, tmp_path):
     rc, _, err = run_cli(ceng2mi_cmd, "export", scene, "-o", tmp_path / "taken" / "x.xml")
     assert rc == 2 and "is not a folder" in err and len(err.splitlines()) == 1
     assert (tmp_path / "taken").read_text() == "a file"
+
+
+# -- the shared corpus -------------------------------------------------------------------------
+
+CORPUS = REPO / "tests" / "corpus"
+INVALID = sorted((CORPUS / "invalid").glob("*.txt"))
+VALID = sorted((CORPUS / "valid").glob("*.txt"))
+
+
+def test_every_broken_corpus_file_is_refused_before_anything_is_written(mi, tmp_path):
+    from ceng2mi.errors import SceneError
+    from ceng2mi.export import export_file
+
+    assert len(INVALID) > 50
+    for path in INVALID:
+        line, message = path.with_suffix(".err").read_text().strip().split(": ", 1)
+        expected = f"{path}: {message}" if line == "-" else f"{path}:{line}: {message}"
+        for physical in (False, True):
+            out = tmp_path / f"{path.stem}-{physical}"
+            with pytest.raises(SceneError) as err:
+                export_file(path, out / "scene.xml", physical=physical, warn=lambda line: None)
+            assert str(err.value) == expected
+            assert not out.exists()
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("scene", VALID, ids=lambda p: p.name)
+def test_valid_corpus_round_trips_and_its_physical_file_loads(mi, tmp_path, scene):
+    from ceng2mi import imageio
+    from ceng2mi.export import export_file
+    from ceng2mi.render import render_file
+
+    exact = export_file(scene, tmp_path / "e" / "scene.xml", warn=lambda line: None)[-1]
+    assert np.array_equal(imageio.to_8bit(render_file(scene).image),
+                          imageio.to_8bit(render_file(exact).image))
+    physical = export_file(scene, tmp_path / "p" / "scene.xml", physical=True, spp=1,
+                           warn=lambda line: None)[-1]
+    assert render_physical(mi, physical).shape[2] == 3
