@@ -124,8 +124,9 @@ def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m ceng2mi.render_bench", description=__doc__)
     p.add_argument("--scene", default=str(REPO / "scenes" / "demo.txt"),
                    help="course-sized scene, rendered at 800x800 (default scenes/demo.txt)")
-    p.add_argument("--mesh", default=str(REPO / "scenes" / "generated" / "mesh-1m.txt"),
-                   help="the 1M-triangle scene, rendered at 800x800")
+    p.add_argument("--mesh", default=None,
+                   help="the 1M-triangle scene, rendered at 800x800 (default: "
+                        "scenes/generated/mesh-1m.txt, generated with ceng2mi.procedural)")
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--out", default=str(REPO / "out" / "render_bench"))
     p.add_argument("--skip-mesh", action="store_true")
@@ -145,7 +146,11 @@ def main(argv=None):
     print(f"  ceng2mi render 800x800: cold cache {c['cold_s']:.2f} s (target < 1.2), "
           f"warm {c['warm_s']:.2f} s (target < 0.6)")
 
-    if not args.skip_mesh and Path(args.mesh).exists():
+    if not args.skip_mesh and args.mesh is None:
+        from .procedural import generated_scene
+
+        args.mesh = str(generated_scene("mesh-1m"))
+    if not args.skip_mesh:
         print("1M-triangle mesh vs native...", file=sys.stderr)
         mesh800 = _with_resolution(args.mesh, out / "mesh-1m-800.txt", 800, 800)
         m = results["mesh"] = bench_vs_native(mesh800, repeats=max(1, args.repeats // 2))

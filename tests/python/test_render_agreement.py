@@ -104,3 +104,20 @@ def test_thread_count_does_not_change_the_image():
     dr.set_thread_count(os.cpu_count() or 2)
     b = ours(scene)
     assert (a == b).all()
+
+
+# Generated scenes (scenes/generated/ is git-ignored, so a clean clone has none): made here with
+# ceng2mi.procedural, at resolutions that keep the test time moderate.
+GENERATED = {
+    "bunny-5k-512": lambda p, proc: proc.write_bunny_scene(p),
+    "blob-100k-400": lambda p, proc: proc.write_mesh_scene(p, 100_000, 400, 400, lights=2),
+    "blob-1m-256": lambda p, proc: proc.write_mesh_scene(p, 1_000_000, 256, 256, lights=2),
+}
+
+
+@pytest.mark.parametrize("name", sorted(GENERATED))
+def test_generated_scene_agrees(name, raytracer, tmp_path):
+    procedural = pytest.importorskip("ceng2mi.procedural")
+    scene = tmp_path / f"{name}.txt"
+    GENERATED[name](scene, procedural)
+    assert_agree(ours(scene), native_image(raytracer, scene, tmp_path), scene)
