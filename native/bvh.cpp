@@ -5,7 +5,7 @@
 #include <limits>
 #include <thread>
 
-#include <smmintrin.h>  // SSE4.1 (x86-64-v2)
+#include <emmintrin.h>  // SSE2: every x86-64
 
 namespace {
 
@@ -75,11 +75,11 @@ struct Builder {
             scale_f[k] = extent > 0 ? bins / extent : 0;
         }
         const __m128 scale = _mm_load_ps(scale_f), clo = cbounds.lo;
-        const __m128i max_bin = _mm_set1_epi32(bins - 1), zero = _mm_setzero_si128();
+        const __m128 max_bin = _mm_set1_ps(float(bins - 1)), zero = _mm_setzero_ps();
         auto bins_of = [&](const BuildPrim& p) {  // bin of the centroid along x, y, z
             const __m128 c = _mm_mul_ps(_mm_add_ps(p.vlo(), p.vhi()), half);
-            const __m128i b = _mm_cvttps_epi32(_mm_mul_ps(_mm_sub_ps(c, clo), scale));
-            return _mm_min_epi32(_mm_max_epi32(b, zero), max_bin);
+            const __m128 b = _mm_mul_ps(_mm_sub_ps(c, clo), scale);
+            return _mm_cvttps_epi32(_mm_min_ps(_mm_max_ps(b, zero), max_bin));
         };
         Box bin_box[3][kBins];
         uint32_t bin_count[3][kBins] = {};

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <string>
 #include <thread>
 
@@ -34,6 +35,18 @@ int usage_error(const std::string& message) {
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Peak resident memory of this process in MiB (VmHWM), or -1 where /proc is not there.
+double peak_memory_mib() {
+    std::FILE* f = std::fopen("/proc/self/status", "r");
+    if (!f) return -1;
+    char line[256];
+    double kib = -1;
+    while (std::fgets(line, sizeof line, f))
+        if (std::strncmp(line, "VmHWM:", 6) == 0) kib = std::atof(line + 6);
+    std::fclose(f);
+    return kib < 0 ? -1 : kib / 1024;
 }
 
 bool parse_threads(const std::string& s, int& out) {
@@ -130,11 +143,11 @@ int main(int argc, char** argv) {
         const double total = seconds_since(t0);
         std::fprintf(stderr,
                      "Raytracer: %dx%d, %zu triangles, %zu spheres, %zu lights, %d threads, "
-                     "%llu rays (%.2f Mrays/s), parse %.3f s, bvh %.3f s, render %.3f s, total %.3f s -> %s\n",
+                     "%llu rays (%.2f Mrays/s), parse %.3f s, bvh %.3f s, render %.3f s, total %.3f s, peak %.1f MiB -> %s\n",
                      scene.camera.width, scene.camera.height, scene.triangle_count, scene.sphere_count,
                      scene.lights.size(), std::min(threads, scene.camera.height), (unsigned long long)stats.rays,
                      t_render > 0 ? stats.rays / t_render * 1e-6 : 0.0, t_parse, t_build, t_render, total,
-                     output.c_str());
+                     peak_memory_mib(), output.c_str());
     }
     return 0;
 }

@@ -362,28 +362,32 @@ void split(const char* s, size_t n, std::vector<std::string>& tokens) {
     }
 }
 
-// Reads lines with POSIX getline; the callback gets the line without its '\n'.
+// Reads lines with POSIX getline; the callback gets the line without its '\n' and returns
+// whether to go on. The callback may throw: the file and the buffer are released either way.
 template <class F>
 void for_each_line(const std::string& path, F&& callback, const std::function<void(const std::string&)>& on_error) {
-    std::FILE* f = std::fopen(path.c_str(), "rb");
-    if (!f) { on_error(std::strerror(errno)); return; }
-    char* buf = nullptr;
-    size_t cap = 0;
+    struct Reader {
+        std::FILE* file = nullptr;
+        char* buf = nullptr;
+        size_t cap = 0;
+        ~Reader() {
+            std::free(buf);
+            if (file) std::fclose(file);
+        }
+    } r;
+    r.file = std::fopen(path.c_str(), "rb");
+    if (!r.file) { on_error(std::strerror(errno)); return; }
     uint32_t line = 0;
     ssize_t len;
     errno = 0;
-    while ((len = getline(&buf, &cap, f)) >= 0) {
+    while ((len = getline(&r.buf, &r.cap, r.file)) >= 0) {
         line++;
         size_t n = size_t(len);
-        if (n > 0 && buf[n - 1] == '\n') n--;
-        if (!callback(buf, n, line)) break;
+        if (n > 0 && r.buf[n - 1] == '\n') n--;
+        if (!callback(r.buf, n, line)) return;
         errno = 0;
     }
-    int err = errno;
-    bool failed = std::ferror(f) != 0;
-    std::free(buf);
-    std::fclose(f);
-    if (failed) on_error(std::strerror(err ? err : EIO));
+    if (std::ferror(r.file)) on_error(std::strerror(errno ? errno : EIO));
 }
 
 // The index-th token of a line, read again from the file: only used to quote a token in a

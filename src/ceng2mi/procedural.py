@@ -194,7 +194,7 @@ BENCH_SCENES = {  # name -> (writer, kwargs, target note)
 }
 
 _SUMMARY = re.compile(r"(\d+)x(\d+), (\d+) triangles, (\d+) spheres, (\d+) lights, (\d+) threads, (\d+) rays"
-                      r".*parse ([\d.]+) s, bvh ([\d.]+) s, render ([\d.]+) s, total ([\d.]+) s")
+                      r".*parse ([\d.]+) s, bvh ([\d.]+) s, render ([\d.]+) s, total ([\d.]+) s, peak (-?[\d.]+) MiB")
 
 
 def generated_scene(name, regenerate=False):
@@ -210,7 +210,11 @@ def generated_scene(name, regenerate=False):
 
 
 def run_native(exe, scene, threads=None, output=None):
-    """Run the tracer once: wall seconds, peak RSS in bytes (of the child), parsed summary line."""
+    """Run the tracer once: wall seconds, its summary line, and its peak memory in bytes.
+
+    The peak is the tracer's own VmHWM (from its summary line): the child's ru_maxrss would
+    include the pages of this Python process it was forked from.
+    """
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [str(exe), "-o", str(output or Path(tmp) / "out.ppm"), str(scene)]
         if threads:
@@ -227,8 +231,9 @@ def run_native(exe, scene, threads=None, output=None):
     if not m:
         raise RuntimeError(f"no summary line from {exe}: {stderr.strip()}")
     w, h, tris, spheres, lights, nthreads, rays = map(int, m.groups()[:7])
-    parse, bvh, render, total = map(float, m.groups()[7:])
-    return {"wall_s": wall, "peak_rss_bytes": usage.ru_maxrss * 1024, "width": w, "height": h,
+    parse, bvh, render, total, peak_mib = map(float, m.groups()[7:])
+    peak = peak_mib * 2**20 if peak_mib >= 0 else usage.ru_maxrss * 1024
+    return {"wall_s": wall, "peak_rss_bytes": peak, "width": w, "height": h,
             "triangles": tris, "spheres": spheres, "lights": lights, "threads": nthreads, "rays": rays,
             "parse_s": parse, "bvh_s": bvh, "render_s": render, "total_s": total}
 
