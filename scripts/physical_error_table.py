@@ -5,7 +5,8 @@ For each scene: the exact image (``ceng2mi`` render, identical to ./Raytracer), 
 ``--physical`` export rendered by plain Mitsuba (``mi.load_file`` + ``mi.render``, stock plugins
 only) at a few settings, both as the homework's 8-bit image (film value * 255, truncated).
 Writes docs/physical-error.csv, docs/physical-error.md and docs/physical-error.png (exact |
-physical | 4 x |difference| for the default settings, one row per scene).
+physical | 4 x |difference| at the export's defaults, one row per scene), and puts the table
+into docs/export.md. About 2 minutes.
 
     .venv/bin/python scripts/physical_error_table.py [SCENE.txt ...] [--out docs]
 """
@@ -57,6 +58,39 @@ def metrics(exact8, physical8):
             "max": int(diff.max()), "bias": float(signed.mean())}
 
 
+def update_doc(doc, lines):
+    """Put the table between the markers of docs/export.md, if it is there."""
+    start, end = "<!-- physical-error table", "<!-- end of table -->"
+    if not doc.exists():
+        return
+    text = doc.read_text()
+    if start not in text or end not in text:
+        return
+    head, rest = text.split(start, 1)
+    marker_line, _ = rest.split("\n", 1)
+    _, tail = rest.split(end, 1)
+    doc.write_text(head + start + marker_line + "\n" + "\n".join(lines) + "\n" + end + tail)
+
+
+def write_chart(path, strips):
+    """One row per scene: exact | physical | 4 x |difference|, titled with the figures."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(strips), 3, figsize=(9, 2.1 * len(strips)), squeeze=False)
+    for row, (title, images) in zip(axes, strips):
+        for ax, image, name in zip(row, images, ("exact", "physical", "4 x |difference|")):
+            ax.imshow(image, interpolation="nearest")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            ax.set_title(f"{title}\n{name}" if name == "physical" else name, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=75)
+    plt.close(fig)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenes", nargs="*", type=Path,
@@ -94,8 +128,10 @@ def main(argv=None):
                       f"{seconds:.1f} s", file=sys.stderr)
                 if (k, spp) == SETTINGS[0]:
                     diff = np.abs(physical8.astype(np.int32) - exact8.astype(np.int32))
-                    strips.append(np.concatenate(
-                        [exact8, physical8, np.clip(diff * 4, 0, 255).astype(np.uint8)], axis=1))
+                    strips.append((f"{scene_path.stem}: MAE {m['mae']:.2f}, "
+                                   f"{m['off_pct']:.1f} % off by > {OFF}",
+                                   [exact8, physical8,
+                                    np.clip(diff * 4, 0, 255).astype(np.uint8)]))
     args.out.mkdir(parents=True, exist_ok=True)
     fields = list(rows[0])
     with open(args.out / "physical-error.csv", "w", newline="") as f:
@@ -111,9 +147,8 @@ def main(argv=None):
                      f"| {r['pixels_off_pct']:.1f} % | {r['max_abs']} | {r['bias']:+.2f} "
                      f"| {r['render_s']:.1f} |")
     (args.out / "physical-error.md").write_text("\n".join(lines) + "\n")
-    width = max(s.shape[1] for s in strips)
-    padded = [np.pad(s, ((0, 0), (0, width - s.shape[1]), (0, 0))) for s in strips]
-    imageio.write_png(args.out / "physical-error.png", np.concatenate(padded, axis=0))
+    update_doc(args.out / "export.md", lines)
+    write_chart(args.out / "physical-error.png", strips)
     print("\n".join(lines))
     return 0
 
