@@ -45,7 +45,7 @@ llvm:
 demo: Raytracer venv llvm
 	scripts/demo.sh
 
-test: Raytracer build/Raytracer-asan venv llvm
+test: Raytracer build/Raytracer-asan broken-variants venv llvm
 	$(PY) -m pytest -q tests
 
 bench-native: Raytracer venv

@@ -12,7 +12,7 @@ namespace {
 constexpr int kBins = 16;
 constexpr int kMaxLeaf = 8;
 constexpr int kMaxDepth = 60;  // traversal stacks hold 2 entries per level
-constexpr double kTraversalCost = 1.0;  // relative to one primitive test
+constexpr double kTraversalCost = 3.0;  // relative to one primitive test (measured: fewer nodes, same speed)
 constexpr int kParallelDepth = 3;       // the top levels build their halves on 2 threads: 8 tasks
 constexpr uint32_t kParallelMin = 50000;
 

@@ -1,5 +1,6 @@
 // ./Raytracer [options] input.txt  -- the homework's ray tracer (see native/README.md).
 #include <algorithm>
+#include <malloc.h>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -60,6 +61,9 @@ bool parse_threads(const std::string& s, int& out) {
 }  // namespace
 
 int main(int argc, char** argv) {
+    // Large blocks always straight from mmap, so that what the parser frees goes back to the
+    // system before the BVH is built (glibc's default threshold grows and keeps it instead).
+    mallopt(M_MMAP_THRESHOLD, 1 << 20);
     const auto t0 = std::chrono::steady_clock::now();
     std::string input, output = "output.ppm";
     int threads = int(std::thread::hardware_concurrency());

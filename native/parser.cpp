@@ -6,6 +6,8 @@
 #include "parser.h"
 
 #include <cerrno>
+#include <charconv>
+#include <string_view>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -57,10 +59,14 @@ const TagSpec kTags[kTagCount] = {
     {"#Mesh", {{"id", 1, kInteger}, {"material", 1, kInteger}}, &kFaceField, false},
 };
 
+// Messages are built from tokens, which are views into the line being read.
+std::string operator+(std::string a, std::string_view b) { return a.append(b); }
+std::string operator+(const char* a, std::string_view b) { return std::string(a).append(b); }
+
 bool is_digit(char c) { return c >= '0' && c <= '9'; }
 
 // Number: [+-]?(digits[.digits?]|.digits)([eE][+-]?digits)?, finite in double precision.
-bool parse_number(const std::string& tok, double& out) {
+bool parse_number(std::string_view tok, double& out) {
     size_t i = 0, n = tok.size();
     if (i < n && (tok[i] == '+' || tok[i] == '-')) i++;
     size_t int_digits = 0, frac_digits = 0;
@@ -78,12 +84,17 @@ bool parse_number(const std::string& tok, double& out) {
         if (exp_digits == 0) return false;
     }
     if (i != n) return false;
-    out = std::strtod(tok.c_str(), nullptr);  // the grammar above is a subset of strtod's (C locale)
+    // The grammar above is a subset of from_chars' and strtod's: both round correctly. from_chars
+    // takes no '+' and calls underflow out of range, where strtod (and Python) give 0: ask strtod.
+    const char* first = tok.data() + (tok[0] == '+' ? 1 : 0);
+    const auto res = std::from_chars(first, tok.data() + tok.size(), out);
+    if (res.ec == std::errc() && res.ptr == tok.data() + tok.size()) return std::isfinite(out);
+    out = std::strtod(std::string(tok).c_str(), nullptr);
     return std::isfinite(out);
 }
 
 // Integer: [+-]?digits that fits in 32 bits (signed).
-bool parse_integer(const std::string& tok, long long& out) {
+bool parse_integer(std::string_view tok, long long& out) {
     size_t i = 0, n = tok.size();
     bool neg = false;
     if (i < n && (tok[i] == '+' || tok[i] == '-')) { neg = tok[i] == '-'; i++; }
@@ -130,10 +141,10 @@ class Parser {
     std::string tag_name() const { return kTags[tag_].name; }
     void start_tag(TagKind kind, uint32_t line);
     void finish_tag();  // at the next tag or the end of file: every fixed field must be there
-    void read_line(const std::vector<std::string>& tokens, uint32_t line);
-    void on_field(const FieldSpec& field, int index, const std::vector<std::string>& tokens, uint32_t line);
-    void on_repeated(const std::vector<std::string>& tokens, uint32_t line);
-    void check_duplicate(std::unordered_map<long long, uint32_t>& ids, const std::string& token, uint32_t line);
+    void read_line(const std::vector<std::string_view>& tokens, uint32_t line);
+    void on_field(const FieldSpec& field, int index, const std::vector<std::string_view>& tokens, uint32_t line);
+    void on_repeated(const std::vector<std::string_view>& tokens, uint32_t line);
+    void check_duplicate(std::unordered_map<long long, uint32_t>& ids, std::string_view token, uint32_t line);
     std::string token_at(uint32_t line, int index) const;
     void resolve(Scene& scene);
 
@@ -184,14 +195,14 @@ void Parser::finish_tag() {
     if (field_ < spec.fields.size()) fail(tag_line_, tag_name() + ": missing " + spec.fields[field_].name);
 }
 
-void Parser::check_duplicate(std::unordered_map<long long, uint32_t>& ids, const std::string& token, uint32_t line) {
+void Parser::check_duplicate(std::unordered_map<long long, uint32_t>& ids, std::string_view token, uint32_t line) {
     auto it = ids.find(ints_[0]);
     if (it != ids.end())
         fail(line, tag_name() + ": id " + token + " already defined at line " + std::to_string(it->second));
     ids.emplace(ints_[0], line);
 }
 
-void Parser::read_line(const std::vector<std::string>& tokens, uint32_t line) {
+void Parser::read_line(const std::vector<std::string_view>& tokens, uint32_t line) {
     if (tokens[0][0] == '#') {
         int kind = -1;
         for (int k = 0; k < kTagCount; k++)
@@ -234,7 +245,7 @@ void Parser::read_line(const std::vector<std::string>& tokens, uint32_t line) {
     }
 }
 
-void Parser::on_field(const FieldSpec& field, int index, const std::vector<std::string>& tokens, uint32_t line) {
+void Parser::on_field(const FieldSpec& field, int index, const std::vector<std::string_view>& tokens, uint32_t line) {
     Vec3 v(values_[0], values_[1], values_[2]);
     switch (tag_) {
     case kBackground: scene_.background = v; break;
@@ -338,7 +349,7 @@ void Parser::on_field(const FieldSpec& field, int index, const std::vector<std::
     (void)field;
 }
 
-void Parser::on_repeated(const std::vector<std::string>& tokens, uint32_t line) {
+void Parser::on_repeated(const std::vector<std::string_view>& tokens, uint32_t line) {
     (void)tokens;
     if (tag_ == kVertexList) {
         vertices_.emplace_back(values_[0], values_[1], values_[2]);
@@ -350,7 +361,7 @@ void Parser::on_repeated(const std::vector<std::string>& tokens, uint32_t line) 
 }
 
 // Splits on spaces, tabs and carriage returns (so CRLF files read like LF files).
-void split(const char* s, size_t n, std::vector<std::string>& tokens) {
+void split(const char* s, size_t n, std::vector<std::string_view>& tokens) {
     tokens.clear();
     size_t i = 0;
     while (i < n) {
@@ -394,11 +405,11 @@ void for_each_line(const std::string& path, F&& callback, const std::function<vo
 // message, so faces need not keep their tokens.
 std::string Parser::token_at(uint32_t wanted, int index) const {
     std::string result;
-    std::vector<std::string> tokens;
+    std::vector<std::string_view> tokens;
     for_each_line(path_, [&](const char* s, size_t n, uint32_t line) {
         if (line != wanted) return true;
         split(s, n, tokens);
-        if (index < int(tokens.size())) result = tokens[index];
+        if (index < int(tokens.size())) result = std::string(tokens[index]);
         return false;
     }, [](const std::string&) {});
     return result;
@@ -441,7 +452,7 @@ void Parser::resolve(Scene& scene) {
 }
 
 Scene Parser::run() {
-    std::vector<std::string> tokens;
+    std::vector<std::string_view> tokens;
     for_each_line(path_, [&](const char* s, size_t n, uint32_t line) {
         split(s, n, tokens);
         if (!tokens.empty()) read_line(tokens, line);

@@ -196,6 +196,7 @@ invalid("number-nan", at("12 34 56\n", "12 nan 56\n"), "#BackgroundColor: 'nan' 
 invalid("number-inf", at("2600 2500 2400\n", "inf 2500 2400\n"), "#PointLight: 'inf' is not a number (intensity)")
 invalid("number-hex", at("0.75\n", "0x1\n"), "#Sphere: '0x1' is not a number (radius)")
 invalid("number-overflow", at("25\n", "1e999\n"), "#Material: '1e999' is not a number (phong exponent)")
+invalid("number-underflow-is-zero", at("0.75\n", "1e-400\n"), "#Sphere 1: radius must be positive, found 1e-400")
 invalid("number-bare-exponent", at("1e-3\n", "1e\n"), "#ShadowRayEpsilon: '1e' is not a number (epsilon)")
 invalid("number-lone-dot", at("0 1 0\n", "0 . 0\n"), "#Camera: '.' is not a number (up)")
 invalid("number-two-dots", at("-3 -0.8 2.1\n", "-3 -0.8 2.1.0\n"), "#VertexList: '2.1.0' is not a number (vertex)")
