@@ -20,7 +20,7 @@ from .errors import UserError
 
 CSV_FIELDS = ["scene", "method", "setting", "repeats", "wall_s", "wall_s_min", "wall_s_max",
               "kernel_s", "compile_s", "peak_mem_mb", "pixels", "pixels_off_gt1",
-              "pct_off_gt1", "max_diff", "psnr_db", "mae", "note"]
+              "pct_off_gt1", "max_diff", "psnr_db", "rmse", "mae", "note"]
 
 
 def progress(message):
@@ -251,6 +251,8 @@ def bench_scenes(args):
         chart = args.output / f"time-vs-error-{scene.stem}.png"
         bench_charts.time_vs_error(chart, scene_rows, f"{scene.name}: speed against accuracy")
         progress(f"chart: {chart}")
+    with open(args.output / "results.md", "w") as f:
+        print_table(rows, f)
     print_table(rows)
     progress(f"results: {args.output / 'results.csv'} ({time.perf_counter() - start:.0f} s)")
     return rows

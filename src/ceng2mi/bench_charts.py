@@ -40,48 +40,45 @@ def _colour(method):
 
 
 def time_vs_error(path, rows, title):
-    """Two panels, one point per method+setting: wall time against the share of pixels off by
-    more than 1, and against PSNR; the Pareto front (faster and more exact) drawn on each."""
-    rows = [r for r in rows if r.get("wall_s") is not None and r.get("pct_off_gt1") is not None]
-    fig = _figure(11.0, 4.8)
-    ax_off, ax_psnr = fig.subplots(1, 2)
-    finite_psnr = [r["psnr_db"] for r in rows if math.isfinite(r["psnr_db"])]
-    exact_psnr = max(finite_psnr + [40.0]) + 10.0  # where "identical" is drawn
+    """One point per method+setting: the RMS error against the reference (0 for an identical
+    image) against the wall time (left: the whole command, start-up included) and against the
+    render alone (right: what a warm process pays per image). The Pareto front (no other point
+    both faster and closer) is drawn on each."""
+    rows = [r for r in rows if r.get("wall_s") is not None and r.get("rmse") is not None]
+    fig = _figure(11.5, 4.6)
+    ax_wall, ax_render = fig.subplots(1, 2)
     settings = sorted({r["setting"] for r in rows})
     for r in rows:
-        psnr = r["psnr_db"] if math.isfinite(r["psnr_db"]) else exact_psnr
         marker = MARKERS[settings.index(r["setting"]) % len(MARKERS)]
         label = f"{r['method']} ({r['setting']})"
-        for ax, y in ((ax_off, r["pct_off_gt1"]), (ax_psnr, psnr)):
-            ax.scatter([r["wall_s"]], [y], color=_colour(r["method"]), marker=marker, s=40,
-                       zorder=3)
-            ax.annotate(label, (r["wall_s"], y), fontsize=6.5, xytext=(4, 3),
-                        textcoords="offset points")
-    front = pareto_front([(r["wall_s"], r["pct_off_gt1"]) for r in rows])
-    if front:
-        ax_off.step(*zip(*front), where="post", color="k", lw=1, ls="--", zorder=2,
-                    label="Pareto front")
-    front = pareto_front([(r["wall_s"], -(r["psnr_db"] if math.isfinite(r["psnr_db"])
-                                         else exact_psnr)) for r in rows])
-    if front:
-        ax_psnr.step([x for x, _ in front], [-y for _, y in front], where="post", color="k",
-                     lw=1, ls="--", zorder=2, label="Pareto front")
-    for ax in (ax_off, ax_psnr):
+        for ax, x in ((ax_wall, r["wall_s"]), (ax_render, r.get("kernel_s"))):
+            if x:
+                ax.scatter([x], [r["rmse"]], color=_colour(r["method"]), marker=marker, s=45,
+                           zorder=3, label=label if ax is ax_wall else None)
+    for ax, key in ((ax_wall, "wall_s"), (ax_render, "kernel_s")):
+        front = pareto_front([(r[key], r["rmse"]) for r in rows if r.get(key)])
+        if len(front) > 1:
+            ax.step(*zip(*front), where="post", color="k", lw=1, ls="--", zorder=2)
+        elif front:
+            ax.scatter(*zip(*front), s=160, facecolors="none", edgecolors="k", zorder=2)
         ax.set_xscale("log")
-        ax.set_xlabel("wall time (s, median, log scale)")
+        ax.set_yscale("symlog", linthresh=1e-3)
+        ax.set_ylim(bottom=0, top=max([r["rmse"] for r in rows] + [1.0]) * 3)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
-    ax_off.set_yscale("symlog", linthresh=0.01)
-    ax_off.set_ylim(bottom=0)
-    ax_off.set_ylabel("pixels off by more than 1 (%, symlog)")
-    ax_off.set_title("error against the native double-precision image", fontsize=9)
-    ax_psnr.set_ylabel(f"PSNR (dB; identical drawn at {exact_psnr:.0f})")
-    ax_psnr.set_title("PSNR against the native double-precision image", fontsize=9)
+        ax.set_ylabel("RMS error against the native double image\n(0..255 units, symlog)",
+                      fontsize=8)
+    ax_wall.set_xlabel("wall time of the whole command (s, median, log)", fontsize=8)
+    ax_render.set_xlabel("render time alone (s, median, log)", fontsize=8)
+    ax_wall.set_title("Pareto front dashed (faster and closer: down and left)", fontsize=8)
+    ax_render.set_title("native: its render phase; ceng2mi/Mitsuba: kernel execution",
+                        fontsize=8)
+    fig.legend(loc="center right", fontsize=7, frameon=False)
     fig.suptitle(title, fontsize=10)
-    _save(fig, path)
+    fig.tight_layout(rect=(0, 0, 0.80, 1))
+    _atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
 
 
-def stability(path, sweep, rows, xlabel, log_x=True, pass_pct=0.01, breaks="high"):
+def stability(path, sweep, rows, xlabel, log_x=True, pass_pct=0.01, breaks="high", vline=None):
     """Each method's error against the swept value: the largest difference (with a dashed line
     at 1 level of 8 bits) and the share of pixels off by more than 1 (with a dashed line at the
     pass threshold); a circle where each method first fails, seen from the safe end."""
@@ -116,6 +113,10 @@ def stability(path, sweep, rows, xlabel, log_x=True, pass_pct=0.01, breaks="high
     for ax in (ax_max, ax_pct):
         if log_x:
             ax.set_xscale("log")
+        if vline:
+            ax.axvline(vline[0], color="0.4", lw=1, ls="-.")
+            ax.text(vline[0], 0.98, f" {vline[1]}", transform=ax.get_xaxis_transform(),
+                    fontsize=7, va="top", color="0.3")
         ax.set_xlabel(xlabel, fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
     ax_max.set_yscale("symlog", linthresh=1)
@@ -124,7 +125,7 @@ def stability(path, sweep, rows, xlabel, log_x=True, pass_pct=0.01, breaks="high
     ax_pct.set_yscale("symlog", linthresh=0.01)
     ax_pct.set_ylim(bottom=0, top=150)
     ax_pct.set_ylabel("pixels off by more than 1 (%, symlog)")
-    ax_max.legend(fontsize=7, loc="best")
+    ax_pct.legend(fontsize=6.5, loc="upper right")
     fig.suptitle(f"stability: {sweep} (circles: the first value that fails)", fontsize=10)
     _save(fig, path)
 

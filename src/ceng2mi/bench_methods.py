@@ -8,6 +8,7 @@ timings (kernel, compile) as JSON lines.
 """
 
 import json
+import math
 import os
 import re
 import shutil
@@ -300,8 +301,8 @@ class StockMitsuba(_Worker):
         if key in self._xml and Path(self._xml[key]).exists():
             return
         xml = Path(tempfile.mkdtemp(prefix="physical-", dir=work)) / "scene.xml"
-        run = run_child([sys.executable, "-m", "ceng2mi", "export", Path(scene).resolve(), "-o", xml,
-                         "--physical"], env=python_env(), cwd=work)
+        run = run_child([sys.executable, "-m", "ceng2mi", "export", Path(scene).resolve(),
+                         "-o", xml, "--physical"], env=python_env(), cwd=work)
         _check(run, f"ceng2mi export --physical {scene}")
         self._xml[key] = xml
         # Warm the kernel cache. Mitsuba's first two processes on a scene compile different
@@ -341,14 +342,15 @@ def default_methods(spp_list=(1, 4, 16, 64), threads=None, exe=None):
 # ---- error against the reference -------------------------------------------------------------
 
 def error_stats(ref, image):
-    """{'pixels_off_gt1', 'pct_off_gt1', 'max_diff', 'psnr_db', 'mae'} of ``image`` against
-    ``ref`` (HxWx3 uint8); an image of another size counts as every pixel wrong."""
+    """{'pixels_off_gt1', 'pct_off_gt1', 'max_diff', 'psnr_db', 'mae', 'rmse'} of ``image``
+    against ``ref`` (HxWx3 uint8); an image of another size counts as every pixel wrong."""
     from .image_diff import diff_stats
 
     if ref.shape != image.shape:
         h, w = ref.shape[:2]
         return {"pixels_off_gt1": h * w, "pct_off_gt1": 100.0, "max_diff": 255,
-                "psnr_db": 0.0, "mae": 255.0}
+                "psnr_db": 0.0, "mae": 255.0, "rmse": 255.0}
     d = diff_stats(ref, image)
+    rmse = 0.0 if math.isinf(d.psnr_db) else 255.0 * 10.0 ** (-d.psnr_db / 20.0)
     return {"pixels_off_gt1": d.off_by_more, "pct_off_gt1": d.pct(d.off_by_more),
-            "max_diff": d.max_diff, "psnr_db": d.psnr_db, "mae": d.mae}
+            "max_diff": d.max_diff, "psnr_db": d.psnr_db, "mae": d.mae, "rmse": rmse}

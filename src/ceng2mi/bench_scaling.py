@@ -158,6 +158,8 @@ def run_scaling(args):
     bench_charts.scaling(out / "scaling-pixels.png", [r for r in rows if r["sweep"] == "pixels"],
                          "pixels", "pixels (log scale; the course-sized scene)", None,
                          "time against pixel count")
+    with open(out / "scaling.md", "w") as f:
+        print_fits(fits, f)
     print_fits(fits)
     progress(f"scaling: done in {time.perf_counter() - start:.0f} s; {out / 'scaling.csv'}")
     return rows, fits
@@ -179,15 +181,15 @@ def fit_rows(rows):
     return fits
 
 
-def print_fits(fits):
-    print("| engine | time per ray against triangles | wall time against pixels |")
-    print("|---|---|---|")
+def print_fits(fits, out=None):
+    print("| engine | time per ray against triangles | wall time against pixels |", file=out)
+    print("|---|---|---|", file=out)
     for label in fits["triangles"]:
         t, p = fits["triangles"][label], fits["pixels"].get(label)
         tt = "" if not t else (f"{t['a']:.0f} + {t['b']:.1f} log10(N) ns (R^2 {t['r2']:.2f})")
         pp = "" if not p else (f"{p['fixed_s']:.3f} s + {p['ns_per_pixel']:.0f} ns/pixel "
                                f"(R^2 {p['r2']:.2f})")
-        print(f"| {label} | {tt} | {pp} |")
+        print(f"| {label} | {tt} | {pp} |", file=out)
 
 
 def _secs(v):

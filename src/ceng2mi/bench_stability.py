@@ -135,7 +135,8 @@ def run_stability(args):
                         refs.append(None)
                         progress(f"stability: {name} {value:g}: reference failed: {e}")
                 for m in methods:
-                    label = f"{m.label}{', ' + suffix if suffix else ''}"
+                    short = m.variant if m.name == "ceng2mi" else m.label
+                    label = f"{short}{', ' + suffix if suffix else ''}"
                     results = m.run_batch([p for _, p in scenes], folder / m.name)
                     m.finish(folder)
                     for (value, _), ref, (sample, error) in zip(scenes, refs, results):
@@ -163,11 +164,25 @@ def run_stability(args):
                             entry[key + "_per_distance"] = entry[key] / entry["scene_radius"]
                 summary.setdefault(name, {})[label] = entry
             chart = out / f"stability-{name}.png"
-            bench_charts.stability(chart, name, sweep_rows, xlabel, log_x, PASS_PCT, breaks)
+            if name == "epsilon":
+                # Against epsilon / the scene's reach from the camera, the scenes line up: the
+                # measured edge, and the render warning's threshold drawn at it.
+                from .exactness import EPSILON_PER_DISTANCE
+
+                rel = [{**r, "value": r["value"] / radius[r["series"]]} for r in sweep_rows
+                       if radius.get(r["series"])]
+                bench_charts.stability(
+                    chart, name, rel, "#ShadowRayEpsilon / the scene's reach from the camera",
+                    log_x, PASS_PCT, breaks,
+                    vline=(EPSILON_PER_DISTANCE, "render warns below"))
+            else:
+                bench_charts.stability(chart, name, sweep_rows, xlabel, log_x, PASS_PCT, breaks)
             write_csv(out / "stability.csv", rows, STABILITY_FIELDS)
             progress(f"stability: [{k}/{len(all_sweeps)}] {name}: {len(sweep_rows)} renders, "
                      f"{time.perf_counter() - t0:.0f} s; chart {chart}")
     (out / "stability-summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    with open(out / "stability.md", "w") as f:
+        print_findings(summary, f)
     print_findings(summary)
     progress(f"stability: done in {time.perf_counter() - start:.0f} s; {out / 'stability.csv'}")
     return rows, summary
@@ -184,9 +199,9 @@ def _radius(path):
         return None
 
 
-def print_findings(summary):
-    print("| sweep | method | safe range (no more than 0.01 % of pixels off by > 1) |")
-    print("|---|---|---|")
+def print_findings(summary, out=None):
+    print("| sweep | method | safe range (no more than 0.01 % of pixels off by > 1) |", file=out)
+    print("|---|---|---|", file=out)
     for name, by_label in summary.items():
         for label, s in by_label.items():
             lim = s["safe_limit"]
@@ -197,4 +212,4 @@ def print_findings(summary):
             if s.get("safe_limit_per_distance"):
                 text += (f" ({s['safe_limit_per_distance']:.2g} x the scene's reach of "
                          f"{s['scene_radius']:.3g} from the camera)")
-            print(f"| {name} | {label} | {text} |")
+            print(f"| {name} | {label} | {text} |", file=out)
