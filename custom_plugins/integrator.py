@@ -12,6 +12,13 @@ lights and no mirror loop when no material mirrors or the depth is 0; the mirror
 symbolic ``@dr.syntax`` loop. Scene constants enter the kernel as opaque values, so scenes with
 the same structure share one compiled kernel (Dr.Jit's kernel cache, ``DRJIT_CACHE_DIR``).
 
+Precision: Mitsuba casts rays in float32. By default hit points are p = o + t*d in float32 as
+well, exact against the double-precision native tracer while the shadow epsilon stays above
+about 2e-6 of the scene's size (ceng2mi.exactness). Precise mode (``precise_geometry`` set,
+which ``ceng2mi.render`` does for scenes below that) recomputes t in double on the primitive
+float32 found, carries rays, hit points, normals and shading in double, and keeps ray origins a
+few float32 roundings off the surface: exact down to any epsilon above 0.
+
 Materials come from the ``ceng2mi_material`` BSDFs: a table maps each BSDF's registry index to a
 row of material arrays, so a hit finds its material through the BSDF pointer, never through shape
 identity (Mitsuba may merge shapes or identical BSDFs).
@@ -22,6 +29,11 @@ import mitsuba as mi
 
 VARIANT = mi.variant()
 MATERIAL_FIELDS = ("ambient", "diffuse", "specular", "mirror")
+# Precise mode: how far (in float32 roundings of the hit point's size) a ray origin must be
+# off the surface for float32 to see it on the right side; grazing directions count as this
+# cosine at least (so the offset stays bounded).
+OFFSET_ULPS = 16.0
+MIN_OFFSET_COSINE = 0.02
 
 
 def _vec(props, name, default=(0.0, 0.0, 0.0)):
@@ -72,6 +84,10 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         self.lights = parse_light_table(str(props.get("lights", "")))
         # Benchmarks only (ceng2mi.render_bench): cast the same rays, skip the shading maths.
         self.cast_only = False
+        # Precise mode: {shape id: ("mesh", a, b, c) | ("sphere", centre, radius)}, the
+        # primitives in double precision (numpy arrays; mesh face k is row k of a, b, c, its
+        # vertices a, a + b, a + c). Set by ceng2mi.render for scenes that need it; None: float32.
+        self.precise_geometry = None
 
     # -- set-up -------------------------------------------------------------------------------
     def _materials(self, scene):
@@ -88,9 +104,20 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         materials = self._materials(scene)
         t.mirrors = any(any(c != 0 for c in m.mirror) for m in materials)
         t.jit = dr.is_jit_v(mi.Float)
+        t.precise = t.jit and self.precise_geometry is not None
+        # The working precision of everything but the Embree/Mitsuba ray casts.
+        if t.precise:
+            t.Float, t.Color, t.Point, t.Vector = mi.Float64, mi.Color3d, mi.Point3d, mi.Vector3d
+        else:
+            t.Float, t.Color, t.Point, t.Vector = mi.Float, mi.Color3f, mi.Point3f, mi.Vector3f
         if not t.jit:
             # Scalar: the BSDF object itself is at hand on every hit.
             t.by_id = {m.material_id: m for m in materials}
+            t.ambient_light = mi.Color3f(self.ambient)
+            t.background = mi.Color3f(self.background)
+            t.epsilon = mi.Float(self.shadow_epsilon)
+            t.lights = [(mi.Point3f(pos), mi.Color3f(inten)) for pos, inten in self.lights]
+            t.max_depth = self.max_depth
             return t
         # Row 0 is a black material for shapes that are not ours (e.g. from foreign XML).
         reg = [dr.reinterpret_array(mi.UInt32, mi.BSDFPtr(m))[0] for m in materials]
@@ -98,31 +125,63 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         for row, r in enumerate(reg, start=1):
             row_of[r] = row
         t.row_of = mi.UInt32(row_of)
-        rows = [None] + materials
         for name in MATERIAL_FIELDS:
             flat = [0.0, 0.0, 0.0]
             for m in materials:
                 flat.extend(getattr(m, name))
-            setattr(t, name, mi.Float(flat))
-        t.phong = mi.Float([0.0] + [m.phong for m in materials])
-        del rows
+            setattr(t, name, t.Float(flat))
+        t.phong = t.Float([0.0] + [m.phong for m in materials])
         # Scene constants as opaque values: they do not end up in the kernel's source.
-        t.ambient_light = dr.opaque(mi.Color3f, self.ambient)
-        t.background = dr.opaque(mi.Color3f, self.background)
-        t.epsilon = dr.opaque(mi.Float, self.shadow_epsilon)
-        t.lights = [(dr.opaque(mi.Point3f, pos), dr.opaque(mi.Color3f, inten))
+        t.ambient_light = dr.opaque(t.Color, self.ambient)
+        t.background = dr.opaque(t.Color, self.background)
+        t.epsilon = dr.opaque(t.Float, self.shadow_epsilon)
+        t.lights = [(dr.opaque(t.Point, pos), dr.opaque(t.Color, inten))
                     for pos, inten in self.lights]
         t.max_depth = dr.opaque(mi.UInt32, self.max_depth)
+        if t.precise:
+            self._geometry_tables(scene, t)
         return t
 
-    def _scalar_constants(self, t):
-        t.ambient_light = mi.Color3f(self.ambient)
-        t.background = mi.Color3f(self.background)
-        t.epsilon = mi.Float(self.shadow_epsilon)
-        t.lights = [(mi.Point3f(pos), mi.Color3f(inten)) for pos, inten in self.lights]
-        t.max_depth = self.max_depth
+    def _geometry_tables(self, scene, t):
+        """Double-precision copies of the primitives (from ``precise_geometry``), found from a
+        hit through the shape's registry index and the primitive index."""
+        import numpy as np
+
+        kinds, bases = {}, {}
+        tri_a, tri_b, tri_c, sph_c, sph_r = [], [], [], [], []
+        n_tri = n_sph = 0
+        for shape in scene.shapes():
+            entry = self.precise_geometry.get(shape.id())
+            if entry is None:
+                continue
+            reg = dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0]
+            if entry[0] == "mesh":
+                _, a, b, c = entry
+                kinds[reg], bases[reg] = 1, n_tri
+                tri_a.append(a), tri_b.append(b), tri_c.append(c)
+                n_tri += len(a)
+            else:
+                _, centre, radius = entry
+                kinds[reg], bases[reg] = 2, n_sph
+                sph_c.append(np.asarray(centre, dtype=np.float64).reshape(1, 3))
+                sph_r.append(float(radius))
+                n_sph += 1
+        size = max(kinds, default=0) + 1
+        t.shape_kind = mi.UInt32([kinds.get(r, 0) for r in range(size)])
+        t.shape_base = mi.UInt32([bases.get(r, 0) for r in range(size)])
+
+        def flat(parts):
+            return mi.Float64(np.concatenate(parts).ravel() if parts else np.zeros(3))
+
+        t.tri_a, t.tri_b, t.tri_c = flat(tri_a), flat(tri_b), flat(tri_c)
+        t.sph_c = flat(sph_c)
+        t.sph_r = mi.Float64(sph_r if sph_r else [1.0])
 
     # -- per hit ------------------------------------------------------------------------------
+    def _ray(self, o, d, maxt=dr.inf):
+        """The float32 ray Mitsuba casts (5 arguments: a third alone would be the time)."""
+        return mi.Ray3f(mi.Point3f(o), mi.Vector3f(d), maxt, 0.0, mi.Color0f())
+
     def _material(self, si, active):
         """(ka, kd, ks, phong, km) of the hit's material."""
         t = self.t
@@ -135,27 +194,60 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             return (mi.Color3f(m.ambient), mi.Color3f(m.diffuse), mi.Color3f(m.specular),
                     mi.Float(m.phong), mi.Color3f(m.mirror))
         row = dr.gather(mi.UInt32, t.row_of, dr.reinterpret_array(mi.UInt32, si.bsdf()), active)
-        return (dr.gather(mi.Color3f, t.ambient, row, active),
-                dr.gather(mi.Color3f, t.diffuse, row, active),
-                dr.gather(mi.Color3f, t.specular, row, active),
-                dr.gather(mi.Float, t.phong, row, active),
-                dr.gather(mi.Color3f, t.mirror, row, active))
+        return (dr.gather(t.Color, t.ambient, row, active),
+                dr.gather(t.Color, t.diffuse, row, active),
+                dr.gather(t.Color, t.specular, row, active),
+                dr.gather(t.Float, t.phong, row, active),
+                dr.gather(t.Color, t.mirror, row, active))
 
-    def _shade(self, scene, ray, si, mat, active):
-        """RULES.md's colour at a hit, without the mirror term. Returns (colour, p, n)."""
+    def _surface(self, o, d, si, hit):
+        """(p, n) at a hit. float32: p = o + t*d as the native tracer, Mitsuba's normal. Precise:
+        t recomputed in double on the hit primitive with the native tracer's formulas, so p
+        carries double precision into the shadow and mirror rays (float32 only decides which
+        primitive is hit and whether a shadow ray is blocked)."""
+        t = self.t
+        if not t.precise:
+            return o + si.t * d, si.n
+        reg = dr.reinterpret_array(mi.UInt32, si.shape)
+        kind = dr.gather(mi.UInt32, t.shape_kind, reg, hit)
+        idx = dr.gather(mi.UInt32, t.shape_base, reg, hit) + si.prim_index
+        tri, sph = hit & (kind == 1), hit & (kind == 2)
+        # triangle (Moller-Trumbore, vertices a, a + b, a + c in file order)
+        a = dr.gather(mi.Point3d, t.tri_a, idx, tri)
+        b = dr.gather(mi.Vector3d, t.tri_b, idx, tri)
+        c = dr.gather(mi.Vector3d, t.tri_c, idx, tri)
+        qvec = dr.cross(o - a, b)
+        t_tri = dr.dot(c, qvec) / dr.dot(b, dr.cross(d, c))
+        # sphere (the smallest positive root)
+        centre = dr.gather(mi.Point3d, t.sph_c, idx, sph)
+        radius = dr.gather(mi.Float64, t.sph_r, idx, sph)
+        oc = o - centre
+        qa, qb = dr.dot(d, d), dr.dot(d, oc)
+        qc = dr.dot(oc, oc) - radius * radius
+        root = dr.sqrt(dr.maximum(qb * qb - qa * qc, 0.0))
+        t1 = (-qb - root) / qa
+        t_sph = dr.select(t1 > 0, t1, (-qb + root) / qa)
+        t32 = mi.Float64(si.t)
+        t64 = dr.select(tri, t_tri, dr.select(sph, t_sph, t32))
+        t64 = dr.select(dr.isfinite(t64) & (t64 > 0), t64, t32)
+        p = o + d * t64
+        n = dr.select(tri, dr.normalize(dr.cross(b, c)),
+                      dr.select(sph, (p - centre) / radius, mi.Vector3d(si.n)))
+        return p, n
+
+    def _shade(self, scene, d, p, n, mat, active):
+        """RULES.md's colour at a hit, without the mirror term."""
         t = self.t
         ka, kd, ks, phong, _ = mat
-        # The hit point as the native tracer computes it: p = o + t*d.
-        p = ray.o + si.t * ray.d
-        n = si.n
-        wo = -ray.d
-        colour = mi.Color3f(0.0) if self.cast_only else ka * t.ambient_light
+        wo = -d
+        colour = t.Color(0.0) if self.cast_only else ka * t.ambient_light
         for light_pos, intensity in t.lights:  # unrolled: one shadow ray per light
             to_light = light_pos - p
             dist2 = dr.squared_norm(to_light)
             dist = dr.sqrt(dist2)
             l = to_light / dist
-            shadow = mi.Ray3f(p + l * t.epsilon, l, dist, 0.0, mi.Color0f())
+            eps = self._offset(p, n, l)
+            shadow = self._ray(p + l * eps, l, mi.Float(dist - (eps - t.epsilon)))
             lit = active & ~scene.ray_test(shadow, active)
             if self.cast_only:
                 colour = dr.select(lit, colour + 1.0, colour)
@@ -168,53 +260,73 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                              dr.select(n_dot_h > 0, dr.exp2(dr.log2(n_dot_h) * phong), 0.0))
             term = intensity / dist2 * (kd * n_dot_l + ks * spec)
             colour = dr.select(lit, colour + term, colour)
-        return colour, p, n
+        return colour
 
-    def _reflect(self, ray, p, n):
-        d = ray.d
+    def _offset(self, p, n, direction):
+        """The epsilon a ray leaving the surface at p along ``direction`` starts at.
+
+        RULES.md: the shadow epsilon. In precise mode p is exact, but the ray Mitsuba casts
+        starts at p + eps*direction rounded to float32, and where eps*|n.direction| is within
+        a few float32 roundings of |p| the rounded origin can land on the wrong side of the
+        surface (acne the double-precision tracer never has). There the origin moves out to
+        OFFSET_ULPS roundings off the surface (the shadow ray shortened to keep its far end):
+        what double precision gives for any epsilon the scene format can mean."""
+        t = self.t
+        if not t.precise:
+            return t.epsilon
+        size = dr.maximum(dr.maximum(dr.abs(p.x), dr.abs(p.y)), dr.abs(p.z))
+        cosine = dr.maximum(dr.abs(dr.dot(n, direction)), MIN_OFFSET_COSINE)
+        return dr.maximum(t.epsilon, OFFSET_ULPS * 2.0 ** -24 * size / cosine)
+
+    def _reflect(self, d, p, n):
+        """The mirror ray: origin p + r*eps, direction r = d - 2 (d.n) n."""
         r = d - 2.0 * dr.dot(d, n) * n
-        return mi.Ray3f(p + r * self.t.epsilon, r, dr.inf, 0.0, mi.Color0f())
+        return p + r * self._offset(p, n, r), r
 
-    def _bounce(self, scene, ray, active):
-        """One reflected ray: (contribution, km, next ray, hit)."""
-        si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.Minimal, coherent=False,
-                                 active=active)
+    def _bounce(self, scene, o, d, active):
+        """One reflected ray: (contribution, km, next origin, next direction, hit)."""
+        si = scene.ray_intersect(self._ray(o, d), ray_flags=mi.RayFlags.Minimal,
+                                 coherent=False, active=active)
         hit = active & si.is_valid()
         mat = self._material(si, hit)
-        local, p, n = self._shade(scene, ray, si, mat, hit)
-        miss = self.t.background if self.reflection_miss == "background" else mi.Color3f(0.0)
+        p, n = self._surface(o, d, si, hit)
+        local = self._shade(scene, d, p, n, mat, hit)
+        miss = self.t.background if self.reflection_miss == "background" else self.t.Color(0.0)
         contribution = dr.select(hit, local, dr.select(active, miss, 0.0))
-        return contribution, mat[4], self._reflect(ray, p, n), hit
+        o, d = self._reflect(d, p, n)
+        return contribution, mat[4], o, d, hit
 
     @dr.syntax
-    def _mirror_loop(self, scene, ray, colour, throughput, active):
+    def _mirror_loop(self, scene, o, d, colour, throughput, active):
         depth = mi.UInt32(1)
         while active:
-            contribution, km, ray, hit = self._bounce(scene, ray, active)
+            contribution, km, o, d, hit = self._bounce(scene, o, d, active)
             colour += throughput * contribution
             throughput *= km
             depth += 1
             active = hit & dr.any(km != 0) & (depth <= self.t.max_depth)
         return colour
 
-    def trace(self, scene, ray):
-        """The colour seen along primary rays (0..255 scale, unclamped)."""
+    def trace(self, scene, o, d):
+        """The colour seen along primary rays o + t*d (0..255 scale, unclamped)."""
         t = self.t
-        si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.Minimal, coherent=True)
+        si = scene.ray_intersect(self._ray(o, d), ray_flags=mi.RayFlags.Minimal, coherent=True)
         hit = si.is_valid()
         mat = self._material(si, hit)
-        local, p, n = self._shade(scene, ray, si, mat, hit)
-        colour = dr.select(hit, local, t.background)
+        p, n = self._surface(o, d, si, hit)
+        colour = dr.select(hit, self._shade(scene, d, p, n, mat, hit), t.background)
         if t.mirrors and self.max_depth > 0:
             km = mat[4]
             active = hit & dr.any(km != 0)
-            colour = self._mirror_loop(scene, self._reflect(ray, p, n), colour, mi.Color3f(km),
-                                       active)
+            o2, d2 = self._reflect(d, p, n)
+            colour = self._mirror_loop(scene, o2, d2, colour, t.Color(km), active)
         return colour
 
     # -- rays ---------------------------------------------------------------------------------
     def _primary_rays(self, sensor, width, height):
-        """Pixel-centre rays for all pixels, row 0 at the top, in double precision."""
+        """(origin, direction) of every pixel's centre ray, row 0 at the top, computed in
+        double precision (and kept in double in precise mode)."""
+        t = self.t
         idx = dr.arange(mi.UInt32, width * height)
         # opaque: one compiled kernel serves every resolution
         row = idx // dr.opaque(mi.UInt32, width)
@@ -222,15 +334,14 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         if not hasattr(sensor, "pixel_geometry"):
             pos = mi.Point2f((mi.Float(col) + 0.5) / width, (mi.Float(row) + 0.5) / height)
             ray, _ = sensor.sample_ray(0.0, 0.5, pos, mi.Point2f(0.5))
-            return mi.Ray3f(ray.o, ray.d, dr.inf, 0.0, mi.Color0f())
+            return t.Point(ray.o), t.Vector(ray.d)
         e, q, du, dv = sensor.pixel_geometry()
         fi = mi.Float64(col) + 0.5
         fj = mi.Float64(row) + 0.5
         e64 = dr.opaque(mi.Point3d, e)
         s = dr.opaque(mi.Point3d, q) + fi * dr.opaque(mi.Vector3d, du) \
             - fj * dr.opaque(mi.Vector3d, dv)
-        d = dr.normalize(s - e64)
-        return mi.Ray3f(mi.Point3f(e64), mi.Vector3f(d), dr.inf, 0.0, mi.Color0f())
+        return t.Point(e64), t.Vector(dr.normalize(s - e64))
 
     def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
         if isinstance(sensor, int):
@@ -239,8 +350,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         self.t = self._tables(scene)
         try:
             if self.t.jit:
-                colour = self.trace(scene, self._primary_rays(sensor, width, height))
-                image = mi.TensorXf(dr.ravel(colour), shape=(height, width, 3))
+                colour = self.trace(scene, *self._primary_rays(sensor, width, height))
+                image = mi.TensorXf(dr.ravel(mi.Color3f(colour)), shape=(height, width, 3))
                 if evaluate:
                     dr.eval(image)
                 return image
@@ -251,7 +362,6 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
     def _render_scalar(self, scene, sensor, width, height):
         import numpy as np
 
-        self._scalar_constants(self.t)
         out = np.zeros((height, width, 3), dtype=np.float32)
         geometry = sensor.pixel_geometry() if hasattr(sensor, "pixel_geometry") else None
         for j in range(height):
@@ -261,25 +371,23 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                     s = [q[k] + (i + 0.5) * du[k] - (j + 0.5) * dv[k] for k in range(3)]
                     d = [s[k] - e[k] for k in range(3)]
                     norm = sum(c * c for c in d) ** 0.5
-                    ray = mi.Ray3f(mi.Point3f(e), mi.Vector3f([c / norm for c in d]), dr.inf,
-                                   0.0, mi.Color0f())
+                    o, d = mi.Point3f(e), mi.Vector3f([c / norm for c in d])
                 else:
                     ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f((i + 0.5) / width,
                                                                     (j + 0.5) / height),
                                                mi.Point2f(0.5))
-                out[j, i] = self.trace(scene, ray)
+                    o, d = ray.o, ray.d
+                out[j, i] = self.trace(scene, o, d)
         return mi.TensorXf(out)
 
     def sample(self, scene, sampler, ray, medium=None, active=True):
         # For callers that drive the integrator through Mitsuba's own film path.
         self.t = self._tables(scene)
-        if not self.t.jit:
-            self._scalar_constants(self.t)
         try:
-            colour = self.trace(scene, mi.Ray3f(ray.o, ray.d, dr.inf, 0.0, mi.Color0f()))
+            colour = self.trace(scene, self.t.Point(ray.o), self.t.Vector(ray.d))
         finally:
             del self.t
-        return colour, mi.Bool(True), []
+        return mi.Color3f(colour), mi.Bool(True), []
 
     def traverse(self, callback):
         pass

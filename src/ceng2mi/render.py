@@ -31,6 +31,7 @@ class RenderResult:
     timings: dict = field(default_factory=dict)  # seconds
     warnings: list = field(default_factory=list)  # "FILE: warning: ..." lines
     scene: object = None  # the scene model (None for .xml input)
+    precise: bool = False  # rendered in precise mode (double-precision hit points)
 
 
 def set_variant(variant=DEFAULT_VARIANT, threads=None, cache_dir=None):
@@ -66,9 +67,31 @@ def set_variant(variant=DEFAULT_VARIANT, threads=None, cache_dir=None):
     return mi
 
 
+PRECISE = ("auto", "on", "off")
+
+
+def wants_precise(model, precise="auto"):
+    """Whether a parsed scene is rendered in precise mode (double-precision hit points).
+
+    'auto': exactly where float32 alone is not exact, i.e. where ceng2mi.exactness warns (a
+    shadow epsilon below the measured 2e-6 x the scene's size seen from the camera): precise
+    mode costs kernel time (about 1.3-1.8x) and 72 bytes per triangle, so scenes that do not
+    need it do not pay."""
+    if precise not in PRECISE:
+        raise UserError(f"precise must be one of {', '.join(PRECISE)}, found '{precise}'")
+    if precise != "auto":
+        return precise == "on"
+    from .exactness import check_float32_range
+
+    return bool(check_float32_range(model))
+
+
 def load_scene(path, variant=DEFAULT_VARIANT, reflection_miss=None, threads=None,
-               cache_dir=None, model=None):
-    """(mi.Scene, scene model or None, warnings, timings) for a .txt or .xml file."""
+               cache_dir=None, model=None, precise="auto"):
+    """(mi.Scene, scene model or None, warnings, timings) for a .txt or .xml file.
+
+    ``precise``: 'auto' (precise mode where float32 would not be exact, see wants_precise),
+    'on' or 'off'; llvm/cuda and .txt input only."""
     t0 = time.perf_counter()
     timings, warnings = {}, []
     path = str(path)
@@ -92,7 +115,9 @@ def load_scene(path, variant=DEFAULT_VARIANT, reflection_miss=None, threads=None
     else:
         from .translate import scene_dict
 
-        d = scene_dict(model, reflection_miss or "background")
+        geometry64 = {} if not variant.startswith("scalar") and wants_precise(model, precise) \
+            else None
+        d = scene_dict(model, reflection_miss or "background", geometry64=geometry64)
         if variant.startswith("scalar"):
             # Mitsuba warns that Python integrators are slow in scalar modes: we know.
             level = mi.log_level()
@@ -103,6 +128,7 @@ def load_scene(path, variant=DEFAULT_VARIANT, reflection_miss=None, threads=None
                 mi.set_log_level(level)
         else:
             scene = mi.load_dict(d)
+        scene.integrator().precise_geometry = geometry64
     timings["load"] = time.perf_counter() - t1
     return scene, model, warnings, timings
 
@@ -119,12 +145,13 @@ def render_loaded(scene):
 
 
 def render_file(path, variant=DEFAULT_VARIANT, threads=None, reflection_miss=None,
-                cache_dir=None, model=None):
+                cache_dir=None, model=None, precise="auto"):
     """Parse/load and render ``path``; see RenderResult. ``model`` skips parsing (tests)."""
     t0 = time.perf_counter()
     scene, model, warnings, timings = load_scene(path, variant, reflection_miss, threads,
-                                                 cache_dir, model)
+                                                 cache_dir, model, precise)
+    precise_on = getattr(scene.integrator(), "precise_geometry", None) is not None
     image, timings["render"] = render_loaded(scene)
     timings["total"] = time.perf_counter() - t0
     return RenderResult(image=image, variant=variant, timings=timings, warnings=warnings,
-                        scene=model)
+                        scene=model, precise=precise_on)

@@ -21,6 +21,9 @@ def add_arguments(p):
     p.add_argument("--threads", type=int, metavar="N", help="Dr.Jit threads (default: all cores)")
     p.add_argument("--reflection-miss", choices=("background", "black"), default=None,
                    help="what a mirror ray that hits nothing adds (default: background)")
+    p.add_argument("--precise", choices=("auto", "on", "off"), default="auto",
+                   help="double-precision hit points (default auto: where float32 alone is "
+                        "not exact, a shadow epsilon tiny against the scene)")
     p.add_argument("--cache-dir", metavar="DIR",
                    help="Dr.Jit kernel cache folder (default: $DRJIT_CACHE_DIR or ~/.drjit)")
     p.add_argument("-q", "--quiet", action="store_true", help="no summary line")
@@ -31,14 +34,19 @@ def run(args):
     from .render import render_file
 
     result = render_file(args.input, variant=args.variant, threads=args.threads,
-                         reflection_miss=args.reflection_miss, cache_dir=args.cache_dir)
+                         reflection_miss=args.reflection_miss, cache_dir=args.cache_dir,
+                         precise=args.precise)
     for w in result.warnings:
         print(w, file=sys.stderr)
     if result.scene is not None:  # outside the range float32 renders exactly (bench-measured)
         from .exactness import check_float32_range
 
-        for w in check_float32_range(result.scene):
-            print(f"{args.input}: {w}", file=sys.stderr)
+        # Precise mode (double-precision hit points, see render.wants_precise) is exact there,
+        # except for a zero epsilon, where the native tracer's self-shadowing is its own
+        # double rounding noise.
+        if not result.precise or result.scene.shadow_epsilon == 0:
+            for w in check_float32_range(result.scene):
+                print(f"{args.input}: {w}", file=sys.stderr)
     rgb8 = imageio.to_8bit(result.image)
     written = []
     writers = [(args.output, imageio.write_ppm, rgb8), (args.exr, imageio.write_exr, result.image),
@@ -55,7 +63,8 @@ def run(args):
     if not args.quiet:
         h, w, _ = result.image.shape
         t = result.timings
-        print(f"ceng2mi: {args.input} -> {', '.join(written)}: {w}x{h}, {result.variant}, "
+        variant = result.variant + (", precise" if result.precise else "")
+        print(f"ceng2mi: {args.input} -> {', '.join(written)}: {w}x{h}, {variant}, "
               f"parse {t['parse'] * 1e3:.0f} ms, load {t['load'] * 1e3:.0f} ms, "
               f"render {t['render'] * 1e3:.0f} ms, total {t['total'] * 1e3:.0f} ms",
               file=sys.stderr)

@@ -102,8 +102,11 @@ def build_mesh(name, vertices, faces, bsdf):
     return mesh
 
 
-def scene_dict(scene, reflection_miss="background", recenter=True):
-    """The Mitsuba scene dict (materials and meshes already as Mitsuba objects)."""
+def scene_dict(scene, reflection_miss="background", recenter=True, geometry64=None):
+    """The Mitsuba scene dict (materials and meshes already as Mitsuba objects).
+
+    ``geometry64``: a dict to fill with the primitives in double precision, keyed by shape id,
+    for the integrator's precise mode (``ceng2mi_whitted.precise_geometry``)."""
     import mitsuba as mi
 
     import ceng2mi_plugins  # noqa: F401  (registers the plugins for the current variant)
@@ -122,8 +125,13 @@ def scene_dict(scene, reflection_miss="background", recenter=True):
         result[f"sphere_{s.id}"] = {"type": "sphere",
                                     "center": _floats(vertices[s.center - 1]),
                                     "radius": float(s.radius), "bsdf": bsdfs[s.material]}
+        if geometry64 is not None:
+            geometry64[f"sphere_{s.id}"] = ("sphere", vertices[s.center - 1], float(s.radius))
     for mid, faces in groups.items():
         used, local_faces = compact(vertices, faces)
         name = f"mesh_material_{mid}"
         result[name] = build_mesh(name, used, local_faces, bsdfs[mid])
+        if geometry64 is not None:
+            a = used[local_faces[:, 0]]
+            geometry64[name] = ("mesh", a, used[local_faces[:, 1]] - a, used[local_faces[:, 2]] - a)
     return result

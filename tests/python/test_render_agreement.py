@@ -121,3 +121,54 @@ def test_generated_scene_agrees(name, raytracer, tmp_path):
     scene = tmp_path / f"{name}.txt"
     GENERATED[name](scene, procedural)
     assert_agree(ours(scene), native_image(raytracer, scene, tmp_path), scene)
+
+
+def with_epsilon(scene_text, epsilon):
+    lines = scene_text.splitlines()
+    k = lines.index("#ShadowRayEpsilon")
+    lines[k + 1] = epsilon
+    return "\n".join(lines) + "\n"
+
+
+def scaled(scene_text, factor):
+    """Every position and the near plane/distance times ``factor``: the same image, a scene
+    ``factor`` times bigger against the same shadow epsilon."""
+    out, tag, field = [], None, 0
+    for line in scene_text.splitlines():
+        tokens = line.split()
+        if tokens and tokens[0].startswith("#"):
+            tag, field = tokens[0], 0
+        elif tokens:
+            if (tag == "#Camera" and field in (0, 4)) or (tag == "#PointLight" and field == 1) \
+                    or tag == "#VertexList" or (tag == "#Sphere" and field == 3):
+                line = " ".join(repr(float(t) * factor) for t in tokens)
+            if tag == "#PointLight" and field == 2:  # keep the irradiance: I / d^2
+                line = " ".join(repr(float(t) * factor * factor) for t in tokens)
+            field += 1
+        out.append(line)
+    return "\n".join(out) + "\n"
+
+
+@pytest.mark.parametrize("variant", ["eps1e-6", "eps1e-7", "scaled1e4"])
+def test_precise_mode_where_float32_is_not_enough(variant, raytracer, tmp_path):
+    """A shadow epsilon far below float32's resolution at the scene's size: the double-precision
+    tracer has no acne, float32 alone has plenty; precise mode (auto here) agrees again."""
+    from ceng2mi.imageio import to_8bit
+    from ceng2mi.render import render_file
+
+    text = (DATA / "mirrors.txt").read_text()
+    text = scaled(text, 1e4) if variant == "scaled1e4" else with_epsilon(text, variant[3:])
+    scene = tmp_path / f"mirrors-{variant}.txt"
+    scene.write_text(text)
+    native = native_image(raytracer, scene, tmp_path)
+    result = render_file(scene)
+    assert result.precise
+    assert_agree(to_8bit(result.image), native, scene)
+    plain = to_8bit(render_file(scene, precise="off").image)
+    assert bad_pixels(plain, native).mean() > 1e-3  # what precise mode fixes
+
+
+@pytest.mark.parametrize("scene", FEATURE_SCENES + [REPO / "scenes" / "demo.txt"],
+                         ids=[p.name for p in FEATURE_SCENES] + ["demo.txt"])
+def test_precise_mode_forced_on_agrees_too(scene, raytracer, tmp_path):
+    assert_agree(ours(scene, precise="on"), native_image(raytracer, scene, tmp_path), scene)
