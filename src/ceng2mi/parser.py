@@ -95,8 +95,16 @@ class _Lines:
 
     def body_extent(self):
         """Byte range from here to the next tag line (or the end of the file)."""
-        m = re.compile(rb"^[ \t\r]*#", re.M).search(self.data, self.pos)
-        return self.pos, (m.start() if m else len(self.data))
+        data, at = self.data, self.pos
+        while True:
+            # memchr-fast find of the next '#', then: is it the first token of its line?
+            at = data.find(b"#", at)
+            if at < 0:
+                return self.pos, len(data)
+            start = max(data.rfind(b"\n", self.pos, at) + 1, self.pos)
+            if not data[start:at].translate(None, b" \t\r"):
+                return self.pos, start
+            at += 1
 
     def skip_to(self, end):
         self.lineno += self.data.count(b"\n", self.pos, end)
@@ -105,10 +113,10 @@ class _Lines:
 
 def _bulk_body(body, kind, count):
     """Parse a list body with numpy; None when it needs the line-by-line reader."""
-    if not body.strip():
-        return np.zeros((0, count), dtype=np.float64 if kind == NUM else np.int64)
     if body.translate(None, _BULK_ALLOWED[kind]):
         return None
+    if not body.translate(None, b" \t\r\n"):  # blank lines only
+        return np.zeros((0, count), dtype=np.float64 if kind == NUM else np.int64)
     body = body.translate(_TO_SPACE)
     try:
         values = np.loadtxt(io.BytesIO(body), dtype=np.float64 if kind == NUM else np.int64,
