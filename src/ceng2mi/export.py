@@ -77,7 +77,16 @@ def build(scene, physical=False, spp=None, light_factor=None):
             scene, spp=spp if spp is not None else phys.DEFAULT_SPP, light_factor=light_factor)
         return d, mesh_children, None, warnings
     d, mesh_children, object_node = exact_dict(scene)
-    return d, mesh_children, object_node, []
+    warnings = []
+    from .render import wants_precise
+
+    if wants_precise(scene):
+        # The precise mode's double-precision copy of the geometry lives beside the integrator
+        # in memory (render.load_scene); a Mitsuba scene file has no place for it.
+        warnings.append("this scene renders in precise mode (double-precision hit points, "
+                        "see ceng2mi render --precise), which the XML cannot carry: the XML "
+                        "renders like 'ceng2mi render --precise off'")
+    return d, mesh_children, object_node, warnings
 
 
 def _new_folder(parent, prefix):

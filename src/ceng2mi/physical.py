@@ -143,7 +143,7 @@ def light_exchange_factor(scene, glossy, mirror, requested=None):
 
 
 def material_bsdf(material, k, glossy, mirror):
-    """twosided(blend of diffuse, Beckmann roughconductor, smooth conductor), component sum <= 1.
+    """A blend of diffuse, Beckmann roughconductor and smooth conductor, component sum <= 1.
     ``glossy``: the Beckmann lobe's reflectance before the division by k; ``mirror``: the
     mirror's."""
     parts = []  # (max channel, rgb, kind)
@@ -184,12 +184,39 @@ def material_bsdf(material, k, glossy, mirror):
     for w, node in zip(reversed(weights[:-1]), reversed(leaves[:-1])):
         bsdf = {"type": "blendbsdf", "weight": remaining / (remaining + w), "a": node, "b": bsdf}
         remaining += w
-    return {"type": "twosided", "bsdf": bsdf}, clipped
+    return bsdf, clipped
+
+
+def back_side_bsdf(mirror):
+    """What the homework does on a triangle's back side: no light from that side (n.l < 0 with
+    the front normal), but the mirror still reflects (r = d - 2 (d.n) n works on both sides)."""
+    if max(mirror) > 0:
+        return {"type": "conductor", "material": "none",
+                "specular_reflectance": _rgb([min(c, 1.0) for c in mirror])}
+    return {"type": "diffuse", "reflectance": _rgb((0, 0, 0))}
+
+
+def two_sided(front, back):
+    """``twosided`` with one BSDF per side: the first nested BSDF is the front."""
+    return {"type": "twosided", "front": front, "back": back}
+
+
+def _split_by_side(vertices, faces, eye):
+    """(faces the camera sees from the front, faces it sees from behind with reversed winding).
+
+    The homework shades both sides with the front normal; Mitsuba's area emitter (the ambient
+    term) shines from the front only. Reversing the back-seen faces puts their emitter on the
+    camera's side; their BSDF swaps sides to match (``_reversed``). A plane has the camera on
+    one side only, so the split is exact for primary rays.
+    """
+    v0, v1, v2 = (vertices[faces[:, i]] for i in range(3))
+    back = np.einsum("ij,ij->i", np.cross(v1 - v0, v2 - v0), eye - v0) < 0
+    return faces[~back], faces[back][:, [0, 2, 1]]
 
 
 def _mesh(name, vertices, faces):
     """An in-memory mi.Mesh of the faces (0-based), holding only the vertices it uses (the
-    translator's grouping: vertices rounded to float32 once, file order kept)."""
+    translator's grouping: vertices rounded to float32 once)."""
     used, local = compact(vertices, faces)
     mesh = mi.Mesh(name, len(used), len(local))
     params = mi.traverse(mesh)
@@ -282,13 +309,21 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
         warnings.append(f"the path tracer follows {depth} bounce(s) for the mirrors, so it also "
                         f"adds diffuse interreflection the homework does not have (at 1/{k:.3g})")
 
+    eye = np.asarray(scene.camera.position, dtype=np.float64)
+    vertices = np.asarray(scene.vertices, dtype=np.float64)
+    faces = {mid: _split_by_side(vertices, f, eye) for mid, f in faces_by_material(scene).items()}
     for mid in used:
         m = scene.materials[mid]
         bsdf, clipped = material_bsdf(m, k, glossy[mid], mirror[mid])
         if clipped:
             warnings.append(f"material {mid}: mirror {max(m.mirror):g} plus diffuse/specular "
                             "exceed a reflectance of 1; all its components are scaled down")
-        d[material_key(mid)] = bsdf  # the key is the id the shapes refer to
+        back = back_side_bsdf(mirror[mid])
+        # the key is the id the shapes refer to
+        d[material_key(mid)] = two_sided(bsdf, back)
+        if mid in faces and len(faces[mid][1]):
+            # for the faces written with reversed winding, the sides swap
+            d[material_key(mid) + "_reversed"] = two_sided(back, bsdf)
 
     ambient = [float(a) for a in scene.ambient]
     has_points = bool(scene.lights)
@@ -303,11 +338,12 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
                 "sampling_weight": 0.0 if has_points else 1.0}
 
     self_meshes = {}
-    for mid, faces in faces_by_material(scene).items():
-        key = f"mesh_{material_key(mid)}"
-        mesh = _mesh(key, np.asarray(scene.vertices, dtype=np.float64), faces)
-        d[key] = mesh
-        self_meshes[key] = mid
+    for mid, (front_faces, back_faces) in faces.items():
+        for part, suffix in ((front_faces, ""), (back_faces, "_reversed")):
+            if len(part):
+                key = f"mesh_{material_key(mid)}{suffix}"
+                d[key] = _mesh(key, vertices, part)
+                self_meshes[key] = (mid, material_key(mid) + suffix)
     for s in scene.spheres:
         c = scene.vertices[s.center - 1]
         node = {"type": "sphere", "center": [float(x) for x in c], "radius": float(s.radius),
@@ -334,8 +370,8 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
                             f"lights the scene (at 1/{k:.3g})")
 
     def mesh_children(mesh, key):
-        mid = self_meshes[key]
-        children = {"bsdf": {"type": "ref", "id": material_key(mid)}}
+        mid, bsdf_key = self_meshes[key]
+        children = {"bsdf": {"type": "ref", "id": bsdf_key}}
         emitter = ambient_emitter(scene.materials[mid])
         if emitter:
             children["emitter"] = emitter

@@ -174,6 +174,18 @@ def render_physical(mi, xml):
 
 # -- exact flavour -------------------------------------------------------------------------------
 
+def _precise(scene, warnings):
+    """The precise setting the exported XML reproduces: the default, except for scenes that
+    need precise mode (its double-precision geometry cannot go into a scene file), which the
+    export says."""
+    from ceng2mi.parser import parse_file
+    from ceng2mi.render import wants_precise
+
+    needs = wants_precise(parse_file(scene))
+    assert needs == any("precise mode" in w for w in warnings)
+    return "off" if needs else "auto"
+
+
 def test_round_trip_cli_is_byte_identical_and_folder_movable(ceng2mi_cmd, tmp_path):
     scene = write(tmp_path, "features.txt", FEATURES)
     rc, out, err = run_cli(ceng2mi_cmd, "export", scene, "-o", tmp_path / "out" / "scene.xml")
@@ -205,8 +217,9 @@ def test_round_trip_of_every_bundled_scene(mi, tmp_path, scene):
     from ceng2mi.export import export_file
     from ceng2mi.render import render_file
 
-    files = export_file(scene, tmp_path / "x" / "scene.xml", warn=lambda line: None)
-    txt = imageio.to_8bit(render_file(scene).image)
+    warnings = []
+    files = export_file(scene, tmp_path / "x" / "scene.xml", warn=warnings.append)
+    txt = imageio.to_8bit(render_file(scene, precise=_precise(scene, warnings)).image)
     xml = imageio.to_8bit(render_file(files[-1]).image)
     imageio.write_ppm(tmp_path / "txt.ppm", txt)
     imageio.write_ppm(tmp_path / "xml.ppm", xml)
@@ -356,13 +369,15 @@ def test_both_flavours_of_every_bundled_scene_load(mi, tmp_path, scene):
     from ceng2mi.parser import parse_file
 
     model = parse_file(scene)
-    shapes = len(model.spheres) + len({t.material for t in model.triangles}
-                                      | {m.material for m in model.meshes if len(m.faces)})
+    mesh_groups = len({t.material for t in model.triangles}
+                      | {m.material for m in model.meshes if len(m.faces)})
+    shapes = len(model.spheres) + mesh_groups
     for physical in (False, True):
         files = export_file(scene, tmp_path / str(physical) / "scene.xml", physical=physical,
                             spp=1, warn=lambda line: None)
         loaded = mi.load_file(str(files[-1]))
-        assert len(loaded.shapes()) == shapes
+        # physical: a material's faces seen from behind are a second mesh (reversed winding)
+        assert shapes <= len(loaded.shapes()) <= shapes + physical * mesh_groups
         assert len(loaded.sensors()) == 1
         types = {type(s.bsdf()).__name__ for s in loaded.shapes()}
         if physical:
@@ -413,8 +428,10 @@ def test_export_into_an_existing_folder_replaces_only_its_own_files(mi, tmp_path
     export_file(scene, out / "b.xml", physical=True, spp=1, warn=lambda line: None)
     names = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
     assert names == ["a.xml", "b.xml", "meshes/a_mesh_material_1.ply",
+                     # the physical flavour: FEATURES' floor is seen from behind
                      "meshes/a_mesh_material_2.ply", "meshes/b_mesh_material_1.ply",
-                     "meshes/b_mesh_material_2.ply", "meshes/other_mesh.ply", "notes.txt"]
+                     "meshes/b_mesh_material_2_reversed.ply",
+                     "meshes/other_mesh.ply", "notes.txt"]
     assert (out / "notes.txt").read_text() == "mine"
     assert mi.load_file(str(out / "a.xml")) and mi.load_file(str(out / "b.xml"))
 
@@ -459,8 +476,10 @@ def test_valid_corpus_round_trips_and_its_physical_file_loads(mi, tmp_path, scen
     from ceng2mi.export import export_file
     from ceng2mi.render import render_file
 
-    exact = export_file(scene, tmp_path / "e" / "scene.xml", warn=lambda line: None)[-1]
-    assert np.array_equal(imageio.to_8bit(render_file(scene).image),
+    warnings = []
+    exact = export_file(scene, tmp_path / "e" / "scene.xml", warn=warnings.append)[-1]
+    assert np.array_equal(imageio.to_8bit(render_file(scene,
+                                                      precise=_precise(scene, warnings)).image),
                           imageio.to_8bit(render_file(exact).image))
     physical = export_file(scene, tmp_path / "p" / "scene.xml", physical=True, spp=1,
                            warn=lambda line: None)[-1]
