@@ -78,12 +78,23 @@ def bench_kernel(scene_path, repeats=7, threads=None):
             "ratio": full / cast, "kernel_all_s": full_all, "cast_only_all_s": cast_all}
 
 
+CPU_TIMES = []  # (wall, user + sys) of every command run, for the JSON
+
+
 def _run_command(cmd, env=None):
+    """Wall seconds of a whole command (its CPU seconds go to CPU_TIMES: less sensitive to
+    other work on the machine than the wall time)."""
+    import resource
+
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
     elapsed = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(map(str, cmd))} failed: {proc.stderr.strip()}")
+    CPU_TIMES.append((Path(str(cmd[0])).name, elapsed,
+                      r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime))
     return elapsed
 
 
@@ -134,7 +145,7 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     scene800 = _with_resolution(args.scene, out / "course-800.txt", 800, 800)
-    results = {"machine": {"cpus": os.cpu_count()}}
+    results = {"machine": {"cpus": os.cpu_count(), "load_average": os.getloadavg()}}
 
     print("kernel vs cast-only (warm, 800x800)...", file=sys.stderr)
     k = results["kernel"] = bench_kernel(scene800, repeats=max(args.repeats, 5))
@@ -156,6 +167,8 @@ def main(argv=None):
         m = results["mesh"] = bench_vs_native(mesh800, repeats=max(1, args.repeats // 2))
         print(f"  1M triangles 800x800: ceng2mi {m['ceng2mi_s']:.2f} s, native "
               f"{m['native_s']:.2f} s: ratio {m['ratio']:.2f} (target <= 1)")
+    results["commands_wall_cpu_s"] = CPU_TIMES
+    results["machine"]["load_average_after"] = os.getloadavg()
     (out / "render_bench.json").write_text(json.dumps(results, indent=2))
     print(f"figures: {out / 'render_bench.json'}", file=sys.stderr)
     return 0
