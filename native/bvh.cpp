@@ -45,14 +45,22 @@ struct alignas(16) BuildPrim {
     __m128 vhi() const { return _mm_load_ps(hi); }
 };
 
+// The builder's output: a binary tree in depth-first order, one box per node.
+struct BinaryNode {
+    float lo[3];
+    uint32_t offset;  // inner: index of the right child (the left one is this + 1); leaf: first primitive
+    float hi[3];
+    uint32_t count;   // 0 for an inner node, else the number of primitives of the leaf
+};
+
 struct Builder {
     BuildPrim* prims;
 
     // Emits the subtree of prims[begin, end) into `out` in depth-first order; interior offsets are
     // positions in `out`. The two halves of the top few levels are built on two threads.
-    void build(uint32_t begin, uint32_t end, int depth, std::vector<BvhNode>& out) const {
+    void build(uint32_t begin, uint32_t end, int depth, std::vector<BinaryNode>& out) const {
         const uint32_t node = uint32_t(out.size());
-        out.push_back(BvhNode{});
+        out.push_back(BinaryNode{});
         const __m128 half = _mm_set1_ps(0.5f);
         Box bounds = Box::empty(), cbounds = Box::empty();
         for (uint32_t i = begin; i < end; i++) {
@@ -138,14 +146,14 @@ struct Builder {
         }
         out[node].count = 0;
         if (depth < kParallelDepth && n > kParallelMin) {
-            std::vector<BvhNode> right;
+            std::vector<BinaryNode> right;
             right.reserve(2 * size_t(end - mid));  // address space only: untouched pages cost nothing
             std::thread worker([&] { build(mid, end, depth + 1, right); });
             build(begin, mid, depth + 1, out);
             worker.join();
             const uint32_t base = uint32_t(out.size());
             out[node].offset = base;
-            for (BvhNode r : right) {
+            for (BinaryNode r : right) {
                 if (r.count == 0) r.offset += base;
                 out.push_back(r);
             }
@@ -157,24 +165,55 @@ struct Builder {
     }
 };
 
-// Slab test against the ray interval [0, tmax]; inclusive so that grazing hits are kept.
-inline bool hit_box(const BvhNode& n, const Vec3& o, const Vec3& inv, double tmax, double& tnear) {
-    double t0 = (double(n.lo[0]) - o.x) * inv.x, t1 = (double(n.hi[0]) - o.x) * inv.x;
-    double lo = std::min(t0, t1), hi = std::max(t0, t1);
-    t0 = (double(n.lo[1]) - o.y) * inv.y, t1 = (double(n.hi[1]) - o.y) * inv.y;
-    lo = std::max(lo, std::min(t0, t1)), hi = std::min(hi, std::max(t0, t1));
-    t0 = (double(n.lo[2]) - o.z) * inv.z, t1 = (double(n.hi[2]) - o.z) * inv.z;
-    lo = std::max(lo, std::min(t0, t1)), hi = std::min(hi, std::max(t0, t1));
-    lo = std::max(lo, 0.0);
-    hi = std::min(hi, tmax);
-    tnear = lo;
-    return lo <= hi;
+// One node to the wide layout: the boxes of both children of binary node b (an inner node).
+void widen(const std::vector<BinaryNode>& bin, uint32_t b, std::vector<BvhNode>& out) {
+    const uint32_t w = uint32_t(out.size());
+    out.push_back(BvhNode{});
+    const uint32_t kids[2] = {b + 1, bin[b].offset};
+    for (int c = 0; c < 2; c++) {
+        const BinaryNode& k = bin[kids[c]];
+        for (int a = 0; a < 3; a++) out[w].lo[a][c] = k.lo[a], out[w].hi[a][c] = k.hi[a];
+        if (k.count) {
+            out[w].child[c] = k.offset;
+            out[w].count[c] = kLeaf | k.count;
+        } else {
+            out[w].count[c] = 0;
+            out[w].child[c] = uint32_t(out.size());
+            widen(bin, kids[c], out);
+        }
+    }
 }
 
-// 1/d with zero components replaced so that 0 * inv never makes a NaN.
-inline Vec3 inverse_direction(const Vec3& d) {
-    auto inv = [](double x) { return 1.0 / (x == 0 ? 1e-300 : x); };
-    return {inv(d.x), inv(d.y), inv(d.z)};
+// A ray as the slab tests want it: origin and 1/direction broadcast to both lanes.
+struct SlabRay {
+    __m128d ox, oy, oz, ix, iy, iz;
+    SlabRay(const Vec3& o, const Vec3& d) {
+        // Zero direction components are replaced so that 0 * (1/d) never makes a NaN.
+        auto inv = [](double x) { return _mm_set1_pd(1.0 / (x == 0 ? 1e-300 : x)); };
+        ox = _mm_set1_pd(o.x), oy = _mm_set1_pd(o.y), oz = _mm_set1_pd(o.z);
+        ix = inv(d.x), iy = inv(d.y), iz = inv(d.z);
+    }
+};
+
+inline __m128d load2(const float* f) {  // two floats -> two doubles
+    return _mm_cvtps_pd(_mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(f))));
+}
+
+// Slab test of both children against the ray interval [0, tmax], inclusive so that grazing
+// hits are kept. Returns a 2-bit mask (bit c: child c is entered) and the entry distances.
+inline int hit_children(const BvhNode& n, const SlabRay& r, double tmax, double tnear[2]) {
+    const __m128d ax0 = _mm_mul_pd(_mm_sub_pd(load2(n.lo[0]), r.ox), r.ix);
+    const __m128d ax1 = _mm_mul_pd(_mm_sub_pd(load2(n.hi[0]), r.ox), r.ix);
+    const __m128d ay0 = _mm_mul_pd(_mm_sub_pd(load2(n.lo[1]), r.oy), r.iy);
+    const __m128d ay1 = _mm_mul_pd(_mm_sub_pd(load2(n.hi[1]), r.oy), r.iy);
+    const __m128d az0 = _mm_mul_pd(_mm_sub_pd(load2(n.lo[2]), r.oz), r.iz);
+    const __m128d az1 = _mm_mul_pd(_mm_sub_pd(load2(n.hi[2]), r.oz), r.iz);
+    const __m128d lo = _mm_max_pd(_mm_max_pd(_mm_min_pd(ax0, ax1), _mm_min_pd(ay0, ay1)),
+                                  _mm_max_pd(_mm_min_pd(az0, az1), _mm_setzero_pd()));
+    const __m128d hi = _mm_min_pd(_mm_min_pd(_mm_max_pd(ax0, ax1), _mm_max_pd(ay0, ay1)),
+                                  _mm_min_pd(_mm_max_pd(az0, az1), _mm_set1_pd(tmax)));
+    _mm_storeu_pd(tnear, lo);
+    return _mm_movemask_pd(_mm_cmple_pd(lo, hi));
 }
 
 inline double intersect(const PrimGeom& g, uint32_t meta, const Vec3& o, const Vec3& d) {
@@ -215,13 +254,25 @@ Bvh::Bvh(Scene& scene) : prims_(scene.prims), meta_(scene.prim_meta) {
 
     // A tree has at most 2n - 1 nodes; reserving that much is address space only (the pages
     // that are never written are never resident), and the vector never moves while it grows.
-    nodes_.reserve(2 * n);
-    Builder{build.data()}.build(0, uint32_t(n), 0, nodes_);
-
-    // Permute the primitives in place into leaf order (following cycles: no second copy).
+    std::vector<BinaryNode> binary;
+    binary.reserve(2 * n);
+    Builder{build.data()}.build(0, uint32_t(n), 0, binary);
     std::vector<uint32_t> index(n);
     for (size_t i = 0; i < n; i++) index[i] = build[i].index;
     std::vector<BuildPrim>().swap(build);
+    if (binary[0].count) {  // a single leaf: a root whose second child is an empty leaf
+        nodes_.push_back(BvhNode{});
+        for (int a = 0; a < 3; a++)
+            nodes_[0].lo[a][0] = nodes_[0].lo[a][1] = binary[0].lo[a], nodes_[0].hi[a][0] = nodes_[0].hi[a][1] = binary[0].hi[a];
+        nodes_[0].child[0] = binary[0].offset, nodes_[0].count[0] = kLeaf | binary[0].count;
+        nodes_[0].child[1] = 0, nodes_[0].count[1] = kLeaf;
+    } else {
+        nodes_.reserve(binary.size() / 2 + 1);
+        widen(binary, 0, nodes_);
+    }
+    std::vector<BinaryNode>().swap(binary);
+
+    // Permute the primitives in place into leaf order (following cycles: no second copy).
     file_index_ = index;
     for (size_t i = 0; i < n; i++) {
         if (index[i] == i) continue;
@@ -243,34 +294,41 @@ Bvh::Bvh(Scene& scene) : prims_(scene.prims), meta_(scene.prim_meta) {
 
 bool Bvh::closest(const Vec3& o, const Vec3& d, Hit& hit) const {
     if (nodes_.empty()) return false;
-    const Vec3 inv = inverse_direction(d);
+    const SlabRay ray(o, d);
     double best = std::numeric_limits<double>::infinity();
     uint32_t best_prim = 0, best_file = UINT32_MAX;
-    uint32_t stack[2 * kMaxDepth + 4];
+    struct Entry { uint32_t node; double tnear; };
+    Entry stack[2 * kMaxDepth + 4];
     int sp = 0;
-    double tnear;
-    if (!hit_box(nodes_[0], o, inv, best, tnear)) return false;
     uint32_t node = 0;
+    auto test_leaf = [&](uint32_t first, uint32_t count) {
+        for (uint32_t i = first, e = first + count; i < e; i++) {
+            const double t = intersect(prims_[i], meta_[i], o, d);
+            if (t > 0 && (t < best || (t == best && file_index_[i] < best_file)))
+                best = t, best_prim = i, best_file = file_index_[i];
+        }
+    };
     for (;;) {
         const BvhNode& nd = nodes_[node];
-        if (nd.count) {
-            for (uint32_t i = nd.offset, e = nd.offset + nd.count; i < e; i++) {
-                const double t = intersect(prims_[i], meta_[i], o, d);
-                if (t > 0 && (t < best || (t == best && file_index_[i] < best_file)))
-                    best = t, best_prim = i, best_file = file_index_[i];
+        double tn[2];
+        const int mask = hit_children(nd, ray, best, tn);
+        // Nearer child first; leaves are tested on the spot, inner children are visited.
+        const int first = (mask == 3 && tn[1] < tn[0]) ? 1 : 0;
+        int next = -1;
+        for (int k = 0; k < 2; k++) {
+            const int c = first ^ k;
+            if (!(mask & (1 << c))) continue;
+            if (nd.count[c]) {
+                if (tn[c] <= best) test_leaf(nd.child[c], nd.count[c] & ~kLeaf);
+            } else if (next < 0) {
+                next = c;
+            } else {
+                stack[sp++] = Entry{nd.child[c], tn[c]};
             }
-        } else {
-            const uint32_t left = node + 1, right = nd.offset;
-            double tl, tr;
-            const bool hl = hit_box(nodes_[left], o, inv, best, tl);
-            const bool hr = hit_box(nodes_[right], o, inv, best, tr);
-            if (hl && hr) {
-                if (tl <= tr) { stack[sp++] = right; node = left; }
-                else { stack[sp++] = left; node = right; }
-                continue;
-            }
-            if (hl) { node = left; continue; }
-            if (hr) { node = right; continue; }
+        }
+        if (next >= 0) {
+            node = nd.child[next];
+            continue;
         }
         // Pop, skipping subtrees that a nearer hit has ruled out since they were pushed.
         for (;;) {
@@ -280,32 +338,40 @@ bool Bvh::closest(const Vec3& o, const Vec3& d, Hit& hit) const {
                 hit.prim = best_prim;
                 return true;
             }
-            node = stack[--sp];
-            if (hit_box(nodes_[node], o, inv, best, tnear)) break;
+            const Entry& e = stack[--sp];
+            if (e.tnear <= best) { node = e.node; break; }
         }
     }
 }
 
 bool Bvh::any(const Vec3& o, const Vec3& d, double tmax) const {
     if (nodes_.empty()) return false;
-    const Vec3 inv = inverse_direction(d);
+    const SlabRay ray(o, d);
     uint32_t stack[2 * kMaxDepth + 4];
     int sp = 0;
-    stack[sp++] = 0;
-    double tnear;
-    while (sp) {
-        const uint32_t node = stack[--sp];
+    uint32_t node = 0;
+    for (;;) {
         const BvhNode& nd = nodes_[node];
-        if (!hit_box(nd, o, inv, tmax, tnear)) continue;
-        if (nd.count) {
-            for (uint32_t i = nd.offset, e = nd.offset + nd.count; i < e; i++) {
-                const double t = intersect(prims_[i], meta_[i], o, d);
-                if (t > 0 && t < tmax) return true;
+        double tn[2];
+        const int mask = hit_children(nd, ray, tmax, tn);
+        const int first = (mask == 3 && tn[1] < tn[0]) ? 1 : 0;
+        int next = -1;
+        for (int k = 0; k < 2; k++) {
+            const int c = first ^ k;
+            if (!(mask & (1 << c))) continue;
+            if (nd.count[c]) {
+                for (uint32_t i = nd.child[c], e = i + (nd.count[c] & ~kLeaf); i < e; i++) {
+                    const double t = intersect(prims_[i], meta_[i], o, d);
+                    if (t > 0 && t < tmax) return true;
+                }
+            } else if (next < 0) {
+                next = c;
+            } else {
+                stack[sp++] = nd.child[c];
             }
-        } else {
-            stack[sp++] = nd.offset;
-            stack[sp++] = node + 1;
         }
+        if (next >= 0) { node = nd.child[next]; continue; }
+        if (sp == 0) return false;
+        node = stack[--sp];
     }
-    return false;
 }

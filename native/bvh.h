@@ -1,21 +1,22 @@
 // A binned-SAH bounding volume hierarchy over the scene's triangles and spheres together.
 //
-// Layout: nodes in depth-first order (left child right after its parent), 32 bytes each with
-// float bounds rounded outward and padded, so a box can only be too big, never too small: the
-// BVH changes which primitives are tested, never the result. The primitives themselves are
-// permuted in place into leaf order, so a leaf reads one contiguous run.
+// Layout: each node is one 64-byte cache line holding the boxes of its two children (so both
+// are tested at once, two doubles per SSE2 register), in depth-first order. Boxes are floats
+// padded outward, so a box can only be too big, never too small: the BVH changes which
+// primitives are tested, never the result. The primitives themselves are permuted in place
+// into leaf order, so a leaf reads one contiguous run.
 #pragma once
 #include <cstdint>
 #include <vector>
 
 #include "scene.h"
 
-struct BvhNode {
-    float lo[3];
-    uint32_t offset;  // interior: index of the right child (the left one is this + 1); leaf: first primitive
-    float hi[3];
-    uint32_t count;   // 0 for an interior node, else the number of primitives of the leaf
+struct alignas(64) BvhNode {
+    float lo[3][2], hi[3][2];  // [axis][child]
+    uint32_t child[2];         // an inner child: its node index; a leaf: its first primitive
+    uint32_t count[2];         // kLeaf | number of primitives for a leaf, 0 for an inner child
 };
+constexpr uint32_t kLeaf = 0x80000000u;
 
 struct Hit {
     double t;

@@ -149,7 +149,7 @@ int main(int argc, char** argv) {
                      "Raytracer: %dx%d, %zu triangles, %zu spheres, %zu lights, %d threads, "
                      "%llu rays (%.2f Mrays/s), parse %.3f s, bvh %.3f s, render %.3f s, total %.3f s, peak %.1f MiB -> %s\n",
                      scene.camera.width, scene.camera.height, scene.triangle_count, scene.sphere_count,
-                     scene.lights.size(), std::min(threads, scene.camera.height), (unsigned long long)stats.rays,
+                     scene.lights.size(), std::min(threads, ((scene.camera.width + 15) / 16) * ((scene.camera.height + 15) / 16)), (unsigned long long)stats.rays,
                      t_render > 0 ? stats.rays / t_render * 1e-6 : 0.0, t_parse, t_build, t_render, total,
                      peak_memory_mib(), output.c_str());
     }
