@@ -45,7 +45,9 @@ def add_arguments(p):
                    help="threads for the multi-threaded methods (default: all cores)")
     p.add_argument("--methods", default=None,
                    help="comma-separated subset of: native, native-1, llvm-cold, llvm-warm, "
-                        "scalar, mitsuba (default: all)")
+                        "llvm-precise, llvm-float32, scalar, mitsuba (default for SCENE...: "
+                        "all but llvm-float32; for --stability: llvm-warm, llvm-float32, "
+                        "scalar)")
     p.add_argument("--raytracer", type=Path, default=None,
                    help="the native tracer binary (default: ./Raytracer of this repository)")
     p.add_argument("--size", type=int, default=128,
@@ -78,10 +80,13 @@ def select_methods(args):
         "native-1": [bm.Native(args.raytracer, 1)],
         "llvm-cold": [bm.Ceng2mi("llvm_ad_rgb", "cold", args.threads)],
         "llvm-warm": [bm.Ceng2mi("llvm_ad_rgb", "warm", args.threads)],
+        "llvm-precise": [bm.Ceng2mi("llvm_ad_rgb", "warm", args.threads, precise="on")],
+        "llvm-float32": [bm.Ceng2mi("llvm_ad_rgb", "warm", args.threads, precise="off")],
         "scalar": [bm.Ceng2mi("scalar_rgb", "warm", args.threads)],
         "mitsuba": [bm.StockMitsuba(n) for n in spp],
     }
-    names = list(table) if args.methods is None else [
+    default = [n for n in table if n != "llvm-float32"]
+    names = default if args.methods is None else [
         n.strip() for n in args.methods.split(",") if n.strip()]
     unknown = [n for n in names if n not in table]
     if unknown:

@@ -232,16 +232,25 @@ class Ceng2mi(_Worker):
 
     name = "ceng2mi"
 
-    def __init__(self, variant="llvm_ad_rgb", cache="warm", threads=None):
-        self.variant, self.cache, self.threads = variant, cache, threads
-        self.setting = variant if variant == "scalar_rgb" else f"{variant}, {cache} cache"
+    # render_file's precise mode: 'auto' (the default: double-precision hit points only where
+    # exactness.check_float32_range says float32 is not enough), 'off' (float32 only, what the
+    # stability sweeps measure the threshold on), 'on' (always).
+    PRECISE_NAMES = {"auto": "", "off": "float32 only", "on": "precise"}
+
+    def __init__(self, variant="llvm_ad_rgb", cache="warm", threads=None, precise="auto"):
+        self.variant, self.cache, self.threads, self.precise = variant, cache, threads, precise
+        jit = variant != "scalar_rgb"
+        mode = self.PRECISE_NAMES[precise] if jit else ""
+        self.short = ", ".join(p for p in (variant, mode) if p)
+        self.setting = ", ".join(p for p in (variant, mode, f"{cache} cache" if jit else "")
+                                 if p)
         self._warm_dir = None
 
     def missing(self):
         return _module_missing("ceng2mi.render")
 
     def args(self):
-        a = ["ceng2mi", "--variant", self.variant]
+        a = ["ceng2mi", "--variant", self.variant, "--precise", self.precise]
         if self.threads:
             a += ["--threads", str(self.threads)]
         return a
@@ -328,15 +337,6 @@ class StockMitsuba(_Worker):
             shutil.rmtree(self._cache, ignore_errors=True)
             self._cache = None
         self._xml.clear()
-
-
-def default_methods(spp_list=(1, 4, 16, 64), threads=None, exe=None):
-    """The methods issue 6 asks for, in the order the table lists them."""
-    methods = [Native(exe, threads), Native(exe, 1),
-               Ceng2mi("llvm_ad_rgb", "cold", threads), Ceng2mi("llvm_ad_rgb", "warm", threads),
-               Ceng2mi("scalar_rgb", "warm", threads)]
-    methods += [StockMitsuba(spp) for spp in spp_list]
-    return methods
 
 
 # ---- error against the reference -------------------------------------------------------------

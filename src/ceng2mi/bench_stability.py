@@ -77,12 +77,13 @@ def safe_limit(points, breaks):
 
 
 def _stability_methods(args):
-    """The float32 methods by default (the native tracer is the reference); --methods picks."""
+    """ceng2mi as users get it (precise mode where exactness asks for it), ceng2mi on float32
+    alone (what the threshold rests on) and scalar_rgb by default; --methods picks."""
     from .bench import select_methods
 
     saved = args.methods
     if args.methods is None:
-        args.methods = "llvm-warm,scalar"
+        args.methods = "llvm-warm,llvm-float32,scalar"
     try:
         return select_methods(args)
     finally:
@@ -135,7 +136,7 @@ def run_stability(args):
                         refs.append(None)
                         progress(f"stability: {name} {value:g}: reference failed: {e}")
                 for m in methods:
-                    short = m.variant if m.name == "ceng2mi" else m.label
+                    short = m.short if m.name == "ceng2mi" else m.label
                     label = f"{short}{', ' + suffix if suffix else ''}"
                     results = m.run_batch([p for _, p in scenes], folder / m.name)
                     m.finish(folder)

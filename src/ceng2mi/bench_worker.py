@@ -1,6 +1,7 @@
 """The child process of ``ceng2mi bench``: render scenes, print one JSON line per scene.
 
-    python -m ceng2mi.bench_worker ceng2mi --variant llvm_ad_rgb [--threads N] --out DIR SCENE...
+    python -m ceng2mi.bench_worker ceng2mi --variant llvm_ad_rgb [--precise auto|on|off]
+                                   [--threads N] --out DIR SCENE...
     python -m ceng2mi.bench_worker mitsuba --variant llvm_ad_rgb --spp N --out DIR SCENE.xml...
 
 Each line holds the scene, the image (a float32 HxWx3 .npy in 0..255 units, written to DIR),
@@ -37,7 +38,8 @@ def render_ceng2mi(scene, args):
     kernel."""
     from ceng2mi.render import render_file
 
-    result = render_file(scene, variant=args.variant, threads=args.threads)
+    result = render_file(scene, variant=args.variant, threads=args.threads,
+                         precise=args.precise)
     render_s = (result.timings or {}).get("render")
     kernel = compile_ = None
     if args.variant != "scalar_rgb":
@@ -72,6 +74,8 @@ def main(argv=None):
     p.add_argument("scenes", nargs="+", type=Path)
     p.add_argument("--variant", default="llvm_ad_rgb")
     p.add_argument("--threads", type=int)
+    p.add_argument("--precise", choices=("auto", "on", "off"), default="auto",
+                   help="ceng2mi: render_file's precise mode (default auto)")
     p.add_argument("--spp", type=int, default=1)
     p.add_argument("--film-scale", type=float, default=None,
                    help="multiply stock Mitsuba's film values by this to get 0..255 units "

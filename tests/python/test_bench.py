@@ -48,9 +48,9 @@ def test_bench_csv_holds_every_method(tmp_path, small_scene, ceng2mi_cmd, raytra
     assert {m for m, _ in methods} == {"native", "ceng2mi", "mitsuba"}
     settings = {s for _, s in methods}
     for wanted in ("1 thread", "llvm_ad_rgb, cold cache", "llvm_ad_rgb, warm cache",
-                   "scalar_rgb", "physical, 1 spp"):
+                   "llvm_ad_rgb, precise, warm cache", "scalar_rgb", "physical, 1 spp"):
         assert wanted in settings, settings
-    assert len(rows) == 6
+    assert len(rows) == 7
     for row in rows:
         assert row["note"] == "", row  # nothing skipped or failed
         assert float(row["wall_s"]) > 0 and float(row["peak_mem_mb"]) > 0
@@ -84,7 +84,8 @@ def test_stability_runs_every_sweep(tmp_path, ceng2mi_cmd, raytracer):
     sweeps = ["scale", "distance", "epsilon", "depth", "grazing", "tiny-triangles",
               "huge-triangles"]
     assert sorted({row["sweep"] for row in rows}) == sorted(sweeps)
-    assert {row["setting"] for row in rows} == {"llvm_ad_rgb, warm cache", "scalar_rgb"}
+    assert {row["setting"] for row in rows} == {
+        "llvm_ad_rgb, warm cache", "llvm_ad_rgb, float32 only, warm cache", "scalar_rgb"}
     for row in rows:
         assert row["note"] == "" and row["passes"] in ("True", "False"), row
     summary = json.loads((out / "stability-summary.json").read_text())
@@ -184,16 +185,29 @@ def test_exactness_check_flags_a_too_small_epsilon(tmp_path):
     assert check_float32_range(_scene(tmp_path, gen.set_epsilon(dark.text(), 0.0))) == []
 
 
-def test_render_prints_the_float32_warning(tmp_path, ceng2mi_cmd):
+def test_render_warns_where_float32_is_not_exact(tmp_path, ceng2mi_cmd):
+    """Below the measured epsilon, float32 renders (scalar_rgb, llvm_ad_rgb --precise off)
+    warn and name the exact alternative; the default llvm_ad_rgb switches to its precise mode
+    there instead (render.wants_precise uses the same check) and has nothing to warn about."""
     scene = tmp_path / "acne.txt"
     scene.write_text(gen.set_epsilon(gen.base_scene(16).text(), 1e-7))
-    r = subprocess.run([*ceng2mi_cmd, "render", str(scene), "-o", str(tmp_path / "o.ppm")],
-                       capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    assert f"{scene}: warning: #ShadowRayEpsilon 1e-07 is below what float32" in r.stderr
-    assert (tmp_path / "o.ppm").exists()
+
+    def render(*extra):
+        r = subprocess.run([*ceng2mi_cmd, "render", str(scene), "-o", str(tmp_path / "o.ppm"),
+                            *extra], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        assert (tmp_path / "o.ppm").exists()
+        (tmp_path / "o.ppm").unlink()
+        return r.stderr
+
+    warning = f"{scene}: warning: #ShadowRayEpsilon 1e-07 is below what float32"
+    for extra in (["--variant", "scalar_rgb"], ["--precise", "off"]):
+        err = render(*extra)
+        assert warning in err and "./Raytracer" in err, err
+    err = render()
+    assert "warning" not in err and "precise" in err, err
     ok = tmp_path / "ok.txt"
     ok.write_text(gen.base_scene(16).text())
-    r = subprocess.run([*ceng2mi_cmd, "render", str(ok), "-o", str(tmp_path / "k.ppm")],
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run([*ceng2mi_cmd, "render", str(ok), "-o", str(tmp_path / "k.ppm"),
+                        "--variant", "scalar_rgb"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0 and "warning" not in r.stderr
