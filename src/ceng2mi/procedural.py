@@ -233,27 +233,33 @@ def run_native(exe, scene, threads=None, output=None):
     w, h, tris, spheres, lights, nthreads, rays = map(int, m.groups()[:7])
     parse, bvh, render, total, peak_mib = map(float, m.groups()[7:])
     peak = peak_mib * 2**20 if peak_mib >= 0 else usage.ru_maxrss * 1024
-    return {"wall_s": wall, "peak_rss_bytes": peak, "width": w, "height": h,
+    return {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime, "peak_rss_bytes": peak, "width": w, "height": h,
             "triangles": tris, "spheres": spheres, "lights": lights, "threads": nthreads, "rays": rays,
             "parse_s": parse, "bvh_s": bvh, "render_s": render, "total_s": total}
 
 
 def bench_native(names, repeat=3, threads=None, exe=REPO / "Raytracer", json_path=None, regenerate=False):
+    """Render each named scene ``repeat`` times; print and return medians (see BENCH_SCENES).
+
+    Other work on the machine slows wall times down; the CPU seconds (user + system of the
+    tracer) and the load average printed with the table tell how much.
+    """
     rows = []
-    header = (f"{'scene':<10} {'triangles':>10} {'size':>9} {'lights':>6} {'thr':>3} {'wall s':>7} "
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; {os.cpu_count()} CPUs")
+    header = (f"{'scene':<10} {'triangles':>10} {'size':>9} {'lights':>6} {'thr':>3} {'wall s':>7} {'cpu s':>6} "
               f"{'parse':>6} {'bvh':>6} {'render':>6} {'Mrays/s':>8} {'peak MiB':>8} {'B/tri':>6}  note")
     print(header)
     for name in names:
         scene = generated_scene(name, regenerate)
         runs = [run_native(exe, scene, threads) for _ in range(repeat)]
         med = {k: statistics.median(r[k] for r in runs)
-               for k in ("wall_s", "parse_s", "bvh_s", "render_s", "peak_rss_bytes")}
+               for k in ("wall_s", "cpu_s", "parse_s", "bvh_s", "render_s", "peak_rss_bytes")}
         first = runs[0]
         mrays = first["rays"] / med["render_s"] * 1e-6 if med["render_s"] > 0 else float("nan")
         per_tri = med["peak_rss_bytes"] / max(1, first["triangles"])
         note = BENCH_SCENES[name][2]
         print(f"{name:<10} {first['triangles']:>10} {first['width']:>4}x{first['height']:<4} {first['lights']:>6} "
-              f"{first['threads']:>3} {med['wall_s']:>7.3f} {med['parse_s']:>6.3f} {med['bvh_s']:>6.3f} "
+              f"{first['threads']:>3} {med['wall_s']:>7.3f} {med['cpu_s']:>6.2f} {med['parse_s']:>6.3f} {med['bvh_s']:>6.3f} "
               f"{med['render_s']:>6.3f} {mrays:>8.2f} {med['peak_rss_bytes'] / 2**20:>8.1f} {per_tri:>6.0f}  {note}",
               flush=True)
         rows.append({"scene": name, "repeat": repeat, "median": med, "rays": first["rays"],
