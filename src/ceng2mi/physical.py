@@ -48,11 +48,10 @@ def _glossy_weight(material, view_cos=1.0):
     return [8.0 * k * view_cos / (max(material.phong, 0.0) + 2.0) for k in material.specular]
 
 
-def _surface_samples(scene, material_id, vertices):
-    """(points, normals, areas) over the surfaces of a material: face centroids of its triangles
-    and meshes, and 256 Fibonacci points per sphere."""
+def _surface_samples(scene, material_id, vertices, faces):
+    """(points, normals, areas) over the surfaces of a material: centroids of its ``faces``
+    (0-based), and 256 Fibonacci points per sphere."""
     points, normals, areas = [], [], []
-    faces = faces_by_material(scene).get(material_id)
     if faces is not None and len(faces):
         v0, v1, v2 = (vertices[faces[:, i]] for i in range(3))
         cross = np.cross(v1 - v0, v2 - v0)
@@ -76,16 +75,18 @@ def _surface_samples(scene, material_id, vertices):
     return np.concatenate(points), np.concatenate(normals), np.concatenate(areas)
 
 
-def highlight_view_cos(scene, material_id):
+def highlight_view_cos(scene, material_id, faces=None):
     """cos(theta_o) where this material's highlights are, as the camera sees them.
 
     The harmonic mean of n.wo over the material's surface in view, weighted by the projected
     area and by the homework highlight strength sum_L I_L/d^2 (n.h)^phong: the value that makes
     the Beckmann lobe's 1/cos_o factor right on average where the highlights are. 1 when no
-    highlight is in view.
+    highlight is in view. ``faces``: the material's faces (default: looked up).
     """
     vertices = np.asarray(scene.vertices, dtype=np.float64)
-    samples = _surface_samples(scene, material_id, vertices)
+    if faces is None:
+        faces = faces_by_material(scene).get(material_id)
+    samples = _surface_samples(scene, material_id, vertices, faces)
     material = scene.materials[material_id]
     if samples is None or not scene.lights or max(material.specular) <= 0:
         return 1.0
@@ -285,7 +286,9 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
     """(Mitsuba scene dict of stock plugins, one-line warnings, mesh_children) for a scene."""
     warnings = []
     used = used_material_ids(scene)
-    glossy = {mid: _glossy_weight(scene.materials[mid], highlight_view_cos(scene, mid))
+    grouped = faces_by_material(scene)
+    glossy = {mid: _glossy_weight(scene.materials[mid],
+                                  highlight_view_cos(scene, mid, grouped.get(mid)))
               for mid in used}
     mirrors = any(scene.materials[mid].mirrors for mid in used)
     depth = int(scene.max_depth) if mirrors else 0
@@ -311,7 +314,7 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
 
     eye = np.asarray(scene.camera.position, dtype=np.float64)
     vertices = np.asarray(scene.vertices, dtype=np.float64)
-    faces = {mid: _split_by_side(vertices, f, eye) for mid, f in faces_by_material(scene).items()}
+    faces = {mid: _split_by_side(vertices, f, eye) for mid, f in grouped.items()}
     for mid in used:
         m = scene.materials[mid]
         bsdf, clipped = material_bsdf(m, k, glossy[mid], mirror[mid])
