@@ -1,99 +1,32 @@
-"""Fixtures of the native tests: the tracer binaries and a way to run them.
+"""Fixtures of the native tests: the tracer binaries.
 
 `native` is parametrized over the release build (./Raytracer) and the AddressSanitizer +
 UndefinedBehaviorSanitizer build (build/Raytracer-asan), so every test that takes it runs
 under both; the sanitizer run fails on any report.
 """
 
-import os
-import subprocess
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO / "tests"))  # reference_tracer
+sys.path.insert(0, str(Path(__file__).resolve().parent))          # native_tools
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))      # reference_tracer
 
-SANITIZER_ENV = {
-    "ASAN_OPTIONS": "halt_on_error=1:abort_on_error=0:detect_leaks=1",
-    "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1",
-}
-
-
-@dataclass
-class Result:
-    returncode: int
-    stdout: str
-    stderr: str
-
-
-@dataclass
-class Native:
-    """One tracer binary."""
-    name: str
-    exe: Path
-    sanitized: bool
-
-    def run(self, *args, cwd=None, check=False, timeout=300):
-        env = dict(os.environ)
-        if self.sanitized:
-            env.update(SANITIZER_ENV)
-        proc = subprocess.run([str(self.exe), *map(str, args)], cwd=cwd, env=env, capture_output=True,
-                              text=True, timeout=timeout)
-        if self.sanitized:
-            for marker in ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:"):
-                assert marker not in proc.stderr, f"{self.name}: sanitizer report\n{proc.stderr}"
-        if check:
-            assert proc.returncode == 0, f"{self.name} {args} failed ({proc.returncode}):\n{proc.stderr}"
-        return Result(proc.returncode, proc.stdout, proc.stderr)
-
-    def render(self, scene, out_dir, *options):
-        """Render ``scene`` to a PPM in ``out_dir`` and return it as an HxWx3 uint8 array."""
-        out = Path(out_dir) / (Path(scene).stem + f".{self.name}.ppm")
-        self.run("-q", "-o", out, *options, scene, check=True)
-        return read_ppm(out)
-
-
-def _build(target):
-    exe = REPO / target
-    if not exe.exists():
-        subprocess.run(["make", "-C", str(REPO), target], check=True, capture_output=True)
-    return exe
+from native_tools import Native, build  # noqa: E402
 
 
 @pytest.fixture(scope="session")
 def release():
-    return Native("release", _build("Raytracer"), sanitized=False)
+    return Native("release", build("Raytracer"), sanitized=False)
 
 
 @pytest.fixture(scope="session")
 def asan():
-    return Native("asan", _build("build/Raytracer-asan"), sanitized=True)
+    return Native("asan", build("build/Raytracer-asan"), sanitized=True)
 
 
 @pytest.fixture(scope="session", params=["release", "asan"])
 def native(request):
     """Both builds, one after the other."""
     return request.getfixturevalue(request.param)
-
-
-def read_ppm(path):
-    """The binary PPM the tracer writes (P6, maxval 255, no comments), as HxWx3 uint8."""
-    data = Path(path).read_bytes()
-    fields, pos = [], 0
-    while len(fields) < 4:  # magic, width, height, maxval; then exactly one whitespace byte
-        while data[pos:pos + 1].isspace():
-            pos += 1
-        end = pos
-        while not data[end:end + 1].isspace():
-            end += 1
-        fields.append(data[pos:end])
-        pos = end
-    assert fields[0] == b"P6" and fields[3] == b"255", data[:20]
-    w, h = int(fields[1]), int(fields[2])
-    pixels = data[pos + 1:]
-    assert len(pixels) == w * h * 3, (len(pixels), w, h)
-    return np.frombuffer(pixels, dtype=np.uint8).reshape(h, w, 3)

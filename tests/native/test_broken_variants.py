@@ -5,7 +5,7 @@ rule and agrees with it where the rule plays no part."""
 import numpy as np
 import pytest
 
-from conftest import REPO, Native, _build
+from native_tools import REPO, Native, build
 
 # variant -> (a scene it must get wrong, a scene it must still get right)
 VARIANTS = {
@@ -18,7 +18,7 @@ VARIANTS = {
 
 @pytest.mark.parametrize("variant", sorted(VARIANTS))
 def test_broken_variant(release, variant, tmp_path):
-    broken = Native(variant, _build(f"build/Raytracer-{variant}"), sanitized=False)
+    broken = Native(variant, build(f"build/Raytracer-{variant}"), sanitized=False)
     wrong, right = VARIANTS[variant]
     scene = REPO / "scenes" / f"{wrong}.txt"
     assert not np.array_equal(broken.render(scene, tmp_path), release.render(scene, tmp_path))

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import read_ppm
+from native_tools import read_ppm
 
 REPO = Path(__file__).resolve().parents[2]
 SCENE = REPO / "scenes" / "one-sphere.txt"

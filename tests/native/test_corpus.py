@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import read_ppm
+from native_tools import read_ppm
 
 REPO = Path(__file__).resolve().parents[2]
 INVALID = REPO / "tests" / "corpus" / "invalid"
