@@ -148,9 +148,10 @@ def material_bsdf(material, k, glossy, mirror):
     ``glossy``: the Beckmann lobe's reflectance before the division by k; ``mirror``: the
     mirror's."""
     parts = []  # (max channel, rgb, kind)
-    kd = [c / k for c in material.diffuse]
-    ks = [c / k for c in glossy]
-    km = list(mirror)
+    # Mitsuba refuses negative reflectances (the homework would subtract light): 0 instead
+    kd = [max(c, 0.0) / k for c in material.diffuse]
+    ks = [max(c, 0.0) / k for c in glossy]
+    km = [max(c, 0.0) for c in mirror]
     for rgb, kind in ((kd, "diffuse"), (ks, "glossy"), (km, "mirror")):
         if max(rgb) > 0:
             parts.append([max(rgb), rgb, kind])
@@ -193,7 +194,7 @@ def back_side_bsdf(mirror):
     the front normal), but the mirror still reflects (r = d - 2 (d.n) n works on both sides)."""
     if max(mirror) > 0:
         return {"type": "conductor", "material": "none",
-                "specular_reflectance": _rgb([min(c, 1.0) for c in mirror])}
+                "specular_reflectance": _rgb([min(max(c, 0.0), 1.0) for c in mirror])}
     return {"type": "diffuse", "reflectance": _rgb((0, 0, 0))}
 
 
@@ -318,6 +319,9 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
     for mid in used:
         m = scene.materials[mid]
         bsdf, clipped = material_bsdf(m, k, glossy[mid], mirror[mid])
+        if min(*m.diffuse, *m.specular, *m.mirror) < 0:
+            warnings.append(f"material {mid}: negative reflectances cannot be expressed, "
+                            "using 0")
         if clipped:
             warnings.append(f"material {mid}: mirror {max(m.mirror):g} plus diffuse/specular "
                             "exceed a reflectance of 1; all its components are scaled down")
