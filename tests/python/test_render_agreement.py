@@ -172,3 +172,21 @@ def test_precise_mode_where_float32_is_not_enough(variant, raytracer, tmp_path):
                          ids=[p.name for p in FEATURE_SCENES] + ["demo.txt"])
 def test_precise_mode_forced_on_agrees_too(scene, raytracer, tmp_path):
     assert_agree(ours(scene, precise="on"), native_image(raytracer, scene, tmp_path), scene)
+
+
+SMALL = [DATA / "backface.txt", DATA / "same_params.txt", DATA / "mirrors.txt",
+         REPO / "tests" / "corpus" / "valid" / "canonical.txt"]
+
+
+@pytest.mark.parametrize("scene", SMALL, ids=[p.name for p in SMALL])
+@pytest.mark.parametrize("precise", ["off", "on"])
+def test_agrees_with_float64_reference(scene, precise):
+    """The independent float64 numpy tracer (tests/reference_tracer.py) as the oracle."""
+    sys.path.insert(0, str(REPO / "tests"))
+    try:
+        from reference_tracer import render_reference
+    finally:
+        sys.path.pop(0)
+    from ceng2mi.imageio import to_8bit
+
+    assert_agree(ours(scene, precise=precise), to_8bit(render_reference(str(scene))), scene)
