@@ -82,28 +82,35 @@ def stability(path, sweep, rows, xlabel, log_x=True, pass_pct=0.01, breaks="high
     """Each method's error against the swept value: the largest difference (with a dashed line
     at 1 level of 8 bits) and the share of pixels off by more than 1 (with a dashed line at the
     pass threshold); a circle where each method first fails, seen from the safe end."""
-    fig = _figure(10.0, 4.2)
+    n_series = len({r["label"] for r in rows if r["sweep"] == sweep})
+    legend_rows = math.ceil(n_series / 3)
+    fig = _figure(10.0, 3.9 + 0.17 * legend_rows)
     ax_max, ax_pct = fig.subplots(1, 2)
     series = {}
     for r in rows:
         if r["sweep"] == sweep and r.get("max_diff") is not None:
             series.setdefault(r["label"], []).append(r)
-    styles = ["-", "--", ":", "-."]
-    palette = ["#d62728", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#2ca02c",
-               "#1f77b4", "#bcbd22"]
-    for i, (label, pts) in enumerate(sorted(series.items())):
+    # Colour: the scene (series) swept; line style and marker: the method.
+    styles = [("-", "o"), ("--", "s"), (":", "^"), ("-.", "v")]
+    palette = ["#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2",
+               "#17becf", "#bcbd22"]
+    scenes = sorted({r.get("series", "") for pts in series.values() for r in pts})
+    methods = sorted({r.get("short", r["label"]) for pts in series.values() for r in pts})
+    for label, pts in sorted(series.items()):
         pts.sort(key=lambda r: r["value"])
         xs = [r["value"] for r in pts]
+        ls, marker = styles[methods.index(pts[0].get("short", label)) % len(styles)]
+        colour = palette[scenes.index(pts[0].get("series", "")) % len(palette)]
         for ax, key in ((ax_max, "max_diff"), (ax_pct, "pct_off_gt1")):
-            ax.plot(xs, [r[key] for r in pts], marker="o", ms=3, lw=1.2,
-                    ls=styles[i % len(styles)], color=palette[i % len(palette)], label=label)
+            ax.plot(xs, [r[key] for r in pts], marker=marker, ms=3, lw=1.1, ls=ls,
+                    color=colour, label=label, alpha=0.85)
         # Walk from the safe end of the sweep: the first value that fails is its limit.
         walk = pts if breaks == "high" else pts[::-1]
         first = next((r for r in walk if r["pct_off_gt1"] > pass_pct), None)
         if first is not None:
             for ax, key in ((ax_max, "max_diff"), (ax_pct, "pct_off_gt1")):
                 ax.scatter([first["value"]], [first[key]], s=110, facecolors="none",
-                           edgecolors=palette[i % len(palette)], lw=1.5, zorder=4)
+                           edgecolors=colour, lw=1.5, zorder=4)
     ax_max.axhline(ONE_LEVEL, color="k", lw=0.8, ls="--")
     ax_max.text(0.01, ONE_LEVEL, " 1 level of 8 bits", transform=ax_max.get_yaxis_transform(),
                 fontsize=7, va="bottom")
@@ -125,9 +132,11 @@ def stability(path, sweep, rows, xlabel, log_x=True, pass_pct=0.01, breaks="high
     ax_pct.set_yscale("symlog", linthresh=0.01)
     ax_pct.set_ylim(bottom=0, top=150)
     ax_pct.set_ylabel("pixels off by more than 1 (%, symlog)")
-    ax_pct.legend(fontsize=6.5, loc="upper right")
+    handles, labels = ax_pct.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=6.5, frameon=False)
     fig.suptitle(f"stability: {sweep} (circles: the first value that fails)", fontsize=10)
-    _save(fig, path)
+    fig.tight_layout(rect=(0, (0.13 * legend_rows + 0.1) / (3.9 + 0.17 * legend_rows), 1, 1))
+    _atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
 
 
 def scaling(path, rows, x_key, xlabel, fits=None, title=""):

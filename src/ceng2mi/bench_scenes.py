@@ -218,7 +218,7 @@ def bunny_text(size=128):
 def mirror_box(size=128, depth=0):
     """Four mirror spheres packed together above a checkered floor and under coloured walls:
     rays bounce between curved mirrors, which magnifies every rounding error at each bounce
-    (the scene a recursion-depth sweep needs)."""
+    (the scene a recursion-depth sweep needs). Turned by ``TILT`` like every sweep scene."""
     s = SceneText(width=size, height=size, depth=depth, epsilon=1e-4,
                   eye=(0.0, 0.3, 3.2), gaze=(0.0, -0.05, -1.0), up=(0.0, 1.0, 0.0),
                   near_plane=(-0.35, 0.35, -0.35, 0.35), near_distance=1.0,
@@ -248,7 +248,7 @@ def mirror_box(size=128, depth=0):
             m = walls[4] if (i + j) % 2 else walls[5]
             s.add_quad(m, (x0, -0.5, z0), (x0, -0.5, z0 + step), (x0 + step, -0.5, z0 + step),
                        (x0 + step, -0.5, z0))
-    return s
+    return s.transform(rotation=TILT)
 
 
 def sweep_depth(values, size=128):
@@ -257,7 +257,7 @@ def sweep_depth(values, size=128):
 
 def checker_floor(size, angle_deg, n=40, half=20.0):
     """A large checkered floor seen at ``angle_deg`` above the horizon, with a sphere casting a
-    shadow: at grazing angles each pixel covers a long strip of floor."""
+    shadow: at grazing angles each pixel covers a long strip of floor. Turned by ``TILT``."""
     s = SceneText(width=size, height=size, depth=0, epsilon=1e-3,
                   near_plane=(-0.3, 0.3, -0.3, 0.3), near_distance=1.0)
     a = math.radians(angle_deg)
@@ -276,7 +276,7 @@ def checker_floor(size, angle_deg, n=40, half=20.0):
             s.add_quad(light if (i + j) % 2 else dark, (x0, 0, z0), (x0, 0, z0 + step),
                        (x0 + step, 0, z0 + step), (x0 + step, 0, z0))
     s.add_sphere(ball, (0.0, 0.5, 0.0), 0.5)
-    return s
+    return s.transform(rotation=TILT)
 
 
 def sweep_grazing(values, size=128):

@@ -28,10 +28,10 @@ def sweeps(size, quick=False):
     def pick(values):
         return values if not quick else [values[0], values[len(values) // 2], values[-1]]
 
-    eps = pick(gen.decades(-8, -1, 3))
+    eps = pick(gen.decades(-8, -1, 4))
     base = gen.base_scene(size)
     eps_scenes = [(f"base scene at D={d:g}", base.transform(offset=(d, d, d)).text())
-                  for d in ((1.0, 1e4) if quick else (1.0, 1e2, 1e4))]
+                  for d in (1.0, 1e4)]
     if not quick:
         eps_scenes += [("mirror spheres, depth 4", gen.mirror_box(size, depth=4).text()),
                        ("floor seen at 5 degrees", gen.checker_floor(size, 5.0).text()),
@@ -143,6 +143,7 @@ def run_stability(args):
                     for (value, _), ref, (sample, error) in zip(scenes, refs, results):
                         row = {"sweep": name, "value": value, "method": m.name,
                                "setting": m.setting, "label": label, "series": suffix,
+                               "short": short,
                                "note": error or ""}
                         if sample is not None and ref is not None:
                             row.update(error_stats(ref, sample.image),
