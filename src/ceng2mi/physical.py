@@ -49,9 +49,9 @@ def _glossy_weight(material, view_cos=1.0):
 
 
 def _surface_samples(scene, material_id, vertices, faces):
-    """(points, normals, areas) over the surfaces of a material: centroids of its ``faces``
-    (0-based), and 256 Fibonacci points per sphere."""
-    points, normals, areas = [], [], []
+    """(points, front normals, areas, on_sphere) over the surfaces of a material: centroids of
+    its ``faces`` (0-based), and 256 Fibonacci points per sphere."""
+    points, normals, areas, on_sphere = [], [], [], []
     if faces is not None and len(faces):
         v0, v1, v2 = (vertices[faces[:, i]] for i in range(3))
         cross = np.cross(v1 - v0, v2 - v0)
@@ -60,6 +60,7 @@ def _surface_samples(scene, material_id, vertices, faces):
         points.append(((v0 + v1 + v2) / 3.0)[keep])
         normals.append(cross[keep] / length[keep, None])
         areas.append(0.5 * length[keep])
+        on_sphere.append(np.zeros(int(keep.sum()), dtype=bool))
     n = 256
     i = np.arange(n) + 0.5
     z = 1.0 - 2.0 * i / n
@@ -70,35 +71,15 @@ def _surface_samples(scene, material_id, vertices, faces):
             points.append(vertices[sphere.center - 1] + sphere.radius * unit)
             normals.append(unit)
             areas.append(np.full(n, 4.0 * math.pi * sphere.radius ** 2 / n))
+            on_sphere.append(np.ones(n, dtype=bool))
     if not points:
         return None
-    return np.concatenate(points), np.concatenate(normals), np.concatenate(areas)
+    return tuple(np.concatenate(x) for x in (points, normals, areas, on_sphere))
 
 
-def highlight_view_cos(scene, material_id, faces=None):
-    """cos(theta_o) where this material's highlights are, as the camera sees them.
-
-    The harmonic mean of n.wo over the material's surface in view, weighted by the projected
-    area and by the homework highlight strength sum_L I_L/d^2 (n.h)^phong: the value that makes
-    the Beckmann lobe's 1/cos_o factor right on average where the highlights are. 1 when no
-    highlight is in view. ``faces``: the material's faces (default: looked up).
-    """
-    vertices = np.asarray(scene.vertices, dtype=np.float64)
-    if faces is None:
-        faces = faces_by_material(scene).get(material_id)
-    samples = _surface_samples(scene, material_id, vertices, faces)
-    material = scene.materials[material_id]
-    if samples is None or not scene.lights or max(material.specular) <= 0:
-        return 1.0
-    points, normals, areas = samples
-    cam = scene.camera
+def _in_view(cam, points):
+    """Which points lie inside the camera's frustum (occlusion not considered)."""
     e = np.asarray(cam.position, dtype=np.float64)
-    to_eye = e - points
-    wo = to_eye / np.maximum(np.linalg.norm(to_eye, axis=1), 1e-300)[:, None]
-    cos_o = np.einsum("ij,ij->i", normals, wo)
-    normals = np.where(cos_o[:, None] < 0, -normals, normals)  # twosided, as the export is
-    cos_o = np.abs(cos_o)
-    # in the view frustum
     w = -np.asarray(cam.gaze, dtype=np.float64) / np.linalg.norm(cam.gaze)
     u = np.cross(cam.up, w)
     u /= np.linalg.norm(u)
@@ -108,21 +89,55 @@ def highlight_view_cos(scene, material_id, faces=None):
     with np.errstate(divide="ignore", invalid="ignore"):
         x = (points - e) @ u / depth * cam.near_distance
         y = (points - e) @ v / depth * cam.near_distance
-    seen = (depth > 0) & (x >= min(l, r)) & (x <= max(l, r)) & (y >= min(b, t)) & (y <= max(b, t))
-    strength = np.zeros(len(points))
+    return (depth > 0) & (x >= min(l, r)) & (x <= max(l, r)) & (y >= min(b, t)) & (y <= max(b, t))
+
+
+def highlight_view_cos(scene, material_id, faces=None):
+    """(cos(theta_o) where this material's highlights are, share of the highlights no physical
+    BSDF can give), as the camera sees them.
+
+    The first is the harmonic mean of n.wo over the material's surface in view, weighted by
+    the projected area and by the homework highlight strength sum_L I_L/d^2 (n.h)^phong over
+    the lights a physical lobe sees (n.l > 0, camera on the front side): the value that makes
+    the Beckmann lobe's 1/cos_o factor right on average where the highlights are (1 when no
+    highlight is in view). The second is the part of the homework's highlight strength in view
+    that comes from lights behind the surface or is seen from behind (RULES.md does not gate
+    the specular term by n.l). ``faces``: the material's faces (default: looked up).
+    """
+    vertices = np.asarray(scene.vertices, dtype=np.float64)
+    if faces is None:
+        faces = faces_by_material(scene).get(material_id)
+    samples = _surface_samples(scene, material_id, vertices, faces)
+    material = scene.materials[material_id]
+    if samples is None or not scene.lights or max(material.specular) <= 0:
+        return 1.0, 0.0
+    points, normals, areas, on_sphere = samples
+    to_eye = np.asarray(scene.camera.position, dtype=np.float64) - points
+    wo = to_eye / np.maximum(np.linalg.norm(to_eye, axis=1), 1e-300)[:, None]
+    cos_o = np.einsum("ij,ij->i", normals, wo)
+    # a sphere hides its own back; a triangle seen from behind is seen
+    seen = _in_view(scene.camera, points) & ~(on_sphere & (cos_o <= 0))
+    front = cos_o > 0
+    everything = np.zeros(len(points))
+    physical = np.zeros(len(points))
     for light in scene.lights:
         to_light = np.asarray(light.position, dtype=np.float64) - points
-        dist2 = np.einsum("ij,ij->i", to_light, to_light)
-        wi = to_light / np.sqrt(np.maximum(dist2, 1e-300))[:, None]
+        dist2 = np.maximum(np.einsum("ij,ij->i", to_light, to_light), 1e-300)
+        wi = to_light / np.sqrt(dist2)[:, None]
         h = wi + wo
         h /= np.maximum(np.linalg.norm(h, axis=1), 1e-300)[:, None]
         n_h = np.maximum(np.einsum("ij,ij->i", normals, h), 0.0)
-        strength += sum(light.intensity) / np.maximum(dist2, 1e-300) * n_h ** material.phong
-    weight = np.where(seen, areas * cos_o * strength, 0.0)
+        term = sum(light.intensity) / dist2 * n_h ** material.phong
+        everything += term
+        physical += np.where(front & (np.einsum("ij,ij->i", normals, wi) > 0), term, 0.0)
+    projected = areas * np.abs(cos_o)
+    total = float(np.where(seen, projected * everything, 0.0).sum())
+    weight = np.where(seen, projected * physical, 0.0)
+    lost = 1.0 - float(weight.sum()) / total if total > 0 else 0.0
     if not weight.sum() > 0:
-        return 1.0
-    cos_o = np.maximum(cos_o, 0.05)
-    return float(weight.sum() / (weight / cos_o).sum())
+        return 1.0, lost
+    cos_o = np.maximum(np.abs(cos_o), 0.05)
+    return float(weight.sum() / (weight / cos_o).sum()), lost
 
 
 def light_exchange_factor(scene, glossy, mirror, requested=None):
@@ -288,9 +303,14 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
     warnings = []
     used = used_material_ids(scene)
     grouped = faces_by_material(scene)
-    glossy = {mid: _glossy_weight(scene.materials[mid],
-                                  highlight_view_cos(scene, mid, grouped.get(mid)))
-              for mid in used}
+    glossy = {}
+    for mid in used:
+        view_cos, lost = highlight_view_cos(scene, mid, grouped.get(mid))
+        glossy[mid] = _glossy_weight(scene.materials[mid], view_cos)
+        if lost > 0.05:
+            warnings.append(f"material {mid}: {lost:.0%} of its specular highlight in view comes "
+                            "from lights behind the surface or is seen from behind, which no "
+                            "physical BSDF reflects (RULES.md does not gate it by n.l)")
     mirrors = any(scene.materials[mid].mirrors for mid in used)
     depth = int(scene.max_depth) if mirrors else 0
     # Depth 0: the homework follows no mirror ray, and a mirror lobe would still show the

@@ -337,7 +337,8 @@ def test_physical_radiometry_matches_the_homework_at_a_pixel_centre(mi, tmp_path
     # compensation (the lobe is scaled for the mean cos_o where this sphere's highlight is)
     for phong in (10, 100):
         value, model = centre_value(0, 0.3, phong, 0)
-        view_cos = highlight_view_cos(model, 1)
+        view_cos, lost = highlight_view_cos(model, 1)
+        assert lost == 0
         assert 0.9 < view_cos < 1.0
         assert value == pytest.approx([60 * view_cos] * 3, rel=0.01)
 
