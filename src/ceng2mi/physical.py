@@ -261,12 +261,16 @@ def sensor_dict(scene, spp, warnings):
     width, height = int(cam.width), int(cam.height)
     pixel_w, pixel_h = (r - l) / width, (t - b) / height
     if not math.isclose(pixel_w, pixel_h, rel_tol=1e-9):
-        # perspective has square pixels: keep the field of view and the width, fit the height.
+        # perspective has square pixels: keep the width and the horizontal field of view, fit
+        # the height; what rounding leaves is a vertical stretch.
         fitted = max(1, round(width * (t - b) / (r - l)))
+        stretch = abs(fitted * pixel_w - (t - b)) / (t - b)
+        film = (f"the film is {width} x {fitted} instead of {width} x {height}" if fitted != height
+                else f"the film keeps {width} x {height}")
         warnings.append(
-            f"non-square pixels ({pixel_w:g} x {pixel_h:g} on the near plane) cannot be "
-            f"expressed: the film is {width} x {fitted} instead of {width} x {height}, "
-            f"same field of view")
+            f"non-square pixels ({pixel_w:.6g} x {pixel_h:.6g} on the near plane) cannot be "
+            f"expressed: {film}, same horizontal field of view, vertical extent off by "
+            f"{stretch:.2%}")
         height = fitted
     e = np.asarray(cam.position, dtype=np.float64)
     bounds = _scene_bounds(scene)

@@ -1,5 +1,6 @@
 """`ceng2mi export`: the exact round trip, the physical file in plain Mitsuba, broken input."""
 
+import math
 import os
 import subprocess
 import sys
@@ -269,7 +270,7 @@ def test_physical_file_renders_in_a_fresh_process_with_mitsuba_only(ceng2mi_cmd,
                          "-o", tmp_path / "phys" / "scene.xml")
     assert rc == 0, err
     # what cannot be expressed is said, one line each
-    assert "non-square pixels" in err and "72 x 58 instead of 72 x 40" in err
+    assert "non-square pixels" in err and "the film is 72 x 58 instead of 72 x 40" in err
     assert all(line.startswith(f"{scene}: warning: ") for line in err.splitlines())
     program = textwrap.dedent("""
         import sys
@@ -485,3 +486,44 @@ def test_valid_corpus_round_trips_and_its_physical_file_loads(mi, tmp_path, scen
     physical = export_file(scene, tmp_path / "p" / "scene.xml", physical=True, spp=1,
                            warn=lambda line: None)[-1]
     assert render_physical(mi, physical).shape[2] == 3
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.name)
+def test_perspective_rays_are_the_homework_rays(mi, scene):
+    """The physical camera against RULES.md's pixel-centre rays computed here in float64."""
+    from ceng2mi.parser import parse_file
+    from ceng2mi.physical import sensor_dict
+
+    model = parse_file(scene)
+    cam = model.camera
+    warnings = []
+    sensor = mi.load_dict(sensor_dict(model, 1, warnings))
+    width, height = sensor.film().size()  # the fitted height where pixels are not square
+    e, g, up = (np.asarray(x, dtype=np.float64) for x in (cam.position, cam.gaze, cam.up))
+    w = -g / np.linalg.norm(g)
+    u = np.cross(up, w)
+    u /= np.linalg.norm(u)
+    v = np.cross(w, u)
+    left, right, bottom, top = cam.near_plane
+    square = math.isclose((right - left) / cam.width, (top - bottom) / cam.height, rel_tol=1e-9)
+    assert bool(warnings) == (not square)
+    if not square:
+        # what the export can express: square pixels, the same centre and horizontal extent
+        assert "non-square pixels" in warnings[0]
+        middle, half = (top + bottom) / 2, (right - left) / width * height / 2
+        bottom, top = middle - half, middle + half
+    q = e - w * cam.near_distance + left * u + top * v
+    j, i = np.mgrid[0:height, 0:width]
+    s = (q + ((i + 0.5) * (right - left) / width)[..., None] * u
+         - ((j + 0.5) * (top - bottom) / height)[..., None] * v)
+    expected = (s - e) / np.linalg.norm(s - e, axis=2)[..., None]
+    position = mi.Point2f(((i + 0.5) / width).ravel(), ((j + 0.5) / height).ravel())
+    ray, _ = sensor.sample_ray(0.0, 0.5, position, mi.Point2f(0.5, 0.5))
+    got = np.array(ray.d, dtype=np.float64).reshape(3, -1).T.reshape(height, width, 3)
+    angle = np.arctan2(np.linalg.norm(np.cross(got, expected), axis=2),
+                       np.einsum("ijk,ijk->ij", got, expected))
+    assert angle.max() < 5e-7  # float32 directions (measured 1.1e-7 .. 1.3e-7)
+    # rays start at the near clip plane, a hair in front of the eye (the homework: at the eye)
+    start = np.array(ray.o, dtype=np.float64).reshape(3, -1).T - e
+    near_clip = sensor_dict(model, 1, [])["near_clip"]
+    assert np.linalg.norm(start, axis=1).max() < 2 * near_clip + 1e-6 * (1 + np.abs(e).max())
