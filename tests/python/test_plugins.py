@@ -1,0 +1,71 @@
+"""The Mitsuba plugins as any Python program uses them (ceng2mi_plugins)."""
+
+import subprocess
+import sys
+
+import pytest
+
+
+@pytest.fixture
+def mi():
+    from ceng2mi.render import set_variant
+
+    return set_variant("llvm_ad_rgb")
+
+
+def test_plugins_load_and_keep_their_parameters(mi):
+    m = mi.load_dict({"type": "ceng2mi_material", "material_id": 7, "ambient": [0.1, 0.2, 0.3],
+                      "diffuse": [0.4, 0.5, 0.6], "specular": [0.7, 0.8, 0.9], "phong": 12.5,
+                      "mirror": [0.0, 0.25, 0.0]})
+    assert (m.material_id, m.ambient, m.phong, m.mirror) == (7, (0.1, 0.2, 0.3), 12.5,
+                                                               (0.0, 0.25, 0.0))
+    cam = mi.load_dict({"type": "ceng2mi_camera", "position": [0.1, 0.2, 0.3],
+                        "gaze": [0, 0, -1], "up": [0, 1, 0], "left": -1.0, "right": 2.0,
+                        "bottom": -0.5, "top": 0.25, "near_distance": 1.5,
+                        "film": {"type": "hdrfilm", "width": 30, "height": 10}})
+    assert cam.position == (0.1, 0.2, 0.3)  # double precision kept
+    e, q, du, dv = cam.pixel_geometry()
+    assert q == pytest.approx((0.1 - 1.0, 0.2 + 0.25, 0.3 - 1.5))
+    assert du == pytest.approx((0.1, 0, 0)) and dv == pytest.approx((0, 0.075, 0))
+    integ = mi.load_dict({"type": "ceng2mi_whitted", "max_depth": 3, "lights": "1 2 3 4 5 6; "
+                          "0.1 0.2 0.3 7 8 9"})
+    assert integ.lights == [((1, 2, 3), (4, 5, 6)), ((0.1, 0.2, 0.3), (7, 8, 9))]
+
+
+@pytest.mark.parametrize("bad", [
+    {"type": "ceng2mi_whitted", "max_depth": -1},
+    {"type": "ceng2mi_whitted", "shadow_epsilon": -1.0},
+    {"type": "ceng2mi_whitted", "reflection_miss": "white"},
+    {"type": "ceng2mi_whitted", "lights": "1 2 3"},
+    {"type": "ceng2mi_material"},
+    {"type": "ceng2mi_camera", "position": [0, 0, 0], "gaze": [0, 0, -1], "up": [0, 0, 1],
+     "left": -1.0, "right": 1.0, "bottom": -1.0, "top": 1.0, "near_distance": 1.0},
+    {"type": "ceng2mi_camera", "position": [0, 0, 0], "gaze": [0, 0, -1], "up": [0, 1, 0],
+     "left": -1.0, "right": 1.0, "bottom": -1.0, "top": 1.0, "near_distance": 0.0},
+], ids=["depth", "epsilon", "miss", "lights", "no-id", "up-parallel", "near-distance"])
+def test_bad_parameters_refused_in_the_constructor(mi, bad):
+    with pytest.raises(Exception):
+        mi.load_dict(bad)
+
+
+def test_register_again_after_a_variant_change(tmp_path):
+    code = """
+import mitsuba as mi
+mi.set_variant('llvm_ad_rgb')
+import ceng2mi_plugins
+a = mi.load_dict({'type': 'ceng2mi_material', 'material_id': 1})
+mi.set_variant('scalar_rgb')
+ceng2mi_plugins.register()
+b = mi.load_dict({'type': 'ceng2mi_material', 'material_id': 2})
+print(type(a).__module__, type(b).__module__, isinstance(b, mi.BSDF), b.material_id)
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split()[-2:] == ["True", "2"]
+
+
+def test_import_without_a_variant_says_so(tmp_path):
+    proc = subprocess.run([sys.executable, "-c", "import ceng2mi_plugins"], capture_output=True,
+                          text=True, cwd=tmp_path)
+    assert proc.returncode != 0 and "set a Mitsuba variant" in proc.stderr
