@@ -56,19 +56,32 @@ struct BinaryNode {
 struct Builder {
     BuildPrim* prims;
 
-    // Emits the subtree of prims[begin, end) into `out` in depth-first order; interior offsets are
-    // positions in `out`. The two halves of the top few levels are built on two threads.
-    void build(uint32_t begin, uint32_t end, int depth, std::vector<BinaryNode>& out) const {
+    static __m128 centroid(const BuildPrim& p) { return _mm_mul_ps(_mm_add_ps(p.vlo(), p.vhi()), _mm_set1_ps(0.5f)); }
+
+    // The bounds of prims[begin, end) and of their centroids (one pass).
+    void measure(uint32_t begin, uint32_t end, Box& bounds, Box& cbounds) const {
+        bounds = Box::empty(), cbounds = Box::empty();
+        for (uint32_t i = begin; i < end; i++) {
+            bounds.grow(prims[i].vlo(), prims[i].vhi());
+            const __m128 c = centroid(prims[i]);
+            cbounds.grow(c, c);
+        }
+    }
+
+    void build_root(uint32_t n, std::vector<BinaryNode>& out) const {
+        Box bounds, cbounds;
+        measure(0, n, bounds, cbounds);
+        build(0, n, 0, out, bounds, cbounds);
+    }
+
+    // Emits the subtree of prims[begin, end) (whose bounds and centroid bounds are given) into
+    // `out` in depth-first order; interior offsets are positions in `out`. The two halves of the
+    // top few levels are built on two threads.
+    void build(uint32_t begin, uint32_t end, int depth, std::vector<BinaryNode>& out, const Box bounds,
+               const Box cbounds) const {
         const uint32_t node = uint32_t(out.size());
         out.push_back(BinaryNode{});
         const __m128 half = _mm_set1_ps(0.5f);
-        Box bounds = Box::empty(), cbounds = Box::empty();
-        for (uint32_t i = begin; i < end; i++) {
-            const __m128 l = prims[i].vlo(), h = prims[i].vhi();
-            bounds.grow(l, h);
-            const __m128 c = _mm_mul_ps(_mm_add_ps(l, h), half);
-            cbounds.grow(c, c);
-        }
         for (int k = 0; k < 3; k++) out[node].lo[k] = bounds.axis_lo(k), out[node].hi[k] = bounds.axis_hi(k);
         const uint32_t n = end - begin;
         auto make_leaf = [&] { out[node].offset = begin; out[node].count = n; };
@@ -130,26 +143,46 @@ struct Builder {
         const double leaf_cost = double(n);
         const double split_cost = area > 0 ? kTraversalCost + best_cost / area : leaf_cost;
         uint32_t mid;
+        Box lb, lcb, rb, rcb;  // the children's bounds and centroid bounds
+        bool measured = false;
         if (best_axis < 0) {
             // All centroids coincide: split the run in two if it is too long for a leaf.
             if (n <= kMaxLeaf) return make_leaf();
             mid = begin + n / 2;
         } else {
             if (n <= kMaxLeaf && split_cost >= leaf_cost) return make_leaf();
-            BuildPrim* cut = std::partition(prims + begin, prims + end, [&](const BuildPrim& p) {
+            // Partition in place; the children's centroid bounds come out of the same pass and
+            // their bounds out of the bins, so a child never needs a pass of its own to start.
+            lcb = Box::empty(), rcb = Box::empty();
+            uint32_t i = begin, j = end;
+            while (i < j) {
                 alignas(16) int32_t b[4];
-                _mm_store_si128(reinterpret_cast<__m128i*>(b), bins_of(p));
-                return b[best_axis] < best_split;
-            });
-            mid = uint32_t(cut - prims);
-            if (mid == begin || mid == end) mid = begin + n / 2;  // cannot happen with non-empty bins; be safe
+                _mm_store_si128(reinterpret_cast<__m128i*>(b), bins_of(prims[i]));
+                const __m128 c = centroid(prims[i]);
+                if (b[best_axis] < best_split) {
+                    lcb.grow(c, c);
+                    i++;
+                } else {
+                    rcb.grow(c, c);
+                    std::swap(prims[i], prims[--j]);
+                }
+            }
+            mid = i;
+            lb = Box::empty(), rb = Box::empty();
+            for (int b = 0; b < bins; b++) (b < best_split ? lb : rb).grow(bin_box[best_axis][b]);
+            measured = true;
+            if (mid == begin || mid == end) mid = begin + n / 2, measured = false;  // cannot happen; be safe
+        }
+        if (!measured) {
+            measure(begin, mid, lb, lcb);
+            measure(mid, end, rb, rcb);
         }
         out[node].count = 0;
         if (depth < kParallelDepth && n > kParallelMin) {
             std::vector<BinaryNode> right;
             right.reserve(2 * size_t(end - mid));  // address space only: untouched pages cost nothing
-            std::thread worker([&] { build(mid, end, depth + 1, right); });
-            build(begin, mid, depth + 1, out);
+            std::thread worker([&] { build(mid, end, depth + 1, right, rb, rcb); });
+            build(begin, mid, depth + 1, out, lb, lcb);
             worker.join();
             const uint32_t base = uint32_t(out.size());
             out[node].offset = base;
@@ -158,9 +191,9 @@ struct Builder {
                 out.push_back(r);
             }
         } else {
-            build(begin, mid, depth + 1, out);
+            build(begin, mid, depth + 1, out, lb, lcb);
             out[node].offset = uint32_t(out.size());
-            build(mid, end, depth + 1, out);
+            build(mid, end, depth + 1, out, rb, rcb);
         }
     }
 };
@@ -256,7 +289,7 @@ Bvh::Bvh(Scene& scene) : prims_(scene.prims), meta_(scene.prim_meta) {
     // that are never written are never resident), and the vector never moves while it grows.
     std::vector<BinaryNode> binary;
     binary.reserve(2 * n);
-    Builder{build.data()}.build(0, uint32_t(n), 0, binary);
+    Builder{build.data()}.build_root(uint32_t(n), binary);
     std::vector<uint32_t> index(n);
     for (size_t i = 0; i < n; i++) index[i] = build[i].index;
     std::vector<BuildPrim>().swap(build);
@@ -281,6 +314,7 @@ Bvh::Bvh(Scene& scene) : prims_(scene.prims), meta_(scene.prim_meta) {
         size_t j = i;
         while (index[j] != i) {
             const size_t src = index[j];
+            __builtin_prefetch(&scene.prims[index[src]]);  // the next step's source: hide the miss
             scene.prims[j] = scene.prims[src];
             scene.prim_meta[j] = scene.prim_meta[src];
             index[j] = uint32_t(j);
