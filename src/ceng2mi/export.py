@@ -35,13 +35,21 @@ def add_arguments(parser):
                              "1: a plausible physical scene)")
 
 
-def _set_variant():
-    """The variant ceng2mi renders with (libLLVM checked, plugins registered); the written XML
-    itself is variant-independent."""
+def _set_variant(variant=None):
+    """The variant ceng2mi renders with (libLLVM checked, plugins registered). The written XML
+    does not depend on it, and export renders nothing, so without a usable libLLVM it runs on
+    scalar_rgb instead of failing."""
     from .render import DEFAULT_VARIANT, set_variant
 
-    set_variant(DEFAULT_VARIANT)
-    return DEFAULT_VARIANT
+    if variant is not None:
+        set_variant(variant)
+        return variant
+    try:
+        set_variant(DEFAULT_VARIANT)
+        return DEFAULT_VARIANT
+    except UserError:
+        set_variant("scalar_rgb")
+        return "scalar_rgb"
 
 
 def exact_dict(scene):
@@ -138,10 +146,12 @@ def write_output(output, write_into):
     return [folder / Path(p).relative_to(tmp) for p in written]
 
 
-def export_file(input_path, output, physical=False, spp=None, light_factor=None, warn=None):
+def export_file(input_path, output, physical=False, spp=None, light_factor=None, warn=None,
+                variant=None):
     """Parse ``input_path`` and write its export to ``output``; returns the files written.
 
     ``warn(line)`` receives each warning (parser warnings first), already prefixed with the file.
+    ``variant``: the Mitsuba variant to build the dict in (default: ceng2mi's, else scalar_rgb).
     Raises SceneError for a broken scene before anything is created.
     """
     from .parser import parse_file
@@ -150,7 +160,7 @@ def export_file(input_path, output, physical=False, spp=None, light_factor=None,
     scene = parse_file(input_path)
     for w in scene.warnings:
         warn(f"{input_path}: {w}")
-    variant = _set_variant()
+    variant = _set_variant(variant)
     d, mesh_children, object_node, warnings = build(scene, physical, spp, light_factor)
     for w in warnings:
         warn(f"{input_path}: warning: {w}")

@@ -11,7 +11,6 @@ the BSDF reference and ambient emitter ``mesh_children(mesh, key)`` names.
 
 import math
 
-import drjit as dr
 import mitsuba as mi
 import numpy as np
 
@@ -237,8 +236,10 @@ def _mesh(name, vertices, faces):
     used, local = compact(vertices, faces)
     mesh = mi.Mesh(name, len(used), len(local))
     params = mi.traverse(mesh)
-    params["vertex_positions"] = dr.ravel(mi.Point3f(np.ascontiguousarray(used.T, np.float32)))
-    params["faces"] = mi.UInt32(np.ascontiguousarray(local, dtype=np.uint32).ravel())
+    # flat vertex-major arrays in the mesh's own storage types (any variant, scalar included)
+    positions, indices = type(params["vertex_positions"]), type(params["faces"])
+    params["vertex_positions"] = positions(np.ascontiguousarray(used, np.float32).ravel())
+    params["faces"] = indices(np.ascontiguousarray(local, dtype=np.uint32).ravel())
     params.update()
     return mesh
 

@@ -527,3 +527,24 @@ def test_perspective_rays_are_the_homework_rays(mi, scene):
     start = np.array(ray.o, dtype=np.float64).reshape(3, -1).T - e
     near_clip = sensor_dict(model, 1, [])["near_clip"]
     assert np.linalg.norm(start, axis=1).max() < 2 * near_clip + 1e-6 * (1 + np.abs(e).max())
+
+
+def test_export_does_not_depend_on_the_variant(tmp_path):
+    """Export renders nothing: scalar_rgb (its fallback without libLLVM) writes the same bytes."""
+    scene = write(tmp_path, "features.txt", FEATURES)
+    program = textwrap.dedent("""
+        import sys
+        from ceng2mi.export import export_file
+        for physical in (False, True):
+            export_file(sys.argv[1], f"{sys.argv[3]}/{physical}/s.xml", physical=physical,
+                        variant=sys.argv[2], warn=lambda line: None)
+    """)
+    for variant in ("llvm_ad_rgb", "scalar_rgb"):
+        subprocess.run([sys.executable, "-c", program, str(scene), variant,
+                        str(tmp_path / variant)], check=True, timeout=600)
+    files = sorted(p.relative_to(tmp_path / "llvm_ad_rgb")
+                   for p in (tmp_path / "llvm_ad_rgb").rglob("*") if p.is_file())
+    assert len(files) == 2 + 2 + 2  # 2 XML, 2 exact meshes, 2 physical meshes
+    for rel in files:
+        assert (tmp_path / "llvm_ad_rgb" / rel).read_bytes() == \
+            (tmp_path / "scalar_rgb" / rel).read_bytes(), rel
