@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <system_error>
 #include <thread>
 
 #include <emmintrin.h>  // SSE2: every x86-64
@@ -178,10 +179,16 @@ struct Builder {
             measure(mid, end, rb, rcb);
         }
         out[node].count = 0;
+        std::vector<BinaryNode> right;
+        std::thread worker;
         if (depth < kParallelDepth && n > kParallelMin) {
-            std::vector<BinaryNode> right;
             right.reserve(2 * size_t(end - mid));  // address space only: untouched pages cost nothing
-            std::thread worker([&] { build(mid, end, depth + 1, right, rb, rcb); });
+            try {
+                worker = std::thread([&] { build(mid, end, depth + 1, right, rb, rcb); });
+            } catch (const std::system_error&) {  // no thread to be had: build it here instead
+            }
+        }
+        if (worker.joinable()) {
             build(begin, mid, depth + 1, out, lb, lcb);
             worker.join();
             const uint32_t base = uint32_t(out.size());

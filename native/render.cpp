@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <system_error>
 #include <thread>
 
 namespace {
@@ -121,7 +122,13 @@ std::vector<uint8_t> render(const Scene& scene, const Bvh& bvh, const RenderOpti
     };
     const int threads = std::max(1, std::min(options.threads, tile_count));
     std::vector<std::thread> pool;
-    for (int t = 1; t < threads; t++) pool.emplace_back(worker);
+    for (int t = 1; t < threads; t++) {
+        try {
+            pool.emplace_back(worker);
+        } catch (const std::system_error&) {  // fewer threads than asked for: the rest share the work
+            break;
+        }
+    }
     worker();
     for (std::thread& t : pool) t.join();
     stats.rays = total_rays;
