@@ -74,3 +74,16 @@ def test_run_native_reports_the_summary(release, tmp_path):
     run = procedural.run_native(release.exe, scene)
     assert (run["width"], run["height"], run["lights"]) == (64, 48, 1)
     assert run["rays"] >= 64 * 48 and run["wall_s"] > 0 and run["peak_rss_bytes"] > 0
+
+
+def test_parallel_tree_build_is_clean_and_deterministic(release, asan, tmp_path):
+    # Over 50k primitives the top levels of the tree are built on two threads: the sanitizer
+    # build must stay silent there, and the image must not depend on the thread count.
+    scene = tmp_path / "big.txt"
+    procedural.write_mesh_scene(scene, triangles=80_000, width=48, height=36, lights=2)
+    image = release.render(scene, tmp_path)
+    assert np.array_equal(asan.render(scene, tmp_path), image)
+    out = tmp_path / "j1.ppm"
+    assert release.run("-q", "-j", "1", "-o", out, scene).returncode == 0
+    from native_tools import read_ppm
+    assert np.array_equal(read_ppm(out), image)
