@@ -12,6 +12,7 @@ REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "src"))
 
 from ceng2mi import procedural  # noqa: E402
+from native_tools import read_ppm  # noqa: E402
 from reference_tracer import render_reference, to_8bit  # noqa: E402
 
 
@@ -85,5 +86,4 @@ def test_parallel_tree_build_is_clean_and_deterministic(release, asan, tmp_path)
     assert np.array_equal(asan.render(scene, tmp_path), image)
     out = tmp_path / "j1.ppm"
     assert release.run("-q", "-j", "1", "-o", out, scene).returncode == 0
-    from native_tools import read_ppm
     assert np.array_equal(read_ppm(out), image)
