@@ -16,6 +16,17 @@ SANITIZER_ENV = {
     "ASAN_OPTIONS": "halt_on_error=1:abort_on_error=0:detect_leaks=1",
     "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1",
 }
+_LSAN_BROKEN = "LeakSanitizer has encountered a fatal error"
+
+
+def sanitizer_env(exe):
+    """The environment for a sanitized run. LeakSanitizer needs ptrace; where it cannot run (some
+    containers) it says so and fails every process, so leak checking is then left out."""
+    env = dict(os.environ, **SANITIZER_ENV)
+    probe = subprocess.run([str(exe), "--help"], env=env, capture_output=True, text=True)
+    if _LSAN_BROKEN in probe.stderr:
+        env["ASAN_OPTIONS"] = env["ASAN_OPTIONS"].replace("detect_leaks=1", "detect_leaks=0")
+    return env
 
 
 @dataclass
@@ -32,10 +43,11 @@ class Native:
     exe: Path
     sanitized: bool
 
+    def __post_init__(self):
+        self.env = sanitizer_env(self.exe) if self.sanitized else None
+
     def run(self, *args, cwd=None, check=False, timeout=300):
-        env = dict(os.environ)
-        if self.sanitized:
-            env.update(SANITIZER_ENV)
+        env = self.env if self.sanitized else None
         proc = subprocess.run([str(self.exe), *map(str, args)], cwd=cwd, env=env, capture_output=True,
                               text=True, timeout=timeout)
         if self.sanitized:
