@@ -53,7 +53,7 @@ def sweeps(size, quick=False):
           ("epsilon 1e-4", gen.sweep_tiny_triangles(pick(gen.decades(-7, 0, 2)), size,
                                                     epsilon=1e-4))]),
         ("huge-triangles", "ground triangles reaching +-H (epsilon 1e-3)", True, "high",
-         [("", gen.sweep_huge_triangles(pick(gen.decades(1, 7, 2)), size))]),
+         [("", gen.sweep_huge_triangles(pick(gen.decades(1, 7, 4)), size))]),
     ]
 
 

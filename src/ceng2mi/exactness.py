@@ -8,10 +8,11 @@ the camera only to within a few units of R * 2^-24, and once the epsilon is not 
 that, a shadow ray can hit its own surface where the double-precision tracer's does not
 (shadow acne, a mirror seeing itself).
 
-The threshold is measured, not derived: ``ceng2mi bench --stability`` (docs/bench.md) sweeps
-the epsilon and finds where llvm_ad_rgb first has more than 0.01 % of the pixels off by more
-than 1. Everything else it sweeps (scale, distance from the origin, recursion depth up to 50,
-view angles down to 0.001 degree, triangles down to 1e-7 wide) stayed exact and needs no check.
+The thresholds are measured, not derived: ``ceng2mi bench --stability`` (docs/bench.md) sweeps
+the epsilon and finds where llvm_ad_rgb on float32 alone first has more than 0.01 % of the
+pixels off by more than 1, and the size of huge triangles for precise mode. Everything else it
+sweeps (scale, distance from the origin, recursion depth up to 50, view angles down to 0.001
+degree, triangles down to 1e-7 wide) stayed exact and needs no check.
 """
 
 import numpy as np
@@ -20,11 +21,19 @@ import numpy as np
 # the epsilon sweep (docs/bench.md): exact from 1.8e-6 * R, broken at 1e-6 * R. The check asks
 # for a little margin above the measured edge.
 EPSILON_PER_DISTANCE = 2e-6
+# Precise mode (double-precision hit points, render.wants_precise) lowers that edge (the
+# epsilon sweep stayed exact down to 1e-9 * R), but its shadow rays still meet the float32 copy
+# of the triangles, whose vertices R from the camera are rounded by up to R * 2^-24. The
+# huge-triangles sweep measured it: exact with an epsilon of 7.1e-8 * R, broken at 4.0e-8 * R,
+# R the farthest triangle vertex. The check asks for about one float32 step of R (conservative
+# for compact scenes, which stayed exact far below it).
+PRECISE_EPSILON_PER_DISTANCE = 1e-7
 
 
-def scene_radius(scene):
+def scene_radius(scene, triangles_only=False):
     """The largest distance from the camera of anything a ray can hit or a shadow ray aim at:
-    the vertices of triangles and meshes, sphere surfaces, point lights."""
+    the vertices of triangles and meshes, sphere surfaces, point lights (``triangles_only``:
+    the vertices alone, the geometry precise mode still meets in float32)."""
     eye = np.asarray(scene.camera.position, dtype=np.float64)
     verts = np.asarray(scene.vertices, dtype=np.float64).reshape(-1, 3)
     used = [np.asarray(t.vertices, dtype=np.int64) for t in scene.triangles]
@@ -36,6 +45,8 @@ def scene_radius(scene):
         for u in used:
             mask[u - 1] = True
         radius = float(np.max(np.linalg.norm(verts[mask] - eye, axis=1)))
+    if triangles_only:
+        return radius
     for s in scene.spheres:
         centre = verts[s.center - 1]
         radius = max(radius, float(np.linalg.norm(centre - eye)) + float(s.radius))
@@ -52,18 +63,26 @@ def _uses_epsilon(scene):
     return bool(scene.lights) or mirrors
 
 
-def check_float32_range(scene):
+def check_float32_range(scene, precise=False):
     """Warnings (``warning: ...``, without the file name) for a scene float32 may not render
-    exactly; an empty list when it is inside the measured range."""
+    exactly; an empty list when it is inside the measured range. ``precise``: the render uses
+    precise mode (its own, lower threshold)."""
     if not _uses_epsilon(scene):
         return []
-    radius = scene_radius(scene)
-    need = EPSILON_PER_DISTANCE * radius
+    radius = scene_radius(scene, triangles_only=precise)
+    per_distance = PRECISE_EPSILON_PER_DISTANCE if precise else EPSILON_PER_DISTANCE
+    need = per_distance * radius
     eps = float(scene.shadow_epsilon)
     if eps >= need:
         return []
+    if precise:
+        return [f"warning: #ShadowRayEpsilon {eps:g} is below one float32 step of the scene's "
+                f"farthest triangle vertex, {radius:.3g} from the camera ({per_distance:g} x that = "
+                f"{need:.2g}): even precise mode may show shadow acne the double-precision "
+                f"tracer does not; for an exact image use ./Raytracer (double precision) or an "
+                f"epsilon of at least {need:.2g}"]
     return [f"warning: #ShadowRayEpsilon {eps:g} is below what float32 resolves "
-            f"{radius:.3g} from the camera ({EPSILON_PER_DISTANCE:g} x that = {need:.2g}): "
+            f"{radius:.3g} from the camera ({per_distance:g} x that = {need:.2g}): "
             f"llvm_ad_rgb may show shadow acne the double-precision tracer does not; for an "
             f"exact image use ./Raytracer (double precision) or an epsilon of at least "
             f"{need:.2g} (scalar_rgb is float32 too)"]

@@ -41,12 +41,11 @@ def run(args):
     if result.scene is not None:  # outside the range float32 renders exactly (bench-measured)
         from .exactness import check_float32_range
 
-        # Precise mode (double-precision hit points, see render.wants_precise) is exact there,
-        # except for a zero epsilon, where the native tracer's self-shadowing is its own
-        # double rounding noise.
-        if not result.precise or result.scene.shadow_epsilon == 0:
-            for w in check_float32_range(result.scene):
-                print(f"{args.input}: {w}", file=sys.stderr)
+        # Precise mode (double-precision hit points, see render.wants_precise) has its own,
+        # lower threshold; a zero epsilon is below both (the native tracer's self-shadowing is
+        # then its own double rounding noise).
+        for w in check_float32_range(result.scene, precise=result.precise):
+            print(f"{args.input}: {w}", file=sys.stderr)
     rgb8 = imageio.to_8bit(result.image)
     written = []
     writers = [(args.output, imageio.write_ppm, rgb8), (args.exr, imageio.write_exr, result.image),

@@ -179,6 +179,12 @@ def test_exactness_check_flags_a_too_small_epsilon(tmp_path):
     # Scaled up 1e4 times with its epsilon kept at 1e-3: out of range.
     big = base.transform(scale=1e4, scale_epsilon=False)
     assert len(check_float32_range(_scene(tmp_path, big.text()))) == 1
+    # Precise mode: 1e-6 is fine for this compact scene, but not with a floor reaching 1e5.
+    assert check_float32_range(_scene(tmp_path, gen.set_epsilon(base.text(), 1e-6)),
+                               precise=True) == []
+    huge = gen.sweep_huge_triangles([1e5], 16)[0][1]
+    (warning,) = check_float32_range(_scene(tmp_path, huge), precise=True)
+    assert "even precise mode" in warning and "./Raytracer" in warning
     # No light and no mirror: no ray starts at p + epsilon, nothing to warn about.
     dark = gen.base_scene(16)
     dark.lights, dark.depth = [], 0
@@ -204,6 +210,10 @@ def test_render_warns_where_float32_is_not_exact(tmp_path, ceng2mi_cmd):
     for extra in (["--variant", "scalar_rgb"], ["--precise", "off"]):
         err = render(*extra)
         assert warning in err and "./Raytracer" in err, err
+    # 1e-7 is below precise mode's (conservative) one float32 step of the farthest vertex too.
+    err = render()
+    assert "below one float32 step" in err and "precise" in err, err
+    scene.write_text(gen.set_epsilon(gen.base_scene(16).text(), 3e-6))
     err = render()
     assert "warning" not in err and "precise" in err, err
     ok = tmp_path / "ok.txt"
