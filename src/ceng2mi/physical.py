@@ -47,30 +47,42 @@ def _glossy_weight(material, view_cos=1.0):
     return [8.0 * k * view_cos / (max(material.phong, 0.0) + 2.0) for k in material.specular]
 
 
-def _surface_samples(scene, material_id, vertices, faces):
-    """(points, front normals, areas, on_sphere) over the surfaces of a material: centroids of
-    its ``faces`` (0-based), and 256 Fibonacci points per sphere."""
+def _surface_samples(scene, material_id, vertices, faces, spheres=None):
+    """(points, front normals, areas, on_sphere) over the surfaces of a material: points on its
+    ``faces`` (0-based), and 256 Fibonacci points per sphere (``spheres``, default: all of this
+    material's)."""
     points, normals, areas, on_sphere = [], [], [], []
     if faces is not None and len(faces):
         v0, v1, v2 = (vertices[faces[:, i]] for i in range(3))
         cross = np.cross(v1 - v0, v2 - v0)
         length = np.linalg.norm(cross, axis=1)
         keep = length > 0
-        points.append(((v0 + v1 + v2) / 3.0)[keep])
-        normals.append(cross[keep] / length[keep, None])
-        areas.append(0.5 * length[keep])
-        on_sphere.append(np.zeros(int(keep.sum()), dtype=bool))
+        v0, v1, v2, cross, length = v0[keep], v1[keep], v2[keep], cross[keep], length[keep]
+        # m fixed pseudo-random points per face (a big floor of two triangles needs many, a
+        # 5k-face mesh one each, its centroid)
+        m = int(np.clip(4096 // max(len(v0), 1), 1, 256))
+        if m == 1:
+            a, b = np.full((1, 1), 1 / 3), np.full((1, 1), 1 / 3)
+        else:
+            r1, r2 = np.random.default_rng(0).random((2, 1, m))
+            a, b = 1 - np.sqrt(r1), np.sqrt(r1) * (1 - r2)  # uniform on the triangle
+        p = v0[:, None] + a[..., None] * (v1 - v0)[:, None] + b[..., None] * (v2 - v0)[:, None]
+        points.append(p.reshape(-1, 3))
+        normals.append(np.repeat(cross / length[:, None], m, axis=0))
+        areas.append(np.repeat(0.5 * length / m, m))
+        on_sphere.append(np.zeros(len(v0) * m, dtype=bool))
     n = 256
     i = np.arange(n) + 0.5
     z = 1.0 - 2.0 * i / n
     phi = math.pi * (3.0 - math.sqrt(5.0)) * i
     unit = np.stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z], 1)
-    for sphere in scene.spheres:
-        if sphere.material == material_id:
-            points.append(vertices[sphere.center - 1] + sphere.radius * unit)
-            normals.append(unit)
-            areas.append(np.full(n, 4.0 * math.pi * sphere.radius ** 2 / n))
-            on_sphere.append(np.ones(n, dtype=bool))
+    if spheres is None:
+        spheres = [sphere for sphere in scene.spheres if sphere.material == material_id]
+    for sphere in spheres:
+        points.append(vertices[sphere.center - 1] + sphere.radius * unit)
+        normals.append(unit)
+        areas.append(np.full(n, 4.0 * math.pi * sphere.radius ** 2 / n))
+        on_sphere.append(np.ones(n, dtype=bool))
     if not points:
         return None
     return tuple(np.concatenate(x) for x in (points, normals, areas, on_sphere))
@@ -91,7 +103,7 @@ def _in_view(cam, points):
     return (depth > 0) & (x >= min(l, r)) & (x <= max(l, r)) & (y >= min(b, t)) & (y <= max(b, t))
 
 
-def highlight_view_cos(scene, material_id, faces=None):
+def highlight_view_cos(scene, material_id, faces=None, spheres=None):
     """(cos(theta_o) where this material's highlights are, share of the highlights no physical
     BSDF can give), as the camera sees them.
 
@@ -101,12 +113,13 @@ def highlight_view_cos(scene, material_id, faces=None):
     the Beckmann lobe's 1/cos_o factor right on average where the highlights are (1 when no
     highlight is in view). The second is the part of the homework's highlight strength in view
     that comes from lights behind the surface or is seen from behind (RULES.md does not gate
-    the specular term by n.l). ``faces``: the material's faces (default: looked up).
+    the specular term by n.l). ``faces``, ``spheres``: the surfaces to look at (default: all
+    of the material's).
     """
     vertices = np.asarray(scene.vertices, dtype=np.float64)
     if faces is None:
         faces = faces_by_material(scene).get(material_id)
-    samples = _surface_samples(scene, material_id, vertices, faces)
+    samples = _surface_samples(scene, material_id, vertices, faces, spheres)
     material = scene.materials[material_id]
     if samples is None or not scene.lights or max(material.specular) <= 0:
         return 1.0, 0.0
@@ -129,7 +142,8 @@ def highlight_view_cos(scene, material_id, faces=None):
         term = sum(light.intensity) / dist2 * n_h ** material.phong
         everything += term
         physical += np.where(front & (np.einsum("ij,ij->i", normals, wi) > 0), term, 0.0)
-    projected = areas * np.abs(cos_o)
+    # the solid angle each sample covers from the eye: what its share of the pixels is
+    projected = areas * np.abs(cos_o) / np.maximum(np.einsum("ij,ij->i", to_eye, to_eye), 1e-300)
     total = float(np.where(seen, projected * everything, 0.0).sum())
     weight = np.where(seen, projected * physical, 0.0)
     lost = 1.0 - float(weight.sum()) / total if total > 0 else 0.0
@@ -146,10 +160,11 @@ def light_exchange_factor(scene, glossy, mirror, requested=None):
     Mitsuba RGB reflectances must lie in [0, 1] and blendbsdf mixes (weights sum to 1), so the
     sum of a material's components must not exceed 1. Dividing diffuse and glossy reflectances by
     k and multiplying point-light intensities by k leaves all direct lighting unchanged.
-    ``glossy``, ``mirror``: material id -> the glossy lobe's and the mirror's reflectance.
+    ``glossy``: (material id, shape group) -> the glossy lobe's reflectance; ``mirror``:
+    material id -> the mirror's.
     """
     k = 1.0
-    for mid, g in glossy.items():
+    for (mid, _), g in glossy.items():
         km = max(mirror[mid])
         rest = max(scene.materials[mid].diffuse) + max(g)
         if rest > 0 and km < 1.0:
@@ -308,10 +323,21 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
     warnings = []
     used = used_material_ids(scene)
     grouped = faces_by_material(scene)
-    glossy = {}
+    # The glossy lobe's view compensation, per shape: a material's triangles (one group) and
+    # each of its spheres, which the camera may see at very different angles (a floor at
+    # grazing angles, a sphere head on).
+    glossy = {}  # (material id, None for its triangles or a sphere id) -> lobe reflectance
+    no_faces = np.zeros((0, 3), dtype=np.int64)
     for mid in used:
-        view_cos, lost = highlight_view_cos(scene, mid, grouped.get(mid))
-        glossy[mid] = _glossy_weight(scene.materials[mid], view_cos)
+        m = scene.materials[mid]
+        _, lost = highlight_view_cos(scene, mid, grouped.get(mid, no_faces))
+        if mid in grouped:
+            glossy[(mid, None)] = _glossy_weight(m, highlight_view_cos(scene, mid, grouped[mid],
+                                                                       [])[0])
+        for sphere in scene.spheres:
+            if sphere.material == mid:
+                glossy[(mid, sphere.id)] = _glossy_weight(
+                    m, highlight_view_cos(scene, mid, no_faces, [sphere])[0])
         if lost > 0.05:
             warnings.append(f"material {mid}: {lost:.0%} of its specular highlight in view comes "
                             "from lights behind the surface or is seen from behind, which no "
@@ -341,21 +367,28 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
     eye = np.asarray(scene.camera.position, dtype=np.float64)
     vertices = np.asarray(scene.vertices, dtype=np.float64)
     faces = {mid: _split_by_side(vertices, f, eye) for mid, f in grouped.items()}
+    def bsdf_key(mid, group):
+        return material_key(mid) + ("" if group is None else f"_sphere_{group}")
+
     for mid in used:
         m = scene.materials[mid]
-        bsdf, clipped = material_bsdf(m, k, glossy[mid], mirror[mid])
         if min(*m.diffuse, *m.specular, *m.mirror) < 0:
             warnings.append(f"material {mid}: negative reflectances cannot be expressed, "
                             "using 0")
+        back = back_side_bsdf(mirror[mid])
+        clipped = False
+        for (gmid, group), lobe in glossy.items():
+            if gmid != mid:
+                continue
+            bsdf, clipped = material_bsdf(m, k, lobe, mirror[mid])
+            # the key is the id the shapes refer to
+            d[bsdf_key(mid, group)] = two_sided(bsdf, back)
+            if group is None and len(faces[mid][1]):
+                # for the faces written with reversed winding, the sides swap
+                d[material_key(mid) + "_reversed"] = two_sided(back, bsdf)
         if clipped:
             warnings.append(f"material {mid}: mirror {max(m.mirror):g} plus diffuse/specular "
                             "exceed a reflectance of 1; all its components are scaled down")
-        back = back_side_bsdf(mirror[mid])
-        # the key is the id the shapes refer to
-        d[material_key(mid)] = two_sided(bsdf, back)
-        if mid in faces and len(faces[mid][1]):
-            # for the faces written with reversed winding, the sides swap
-            d[material_key(mid) + "_reversed"] = two_sided(back, bsdf)
 
     ambient = [float(a) for a in scene.ambient]
     has_points = bool(scene.lights)
@@ -379,7 +412,7 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
     for s in scene.spheres:
         c = scene.vertices[s.center - 1]
         node = {"type": "sphere", "center": [float(x) for x in c], "radius": float(s.radius),
-                "bsdf": {"type": "ref", "id": material_key(s.material)}}
+                "bsdf": {"type": "ref", "id": bsdf_key(s.material, s.id)}}
         emitter = ambient_emitter(scene.materials[s.material])
         if emitter:
             node["emitter"] = emitter
