@@ -68,6 +68,11 @@ def set_variant(variant=DEFAULT_VARIANT, threads=None, cache_dir=None):
 
 
 PRECISE = ("auto", "on", "off")
+# Embree's robust mode: with it Mitsuba's Embree build is 2.5-5x faster here (1M triangles:
+# 1.1 s against 2.5-2.9 s, same process, load ~3; 100k: 0.06-0.1 s against 0.3 s) and its
+# traversal 10-25 % slower, agreement unchanged. Worth it once the build outweighs the render,
+# i.e. from some tens of thousands of triangles.
+ROBUST_FROM_FACES = 20_000
 
 
 def wants_precise(model, precise="auto"):
@@ -118,6 +123,8 @@ def load_scene(path, variant=DEFAULT_VARIANT, reflection_miss=None, threads=None
         geometry64 = {} if not variant.startswith("scalar") and wants_precise(model, precise) \
             else None
         d = scene_dict(model, reflection_miss or "background", geometry64=geometry64)
+        if model.face_count >= ROBUST_FROM_FACES:
+            d["embree_use_robust_intersections"] = True
         if variant.startswith("scalar"):
             # Mitsuba warns that Python integrators are slow in scalar modes: we know.
             level = mi.log_level()
