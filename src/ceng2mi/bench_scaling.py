@@ -9,7 +9,6 @@ separates the fixed cost (start-up, parsing, compilation) from the cost per pixe
 
 import json
 import math
-import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -88,7 +87,7 @@ def _scaling_methods(args):
 
 
 def _time(method, scene, work, repeat):
-    from .bench import progress
+    from .bench import progress, summarise
     from .bench_methods import MethodFailed
 
     try:
@@ -99,14 +98,7 @@ def _time(method, scene, work, repeat):
         return {"note": f"failed: {e}".replace("\n", " | ")}
     finally:
         method.finish(work)
-
-    def median(key):
-        values = [getattr(s, key) for s in samples if getattr(s, key) is not None]
-        return statistics.median(values) if values else None
-
-    mems = [s.peak_mem_mb for s in samples if s.peak_mem_mb is not None]
-    return {"repeats": repeat, "wall_s": median("wall_s"), "kernel_s": median("kernel_s"),
-            "compile_s": median("compile_s"), "peak_mem_mb": max(mems) if mems else None}
+    return summarise(samples)
 
 
 def run_scaling(args):

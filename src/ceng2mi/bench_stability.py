@@ -7,7 +7,6 @@ method *passes* a value when at most 0.01 % of the pixels are off by more than 1
 """
 
 import json
-import math
 import tempfile
 import time
 from pathlib import Path
