@@ -33,7 +33,7 @@ def add_arguments(p):
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR",
                    help="folder for the CSV files and PNG charts")
     p.add_argument("--stability", action="store_true",
-                   help="run the stability sweeps (generated scenes) instead of SCENE...")
+                   help="run the stability sweeps (generated scenes; with SCENE... too)")
     p.add_argument("--scaling", action="store_true",
                    help="time against triangle count and pixel count (generated scenes)")
     p.add_argument("--repeat", type=int, default=3,
