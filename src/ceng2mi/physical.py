@@ -4,9 +4,10 @@ Every choice is an approximation of RULES.md by a physically based renderer; doc
 states each one and the table of how far the result is from the exact render. Radiance is in
 units of 1/255 of the homework scale: a film value v is the homework colour v*255.
 
-``physical_dict(scene)`` returns ``(scene_dict, warnings, mesh_children)``; the dict holds one
-in-memory ``mi.Mesh`` per material, which ``xml_writer.write_scene`` writes as PLY, giving each
-the BSDF reference and ambient emitter ``mesh_children(mesh, key)`` names.
+``physical_dict(scene)`` returns ``(scene_dict, warnings, mesh_children)``; the dict holds
+in-memory ``mi.Mesh``es (per material: the faces the camera sees from the front, and those it
+sees from behind with reversed winding), which ``xml_writer.write_scene`` writes as PLY, giving
+each the BSDF reference and ambient emitter ``mesh_children(mesh, key)`` names.
 """
 
 import math
@@ -367,6 +368,7 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
     eye = np.asarray(scene.camera.position, dtype=np.float64)
     vertices = np.asarray(scene.vertices, dtype=np.float64)
     faces = {mid: _split_by_side(vertices, f, eye) for mid, f in grouped.items()}
+
     def bsdf_key(mid, group):
         return material_key(mid) + ("" if group is None else f"_sphere_{group}")
 
@@ -380,7 +382,8 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
         for (gmid, group), lobe in glossy.items():
             if gmid != mid:
                 continue
-            bsdf, clipped = material_bsdf(m, k, lobe, mirror[mid])
+            bsdf, scaled = material_bsdf(m, k, lobe, mirror[mid])
+            clipped |= scaled
             # the key is the id the shapes refer to
             d[bsdf_key(mid, group)] = two_sided(bsdf, back)
             if group is None and len(faces[mid][1]):
