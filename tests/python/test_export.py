@@ -548,3 +548,43 @@ def test_export_does_not_depend_on_the_variant(tmp_path):
     for rel in files:
         assert (tmp_path / "llvm_ad_rgb" / rel).read_bytes() == \
             (tmp_path / "scalar_rgb" / rel).read_bytes(), rel
+
+
+def test_blend_weights_add_the_lobes_exactly(mi):
+    """blendbsdf mixes; with each lobe scaled by 1/weight the mix is the plain sum of the lobes
+    (checked against the lobes evaluated one by one, for the front and the back side)."""
+    from ceng2mi.physical import _blinn_phong_alpha, back_side_bsdf, material_bsdf, two_sided
+    from ceng2mi.scene import Material
+
+    m = Material(1, (0.1, 0.1, 0.1), (0.7, 0.4, 0.2), (0.5, 0.5, 0.3), 20, (0.3, 0.3, 0.3))
+    k, glossy = 1.3, [0.2, 0.2, 0.12]
+    bsdf, clipped = material_bsdf(m, k, glossy, m.mirror)
+    assert not clipped
+    mixed = mi.load_dict(two_sided(bsdf, back_side_bsdf(m.mirror)))
+    diffuse = mi.load_dict({"type": "diffuse", "reflectance": {
+        "type": "rgb", "value": [c / k for c in m.diffuse]}})
+    rough = mi.load_dict({"type": "roughconductor", "material": "none",
+                          "distribution": "beckmann", "alpha": _blinn_phong_alpha(m.phong),
+                          "specular_reflectance": {"type": "rgb",
+                                                   "value": [c / k for c in glossy]}})
+    si = mi.SurfaceInteraction3f()
+    si.p = mi.Point3f(0, 0, 0)
+    si.n = mi.Normal3f(0, 0, 1)
+    si.sh_frame = mi.Frame3f(si.n)
+    def unit(*xyz):
+        return mi.Vector3f(*[float(c) for c in np.array(xyz) / np.linalg.norm(xyz)])
+
+    si.wi = unit(0.3, 0.1, 0.95)
+    ctx = mi.BSDFContext()
+    for wo in ([0.1, -0.4, 0.9], [-0.3, -0.1, 0.95], [0.6, 0.2, 0.3]):
+        wo = unit(*wo)
+        got = np.array(mixed.eval(ctx, si, wo)).ravel()
+        want = (np.array(diffuse.eval(ctx, si, wo)).ravel()
+                + np.array(rough.eval(ctx, si, wo)).ravel())
+        assert got == pytest.approx(want, rel=1e-5)
+    # the back side: no light from that side, only the (delta) mirror
+    back = mi.SurfaceInteraction3f(si)
+    back.wi = unit(0.3, 0.1, -0.95)
+    assert np.array(mixed.eval(ctx, back, mi.Vector3f(0.1, 0.1, -0.99))).max() == 0
+    sample, weight = mixed.sample(ctx, back, 0.99, mi.Point2f(0.5, 0.5))
+    assert np.array(weight).ravel() == pytest.approx([0.3, 0.3, 0.3], rel=1e-6)
