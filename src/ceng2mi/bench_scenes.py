@@ -297,6 +297,25 @@ def sweep_tiny_triangles(values, size=128, epsilon=None):
     return out
 
 
+def sweep_tiny_from_afar(values, size=128, distance=1.0):
+    """The base scene shrunk to size h as in sweep_tiny_triangles, but seen from ``distance``
+    away through a narrower near plane (a telephoto view of the same picture): now the
+    scene's size against its distance from the camera is h, and ceng2mi's camera-centred
+    float32 coordinates cannot resolve it below about 1e-7."""
+    out = []
+    for h in values:
+        s = base_scene(size, tilted=False).transform(scale=h)
+        target = (0.0, 0.6 * h, 0.0)  # about the middle of what the camera sees
+        g = s.gaze
+        norm = math.sqrt(sum(c * c for c in g))
+        g = tuple(c / norm for c in g)
+        old = math.sqrt(sum((e - t) ** 2 for e, t in zip(s.eye, target)))
+        s.eye = tuple(e - c * (distance - old) for e, c in zip(s.eye, g))
+        s.near_plane = tuple(x * old / distance for x in s.near_plane)
+        out.append((h, s.transform(rotation=TILT, offset=(1.0, 1.0, 1.0)).text()))
+    return out
+
+
 def sweep_huge_triangles(values, size=128):
     """The base scene with its ground plane made of two triangles reaching +-H (H swept): the
     hit points on it are computed from vertices of magnitude H."""

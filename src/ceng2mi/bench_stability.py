@@ -50,7 +50,8 @@ def sweeps(size, quick=False):
         ("tiny-triangles", "scene size h at (1, 1, 1) (triangles about h wide)", True, "low",
          [("epsilon 1e-3 h", gen.sweep_tiny_triangles(pick(gen.decades(-7, 0, 2)), size)),
           ("epsilon 1e-4", gen.sweep_tiny_triangles(pick(gen.decades(-7, 0, 2)), size,
-                                                    epsilon=1e-4))]),
+                                                    epsilon=1e-4)),
+          ("seen from 1 away", gen.sweep_tiny_from_afar(pick(gen.decades(-7, 0, 2)), size))]),
         ("huge-triangles", "ground triangles reaching +-H (epsilon 1e-3)", True, "high",
          [("", gen.sweep_huge_triangles(pick(gen.decades(1, 7, 4)), size))]),
     ]

@@ -10,9 +10,10 @@ that, a shadow ray can hit its own surface where the double-precision tracer's d
 
 The thresholds are measured, not derived: ``ceng2mi bench --stability`` (docs/bench.md) sweeps
 the epsilon and finds where llvm_ad_rgb on float32 alone first has more than 0.01 % of the
-pixels off by more than 1, and the size of huge triangles for precise mode. Everything else it
+pixels off by more than 1, the size of huge triangles for precise mode, and how small a pixel
+may be seen from the camera (tiny triangles through a telephoto view). Everything else it
 sweeps (scale, distance from the origin, recursion depth up to 50, view angles down to 0.001
-degree, triangles down to 1e-7 wide) stayed exact and needs no check.
+degree, tiny triangles seen from nearby) stayed exact and needs no check.
 """
 
 import numpy as np
@@ -28,6 +29,21 @@ EPSILON_PER_DISTANCE = 2e-6
 # R the farthest triangle vertex. The check asks for about one float32 step of R (conservative
 # for compact scenes, which stayed exact far below it).
 PRECISE_EPSILON_PER_DISTANCE = 1e-7
+
+
+# A pixel seen from the camera must span enough float32 steps for edges to land on the same
+# pixels as in double precision: a telephoto view of a small scene breaks that whatever the
+# epsilon. The tiny-triangles sweep (seen from afar) measured it: exact with pixels of 105
+# float32 steps (1.26e-5 rad), broken at 33. The check asks for 100 steps.
+PIXEL_ANGLE_MIN = 100 * 2.0 ** -24 * 2  # 100 float32 steps of 1 (2^-23 each): 1.19e-5 rad
+
+
+def pixel_angle(scene):
+    """The angle one pixel spans (radians, the smaller side): near-plane size over pixels over
+    the near distance."""
+    c = scene.camera
+    left, right, bottom, top = c.near_plane
+    return min(abs(right - left) / c.width, abs(top - bottom) / c.height) / c.near_distance
 
 
 def scene_radius(scene, triangles_only=False):
@@ -67,6 +83,18 @@ def check_float32_range(scene, precise=False):
     """Warnings (``warning: ...``, without the file name) for a scene float32 may not render
     exactly; an empty list when it is inside the measured range. ``precise``: the render uses
     precise mode (its own, lower threshold)."""
+    warnings = []
+    angle = pixel_angle(scene)
+    if (scene.face_count or scene.spheres) and angle < PIXEL_ANGLE_MIN:
+        warnings.append(
+            f"warning: a pixel spans {angle:.2g} rad, under 100 float32 steps "
+            f"({PIXEL_ANGLE_MIN:.2g}): float32 cannot place edges to the pixel in so narrow a "
+            f"view, llvm_ad_rgb may differ from the double-precision tracer along edges; for an "
+            f"exact image use ./Raytracer (double precision)")
+    return warnings + _epsilon_warnings(scene, precise)
+
+
+def _epsilon_warnings(scene, precise):
     if not _uses_epsilon(scene):
         return []
     radius = scene_radius(scene, triangles_only=precise)

@@ -185,6 +185,12 @@ def test_exactness_check_flags_a_too_small_epsilon(tmp_path):
     huge = gen.sweep_huge_triangles([1e5], 16)[0][1]
     (warning,) = check_float32_range(_scene(tmp_path, huge), precise=True)
     assert "even precise mode" in warning and "./Raytracer" in warning
+    # A telephoto view of a tiny scene: pixels under 100 float32 steps wide.
+    (_, far), = gen.sweep_tiny_from_afar([1e-5], 128)
+    warnings = check_float32_range(_scene(tmp_path, far))
+    assert any(w.startswith("warning: a pixel spans") for w in warnings), warnings
+    (_, near), = gen.sweep_tiny_from_afar([1e-2], 128)
+    assert not any("pixel" in w for w in check_float32_range(_scene(tmp_path, near)))
     # No light and no mirror: no ray starts at p + epsilon, nothing to warn about.
     dark = gen.base_scene(16)
     dark.lights, dark.depth = [], 0
