@@ -105,8 +105,8 @@ def _epsilon_warnings(scene, precise):
         return []
     if precise:
         return [f"warning: #ShadowRayEpsilon {eps:g} is below one float32 step of the scene's "
-                f"farthest triangle vertex, {radius:.3g} from the camera ({per_distance:g} x that = "
-                f"{need:.2g}): even precise mode may show shadow acne the double-precision "
+                f"farthest triangle vertex, {radius:.3g} from the camera ({per_distance:g} x "
+                f"that = {need:.2g}): even precise mode may show shadow acne the double-precision "
                 f"tracer does not; for an exact image use ./Raytracer (double precision) or an "
                 f"epsilon of at least {need:.2g}"]
     return [f"warning: #ShadowRayEpsilon {eps:g} is below what float32 resolves "
