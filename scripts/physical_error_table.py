@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """How far the physical export renders from the exact image, for every scene in scenes/.
 
-For each scene: the exact image (``ceng2mi`` render, identical to ./Raytracer), then the
+For each scene: the exact image (``ceng2mi`` render, RULES.md's semantics), then the
 ``--physical`` export rendered by plain Mitsuba (``mi.load_file`` + ``mi.render``, stock plugins
-only) at a few settings, both as the homework's 8-bit image (film value * 255, truncated).
+only) at a few settings, both as the homework's 8-bit image (film values are the 0..255 scale,
+truncated).
 Writes docs/physical-error.csv, docs/physical-error.md and docs/physical-error.png (exact |
 physical | 4 x |difference| at the export's defaults, one row per scene), and puts the table
 into docs/export.md. About 2 minutes.
@@ -33,7 +34,7 @@ OFF = 8  # a pixel is "off" when a channel differs by more than this (0..255)
 
 
 def render_physical(xml_path):
-    """The exported physical scene rendered as a Mitsuba user would: float32 (H, W, 3), 0..1."""
+    """The exported physical scene rendered as a Mitsuba user would: float32 (H, W, 3), 0..255."""
     import drjit as dr
     import mitsuba as mi
 
@@ -112,7 +113,7 @@ def main(argv=None):
                 t0 = time.perf_counter()
                 image = render_physical(xml)
                 seconds = time.perf_counter() - t0
-                physical8 = imageio.to_8bit(image * 255.0)
+                physical8 = imageio.to_8bit(image)
                 resampled = physical8.shape[:2] != (h, w)
                 if resampled:
                     physical8 = resample_nearest(physical8, h, w)

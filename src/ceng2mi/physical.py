@@ -2,7 +2,8 @@
 
 Every choice is an approximation of RULES.md by a physically based renderer; docs/export.md
 states each one and the table of how far the result is from the exact render. Radiance is in
-units of 1/255 of the homework scale: a film value v is the homework colour v*255.
+the homework's 0..255 scale, as in the exact flavour: the film holds the homework colour, and
+``ceng2mi render`` (or any Mitsuba program) truncates it to the 8-bit image.
 
 ``physical_dict(scene)`` returns ``(scene_dict, warnings, mesh_children)``; the dict holds
 in-memory ``mi.Mesh``es (per material: the faces the camera sees from the front, and those it
@@ -17,7 +18,6 @@ import numpy as np
 
 from .translate import compact, faces_by_material, used_material_ids
 
-SCALE = 255.0  # homework colours are 0..255, Mitsuba film values 0..1
 DEFAULT_SPP = 64
 # Point lights x k, diffuse and glossy reflectances / k: direct light stays as it is, light that
 # reaches a surface after a diffuse or glossy bounce (which the homework does not have) is k
@@ -397,7 +397,7 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
     has_points = bool(scene.lights)
 
     def ambient_emitter(material):
-        radiance = [ka * ia / SCALE for ka, ia in zip(material.ambient, ambient)]
+        radiance = [ka * ia for ka, ia in zip(material.ambient, ambient)]
         if max(radiance) <= 0:
             return None
         # Never picked by next-event estimation (weight 0) while point lights exist: the
@@ -424,12 +424,13 @@ def physical_dict(scene, spp=DEFAULT_SPP, light_factor=None):
     for light in scene.lights:
         d[f"light_{light.id}"] = {
             "type": "point", "position": [float(x) for x in light.position],
-            # E = I_mitsuba/d^2 and a diffuse surface returns rho/pi * E, so pi*I/255 gives kd*I/d^2
-            "intensity": _rgb([math.pi * k * i / SCALE for i in light.intensity]),
+            # E = I_mitsuba/d^2 and a diffuse surface returns rho/pi * E: with I_mitsuba = pi*k*I
+            # and rho = kd/k that is kd*I/d^2
+            "intensity": _rgb([math.pi * k * i for i in light.intensity]),
             # next-event estimation picks one light per sample: by power, to lower the noise
             "sampling_weight": max(sum(float(i) for i in light.intensity), 1e-6)}
 
-    background = [float(c) / SCALE for c in scene.background]
+    background = [float(c) for c in scene.background]
     if max(background) > 0:
         d["background"] = {"type": "constant", "radiance": _rgb(background),
                            "sampling_weight": 0.0 if has_points else 1.0}

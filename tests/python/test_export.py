@@ -165,7 +165,7 @@ def mi():
 
 
 def render_physical(mi, xml):
-    """A physical export rendered as plain Mitsuba does: float (H, W, 3), 0..1 film values."""
+    """A physical export rendered as plain Mitsuba does: float (H, W, 3), the 0..255 scale."""
     import drjit as dr
 
     image = mi.render(mi.load_file(str(xml)))
@@ -285,7 +285,7 @@ def test_physical_file_renders_in_a_fresh_process_with_mitsuba_only(ceng2mi_cmd,
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith("[] (58, 72, 3)"), proc.stdout
-    assert float(proc.stdout.split()[-1]) > 0.02  # lit, not black
+    assert float(proc.stdout.split()[-1]) > 5  # lit, not black (0..255 scale)
 
 
 def test_physical_radiometry_matches_the_homework_at_a_pixel_centre(mi, tmp_path):
@@ -328,9 +328,9 @@ def test_physical_radiometry_matches_the_homework_at_a_pixel_centre(mi, tmp_path
         scene = write(tmp_path, f"c{kd}{ks}{ka}.txt", text)
         xml = tmp_path / f"c{kd}{ks}{ka}" / "s.xml"
         export_file(scene, xml, physical=True, spp=16, warn=lambda line: None)
-        return render_physical(mi, xml)[10, 10] * 255, parse_file(scene)
+        return render_physical(mi, xml)[10, 10], parse_file(scene)
 
-    # diffuse: kd * I/d^2 = 0.5 * 200 = 100, exactly the point-light scale pi*I/255
+    # diffuse: kd * I/d^2 = 0.5 * 200 = 100, exactly: the point-light scale pi*K*I
     assert centre_value(0.5, 0, 1, 0)[0] == pytest.approx([100, 100, 100], abs=0.3)
     # ambient through the area emitter: ka*Ia = 0.4 * 50
     assert centre_value(0, 0, 1, 0.4)[0] == pytest.approx([20, 20, 20], abs=0.05)
@@ -355,7 +355,7 @@ def test_physical_close_to_exact_on_a_diffuse_only_scene(mi, tmp_path):
                       warn=warnings.append)[-1]
     assert not [w for w in warnings if "warning:" in w]  # nothing lost in this scene
     exact = imageio.to_8bit(render_file(scene).image).astype(int)
-    physical = imageio.to_8bit(render_physical(mi, xml) * 255).astype(int)
+    physical = imageio.to_8bit(render_physical(mi, xml)).astype(int)
     diff = np.abs(physical - exact)
     # Measured (16 spp, K = 1000, seeds 0-2): MAE 0.087-0.090, 0.33 % of pixels off by > 8
     # (silhouette pixels the box filter averages), bias -0.004..-0.008, median 0.
@@ -588,3 +588,20 @@ def test_blend_weights_add_the_lobes_exactly(mi):
     assert np.array(mixed.eval(ctx, back, mi.Vector3f(0.1, 0.1, -0.99))).max() == 0
     sample, weight = mixed.sample(ctx, back, 0.99, mi.Point2f(0.5, 0.5))
     assert np.array(weight).ravel() == pytest.approx([0.3, 0.3, 0.3], rel=1e-6)
+
+
+def test_ceng2mi_render_renders_the_physical_file_too(ceng2mi_cmd, tmp_path):
+    """The physical file is in the homework's 0..255 scale, so `ceng2mi render` gives a PPM
+    that compares directly with the exact one."""
+    from ceng2mi import imageio
+
+    scene = write(tmp_path, "diffuse.txt", DIFFUSE)
+    rc, _, err = run_cli(ceng2mi_cmd, "export", scene, "--physical", "--spp", "16",
+                         "-o", tmp_path / "p" / "scene.xml")
+    assert rc == 0, err
+    for source, out in ((scene, "exact.ppm"), (tmp_path / "p" / "scene.xml", "physical.ppm")):
+        rc, _, err = run_cli(ceng2mi_cmd, "render", source, "-o", tmp_path / out, "-q")
+        assert rc == 0, err
+    diff = np.abs(imageio.read_ppm(tmp_path / "physical.ppm").astype(int)
+                  - imageio.read_ppm(tmp_path / "exact.ppm").astype(int))
+    assert diff.mean() < 0.25 and np.median(diff) == 0
