@@ -53,6 +53,7 @@ SINGLETONS = set(DEFAULTS) | {"#Camera"}
 
 # Bytes a bulk body may contain; anything else sends the body to the line-by-line reader.
 _TO_SPACE = bytes.maketrans(b"\t\r", b"  ")
+_NOT_BLANK = re.compile(rb"[^ \t\r\n]")
 _BULK_ALLOWED = {NUM: b"0123456789+-.eE \t\r\n", INT: b"0123456789+- \t\r\n"}
 
 
@@ -115,9 +116,10 @@ def _bulk_body(body, kind, count):
     """Parse a list body with numpy; None when it needs the line-by-line reader."""
     if body.translate(None, _BULK_ALLOWED[kind]):
         return None
-    if not body.translate(None, b" \t\r\n"):  # blank lines only
+    if _NOT_BLANK.search(body) is None:  # blank lines only
         return np.zeros((0, count), dtype=np.float64 if kind == NUM else np.int64)
-    body = body.translate(_TO_SPACE)
+    if b"\t" in body or b"\r" in body:  # (memchr scans; the copy only where needed)
+        body = body.translate(_TO_SPACE)
     try:
         values = np.loadtxt(io.BytesIO(body), dtype=np.float64 if kind == NUM else np.int64,
                             ndmin=2, comments=None)
