@@ -216,6 +216,8 @@ invalid("integer-material-id", at("#Material\n1\n", "#Material\nA\n"), "#Materia
 invalid("singleton-twice", CANONICAL + "\n#BackgroundColor" + MARK + "\n1 2 3\n", "#BackgroundColor given twice (first at line 1)")
 invalid("camera-twice", replace("#AmbientLight\n", "#Camera" + MARK + "\n0 0 0\n0 0 -1\n0 1 0\n-1 1 -1 1\n1\n8 6\n\n#AmbientLight\n"),
         "#Camera given twice (first at line 10)")
+invalid("camera-twice-with-tokens", replace("#AmbientLight\n", "#Camera 2" + MARK + "\n0 0 0\n0 0 -1\n0 1 0\n-1 1 -1 1\n1\n8 6\n\n#AmbientLight\n"),
+        "unexpected '2' after #Camera")
 invalid("depth-twice", replace("#ShadowRayEpsilon\n", "#MaxRecursionDepth" + MARK + "\n2\n\n#ShadowRayEpsilon\n"),
         "#MaxRecursionDepth given twice (first at line 4)")
 invalid("duplicate-material-id", at("#Material\n2\n", "#Material\n1\n"), "#Material: id 1 already defined at line 19")
