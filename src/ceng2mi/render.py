@@ -31,6 +31,7 @@ class RenderResult:
     timings: dict = field(default_factory=dict)  # seconds
     warnings: list = field(default_factory=list)  # "FILE: warning: ..." lines
     scene: object = None  # the scene model (None for .xml input)
+    float32_warnings: list = field(default_factory=list)  # ceng2mi.exactness, .txt input only
     precise: bool = False  # rendered in precise mode (double-precision hit points)
 
 
@@ -82,6 +83,8 @@ def wants_precise(model, precise="auto"):
     shadow epsilon below the measured 2e-6 x the scene's size seen from the camera): precise
     mode costs kernel time (about 1.3-1.8x) and 72 bytes per triangle, so scenes that do not
     need it do not pay."""
+    if isinstance(precise, bool):
+        return precise
     if precise not in PRECISE:
         raise UserError(f"precise must be one of {', '.join(PRECISE)}, found '{precise}'")
     if precise != "auto":
@@ -155,10 +158,25 @@ def render_file(path, variant=DEFAULT_VARIANT, threads=None, reflection_miss=Non
                 cache_dir=None, model=None, precise="auto"):
     """Parse/load and render ``path``; see RenderResult. ``model`` skips parsing (tests)."""
     t0 = time.perf_counter()
+    float32_warnings = []
+    if not str(path).lower().endswith(".xml"):
+        from .exactness import check_float32_range
+        from .parser import parse_file
+
+        parse_t0 = time.perf_counter()
+        parsed = model is None
+        model = parse_file(path) if parsed else model
+        parse_s = time.perf_counter() - parse_t0
+        float32_warnings = check_float32_range(model)  # once: decides 'auto' and warns
+        if precise == "auto":
+            precise = bool(float32_warnings)
     scene, model, warnings, timings = load_scene(path, variant, reflection_miss, threads,
                                                  cache_dir, model, precise)
+    if not str(path).lower().endswith(".xml"):
+        warnings = [f"{path}: {w}" for w in model.warnings]
+        timings["parse"] = parse_s if parsed else 0.0
     precise_on = getattr(scene.integrator(), "precise_geometry", None) is not None
     image, timings["render"] = render_loaded(scene)
     timings["total"] = time.perf_counter() - t0
     return RenderResult(image=image, variant=variant, timings=timings, warnings=warnings,
-                        scene=model, precise=precise_on)
+                        scene=model, precise=precise_on, float32_warnings=float32_warnings)

@@ -44,7 +44,9 @@ def run(args):
         # Precise mode (double-precision hit points, see render.wants_precise) has its own,
         # lower threshold; a zero epsilon is below both (the native tracer's self-shadowing is
         # then its own double rounding noise).
-        for w in check_float32_range(result.scene, precise=result.precise):
+        checks = check_float32_range(result.scene, precise=True) if result.precise \
+            else result.float32_warnings  # (already computed: it decided 'auto')
+        for w in checks:
             print(f"{args.input}: {w}", file=sys.stderr)
     rgb8 = imageio.to_8bit(result.image)
     written = []
