@@ -8,6 +8,7 @@ import argparse
 import importlib
 import sys
 
+from . import __version__
 from .errors import SceneError, UserError
 
 # subcommand -> (module, one-line help)
@@ -20,7 +21,11 @@ SUBCOMMANDS = {
 
 
 def build_parser():
-    parser = argparse.ArgumentParser(prog="ceng2mi", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="ceng2mi",
+        description="The ray-tracing homework's scene format on Mitsuba 3: render, export, "
+                    "compare with a native tracer, benchmark.")
+    parser.add_argument("--version", action="version", version=f"ceng2mi {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module_name, help_text) in SUBCOMMANDS.items():
         try:
