@@ -69,8 +69,12 @@ def bench_kernel(scene_path, repeats=7, threads=None):
 
     for mode in (False, True):  # compile both first
         run(mode)
-    full, full_all = _median_time(lambda: run(False), repeats)
-    cast, cast_all = _median_time(lambda: run(True), repeats)
+    # Interleaved, so that a change in the machine's load hits both alike.
+    full_all, cast_all = [], []
+    for _ in range(repeats):
+        full_all.append(_median_time(lambda: run(False), 1)[0])
+        cast_all.append(_median_time(lambda: run(True), 1)[0])
+    full, cast = statistics.median(full_all), statistics.median(cast_all)
     integrator.cast_only = False
     w, h = model.camera.width, model.camera.height
     return {"scene": str(scene_path), "pixels": w * h, "lights": len(model.lights),
