@@ -337,7 +337,7 @@ def _summary_row(r):
 
 
 def _write_json(path, data):
-    from .imageio import _atomic_write
+    from .imageio import atomic_write
 
     text = json.dumps(data, indent=2) + "\n"
-    _atomic_write(path, lambda tmp: Path(tmp).write_text(text))
+    atomic_write(path, lambda tmp: Path(tmp).write_text(text))

@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .imageio import _atomic_write, write_png
+from .imageio import atomic_write, write_png
 
 
 @dataclass
@@ -121,7 +121,7 @@ def write_heatmap(path, ref, other, title):
     bar = fig.colorbar(image, ax=ax, fraction=0.05, pad=0.02)
     bar.set_label("largest channel difference (0..255)", fontsize=8)
     bar.ax.tick_params(labelsize=7)
-    _atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=dpi,
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=dpi,
                                                   bbox_inches="tight"))
 
 

@@ -17,10 +17,11 @@ def to_8bit(rgb):
     return np.floor(np.clip(np.nan_to_num(rgb, nan=0.0), 0.0, 255.0)).astype(np.uint8)
 
 
-def _atomic_write(path, write_to):
-    """Call ``write_to(tmp_path)`` then rename onto ``path``; the temp file is removed on error."""
+def atomic_write(path, write_to):
+    """Call ``write_to(tmp_path)`` on a temporary file beside ``path``, then rename it onto
+    ``path``; on any error the temporary file is removed and ``path`` is left as it was."""
     path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
+    folder = path.parent
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix or ".tmp", dir=folder)
     os.close(fd)
     try:
@@ -43,7 +44,7 @@ def write_ppm(path, rgb8):
             f.write(b"P6\n%d %d\n255\n" % (w, h))
             f.write(rgb8.tobytes())
 
-    _atomic_write(path, write)
+    atomic_write(path, write)
 
 
 def _ppm_tokens(data):
@@ -108,7 +109,7 @@ def write_exr(path, rgb):
         with OpenEXR.File(header, {"RGB": rgb}) as f:
             f.write(tmp)
 
-    _atomic_write(path, write)
+    atomic_write(path, write)
 
 
 def read_exr(path):
@@ -123,4 +124,7 @@ def write_png(path, rgb8):
     import matplotlib.image
 
     rgb8 = np.ascontiguousarray(rgb8, dtype=np.uint8)
-    _atomic_write(path, lambda tmp: matplotlib.image.imsave(tmp, rgb8, format="png"))
+    atomic_write(path, lambda tmp: matplotlib.image.imsave(tmp, rgb8, format="png"))
+
+
+_atomic_write = atomic_write  # old name, still used by the bench modules

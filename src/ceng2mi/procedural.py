@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .imageio import atomic_write
+
 REPO = Path(__file__).resolve().parents[2]
 GENERATED = REPO / "scenes" / "generated"
 
@@ -152,16 +154,7 @@ def scene_text(verts, faces, width, height, lights, floor_y=None, camera=None):
 def _write_atomic(path, text):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(path, lambda tmp: Path(tmp).write_text(text))
     return path
 
 
