@@ -91,7 +91,8 @@ def _check(run, what):
     if run.timed_out:
         raise MethodFailed(f"{what}: timed out after {run.wall_s:.0f} s")
     if run.returncode != 0:
-        raise MethodFailed(f"{what}: exit status {run.returncode}: {_tail(run.stderr)}")
+        # The last line says why (an exception's message, the tracer's error line).
+        raise MethodFailed(f"{what}: exit status {run.returncode}: {_tail(run.stderr, 1)}")
 
 
 def _module_missing(name):

@@ -77,15 +77,11 @@ def main(argv=None):
     p.add_argument("--precise", choices=("auto", "on", "off"), default="auto",
                    help="ceng2mi: render_file's precise mode (default auto)")
     p.add_argument("--spp", type=int, default=1)
-    p.add_argument("--film-scale", type=float, default=None,
+    p.add_argument("--film-scale", type=float, default=1.0,
                    help="multiply stock Mitsuba's film values by this to get 0..255 units "
-                        "(default: the physical export's own scale)")
+                        "(default 1: the physical export's film holds the homework colours)")
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
-    if args.engine == "mitsuba" and args.film_scale is None:
-        from ceng2mi.physical import SCALE  # film value 1 = homework colour 255
-
-        args.film_scale = SCALE
 
     if args.engine == "ceng2mi" and args.variant != "scalar_rgb":
         import drjit as dr
