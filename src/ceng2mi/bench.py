@@ -212,7 +212,7 @@ def print_table(rows, out=sys.stdout):
     base = {r["scene"]: r["wall_s"] for r in rows
             if r["method"] == "native" and r.get("wall_s") and not r["setting"].startswith("1 ")}
     print("| scene | method | setting | wall s (median) | x native | kernel s | compile s | "
-          "peak MB | px off >1 | max diff | PSNR dB |", file=out)
+          "peak MiB | px off >1 | max diff | PSNR dB |", file=out)
     print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|", file=out)
     for r in rows:
         if r.get("wall_s") is None:

@@ -2,7 +2,9 @@
 
 A child process per run gives every method the same footing: the wall time is what a user
 waits for (start-up, parsing and kernel compilation included), the peak memory is the child's
-own ``ru_maxrss`` (``os.wait4``), and a cold kernel cache is just a fresh ``DRJIT_CACHE_DIR``.
+own (VmHWM, which the worker and the native tracer report; ``ru_maxrss`` from ``os.wait4`` only
+as a fallback, as Linux counts the parent's size into it), and a cold kernel cache is just a
+fresh ``DRJIT_CACHE_DIR``.
 The Python methods run ``python -m ceng2mi.bench_worker``, which reports the render's own
 timings (kernel, compile) as JSON lines.
 """
@@ -154,6 +156,8 @@ class Method:
 
 
 _NATIVE_TIME = re.compile(r"\brender ([0-9.]+) s\b")
+# Its own VmHWM (see bench_worker.peak_memory_mib for why not ru_maxrss).
+_NATIVE_PEAK = re.compile(r"\bpeak ([0-9.]+) MiB\b")
 
 
 class Native(Method):
@@ -174,7 +178,9 @@ class Native(Method):
         run = run_child([self.exe.resolve(), "-j", self.threads, "-o", out,
                          Path(scene).resolve()], cwd=work)
         _check(run, f"native tracer on {scene}")
-        return Sample(wall_s=run.wall_s, image=read_ppm(out), peak_mem_mb=run.peak_mem_mb,
+        peak = _NATIVE_PEAK.search(run.stderr)
+        return Sample(wall_s=run.wall_s, image=read_ppm(out),
+                      peak_mem_mb=float(peak.group(1)) if peak else run.peak_mem_mb,
                       kernel_s=_native_render_time(run.stderr))
 
 
@@ -208,7 +214,8 @@ class _Worker(Method):
         image = to_8bit(np.load(result["image"]))
         os.unlink(result["image"])
         return Sample(wall_s=wall_s, image=image, kernel_s=result.get("kernel_s"),
-                      compile_s=result.get("compile_s"), peak_mem_mb=peak_mem_mb)
+                      compile_s=result.get("compile_s"),
+                      peak_mem_mb=result.get("peak_mem_mb") or peak_mem_mb)
 
     def run(self, scene, work):
         run, (result,) = self._worker(self.args(), [scene], work, self.env(work))

@@ -5,8 +5,9 @@
     python -m ceng2mi.bench_worker mitsuba --variant llvm_ad_rgb --spp N --out DIR SCENE.xml...
 
 Each line holds the scene, the image (a float32 HxWx3 .npy in 0..255 units, written to DIR),
-the in-process wall time of that scene, and the render's kernel and compile times (from
-``render_file``'s timings, or from Dr.Jit's kernel history). A scene that fails gives a line
+the in-process wall time of that scene, the render's kernel and compile times (from Dr.Jit's
+kernel history, or ``render_file``'s render phase on scalar_rgb) and the process's own peak
+memory so far (VmHWM, MiB). A scene that fails gives a line
 with ``error`` and the worker goes on with the next one. Nothing but those lines on stdout.
 """
 
@@ -18,6 +19,21 @@ import traceback
 from pathlib import Path
 
 import numpy as np
+
+
+def peak_memory_mib():
+    """This process's own peak resident memory (VmHWM), None without /proc. Not ru_maxrss:
+    Linux carries the high-water mark of the memory a process had before exec (its parent's,
+    for a child started by fork or vfork) into ru_maxrss, so a child of a big bench process
+    would report the parent's size."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return None
 
 
 def kernel_times():
@@ -100,7 +116,8 @@ def main(argv=None):
             line["wall_s"] = time.perf_counter() - start
             path = args.out.resolve() / f"image-{i}.npy"
             np.save(path, image)
-            line.update(image=str(path), kernel_s=kernel, compile_s=compile_)
+            line.update(image=str(path), kernel_s=kernel, compile_s=compile_,
+                        peak_mem_mb=peak_memory_mib())
         except Exception as e:  # reported per scene; the parent decides what it means
             line["error"] = f"{type(e).__name__}: {e}"
             traceback.print_exc(file=sys.stderr)
