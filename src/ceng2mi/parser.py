@@ -3,8 +3,9 @@
 The contract is the native parser's: the same files accepted, the same first error reported with
 the same ``FILE:LINE: message``. The file is read line by line, except that the bodies of
 ``#VertexList`` and ``#Mesh`` (which can hold millions of lines) are first tried in bulk with
-numpy; a body that does not pass the bulk check is re-read line by line, which finds the exact
-error, so the fast path never changes a verdict.
+numpy: the machine-written layout by ``_regular_body``, anything else by ``_bulk_body``
+(``np.loadtxt``); a body that passes neither check is re-read line by line, which finds the
+exact error, so the fast paths never change a verdict.
 """
 
 import io
@@ -107,9 +108,103 @@ class _Lines:
                 return self.pos, start
             at += 1
 
-    def skip_to(self, end):
-        self.lineno += self.data.count(b"\n", self.pos, end)
+    def skip_to(self, end, lines=None):
+        """Move to byte ``end``, ``lines`` lines further on (counted when not given)."""
+        self.lineno += self.data.count(b"\n", self.pos, end) if lines is None else lines
         self.pos = end
+
+
+# The regular layout (_regular_body): digits, '-', '.' (numbers only), single spaces, '\n'.
+_REGULAR_ALLOWED = {NUM: b"0123456789-. \n", INT: b"0123456789- \n"}
+_REGULAR_MAX_DIGITS = 15  # |mantissa| < 10**15 < 2**53: exact in a double
+_POW10 = np.array([10 ** k for k in range(_REGULAR_MAX_DIGITS + 1)], dtype=np.float64)
+# Bodies are checked and converted a piece of about this size at a time: the temporaries stay
+# small, in the CPU cache and reused, instead of several new arrays of the body's size (fresh
+# memory is dear: perf put a quarter of the 1M-triangle command's CPU time, before this, in
+# the kernel zeroing new pages).
+_REGULAR_CHUNK = 1 << 20
+
+
+def _regular_body(data, kind, count, start=0, end=None):
+    """Parse the list body ``data[start:end]`` if it has the layout programs write, else None
+    (then _bulk_body decides).
+
+    The layout: every line holds ``count`` tokens separated by single spaces and ends with
+    ``\n``, no blank lines; integers are ``[-]digits``, numbers ``[-]digits.digits`` (one dot,
+    1 to 15 digits in all, either side may be empty). That is checked with numpy array
+    operations, and the values are read with ``np.fromstring`` as integers; a number is its
+    digits without the dot, N, divided by 10**(digits after the dot). |N| < 2**53 and 10**k
+    (k <= 15) are exact doubles and IEEE division rounds correctly, so N / 10**k is the double
+    nearest to the decimal, bit for bit what strtod and the native parser's from_chars give.
+
+    Faster than np.loadtxt (the 1M-face mesh here: 0.10 s against 0.15 s for its faces, 0.09 s
+    against 0.11 s for its 500k vertices) and, piece by piece, without big temporaries. Float
+    np.fromstring is no faster than np.loadtxt.
+    """
+    end = len(data) if end is None else end
+    if end <= start or data[end - 1] != 10:  # (10: '\n')
+        return None
+    rows = data.count(b"\n", start, end)  # one row a line, if the layout holds
+    out = np.empty((rows, count), dtype=np.float64 if kind == NUM else np.int64)
+    row = 0
+    while start < end:
+        cut = data.rfind(b"\n", start, min(start + _REGULAR_CHUNK, end)) + 1
+        if cut <= start:  # a line longer than a chunk
+            cut = data.find(b"\n", start, end) + 1
+        values = _regular_chunk(data[start:cut], kind, count)
+        if values is None:
+            return None
+        out[row:row + len(values)] = values
+        row += len(values)
+        start = cut
+    return out
+
+
+def _regular_chunk(body, kind, count):
+    """_regular_body for whole lines (``body`` ends with '\n'): (rows, count) or None."""
+    if body.translate(None, _REGULAR_ALLOWED[kind]):
+        return None
+    a = np.frombuffer(body, dtype=np.uint8)
+    seps = np.flatnonzero(a <= 32)  # every ' ' and '\n' (no other byte is below '-')
+    n = len(seps)
+    if n % count or a[seps].tobytes() != (b" " * (count - 1) + b"\n") * (n // count):
+        return None  # not count tokens a line, or a line end other than '\n'
+    # Token lengths; 0 (two separators in a row, a blank line, a leading space) is not allowed.
+    lengths = np.empty(n, dtype=np.int64)
+    lengths[0] = seps[0]
+    np.subtract(seps[1:], seps[:-1], out=lengths[1:])
+    lengths[1:] -= 1
+    negative = None
+    if b"-" in body:
+        negative = a[seps - lengths] == 45  # the first byte of each token
+        # A '-' elsewhere than at the start of a token (or a lone '-') is not this layout.
+        if np.count_nonzero(a == 45) != np.count_nonzero(negative):
+            return None
+        lengths -= negative  # now the digits (and the dot)
+    if kind == NUM:
+        dots = np.flatnonzero(a == 46)
+        # Exactly one dot per token: the i-th dot lies between separators i-1 and i.
+        if len(dots) != n or not ((dots < seps).all() and (dots[1:] > seps[:-1]).all()):
+            return None
+        lengths -= 1  # now the digits
+        body = body.translate(None, b".")
+    if lengths.min() < 1 or lengths.max() > _REGULAR_MAX_DIGITS:
+        return None
+    try:
+        values = np.fromstring(body, dtype=np.int64, sep=" ")
+    except ValueError:
+        return None
+    if len(values) != n:
+        return None
+    if kind == INT:
+        if values.min() < INT32[0] or values.max() > INT32[1]:
+            return None
+        return values.reshape(-1, count)
+    numbers = np.abs(values, out=values).astype(np.float64)
+    numbers /= _POW10[seps - dots - 1]
+    if negative is not None:
+        np.negative(numbers, out=numbers, where=negative)  # (keeps the sign of "-0.0")
+    return numbers.reshape(-1, count)
 
 
 def _bulk_body(body, kind, count):
@@ -233,7 +328,19 @@ class _Parser:
         name, kind, count = LIST_BODY[tag]
         start, end = self.lines.body_extent()
         first_line = self.lines.lineno + 1
-        values = _bulk_body(self.lines.data[start:end], kind, count)
+        data = self.lines.data
+        # The regular layout has no blank lines, but blank lines before the next tag are
+        # common: they are cut off first (``cut``: the end of the last non-blank line).
+        cut = end
+        while cut > start and data[cut - 1] in b" \t\r\n":
+            cut -= 1
+        newline = data.find(b"\n", cut, end)
+        cut = newline + 1 if newline >= 0 else end
+        values = _regular_body(data, kind, count, start, cut)
+        if values is not None:  # one line per row: no need to count the lines
+            self.lines.skip_to(end, lines=len(values) + data.count(b"\n", cut, end))
+            return values, None, first_line
+        values = _bulk_body(data[start:end], kind, count)
         if values is not None:
             self.lines.skip_to(end)
             return values, None, first_line

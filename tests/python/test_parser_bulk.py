@@ -83,15 +83,15 @@ def test_valid_big_body_fast_equals_slow(newline):
     text = big_scene(newline=newline)
     text = text.replace("\n1 ", "\n\t+1 ", 5).replace(newline + newline, newline + "  \t" + newline)
     fast = parse_text(text)
-    # The same file with the bulk path switched off: every body read line by line.
+    # The same file with the bulk paths switched off: every body read line by line.
     import ceng2mi.parser as parser
 
-    saved = parser._bulk_body
-    parser._bulk_body = lambda body, kind, count: None
+    saved = parser._bulk_body, parser._regular_body
+    parser._bulk_body = parser._regular_body = lambda *args: None
     try:
         slow = parse_text(text)
     finally:
-        parser._bulk_body = saved
+        parser._bulk_body, parser._regular_body = saved
     assert fast.vertices.shape == (N, 3)
     assert np.array_equal(fast.vertices, slow.vertices)
     assert np.array_equal(fast.meshes[0].faces, slow.meshes[0].faces)
