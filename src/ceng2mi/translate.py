@@ -55,16 +55,25 @@ def integrator_dict(scene, reflection_miss="background", shift=(0.0, 0.0, 0.0)):
                                             for l in scene.lights])}
 
 
-def faces_by_material(scene):
-    """{material id: (F, 3) int64 array of 0-based vertex indices}, triangles then mesh faces
-    in file order, materials in order of first use."""
+def faces_by_material(scene, dtype=np.int64):
+    """{material id: (F, 3) array of 0-based vertex indices}, triangles then mesh faces in
+    file order, materials in order of first use. ``dtype=np.uint32`` gives them as the
+    mi.Mesh stores them (the parser has checked every index against the vertex count)."""
     groups = {}
     for t in scene.triangles:
         groups.setdefault(t.material, []).append(np.asarray([t.vertices], dtype=np.int64))
     for m in scene.meshes:
         if len(m.faces):
             groups.setdefault(m.material, []).append(np.asarray(m.faces, dtype=np.int64))
-    return {mid: np.concatenate(parts) - 1 for mid, parts in groups.items()}
+    result = {}
+    for mid, parts in groups.items():
+        # One new array per material, in its final type (a 1M-face mesh's faces are 24 MB as
+        # int64: no concatenated copy of a single part, no int64 temporary for uint32).
+        faces = np.concatenate(parts, dtype=dtype, casting="unsafe") if len(parts) > 1 \
+            else parts[0].astype(dtype, casting="unsafe")
+        faces -= 1
+        result[mid] = faces
+    return result
 
 
 def compact(vertices, faces):
@@ -84,8 +93,9 @@ def used_material_ids(scene, groups=None):
     return [mid for mid in scene.materials if mid in ids]
 
 
-def build_mesh(name, vertices, faces, bsdf):
-    """An in-memory mi.Mesh from numpy arrays (float64 vertices are rounded to float32)."""
+def build_mesh(name, vertices, faces, bsdf, shift=None):
+    """An in-memory mi.Mesh from numpy arrays: ``vertices - shift`` in double precision,
+    rounded once to float32."""
     import mitsuba as mi
 
     props = mi.Properties()
@@ -96,7 +106,11 @@ def build_mesh(name, vertices, faces, bsdf):
     # arrays on scalar), vertex-major: x0 y0 z0 x1 ...
     positions = type(params["vertex_positions"])
     indices = type(params["faces"])
-    params["vertex_positions"] = positions(np.ascontiguousarray(vertices, dtype=np.float32).ravel())
+    vertices32 = np.empty(np.shape(vertices), dtype=np.float32)
+    # The subtraction runs in double (the inputs' type) and only its result is rounded to
+    # float32: the same numbers as float32(vertices - shift), without a float64 temporary.
+    np.subtract(vertices, 0.0 if shift is None else shift, out=vertices32, casting="same_kind")
+    params["vertex_positions"] = positions(vertices32.ravel())
     params["faces"] = indices(np.ascontiguousarray(faces, dtype=np.uint32).ravel())
     params.update()
     return mesh
@@ -113,25 +127,29 @@ def scene_dict(scene, reflection_miss="background", recenter=True, geometry64=No
 
     ceng2mi_plugins.register()
     shift = _floats(scene.camera.position) if recenter else [0.0, 0.0, 0.0]
-    vertices = np.asarray(scene.vertices, dtype=np.float64) - np.asarray(shift)
+    # The file's vertices: each mesh shifts its own (no moved copy of all of them).
+    vertices = np.asarray(scene.vertices, dtype=np.float64)
+    shift64 = np.asarray(shift, dtype=np.float64)
     result = {"type": "scene", "camera": camera_dict(scene.camera, shift),
               "integrator": integrator_dict(scene, reflection_miss, shift)}
-    groups = faces_by_material(scene)
+    groups = faces_by_material(scene, dtype=np.uint32)
     bsdfs = {}
     for mid in used_material_ids(scene, groups):
         bsdfs[mid] = mi.load_dict(material_dict(scene.materials[mid]))
         result[f"material_{mid}"] = bsdfs[mid]
     for s in scene.spheres:
-        result[f"sphere_{s.id}"] = {"type": "sphere",
-                                    "center": _floats(vertices[s.center - 1]),
+        center = vertices[s.center - 1] - shift64
+        result[f"sphere_{s.id}"] = {"type": "sphere", "center": _floats(center),
                                     "radius": float(s.radius), "bsdf": bsdfs[s.material]}
         if geometry64 is not None:
-            geometry64[f"sphere_{s.id}"] = ("sphere", vertices[s.center - 1], float(s.radius))
+            geometry64[f"sphere_{s.id}"] = ("sphere", center, float(s.radius))
     for mid, faces in groups.items():
         used, local_faces = compact(vertices, faces)
         name = f"mesh_material_{mid}"
-        result[name] = build_mesh(name, used, local_faces, bsdfs[mid])
+        result[name] = build_mesh(name, used, local_faces, bsdfs[mid], shift64)
         if geometry64 is not None:
-            a = used[local_faces[:, 0]]
-            geometry64[name] = ("mesh", a, used[local_faces[:, 1]] - a, used[local_faces[:, 2]] - a)
+            moved = used - shift64
+            a = moved[local_faces[:, 0]]
+            geometry64[name] = ("mesh", a, moved[local_faces[:, 1]] - a,
+                                moved[local_faces[:, 2]] - a)
     return result
