@@ -6,6 +6,7 @@ errors the user can fix (``UserError``) become one line on stderr and exit statu
 
 import argparse
 import importlib
+import os
 import sys
 
 from . import __version__
@@ -41,16 +42,39 @@ def build_parser():
 
 
 def main(argv=None):
+    # Before numpy is first imported (build_parser imports the subcommands): numpy's OpenBLAS
+    # starts a thread per core that spins for a while, 50-60 ms of CPU for nothing, as
+    # ceng2mi does no linear algebra worth threads. A value the user set wins.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     args = build_parser().parse_args(argv)
     try:
-        return args.run(args) or 0
+        status = args.run(args) or 0
     except UserError as e:
         # A scene error is the exact line the native tracer prints; others get our prefix.
         print(str(e) if isinstance(e, SceneError) else f"ceng2mi: {e}", file=sys.stderr)
-        return 2
+        status = 2
     except KeyboardInterrupt:
         print("ceng2mi: interrupted", file=sys.stderr)
-        return 130
+        status = 130
+    if argv is None and getattr(args, "exit_without_teardown", False):
+        _exit_without_teardown(status)
+    return status
+
+
+def _exit_without_teardown(status):
+    """End the process now, skipping Python's and Mitsuba's teardown.
+
+    For subcommands that ask for it (``ceng2mi render``), and only when ``main()`` parses the
+    process's own command line (the console script, ``python -m ceng2mi``); ``main([...])``
+    from Python returns as before. By then every output
+    is complete: written to a temporary file, closed and renamed into place (imageio), and
+    Dr.Jit writes a kernel to its cache when it compiles it. What is left is freeing memory the
+    OS frees anyway: Mitsuba's scene, Embree's BVH, Dr.Jit and LLVM shutting down, Python's
+    modules; about 60 ms for a 1M-triangle scene, 5 % of that command.
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
 
 
 if __name__ == "__main__":

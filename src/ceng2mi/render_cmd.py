@@ -27,6 +27,8 @@ def add_arguments(p):
     p.add_argument("--cache-dir", metavar="DIR",
                    help="Dr.Jit kernel cache folder (default: $DRJIT_CACHE_DIR or ~/.drjit)")
     p.add_argument("-q", "--quiet", action="store_true", help="no summary line")
+    # The command ends with os._exit once its images are written (cli._exit_without_teardown).
+    p.set_defaults(exit_without_teardown=True)
 
 
 def run(args):
