@@ -104,8 +104,12 @@ def _module_missing(name):
     return None if importlib.util.find_spec(name) else f"{name} not built yet"
 
 
-def python_env(cache_dir=None, threads=None):
+def python_env(cache_dir=None, like_cli=False):
+    """The child's environment. ``like_cli``: what ``ceng2mi``'s own entry point sets up before
+    it imports numpy (OpenBLAS on one thread, cli.main), so the worker starts like the command."""
     env = dict(os.environ)
+    if like_cli:
+        env.setdefault("OPENBLAS_NUM_THREADS", "1")
     # The repo's sources first, so a checkout that is not installed still works.
     env["PYTHONPATH"] = os.pathsep.join(
         p for p in (str(REPO / "src"), env.get("PYTHONPATH", "")) if p)
@@ -265,9 +269,9 @@ class Ceng2mi(_Worker):
 
     def env(self, work):
         if self.cache == "warm":
-            return python_env(self._warm_dir)
+            return python_env(self._warm_dir, like_cli=True)
         cold = Path(tempfile.mkdtemp(prefix="cold-cache-", dir=work))
-        return python_env(cold)
+        return python_env(cold, like_cli=True)
 
     def prepare(self, scene, work):
         if self.cache == "warm" and self._warm_dir is None:

@@ -13,6 +13,7 @@ with ``error`` and the worker goes on with the next one. Nothing but those lines
 
 import argparse
 import json
+import os
 import sys
 import time
 import traceback
@@ -122,6 +123,13 @@ def main(argv=None):
             line["error"] = f"{type(e).__name__}: {e}"
             traceback.print_exc(file=sys.stderr)
         print(json.dumps(line), flush=True)
+    if args.engine == "ceng2mi":
+        # As `ceng2mi render` ends (cli._exit_without_teardown): every result is out, the
+        # teardown of Mitsuba and Python would only free memory. Stock Mitsuba runs as a plain
+        # user script would, teardown included.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
     return 0
 
 
