@@ -77,12 +77,21 @@ def faces_by_material(scene, dtype=np.int64):
 
 
 def compact(vertices, faces):
-    """(used vertices in index order, faces re-indexed into them)."""
+    """(used vertices in index order, faces re-indexed into them), faces in their own type."""
     used = np.zeros(len(vertices), dtype=bool)
     used[faces.ravel()] = True
-    if used.all():  # the common big-mesh case: nothing to drop, no re-indexing
+    if used.all():  # one mesh using the whole list: nothing to drop, no re-indexing
         return vertices, faces
-    new_index = np.cumsum(used, dtype=np.int64) - 1
+    # The usual layout of several meshes: each uses one block of the vertex list. Then the
+    # block is a view and the faces only move down (a 1M-face mesh: no 12 MB vertex copy and
+    # no 3M-index gather).
+    first = int(np.argmax(used))
+    count = int(np.count_nonzero(used))
+    if used[first:first + count].all():
+        return vertices[first:first + count], faces - faces.dtype.type(first)
+    # (Only the entries of used vertices are read, so the wrapped -1 of unsigned types before
+    # the first used vertex does not matter.)
+    new_index = np.cumsum(used, dtype=faces.dtype) - faces.dtype.type(1)
     return vertices[used], new_index[faces]
 
 
