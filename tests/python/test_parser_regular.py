@@ -172,3 +172,24 @@ def test_broken_regular_body_matches_native(case, raytracer, tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.strip() == str(err.value)
     assert err.value.line is not None and err.value.line > 2000  # deep in the body
+
+
+@pytest.mark.parametrize("variant", ["regular", "crlf", "broken-deep", "reference-error"])
+def test_mapped_file_parses_as_read(variant, tmp_path, monkeypatch):
+    # Big files are mmapped (parser.MAP_FROM_BYTES); every path must read them as it reads
+    # bytes: the regular one, np.loadtxt (CRLF), line by line (an error deep in a body).
+    text = {"regular": regular_scene(), "crlf": regular_scene().replace("\n", "\r\n"),
+            "broken-deep": regular_scene(face_line="1 2.5 3"),
+            "reference-error": regular_scene() + "#Triangle\n1\n9\n1 2 3\n"}[variant]
+    path = tmp_path / "scene.txt"
+    path.write_bytes(text.encode())
+    results = []
+    for map_from in (0, 1 << 62):  # mapped, then read
+        monkeypatch.setattr(parser, "MAP_FROM_BYTES", map_from)
+        try:
+            scene = parse_file(str(path))
+            results.append((scene.vertices.tobytes(), scene.meshes[0].faces.tobytes()))
+        except SceneError as e:
+            results.append(str(e))
+    assert results[0] == results[1]
+    assert isinstance(results[0], str) == (variant in ("broken-deep", "reference-error"))
