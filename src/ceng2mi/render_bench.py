@@ -6,7 +6,8 @@
 2. command: ``ceng2mi render`` on an 800x800 course-sized scene with a cold kernel cache (an
    empty DRJIT_CACHE_DIR) and a warm one, wall time of the whole process, median of N;
 3. mesh: an 800x800 render of the 1M-triangle scene, ``ceng2mi render`` and ``./Raytracer``
-   side by side (whole commands, median of N).
+   side by side (whole commands, interleaved in pairs, medians of at least 5: wall and CPU
+   seconds, and the median of the per-pair wall ratio).
 
 Figures go to stdout and to ``out/render_bench/render_bench.json``. Wall times on a shared
 machine are noisy: the medians and the ratios measured side by side are what to read.
@@ -85,9 +86,9 @@ def bench_kernel(scene_path, repeats=7, threads=None):
 CPU_TIMES = []  # (wall, user + sys) of every command run, for the JSON
 
 
-def _run_command(cmd, env=None):
-    """Wall seconds of a whole command (its CPU seconds go to CPU_TIMES: less sensitive to
-    other work on the machine than the wall time)."""
+def _run_command(cmd, env=None, cpu=False):
+    """Wall seconds of a whole command, or (wall, CPU) seconds with ``cpu`` (CPU seconds also
+    go to CPU_TIMES: less sensitive to other work on the machine than the wall time)."""
     import resource
 
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -97,9 +98,9 @@ def _run_command(cmd, env=None):
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(map(str, cmd))} failed: {proc.stderr.strip()}")
-    CPU_TIMES.append((Path(str(cmd[0])).name, elapsed,
-                      r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime))
-    return elapsed
+    cpu_s = r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime
+    CPU_TIMES.append((Path(str(cmd[0])).name, elapsed, cpu_s))
+    return (elapsed, cpu_s) if cpu else elapsed
 
 
 def bench_command(scene_path, repeats=5):
@@ -119,20 +120,33 @@ def bench_command(scene_path, repeats=5):
             "warm_s": statistics.median(warm), "cold_all_s": cold, "warm_all_s": warm}
 
 
-def bench_vs_native(scene_path, repeats=3):
+def bench_vs_native(scene_path, repeats=5):
+    """Both whole commands, side by side: interleaved in pairs (which goes first alternates),
+    so that a change in the machine's load hits both alike; medians of wall and CPU seconds
+    and of the per-pair wall ratio."""
     raytracer = REPO / "Raytracer"
-    ours, native = [], []
+    ours, native, ratios = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "o.ppm")
         cmd_ours = [sys.executable, "-m", "ceng2mi", "render", str(scene_path), "-q", "-o", out]
         cmd_native = [str(raytracer), "-q", "-o", out, str(scene_path)]
         _run_command(cmd_ours)  # warm kernel cache and page cache for both
-        for _ in range(repeats):
-            ours.append(_run_command(cmd_ours))
-            native.append(_run_command(cmd_native))
-    o, n = statistics.median(ours), statistics.median(native)
-    return {"scene": str(scene_path), "ceng2mi_s": o, "native_s": n, "ratio": o / n,
-            "ceng2mi_all_s": ours, "native_all_s": native}
+        _run_command(cmd_native)
+        for k in range(repeats):
+            if k % 2:
+                n = _run_command(cmd_native, cpu=True)
+                o = _run_command(cmd_ours, cpu=True)
+            else:
+                o = _run_command(cmd_ours, cpu=True)
+                n = _run_command(cmd_native, cpu=True)
+            ours.append(o)
+            native.append(n)
+            ratios.append(o[0] / n[0])
+    med = statistics.median
+    o, n = med(w for w, _ in ours), med(w for w, _ in native)
+    return {"scene": str(scene_path), "ceng2mi_s": o, "native_s": n, "ratio": med(ratios),
+            "ceng2mi_cpu_s": med(c for _, c in ours), "native_cpu_s": med(c for _, c in native),
+            "ceng2mi_all_s": [w for w, _ in ours], "native_all_s": [w for w, _ in native]}
 
 
 def main(argv=None):
@@ -168,9 +182,10 @@ def main(argv=None):
     if not args.skip_mesh:
         print("1M-triangle mesh vs native...", file=sys.stderr)
         mesh800 = _with_resolution(args.mesh, out / "mesh-1m-800.txt", 800, 800)
-        m = results["mesh"] = bench_vs_native(mesh800, repeats=max(1, args.repeats // 2))
-        print(f"  1M triangles 800x800: ceng2mi {m['ceng2mi_s']:.2f} s, native "
-              f"{m['native_s']:.2f} s: ratio {m['ratio']:.2f} (target <= 1)")
+        m = results["mesh"] = bench_vs_native(mesh800, repeats=max(5, args.repeats))
+        print(f"  1M triangles 800x800: ceng2mi {m['ceng2mi_s']:.2f} s (CPU "
+              f"{m['ceng2mi_cpu_s']:.2f} s), native {m['native_s']:.2f} s (CPU "
+              f"{m['native_cpu_s']:.2f} s): ratio {m['ratio']:.2f} (target <= 1)")
     results["commands_wall_cpu_s"] = CPU_TIMES
     results["machine"]["load_average_after"] = os.getloadavg()
     (out / "render_bench.json").write_text(json.dumps(results, indent=2))
