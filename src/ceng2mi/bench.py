@@ -179,7 +179,7 @@ def _fmt(value):
 
 
 def write_csv(path, rows, fields):
-    from .imageio import _atomic_write
+    from .imageio import atomic_write
 
     def write(tmp):
         with open(tmp, "w", newline="") as f:
@@ -188,7 +188,7 @@ def write_csv(path, rows, fields):
             for r in rows:
                 w.writerow({k: _fmt(r.get(k)) for k in fields})
 
-    _atomic_write(path, write)
+    atomic_write(path, write)
 
 
 def read_csv(path):

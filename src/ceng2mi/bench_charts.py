@@ -5,7 +5,7 @@ Kept small (about 800x500 pixels, few colours) so that they can be committed und
 
 import math
 
-from .imageio import _atomic_write
+from .imageio import atomic_write
 
 ONE_LEVEL = 1  # "1 level of 8 bits": a pixel off by more than this is wrong
 
@@ -22,7 +22,7 @@ def _figure(width=8.0, height=5.0):
 
 def _save(fig, path):
     fig.tight_layout()
-    _atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
 
 
 def pareto_front(points):
@@ -75,7 +75,7 @@ def time_vs_error(path, rows, title):
     fig.legend(loc="center right", fontsize=7, frameon=False)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0, 0, 0.80, 1))
-    _atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
 
 
 def stability(path, sweep, rows, xlabel, log_x=True, pass_pct=0.01, breaks="high", vline=None):
@@ -136,7 +136,7 @@ def stability(path, sweep, rows, xlabel, log_x=True, pass_pct=0.01, breaks="high
     fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=6.5, frameon=False)
     fig.suptitle(f"stability: {sweep} (circles: the first value that fails)", fontsize=10)
     fig.tight_layout(rect=(0, (0.13 * legend_rows + 0.1) / (3.9 + 0.17 * legend_rows), 1, 1))
-    _atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
 
 
 def scaling(path, rows, x_key, xlabel, fits=None, title=""):

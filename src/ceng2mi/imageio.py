@@ -126,5 +126,3 @@ def write_png(path, rgb8):
     rgb8 = np.ascontiguousarray(rgb8, dtype=np.uint8)
     atomic_write(path, lambda tmp: matplotlib.image.imsave(tmp, rgb8, format="png"))
 
-
-_atomic_write = atomic_write  # old name, still used by the bench modules
