@@ -94,13 +94,41 @@ def check_float32_range(scene, precise=False):
     return warnings + _epsilon_warnings(scene, precise)
 
 
+def radius_bound(scene, triangles_only=False):
+    """An upper bound of ``scene_radius``: the farthest corner of the cube [lo, hi]^3, lo and hi
+    the smallest and largest coordinate of any vertex (used or not), instead of the farthest
+    used vertex. A min/max over the flat vertex list is ~1 ms on a 1M-triangle mesh (per axis:
+    10 ms, strided); the exact radius (a mask of the used vertices and the distance of each)
+    took 25-65 ms there, most of it in fresh memory. Non-finite vertices give inf/NaN, which no
+    epsilon passes (the exact radius decides)."""
+    eye = np.asarray(scene.camera.position, dtype=np.float64)
+    verts = np.asarray(scene.vertices, dtype=np.float64).reshape(-1, 3)
+    radius = 0.0
+    if (scene.triangles or scene.meshes) and len(verts):
+        flat = verts.reshape(-1)
+        far = np.maximum(np.abs(flat.min() - eye), np.abs(flat.max() - eye))
+        radius = float(np.linalg.norm(far))
+    if triangles_only:
+        return radius
+    for s in scene.spheres:
+        centre = verts[s.center - 1]
+        radius = max(radius, float(np.linalg.norm(centre - eye)) + float(s.radius))
+    for light in scene.lights:
+        radius = max(radius, float(np.linalg.norm(np.asarray(light.position) - eye)))
+    return radius
+
+
 def _epsilon_warnings(scene, precise):
     if not _uses_epsilon(scene):
         return []
-    radius = scene_radius(scene, triangles_only=precise)
     per_distance = PRECISE_EPSILON_PER_DISTANCE if precise else EPSILON_PER_DISTANCE
-    need = per_distance * radius
     eps = float(scene.shadow_epsilon)
+    # The bound is >= the radius: passing it passes the exact check, so only a scene near or
+    # below the threshold pays for the exact radius (the same warnings either way).
+    if eps >= per_distance * radius_bound(scene, triangles_only=precise):
+        return []
+    radius = scene_radius(scene, triangles_only=precise)
+    need = per_distance * radius
     if eps >= need:
         return []
     if precise:
