@@ -13,8 +13,15 @@ import numpy as np
 
 def to_8bit(rgb):
     """RULES.md's output rule: floor(min(max(c, 0), 255)) per channel, as uint8."""
-    rgb = np.asarray(rgb, dtype=np.float64)
-    return np.floor(np.clip(np.nan_to_num(rgb, nan=0.0), 0.0, 255.0)).astype(np.uint8)
+    # In the image's own float dtype (float32 from the renderer), one temporary: clamping only
+    # selects values and the cast to uint8 truncates, which is floor for values >= 0, so no
+    # float64 copy is needed. fmax returns 0 for NaN (the rule's NaN -> 0); -inf/inf clamp.
+    rgb = np.asarray(rgb)
+    if rgb.dtype not in (np.float32, np.float64):
+        rgb = rgb.astype(np.float64)
+    clamped = np.fmax(rgb, 0)
+    np.minimum(clamped, 255, out=clamped)
+    return clamped.astype(np.uint8)
 
 
 def atomic_write(path, write_to):
