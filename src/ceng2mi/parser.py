@@ -157,19 +157,24 @@ def _regular_body(data, kind, count, start=0, end=None):
     end = len(data) if end is None else end
     if end <= start or data[end - 1] != 10:  # (10: '\n')
         return None
-    rows = _count_newlines(data, start, end)  # one row a line, if the layout holds
-    out = np.empty((rows, count), dtype=np.float64 if kind == NUM else np.int64)
+    # At most this many rows: a line of the layout has count tokens of >= 1 byte, each followed
+    # by one separator. Sized by that bound instead of counting the lines first (a pass over
+    # the whole body, 10-15 ms for the 1M-triangle scene): the pages past the rows written are
+    # never touched, so never backed by memory, and the shrinking resize gives them back.
+    bound = (end - start) // (2 * count)
+    out = np.empty((bound, count), dtype=np.float64 if kind == NUM else np.int64)
     row = 0
     while start < end:
         cut = data.rfind(b"\n", start, min(start + _REGULAR_CHUNK, end)) + 1
         if cut <= start:  # a line longer than a chunk
             cut = data.find(b"\n", start, end) + 1
         values = _regular_chunk(data[start:cut], kind, count)
-        if values is None:
+        if values is None or row + len(values) > bound:
             return None
         out[row:row + len(values)] = values
         row += len(values)
         start = cut
+    out.resize((row, count), refcheck=False)  # (realloc: shrinks in place, no copy)
     return out
 
 
