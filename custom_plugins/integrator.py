@@ -29,10 +29,17 @@ import mitsuba as mi
 
 VARIANT = mi.variant()
 MATERIAL_FIELDS = ("ambient", "diffuse", "specular", "mirror")
-# Precise mode: how far (in float32 roundings of the hit point's size) a ray origin must be
-# off the surface for float32 to see it on the right side; grazing directions count as this
-# cosine at least (so the offset stays bounded).
+# Precise mode (see _offset): how far a ray origin must be off the surface for float32 to see
+# it on the right side, in float32 roundings (2^-24) of the hit point's size (the origin's own
+# rounding and Embree's arithmetic around it) and of the hit primitive's largest coordinate
+# (the float32 copy of the primitive: each rounded vertex coordinate moves by at most 2^-24 of
+# it, the rounded plane along its normal by at most sqrt(3) of that, hence 2). Measured on the
+# huge-triangles sweep (128x128, epsilon 1e-3): 0 primitive roundings (|p| alone) broke at
+# H = 1.8e4; 0.5, 1 and 2 were all exact up to H = 5.6e4; 4 and 16 broke from 1.8e4 and 3.2e3
+# (an offset that large skips occluders the double-precision tracer sees). Grazing directions
+# count as MIN_OFFSET_COSINE at least (so the offset stays bounded).
 OFFSET_ULPS = 16.0
+PRIMITIVE_ULPS = 2.0
 MIN_OFFSET_COSINE = 0.02
 
 
@@ -60,6 +67,11 @@ def format_light_table(lights):
     """The inverse of parse_light_table; repr() keeps every double exactly."""
     return "; ".join(" ".join(repr(float(c)) for c in (*pos, *intensity))
                      for pos, intensity in lights)
+
+
+def _largest(v):
+    """max(|v.x|, |v.y|, |v.z|): the size float32 rounds a point at."""
+    return dr.maximum(dr.maximum(dr.abs(v.x), dr.abs(v.y)), dr.abs(v.z))
 
 
 class _Tables:
@@ -201,13 +213,14 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 dr.gather(t.Color, t.mirror, row, active))
 
     def _surface(self, o, d, si, hit):
-        """(p, n) at a hit. float32: p = o + t*d as the native tracer, Mitsuba's normal. Precise:
-        t recomputed in double on the hit primitive with the native tracer's formulas, so p
-        carries double precision into the shadow and mirror rays (float32 only decides which
-        primitive is hit and whether a shadow ray is blocked)."""
+        """(p, n, scale) at a hit. float32: p = o + t*d as the native tracer, Mitsuba's normal.
+        Precise: t recomputed in double on the hit primitive with the native tracer's formulas,
+        so p carries double precision into the shadow and mirror rays (float32 only decides
+        which primitive is hit and whether a shadow ray is blocked). ``scale``: the size float32
+        rounds the hit primitive at (its largest coordinate; see _offset), None in float32."""
         t = self.t
         if not t.precise:
-            return o + si.t * d, si.n
+            return o + si.t * d, si.n, None
         reg = dr.reinterpret_array(mi.UInt32, si.shape)
         kind = dr.gather(mi.UInt32, t.shape_kind, reg, hit)
         idx = dr.gather(mi.UInt32, t.shape_base, reg, hit) + si.prim_index
@@ -233,9 +246,15 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         p = o + d * t64
         n = dr.select(tri, dr.normalize(dr.cross(b, c)),
                       dr.select(sph, (p - centre) / radius, mi.Vector3d(si.n)))
-        return p, n
+        # The float32 copy Embree tests a ray against: the triangle's vertices, each rounded by
+        # up to 2^-24 of its largest coordinate (the rounded plane moves by as much, anywhere
+        # on the triangle, however near p is to the camera); the sphere's centre and radius.
+        scale_tri = dr.maximum(_largest(a), dr.maximum(_largest(a + b), _largest(a + c)))
+        scale_sph = _largest(centre) + radius
+        scale = dr.select(tri, scale_tri, dr.select(sph, scale_sph, 0.0))
+        return p, n, scale
 
-    def _shade(self, scene, d, p, n, mat, active):
+    def _shade(self, scene, d, p, n, scale, mat, active):
         """RULES.md's colour at a hit, without the mirror term."""
         t = self.t
         ka, kd, ks, phong, _ = mat
@@ -246,7 +265,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             dist2 = dr.squared_norm(to_light)
             dist = dr.sqrt(dist2)
             l = to_light / dist
-            eps = self._offset(p, n, l)
+            eps = self._offset(p, n, scale, l)
             shadow = self._ray(p + l * eps, l, mi.Float(dist - (eps - t.epsilon)))
             lit = active & ~scene.ray_test(shadow, active)
             if self.cast_only:
@@ -262,26 +281,34 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             colour = dr.select(lit, colour + term, colour)
         return colour
 
-    def _offset(self, p, n, direction):
+    def _offset(self, p, n, scale, direction):
         """The epsilon a ray leaving the surface at p along ``direction`` starts at.
 
         RULES.md: the shadow epsilon. In precise mode p is exact, but the ray Mitsuba casts
-        starts at p + eps*direction rounded to float32, and where eps*|n.direction| is within
-        a few float32 roundings of |p| the rounded origin can land on the wrong side of the
-        surface (acne the double-precision tracer never has). There the origin moves out to
-        OFFSET_ULPS roundings off the surface (the shadow ray shortened to keep its far end):
-        what double precision gives for any epsilon the scene format can mean."""
+        starts at p + eps*direction rounded to float32 and is tested against the float32 copy
+        of the surface, so where eps*|n.direction| is within a few float32 roundings the
+        origin can land on the wrong side of that copy (acne the double-precision tracer never
+        has). Those roundings are of the larger of |p| (the origin) and ``scale`` (the hit
+        primitive's own largest coordinate, from _surface): a huge triangle's float32 plane is
+        off by its far vertices' rounding even at a p near the camera, where |p| alone would
+        size the offset thousands of times too small (the huge-triangles sweep,
+        docs/bench.md). There the origin moves out to that many roundings off the surface
+        (the shadow ray shortened to keep its far end): what double precision gives for any
+        epsilon the scene format can mean. Bounded: at most 1 / MIN_OFFSET_COSINE times
+        OFFSET_ULPS float32 steps of |p| or PRIMITIVE_ULPS steps of the primitive's size, and
+        exactly the epsilon wherever the epsilon is above that (a compact scene's primitives are
+        no larger than its hit points, so there only the |p| term counts, as before)."""
         t = self.t
         if not t.precise:
             return t.epsilon
-        size = dr.maximum(dr.maximum(dr.abs(p.x), dr.abs(p.y)), dr.abs(p.z))
+        size = dr.maximum(OFFSET_ULPS * _largest(p), PRIMITIVE_ULPS * scale)
         cosine = dr.maximum(dr.abs(dr.dot(n, direction)), MIN_OFFSET_COSINE)
-        return dr.maximum(t.epsilon, OFFSET_ULPS * 2.0 ** -24 * size / cosine)
+        return dr.maximum(t.epsilon, 2.0 ** -24 * size / cosine)
 
-    def _reflect(self, d, p, n):
+    def _reflect(self, d, p, n, scale):
         """The mirror ray: origin p + r*eps, direction r = d - 2 (d.n) n."""
         r = d - 2.0 * dr.dot(d, n) * n
-        return p + r * self._offset(p, n, r), r
+        return p + r * self._offset(p, n, scale, r), r
 
     def _bounce(self, scene, o, d, active):
         """One reflected ray: (contribution, km, next origin, next direction, hit)."""
@@ -289,11 +316,11 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                                  coherent=False, active=active)
         hit = active & si.is_valid()
         mat = self._material(si, hit)
-        p, n = self._surface(o, d, si, hit)
-        local = self._shade(scene, d, p, n, mat, hit)
+        p, n, scale = self._surface(o, d, si, hit)
+        local = self._shade(scene, d, p, n, scale, mat, hit)
         miss = self.t.background if self.reflection_miss == "background" else self.t.Color(0.0)
         contribution = dr.select(hit, local, dr.select(active, miss, 0.0))
-        o, d = self._reflect(d, p, n)
+        o, d = self._reflect(d, p, n, scale)
         return contribution, mat[4], o, d, hit
 
     @dr.syntax
@@ -313,12 +340,12 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         si = scene.ray_intersect(self._ray(o, d), ray_flags=mi.RayFlags.Minimal, coherent=True)
         hit = si.is_valid()
         mat = self._material(si, hit)
-        p, n = self._surface(o, d, si, hit)
-        colour = dr.select(hit, self._shade(scene, d, p, n, mat, hit), t.background)
+        p, n, scale = self._surface(o, d, si, hit)
+        colour = dr.select(hit, self._shade(scene, d, p, n, scale, mat, hit), t.background)
         if t.mirrors and self.max_depth > 0:
             km = mat[4]
             active = hit & dr.any(km != 0)
-            o2, d2 = self._reflect(d, p, n)
+            o2, d2 = self._reflect(d, p, n, scale)
             colour = self._mirror_loop(scene, o2, d2, colour, t.Color(km), active)
         return colour
 
