@@ -475,7 +475,9 @@ class _Parser:
                 errors.append(e)
         for m in self.meshes:
             e = material_error("#Mesh", m)
-            if e is None and len(m.faces):
+            # min/max first: two passes over the faces and no temporaries; the masks only on
+            # the error path (a 1M-face mesh: ~3 ms instead of ~10).
+            if e is None and len(m.faces) and (m.faces.min() < 1 or m.faces.max() > n):
                 bad = (m.faces < 1) | (m.faces > n)
                 if bad.any():
                     k = int(np.flatnonzero(bad.any(axis=1))[0])
@@ -517,8 +519,11 @@ class _Parser:
                 scene.warnings.append(f"warning: no {tag}, using {shown}")
         scene.materials = self.materials
         scene.lights = self.lights
-        scene.vertices = (np.concatenate(self.vertex_blocks) if self.vertex_blocks
-                          else np.zeros((0, 3)))
+        if len(self.vertex_blocks) == 1:  # the usual one #VertexList: no 12 MB copy for 500k
+            scene.vertices = self.vertex_blocks[0]
+        else:
+            scene.vertices = (np.concatenate(self.vertex_blocks) if self.vertex_blocks
+                              else np.zeros((0, 3)))
         scene.spheres, scene.triangles, scene.meshes = self.spheres, self.triangles, self.meshes
         for m in scene.meshes:
             if m.face_lines is None:
