@@ -34,9 +34,11 @@ MATERIAL_FIELDS = ("ambient", "diffuse", "specular", "mirror")
 # rounding and Embree's arithmetic around it) and of the hit primitive's largest coordinate
 # (the float32 copy of the primitive: each rounded vertex coordinate moves by at most 2^-24 of
 # it, the rounded plane along its normal by at most sqrt(3) of that, hence 2). Measured on the
-# huge-triangles sweep (128x128, epsilon 1e-3): 0 primitive roundings (|p| alone) broke at
-# H = 1.8e4; 0.5, 1 and 2 were all exact up to H = 5.6e4; 4 and 16 broke from 1.8e4 and 3.2e3
-# (an offset that large skips occluders the double-precision tracer sees). Grazing directions
+# huge-triangles sweep (128x128, epsilon 1e-3, pass: <= 0.01 % of the pixels off by > 1):
+# 0 primitive roundings (|p| alone) passed up to H = 1e4, 0.5 to 4 up to 5.6e4, 16 up to 3.2e4;
+# the fewer, the fewer pixels off at all (more than the rounding skips occluders next to the
+# surface that the double-precision tracer sees: at H = 1e6, 0.03 % off with 0.5, 0.06 % with
+# 2, 5.9 % with 16). 2 is the smallest count the rounding bound covers. Grazing directions
 # count as MIN_OFFSET_COSINE at least (so the offset stays bounded).
 OFFSET_ULPS = 16.0
 PRIMITIVE_ULPS = 2.0
@@ -246,9 +248,10 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         p = o + d * t64
         n = dr.select(tri, dr.normalize(dr.cross(b, c)),
                       dr.select(sph, (p - centre) / radius, mi.Vector3d(si.n)))
-        # The float32 copy Embree tests a ray against: the triangle's vertices, each rounded by
-        # up to 2^-24 of its largest coordinate (the rounded plane moves by as much, anywhere
-        # on the triangle, however near p is to the camera); the sphere's centre and radius.
+        # The float32 copy Embree tests a ray against: the triangle's vertices, each coordinate
+        # rounded by up to 2^-24 of itself (the rounded plane moves by up to sqrt(3) of that
+        # anywhere on the triangle, however near p is to the camera); the sphere's centre and
+        # radius.
         scale_tri = dr.maximum(_largest(a), dr.maximum(_largest(a + b), _largest(a + c)))
         scale_sph = _largest(centre) + radius
         scale = dr.select(tri, scale_tri, dr.select(sph, scale_sph, 0.0))
@@ -296,8 +299,9 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         (the shadow ray shortened to keep its far end): what double precision gives for any
         epsilon the scene format can mean. Bounded: at most 1 / MIN_OFFSET_COSINE times
         OFFSET_ULPS float32 steps of |p| or PRIMITIVE_ULPS steps of the primitive's size, and
-        exactly the epsilon wherever the epsilon is above that (a compact scene's primitives are
-        no larger than its hit points, so there only the |p| term counts, as before)."""
+        exactly the epsilon wherever the epsilon is above that (in a compact scene 2 steps of a
+        primitive rarely pass 16 of its hit points: the epsilon sweep's precise images came
+        out identical)."""
         t = self.t
         if not t.precise:
             return t.epsilon
