@@ -23,7 +23,7 @@ def _rgb(props, name):
 class HomeworkMaterial(mi.BSDF):
     def __init__(self, props):
         super().__init__(props)
-        if not "material_id" in props:
+        if "material_id" not in props:
             raise ValueError("ceng2mi_material: 'material_id' is required")
         self.material_id = int(props.get("material_id"))
         self.ambient = _rgb(props, "ambient")
