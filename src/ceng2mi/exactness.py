@@ -25,9 +25,12 @@ EPSILON_PER_DISTANCE = 2e-6
 # Precise mode (double-precision hit points, render.wants_precise) lowers that edge (the
 # epsilon sweep stayed exact down to 1e-9 * R), but its shadow rays still meet the float32 copy
 # of the triangles, whose vertices R from the camera are rounded by up to R * 2^-24. The
-# huge-triangles sweep measured it: exact with an epsilon of 7.1e-8 * R, broken at 4.0e-8 * R,
-# R the farthest triangle vertex. The check asks for about one float32 step of R (conservative
-# for compact scenes, which stayed exact far below it).
+# huge-triangles sweep measured it (R the farthest triangle vertex): exact with an epsilon of
+# 1.3e-8 * R, broken at 7.1e-9 * R, since the integrator's offset counts the hit triangle's
+# largest coordinate (before: 7.1e-8 and 4.0e-8). The check still asks for about one float32
+# step of R: below it the float32 copy of ANY triangle near a hit (an occluder, not only the
+# hit one) may be off by more than the epsilon, which that sweep (small occluders on a huge
+# floor) does not test; about 8x conservative there, more for compact scenes.
 PRECISE_EPSILON_PER_DISTANCE = 1e-7
 
 
