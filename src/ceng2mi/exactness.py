@@ -66,6 +66,12 @@ def scene_radius(scene, triangles_only=False):
         radius = float(np.max(np.linalg.norm(verts[mask] - eye, axis=1)))
     if triangles_only:
         return radius
+    return max(radius, _spheres_and_lights_radius(scene, verts, eye))
+
+
+def _spheres_and_lights_radius(scene, verts, eye):
+    """The farthest sphere surface or light from the eye (0 when there are none)."""
+    radius = 0.0
     for s in scene.spheres:
         centre = verts[s.center - 1]
         radius = max(radius, float(np.linalg.norm(centre - eye)) + float(s.radius))
@@ -113,12 +119,7 @@ def radius_bound(scene, triangles_only=False):
         radius = float(np.linalg.norm(far))
     if triangles_only:
         return radius
-    for s in scene.spheres:
-        centre = verts[s.center - 1]
-        radius = max(radius, float(np.linalg.norm(centre - eye)) + float(s.radius))
-    for light in scene.lights:
-        radius = max(radius, float(np.linalg.norm(np.asarray(light.position) - eye)))
-    return radius
+    return max(radius, _spheres_and_lights_radius(scene, verts, eye))
 
 
 def _epsilon_warnings(scene, precise):
