@@ -1,4 +1,4 @@
-"""Helpers for the ceng2mi render tests: run the native tracer, compare images."""
+"""Helpers shared by the tests in tests/python: run the native tracer, compare images, scenes."""
 
 import subprocess
 import sys
@@ -7,6 +7,22 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[2]
+# A camera and one material: the start of the parser tests' generated scenes.
+PARSER_TEST_HEAD = """#Camera
+0 0 5
+0 0 -1
+0 1 0
+-1 1 -1 1
+1
+8 8
+#Material
+1
+0.1 0.1 0.1
+0.5 0.5 0.5
+0.2 0.2 0.2
+10
+0 0 0
+"""
 # RULES-level agreement: more than 1 level off in at most 0.01 % of the pixels.
 MAX_BAD_FRACTION = 1e-4
 

@@ -13,23 +13,9 @@ import pytest
 
 import ceng2mi.parser as parser
 from ceng2mi.errors import SceneError
+from render_helpers import PARSER_TEST_HEAD as HEAD
 from ceng2mi.parser import _regular_body, parse_file, parse_text
 
-HEAD = """#Camera
-0 0 5
-0 0 -1
-0 1 0
--1 1 -1 1
-1
-8 8
-#Material
-1
-0.1 0.1 0.1
-0.5 0.5 0.5
-0.2 0.2 0.2
-10
-0 0 0
-"""
 N = 3000
 
 

@@ -43,20 +43,28 @@ def test_black_reflection_miss_agrees(scene, raytracer, tmp_path):
     assert bad_pixels(mine, ours(scene)).sum() > 100
 
 
-def shifted(scene_text, offset):
-    """The scene with every position moved by ``offset``: the same image, big coordinates."""
+def map_values(scene_text, change):
+    """The scene with each value line replaced by ``change(tag, field, tokens)`` (None keeps
+    the line); ``field`` counts the value lines under the current tag from 0."""
     out, tag, field = [], None, 0
     for line in scene_text.splitlines():
         tokens = line.split()
         if tokens and tokens[0].startswith("#"):
             tag, field = tokens[0], 0
         elif tokens:
-            if (tag == "#Camera" and field == 0) or (tag == "#PointLight" and field == 1) \
-                    or tag == "#VertexList":
-                line = " ".join(repr(float(t) + offset) for t in tokens)
+            line = change(tag, field, tokens) or line
             field += 1
         out.append(line)
     return "\n".join(out) + "\n"
+
+
+def shifted(scene_text, offset):
+    """The scene with every position moved by ``offset``: the same image, big coordinates."""
+    def change(tag, field, tokens):
+        if (tag == "#Camera" and field == 0) or (tag == "#PointLight" and field == 1) \
+                or tag == "#VertexList":
+            return " ".join(repr(float(t) + offset) for t in tokens)
+    return map_values(scene_text, change)
 
 
 @pytest.mark.parametrize("offset", [1e3, 1e5])
@@ -133,20 +141,13 @@ def with_epsilon(scene_text, epsilon):
 def scaled(scene_text, factor):
     """Every position and the near plane/distance times ``factor``: the same image, a scene
     ``factor`` times bigger against the same shadow epsilon."""
-    out, tag, field = [], None, 0
-    for line in scene_text.splitlines():
-        tokens = line.split()
-        if tokens and tokens[0].startswith("#"):
-            tag, field = tokens[0], 0
-        elif tokens:
-            if (tag == "#Camera" and field in (0, 4)) or (tag == "#PointLight" and field == 1) \
-                    or tag == "#VertexList" or (tag == "#Sphere" and field == 3):
-                line = " ".join(repr(float(t) * factor) for t in tokens)
-            if tag == "#PointLight" and field == 2:  # keep the irradiance: I / d^2
-                line = " ".join(repr(float(t) * factor * factor) for t in tokens)
-            field += 1
-        out.append(line)
-    return "\n".join(out) + "\n"
+    def change(tag, field, tokens):
+        if (tag == "#Camera" and field in (0, 4)) or (tag == "#PointLight" and field == 1) \
+                or tag == "#VertexList" or (tag == "#Sphere" and field == 3):
+            return " ".join(repr(float(t) * factor) for t in tokens)
+        if tag == "#PointLight" and field == 2:  # keep the irradiance: I / d^2
+            return " ".join(repr(float(t) * factor * factor) for t in tokens)
+    return map_values(scene_text, change)
 
 
 @pytest.mark.parametrize("variant", ["eps1e-6", "eps1e-7", "scaled1e4"])
