@@ -256,11 +256,112 @@ inline int hit_children(const BvhNode& n, const SlabRay& r, double tmax, double 
     return _mm_movemask_pd(_mm_cmple_pd(lo, hi));
 }
 
-inline double intersect(const PrimGeom& g, uint32_t meta, const Vec3& o, const Vec3& d) {
-    return (meta & kSphereFlag) ? intersect_sphere(g, o, d) : intersect_triangle(g, o, d);
+inline double intersect(const PrimGeom& g, uint32_t meta, const TriRay& r) {
+    return (meta & kSphereFlag) ? intersect_sphere(g, r.o, r.d) : intersect_triangle(g, r);
 }
 
+// Error-free transformations (Knuth's two-sum, the FMA product): a op b = x + y exactly.
+inline void two_sum(double a, double b, double& x, double& y) {
+    x = a + b;
+    const double bv = x - a;
+    y = (a - (x - bv)) + (b - bv);
+}
+inline void two_prod(double a, double b, double& x, double& y) {
+    x = a * b;
+    y = std::fma(a, b, -x);
+}
+
+// An exact sum of doubles as a nonoverlapping expansion (Shewchuk's grow-expansion with
+// zero elimination); its sign is the sign of its largest component.
+struct Expansion {
+    double e[128];
+    int n = 0;
+    void add(double x) {
+        int m = 0;
+        for (int i = 0; i < n; i++) {
+            double h;
+            two_sum(x, e[i], x, h);
+            if (h != 0) e[m++] = h;
+        }
+        if (x != 0) e[m++] = x;
+        n = m;
+    }
+    int sign() const { return n == 0 ? 0 : (e[n - 1] > 0 ? 1 : -1); }
+};
+
 }  // namespace
+
+// D.((P-O)x(Q-O)) summed exactly: P-O and Q-O as two-term sums, then the 24 products
+// d_k a_i b_j, each exactly 4 doubles (no underflow assumed: scene coordinates are normal).
+int exact_edge_sign(const Vec3& p, const Vec3& q, const Vec3& o, const Vec3& d) {
+    double a[3][2], b[3][2];
+    for (int k = 0; k < 3; k++) {
+        two_sum(p[k], -o[k], a[k][0], a[k][1]);
+        two_sum(q[k], -o[k], b[k][0], b[k][1]);
+    }
+    Expansion sum;
+    auto add_product = [&](double x, double y, double z, double sign) {
+        double p1, e1, p2, e2, p3, e3;
+        two_prod(x, y, p1, e1);
+        two_prod(p1, z, p2, e2);
+        two_prod(e1, z, p3, e3);
+        sum.add(sign * p2), sum.add(sign * e2), sum.add(sign * p3), sum.add(sign * e3);
+    };
+    for (int k = 0; k < 3; k++) {  // d_k (a_i b_j - a_j b_i), (i, j) the next two axes
+        const int i = (k + 1) % 3, j = (k + 2) % 3;
+        for (int s = 0; s < 2; s++)
+            for (int t = 0; t < 2; t++) {
+                add_product(d[k], a[i][s], b[j][t], 1.0);
+                add_product(d[k], a[j][s], b[i][t], -1.0);
+            }
+    }
+    return sum.sign();
+}
+
+TriRay::TriRay(const Vec3& o_, const Vec3& d_, double vmax) : o(o_), d(d_) {
+    const double* dd = watertight::xyz(d);
+    const double* oo = watertight::xyz(o);
+    const double ax = std::fabs(d.x), ay = std::fabs(d.y), az = std::fabs(d.z);
+    kz = ax >= ay ? (ax >= az ? 0 : 2) : (ay >= az ? 1 : 2);
+    kx = kz == 2 ? 0 : kz + 1;
+    ky = kx == 2 ? 0 : kx + 1;
+    if (dd[kz] < 0) std::swap(kx, ky);  // keeps the winding (the sign of every edge function)
+    sx = dd[kx] / dd[kz], sy = dd[ky] / dd[kz];
+    ox = oo[kx], oy = oo[ky], oz = oo[kz];
+    // |vertex - o| <= m in every coordinate, rounding sizes <= 2m (|sx|, |sy| <= 1), so the
+    // rounding bound of any edge function is at most 10 eps * 8 m^2 (see resolve_sign).
+    const double m = (vmax + std::max(std::fabs(o.x), std::max(std::fabs(o.y), std::fabs(o.z)))) * (1 + 1e-12);
+    bound = 2e-14 * m * m;
+    if (!(std::fabs(sx) <= 1 && std::fabs(sy) <= 1 && bound < HUGE_VAL)) {  // no direction (NaN, 0)
+        valid = false;
+        sx = sy = std::numeric_limits<double>::quiet_NaN();  // every edge function NaN: no hit
+    }
+}
+
+namespace watertight {
+// The rounding sizes of a projected vertex: |a_kx| + |sx a_kz| and |a_ky| + |sy a_kz|. Each
+// projected coordinate is within 4 eps of its size of the exact one, so the edge function is
+// within 10 eps (|qx| |py| + |qy| |px|) in these sizes (8 from the coordinates, 2 from the
+// products and the difference): 2e-15 covers it with room for the bound's own rounding.
+void rounding_sizes(const Vec3& v, const TriRay& r, double& sx, double& sy) {
+    const double* p = xyz(v);
+    const double* o = xyz(r.o);
+    const double az = p[r.kz] - o[r.kz];
+    sx = std::fabs(p[r.kx] - o[r.kx]) + std::fabs(r.sx * az);
+    sy = std::fabs(p[r.ky] - o[r.ky]) + std::fabs(r.sy * az);
+}
+
+int resolve_sign(double e, const Vec3& vp, const Vec3& vq, const TriRay& r) {
+    if (!r.valid) return 0;  // a ray without a direction (NaN, 0): no edge decides anything
+    double px, py, qx, qy;
+    rounding_sizes(vp, r, px, py);
+    rounding_sizes(vq, r, qx, qy);
+    const double b = 2e-15 * (qx * py + qy * px);
+    if (e > b) return 1;
+    if (e < -b) return -1;
+    return exact_edge_sign(vq, vp, r.o, r.d);
+}
+}  // namespace watertight
 
 Bvh::Bvh(Scene& scene) : prims_(scene.prims), meta_(scene.prim_meta) {
     const size_t n = scene.prims.size();
@@ -274,10 +375,12 @@ Bvh::Bvh(Scene& scene) : prims_(scene.prims), meta_(scene.prim_meta) {
             for (int k = 0; k < 3; k++) lo[k] = g.a[k] - g.b.x, hi[k] = g.a[k] + g.b.x;
         } else {
             for (int k = 0; k < 3; k++) {
-                const double v0 = g.a[k], v1 = g.a[k] + g.b[k], v2 = g.a[k] + g.c[k];
+                const double v0 = g.a[k], v1 = g.b[k], v2 = g.c[k];
                 lo[k] = std::min({v0, v1, v2}), hi[k] = std::max({v0, v1, v2});
             }
         }
+        if (!(scene.prim_meta[i] & kSphereFlag))
+            for (int k = 0; k < 3; k++) vmax_ = std::max({vmax_, std::fabs(lo[k]), std::fabs(hi[k])});
         for (int k = 0; k < 3; k++) {
             build[i].lo[k] = float(lo[k]), build[i].hi[k] = float(hi[k]);
             scale = std::max({scale, std::fabs(lo[k]), std::fabs(hi[k])});
@@ -336,6 +439,7 @@ Bvh::Bvh(Scene& scene) : prims_(scene.prims), meta_(scene.prim_meta) {
 bool Bvh::closest(const Vec3& o, const Vec3& d, Hit& hit) const {
     if (nodes_.empty()) return false;
     const SlabRay ray(o, d);
+    const TriRay tri(o, d, vmax_);
     double best = std::numeric_limits<double>::infinity();
     uint32_t best_prim = 0, best_file = UINT32_MAX;
     struct Entry { uint32_t node; double tnear; };
@@ -344,7 +448,7 @@ bool Bvh::closest(const Vec3& o, const Vec3& d, Hit& hit) const {
     uint32_t node = 0;
     auto test_leaf = [&](uint32_t first, uint32_t count) {
         for (uint32_t i = first, e = first + count; i < e; i++) {
-            const double t = intersect(prims_[i], meta_[i], o, d);
+            const double t = intersect(prims_[i], meta_[i], tri);
             if (t > 0 && (t < best || (t == best && file_index_[i] < best_file)))
                 best = t, best_prim = i, best_file = file_index_[i];
         }
@@ -388,6 +492,7 @@ bool Bvh::closest(const Vec3& o, const Vec3& d, Hit& hit) const {
 bool Bvh::any(const Vec3& o, const Vec3& d, double tmax) const {
     if (nodes_.empty()) return false;
     const SlabRay ray(o, d);
+    const TriRay tri(o, d, vmax_);
     uint32_t stack[2 * kMaxDepth + 4];
     int sp = 0;
     uint32_t node = 0;
@@ -402,7 +507,7 @@ bool Bvh::any(const Vec3& o, const Vec3& d, double tmax) const {
             if (!(mask & (1 << c))) continue;
             if (nd.count[c]) {
                 for (uint32_t i = nd.child[c], e = i + (nd.count[c] & ~kLeaf); i < e; i++) {
-                    const double t = intersect(prims_[i], meta_[i], o, d);
+                    const double t = intersect(prims_[i], meta_[i], tri);
                     if (t > 0 && t < tmax) return true;
                 }
             } else if (next < 0) {

@@ -439,10 +439,9 @@ void Parser::resolve(Scene& scene) {
                 scene.prim_meta.push_back(m->second | kSphereFlag);
                 scene.sphere_count++;
             } else {
-                const Vec3& v0 = vertices_[face.v[0] - 1];
-                g.a = v0;
-                g.b = vertices_[face.v[1] - 1] - v0;
-                g.c = vertices_[face.v[2] - 1] - v0;
+                g.a = vertices_[face.v[0] - 1];
+                g.b = vertices_[face.v[1] - 1];
+                g.c = vertices_[face.v[2] - 1];
                 scene.prim_meta.push_back(m->second);
                 scene.triangle_count++;
             }

@@ -27,7 +27,7 @@ struct Tracer {
         const uint32_t meta = scene.prim_meta[hit.prim];
         const Material& mat = scene.materials[meta & ~kSphereFlag];
         const Vec3 p = o + d * hit.t;
-        const Vec3 n = (meta & kSphereFlag) ? (p - g.a) / g.b.x : normalize(cross(g.b, g.c));
+        const Vec3 n = (meta & kSphereFlag) ? (p - g.a) / g.b.x : normalize(cross(g.b - g.a, g.c - g.a));
         const Vec3 wo = -d;
 
         Vec3 colour = mul(mat.ambient, scene.ambient_light);

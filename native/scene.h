@@ -24,10 +24,10 @@ struct PointLight {
     Vec3 position, intensity;
 };
 
-// One primitive of the scene. Triangles keep v0 and the two edges (precomputed once, exactly as
-// the reference computes them); spheres keep centre and radius.
+// One primitive of the scene. Triangles keep their three vertices exactly as the file gives
+// them (the watertight test decides edges on the exact values); spheres keep centre and radius.
 struct PrimGeom {
-    Vec3 a, b, c;  // triangle: v0, e1 = v1 - v0, e2 = v2 - v0; sphere: centre, (radius, 0, 0), unused
+    Vec3 a, b, c;  // triangle: v0, v1, v2 in file order; sphere: centre, (radius, 0, 0), unused
 };
 
 constexpr uint32_t kSphereFlag = 0x80000000u;  // in Scene::prim_meta: the primitive is a sphere
