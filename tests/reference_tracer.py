@@ -1,14 +1,19 @@
 """An independent float64 reference tracer of RULES.md, in numpy.
 
 It shares no code with either engine: its own small parser (valid scenes only, no error
-messages), brute-force intersection of every ray with every primitive, vectorised over rays.
+messages), brute-force intersection of every ray with every primitive (a triangle only with
+the rays through its padded box), vectorised over rays.
 It is slow (fine for the small scenes in ``scenes/`` and the corpus) and written to follow
 RULES.md literally, operation by operation, so that a correct double-precision tracer agrees
 with it bit for bit before truncation:
 
 - dot products sum x, y, z left to right; normalize divides by the length;
-- Moller-Trumbore with inclusive bounds, only det == 0 rejected, t > 0; sphere: smallest
-  positive root of the half-b quadratic;
+- triangles: the watertight test of native/bvh.h (Woop, Benthin, Wald 2013: the ray sheared
+  onto its largest axis, edge functions of the projected vertices, inclusive bounds) with
+  exact edge signs: a sign is taken from double only where the edge function is above its
+  rounding bound (a per-edge bound here, a looser per-ray one first in native: both certify the
+  exact sign), else from exact integer arithmetic on the vertices; t is Moller-Trumbore's,
+  only det == 0 rejected, t > 0; sphere: smallest positive root of the half-b quadratic;
 - equally near hits go to the primitive that comes first in the file;
 - powers use the C library's pow (``math.pow``): numpy's vectorised power differs from it
   in the last bit for a few percent of inputs, which truncation would turn into pixel flips.
@@ -130,6 +135,74 @@ def normalize(a):
     return a / np.sqrt(dot(a, a))[..., None]
 
 
+def exact_edge_sign(p, q, o, d):
+    """The exact sign of d.((p - o) x (q - o)) for double 3-vectors, in integers (every double
+    is an integer multiple of 2^-1074; the scale changes no sign)."""
+    def big(x):
+        n, den = float(x).as_integer_ratio()
+        return n << (1100 - den.bit_length() + 1)
+    p, q, o, d = ([big(c) for c in v] for v in (p, q, o, d))
+    a = [p[k] - o[k] for k in range(3)]
+    b = [q[k] - o[k] for k in range(3)]
+    value = (d[0] * (a[1] * b[2] - a[2] * b[1]) + d[1] * (a[2] * b[0] - a[0] * b[2])
+             + d[2] * (a[0] * b[1] - a[1] * b[0]))
+    return (value > 0) - (value < 0)
+
+
+class _Shear:
+    """Per-ray constants of the watertight test, as native/bvh.h's TriRay (vectorised)."""
+
+    def __init__(self, o, d):
+        self.o, self.d = o, d
+        ad = np.abs(d)
+        kz = np.where(ad[:, 0] >= ad[:, 1], np.where(ad[:, 0] >= ad[:, 2], 0, 2),
+                      np.where(ad[:, 1] >= ad[:, 2], 1, 2))
+        kx, ky = (kz + 1) % 3, (kz + 2) % 3
+        rows = np.arange(len(d))
+        swap = d[rows, kz] < 0
+        kx, ky = np.where(swap, ky, kx), np.where(swap, kx, ky)
+        self.kx, self.ky, self.kz = kx, ky, kz
+        self.ox, self.oy, self.oz = o[rows, kx], o[rows, ky], o[rows, kz]
+        self.sx = d[rows, kx] / d[rows, kz]
+        self.sy = d[rows, ky] / d[rows, kz]
+        self.valid = np.isfinite(self.sx) & np.isfinite(self.sy)
+
+    def project(self, v, rows):
+        """(x, y, rounding size of x, of y) of vertex v seen from the rays ``rows``."""
+        az = v[self.kz[rows]] - self.oz[rows]
+        ax = v[self.kx[rows]] - self.ox[rows]
+        ay = v[self.ky[rows]] - self.oy[rows]
+        mx, my = self.sx[rows] * az, self.sy[rows] * az
+        return ax - mx, ay - my, np.abs(ax) + np.abs(mx), np.abs(ay) + np.abs(my)
+
+    @staticmethod
+    def edge(p, q):
+        """The edge function q.x p.y - q.y p.x (edge p -> q) and the sign it certainly has
+        (0 where it is within its rounding bound, see native/bvh.h)."""
+        e = q[0] * p[1] - q[1] * p[0]
+        bound = 2e-15 * (q[2] * p[3] + q[3] * p[2])
+        return e, np.where(e > bound, 1, np.where(e < -bound, -1, 0))
+
+    def inside(self, verts, rows):
+        """Whether each ray of ``rows`` passes through the closed triangle ``verts`` (exact
+        edge signs)."""
+        proj = [self.project(v, rows) for v in verts]
+        edges = [(0, 1), (1, 2), (2, 0)]  # a -> b, b -> c, c -> a
+        signs = [self.edge(proj[i], proj[j])[1] for i, j in edges]
+        unsure = [s == 0 for s in signs]
+        sure = np.stack(signs)
+        # Where the certain signs already disagree the triangle is missed whatever the rest.
+        valid = self.valid[rows]
+        undecided = ~((sure > 0).any(axis=0) & (sure < 0).any(axis=0)) & valid
+        for k, (i, j) in enumerate(edges):
+            for r in np.flatnonzero(unsure[k] & undecided):
+                ray = rows[r]
+                signs[k][r] = exact_edge_sign(verts[j], verts[i], self.o[ray], self.d[ray])
+        sw, su, sv = signs
+        inside = ((sw >= 0) & (su >= 0) & (sv >= 0)) | ((sw <= 0) & (su <= 0) & (sv <= 0))
+        return inside & ((sw != 0) | (su != 0) | (sv != 0)) & valid
+
+
 def positive_part(x):
     """max(0, x) as C++'s std::max(0.0, x) computes it (a NaN gives 0)."""
     return np.where(x > 0, x, 0.0)
@@ -159,11 +232,28 @@ class _Geometry:
                 v0, v1, v2 = verts[i - 1], verts[j - 1], verts[k - 1]
                 e1, e2 = v1 - v0, v2 - v0
                 self.kinds.append("tri")
-                self.data.append((v0, e1, e2, normalize(cross(e1, e2))))
+                self.data.append((v0, v1, v2, e1, e2, normalize(cross(e1, e2))))
             self.material.append(mat)
 
-    def hit_t(self, index, o, d):
-        """t of primitive ``index`` along each ray, or -1 where it is missed."""
+    def candidates(self, index, o, d):
+        """The rays that may hit primitive ``index``: all for a sphere; for a triangle those
+        through its box padded by 1e-7 of its size (far more than any rounding: this only skips
+        work, like native's BVH)."""
+        if self.kinds[index] == "sphere":
+            return np.arange(len(o))
+        v0, v1, v2 = self.data[index][:3]
+        lo, hi = np.minimum(np.minimum(v0, v1), v2), np.maximum(np.maximum(v0, v1), v2)
+        pad = 1e-7 * (1.0 + np.abs(np.concatenate([lo, hi])).max())
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = (lo - pad - o) / d, (hi + pad - o) / d
+            near = np.nanmax(np.minimum(t1, t2), axis=1)
+            far = np.nanmin(np.maximum(t1, t2), axis=1)
+        return np.flatnonzero(~((near > far) | (far < 0)))
+
+    def hit_t(self, index, o, d, shear, rows):
+        """t of primitive ``index`` along the rays ``rows``, or -1 where it is missed
+        (``shear``: all rays' _Shear)."""
+        o, d = o[rows], d[rows]
         with np.errstate(divide="ignore", invalid="ignore"):
             if self.kinds[index] == "sphere":
                 centre, radius = self.data[index]
@@ -178,33 +268,34 @@ class _Geometry:
                 t2 = (-b + sq) / a
                 t = np.where(t1 > 0, t1, t2)
                 return np.where(ok & (t > 0), t, -1.0)
-            v0, e1, e2, _ = self.data[index]
-            pvec = cross(d, e2)
-            det = dot(e1, pvec)
-            tvec = o - v0
-            u = dot(tvec, pvec) / det
-            qvec = cross(tvec, e1)
-            v = dot(d, qvec) / det
+            v0, v1, v2, e1, e2, _ = self.data[index]
+            inside = shear.inside((v0, v1, v2), rows)
+            det = dot(e1, cross(d, e2))
+            qvec = cross(o - v0, e1)
             t = dot(e2, qvec) / det
-            ok = (det != 0) & (u >= 0) & (u <= 1) & (v >= 0) & (u + v <= 1) & (t > 0)
+            ok = inside & (det != 0) & (t > 0)
             return np.where(ok, t, -1.0)
 
     def closest(self, o, d):
         """(t, primitive index) of the nearest hit per ray; index -1 where nothing is hit."""
         best_t = np.full(len(o), np.inf)
         best = np.full(len(o), -1)
+        shear = _Shear(o, d)
         for index in range(len(self.kinds)):
-            t = self.hit_t(index, o, d)
-            nearer = (t > 0) & (t < best_t)  # strict: an equally near later primitive loses
-            best_t = np.where(nearer, t, best_t)
-            best = np.where(nearer, index, best)
+            rows = self.candidates(index, o, d)
+            t = self.hit_t(index, o, d, shear, rows)
+            nearer = (t > 0) & (t < best_t[rows])  # strict: an equally near later primitive loses
+            best_t[rows[nearer]] = t[nearer]
+            best[rows[nearer]] = index
         return best_t, best
 
     def occluded(self, o, d, tmax):
         blocked = np.zeros(len(o), dtype=bool)
+        shear = _Shear(o, d)
         for index in range(len(self.kinds)):
-            t = self.hit_t(index, o, d)
-            blocked |= (t > 0) & (t < tmax)
+            rows = self.candidates(index, o, d)
+            t = self.hit_t(index, o, d, shear, rows)
+            blocked[rows[(t > 0) & (t < tmax[rows])]] = True
         return blocked
 
 
@@ -226,7 +317,7 @@ def _trace(scene, geo, o, d, depth, miss_colour):
             centre, radius = geo.data[index]
             n[sel] = (p[sel] - centre) / radius
         else:
-            n[sel] = geo.data[index][3]
+            n[sel] = geo.data[index][5]
         mat = scene.materials[geo.material[index]]
         ka[sel], kd[sel], ks[sel], km[sel], phong[sel] = mat["ka"], mat["kd"], mat["ks"], mat["km"], mat["phong"]
     wo = -d

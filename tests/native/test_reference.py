@@ -1,5 +1,6 @@
 """The native tracer against the independent float64 reference (tests/reference_tracer.py),
-pixel for pixel, on every bundled scene and every valid corpus file."""
+pixel for pixel, on every bundled scene, every torture scene (scenes/torture/) and every valid
+corpus file."""
 
 import functools
 import json
@@ -12,6 +13,7 @@ from reference_tracer import render_reference, to_8bit
 
 REPO = Path(__file__).resolve().parents[2]
 SCENES = sorted((REPO / "scenes").glob("*.txt"))
+TORTURE = sorted((REPO / "scenes" / "torture").glob("*.txt"))
 VALID = REPO / "tests" / "corpus" / "valid"
 CORPUS_VALID = sorted(VALID / name for name in json.loads((VALID / "manifest.json").read_text()))
 # The sanitizer build renders the small scenes only (the demo is big for -O1 + ASan).
@@ -34,10 +36,16 @@ def assert_same(native_image, reference_image, what):
 
 def test_there_are_scenes():
     assert len(SCENES) >= 15 and (REPO / "scenes" / "demo.txt") in SCENES
+    assert len(TORTURE) >= 7
 
 
 @pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.stem)
 def test_scene_matches_reference(release, scene, tmp_path):
+    assert_same(release.render(scene, tmp_path), reference(scene), scene.name)
+
+
+@pytest.mark.parametrize("scene", TORTURE, ids=lambda p: p.stem)
+def test_torture_scene_matches_reference(release, scene, tmp_path):
     assert_same(release.render(scene, tmp_path), reference(scene), scene.name)
 
 
