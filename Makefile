@@ -49,12 +49,12 @@ test: Raytracer build/Raytracer-asan broken-variants venv llvm
 	$(PY) -m pytest -q tests
 
 bench-native: Raytracer venv
-	$(PY) -m ceng2mi.procedural bench-native
+	$(PY) -m ceng2mi.scene.procedural bench-native
 
 # `make bench`: every chart and table of docs/bench.md, measured again on this machine.
 BENCH_OUT ?= docs/bench
 bench: Raytracer venv llvm
-	$(PY) -m ceng2mi.procedural generate scenes/generated/bunny-5k.txt --bunny --width 512 --height 512 --lights 1
+	$(PY) -m ceng2mi.scene.procedural generate scenes/generated/bunny-5k.txt --bunny --width 512 --height 512 --lights 1
 	$(VENV)/bin/ceng2mi bench scenes/demo.txt scenes/generated/bunny-5k.txt --stability --scaling -o $(BENCH_OUT)
 
 clean:

@@ -14,7 +14,7 @@ the same structure share one compiled kernel (Dr.Jit's kernel cache, ``DRJIT_CAC
 
 Precision: Mitsuba casts rays in float32. By default hit points are p = o + t*d in float32 as
 well, exact against the double-precision native tracer while the shadow epsilon stays above
-about 2e-6 of the scene's size (ceng2mi.exactness). Precise mode (``precise_geometry`` set,
+about 2e-6 of the scene's size (ceng2mi.render.exactness). Precise mode (``precise_geometry`` set,
 which ``ceng2mi.render`` does for scenes below that) recomputes t in double on the primitive
 float32 found, carries rays, hit points, normals and shading in double, and keeps ray origins a
 few float32 roundings off the surface: exact down to any epsilon above 0.
@@ -96,7 +96,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         if self.reflection_miss not in ("background", "black"):
             raise ValueError("ceng2mi_whitted: 'reflection_miss' is 'background' or 'black'")
         self.lights = parse_light_table(str(props.get("lights", "")))
-        # Benchmarks only (ceng2mi.render_bench): cast the same rays, skip the shading maths.
+        # Benchmarks only (ceng2mi.bench.kernel): cast the same rays, skip the shading maths.
         self.cast_only = False
         # Precise mode: {shape id: ("mesh", a, b, c) | ("sphere", centre, radius)}, the
         # primitives in double precision (numpy arrays; mesh face k is row k of a, b, c, its

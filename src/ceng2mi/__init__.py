@@ -1,10 +1,12 @@
 """ceng2mi: the CENG ray-tracing homework scene format on Mitsuba 3.
 
-The parts, one module each:
-- ``scene``: the scene model (plain dataclasses); ``parser``: the text format into it;
-- ``translate``: the model into a Mitsuba scene dict (with the plugins in ``ceng2mi_plugins``);
-- ``render``: render a scene; ``imageio``: PPM/EXR/PNG; ``llvm``: the libLLVM check;
-- ``export``, ``compare``, ``bench``: the other subcommands of ``cli``.
+The flow, one subpackage per stage:
+- ``scene``: scene text -> scene model (parser, model, errors; the procedural generator);
+- ``render``: scene model -> Mitsuba scene -> image (translate, load/render, float32 checks);
+- ``export``: scene model -> Mitsuba XML + PLY (exact and physical flavours);
+- ``compare``: a native tracer's images against ours (running it, statistics, pictures);
+- ``bench``: speed against accuracy, stability and scaling of every method.
+At the top: ``imageio`` (PPM/EXR/PNG, used by every stage) and the ``cli`` entry point.
 """
 
 __version__ = "0.1.0"

@@ -10,14 +10,14 @@ import os
 import sys
 
 from . import __version__
-from .errors import SceneError, UserError
+from .scene.errors import SceneError, UserError
 
 # subcommand -> (module, one-line help)
 SUBCOMMANDS = {
-    "render": ("ceng2mi.render_cmd", "render a scene (.txt or exported .xml) to PPM/EXR/PNG"),
-    "export": ("ceng2mi.export", "write the scene as Mitsuba 3 XML (+ PLY meshes)"),
-    "compare": ("ceng2mi.compare", "compare a native tracer's images with ceng2mi's"),
-    "bench": ("ceng2mi.bench", "speed against accuracy, stability and scaling charts"),
+    "render": ("ceng2mi.render.command", "render a scene (.txt or exported .xml) to PPM/EXR/PNG"),
+    "export": ("ceng2mi.export.command", "write the scene as Mitsuba 3 XML (+ PLY meshes)"),
+    "compare": ("ceng2mi.compare.command", "compare a native tracer's images with ceng2mi's"),
+    "bench": ("ceng2mi.bench.command", "speed against accuracy, stability and scaling charts"),
 }
 
 

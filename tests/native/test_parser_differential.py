@@ -11,8 +11,8 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "src"))
 
-parser = pytest.importorskip("ceng2mi.parser")
-from ceng2mi.errors import SceneError  # noqa: E402
+parser = pytest.importorskip("ceng2mi.scene.parser")
+from ceng2mi.scene.errors import SceneError  # noqa: E402
 
 BASE = (REPO / "tests" / "corpus" / "valid" / "canonical.txt").read_text()
 CHARS = "0123456789 .-+eE#\n\t\rax"

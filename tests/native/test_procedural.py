@@ -11,7 +11,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "src"))
 
-from ceng2mi import procedural  # noqa: E402
+from ceng2mi.scene import procedural  # noqa: E402
 from native_tools import read_ppm  # noqa: E402
 from reference_tracer import render_reference, to_8bit  # noqa: E402
 

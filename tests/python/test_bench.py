@@ -11,12 +11,12 @@ import subprocess
 
 import pytest
 
-from ceng2mi import bench_scenes as gen
-from ceng2mi.bench_charts import pareto_front
-from ceng2mi.bench_scaling import fit_log
-from ceng2mi.bench_stability import first_failure, safe_limit
-from ceng2mi.exactness import check_float32_range, scene_radius
-from ceng2mi.parser import parse_file
+from ceng2mi.bench import scenes as gen
+from ceng2mi.bench.charts import pareto_front
+from ceng2mi.bench.scaling import fit_log
+from ceng2mi.bench.stability import first_failure, safe_limit
+from ceng2mi.render.exactness import check_float32_range, scene_radius
+from ceng2mi.scene.parser import parse_file
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

@@ -6,7 +6,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from ceng2mi import image_diff
+from ceng2mi.compare import image_diff
 
 
 @pytest.fixture

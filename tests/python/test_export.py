@@ -179,7 +179,7 @@ def _precise(scene, warnings):
     """The precise setting the exported XML reproduces: the default, except for scenes that
     need precise mode (its double-precision geometry cannot go into a scene file), which the
     export says."""
-    from ceng2mi.parser import parse_file
+    from ceng2mi.scene.parser import parse_file
     from ceng2mi.render import wants_precise
 
     needs = wants_precise(parse_file(scene))
@@ -292,8 +292,8 @@ def test_physical_radiometry_matches_the_homework_at_a_pixel_centre(mi, tmp_path
     """Light at the camera, sphere straight ahead: at the image centre n.l = n.h = 1, d = 4, so
     the homework colour is ka*Ia + I/d^2 * (kd + ks). Checked per lobe, against that sum."""
     from ceng2mi.export import export_file
-    from ceng2mi.parser import parse_file
-    from ceng2mi.physical import highlight_view_cos
+    from ceng2mi.scene.parser import parse_file
+    from ceng2mi.export.physical import highlight_view_cos
 
     def centre_value(kd, ks, phong, ka):
         text = textwrap.dedent(f"""\
@@ -368,7 +368,7 @@ def test_physical_close_to_exact_on_a_diffuse_only_scene(mi, tmp_path):
 @pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.name)
 def test_both_flavours_of_every_bundled_scene_load(mi, tmp_path, scene):
     from ceng2mi.export import export_file
-    from ceng2mi.parser import parse_file
+    from ceng2mi.scene.parser import parse_file
 
     model = parse_file(scene)
     mesh_groups = len({t.material for t in model.triangles}
@@ -456,7 +456,7 @@ VALID = sorted((CORPUS / "valid").glob("*.txt"))
 
 
 def test_every_broken_corpus_file_is_refused_before_anything_is_written(mi, tmp_path):
-    from ceng2mi.errors import SceneError
+    from ceng2mi.scene.errors import SceneError
     from ceng2mi.export import export_file
 
     assert len(INVALID) > 50
@@ -491,8 +491,8 @@ def test_valid_corpus_round_trips_and_its_physical_file_loads(mi, tmp_path, scen
 @pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.name)
 def test_perspective_rays_are_the_homework_rays(mi, scene):
     """The physical camera against RULES.md's pixel-centre rays computed here in float64."""
-    from ceng2mi.parser import parse_file
-    from ceng2mi.physical import sensor_dict
+    from ceng2mi.scene.parser import parse_file
+    from ceng2mi.export.physical import sensor_dict
 
     model = parse_file(scene)
     cam = model.camera
@@ -553,8 +553,8 @@ def test_export_does_not_depend_on_the_variant(tmp_path):
 def test_blend_weights_add_the_lobes_exactly(mi):
     """blendbsdf mixes; with each lobe scaled by 1/weight the mix is the plain sum of the lobes
     (checked against the lobes evaluated one by one, for the front and the back side)."""
-    from ceng2mi.physical import _blinn_phong_alpha, back_side_bsdf, material_bsdf, two_sided
-    from ceng2mi.scene import Material
+    from ceng2mi.export.physical import _blinn_phong_alpha, back_side_bsdf, material_bsdf, two_sided
+    from ceng2mi.scene.model import Material
 
     m = Material(1, (0.1, 0.1, 0.1), (0.7, 0.4, 0.2), (0.5, 0.5, 0.3), 20, (0.3, 0.3, 0.3))
     k, glossy = 1.3, [0.2, 0.2, 0.12]

@@ -58,14 +58,14 @@ def test_mitsuba_parser_still_has_the_gaps_the_writer_closes(mi):
     ("1", "1"), ("-3", "-3"), ("-0", "-0"), ("1.0000000000000001e-05", "1e-05"),
     ("255", "255"), ("2.0500000000000003", "2.0500000000000003"), ("1e+300", "1e+300")])
 def test_shortest_float(written, shortest):
-    from ceng2mi.xml_writer import shortest_float
+    from ceng2mi.export.xml_writer import shortest_float
 
     assert shortest_float(written) == shortest
     assert float(shortest) == float(written)
 
 
 def test_shortest_float_is_lossless_for_any_double():
-    from ceng2mi.xml_writer import shortest_float
+    from ceng2mi.export.xml_writer import shortest_float
 
     rng = random.Random(4)
     for _ in range(20000):
@@ -75,7 +75,7 @@ def test_shortest_float_is_lossless_for_any_double():
 
 
 def test_shorten_floats_rewrites_numeric_elements_only():
-    from ceng2mi.xml_writer import shorten_floats
+    from ceng2mi.export.xml_writer import shorten_floats
 
     xml = ('<float name="a" value="0.10000000000000001"/>\n'
            '<rgb name="b" value="0.80000000000000004 0.5 1"/>\n'
@@ -93,7 +93,7 @@ def test_shorten_floats_rewrites_numeric_elements_only():
 
 
 def test_write_scene_with_a_python_plugin_a_shared_object_and_a_mesh(mi, tmp_path):
-    from ceng2mi.xml_writer import write_scene
+    from ceng2mi.export.xml_writer import write_scene
 
     bsdf = mi.load_dict(_python_bsdf_dict())
     scene = {"type": "scene",

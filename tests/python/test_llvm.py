@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from ceng2mi.errors import UserError
-from ceng2mi.llvm import check_libllvm, find_libllvm, version_of
+from ceng2mi.scene.errors import UserError
+from ceng2mi.render.llvm import check_libllvm, find_libllvm, version_of
 
 SCENE = Path(__file__).parent / "data" / "same_params.txt"
 OLD = sorted(glob.glob("/usr/lib/x86_64-linux-gnu/libLLVM-1[45].so*"))

@@ -10,9 +10,10 @@ import subprocess
 import numpy as np
 import pytest
 
-from ceng2mi.errors import SceneError
+from ceng2mi.scene.errors import SceneError
 from render_helpers import PARSER_TEST_HEAD as HEAD
-from ceng2mi.parser import _bulk_body, parse_file, parse_text
+from ceng2mi.scene.list_bodies import bulk_body as _bulk_body
+from ceng2mi.scene.parser import parse_file, parse_text
 
 N = 3000
 
@@ -70,14 +71,14 @@ def test_valid_big_body_fast_equals_slow(newline):
     text = text.replace("\n1 ", "\n\t+1 ", 5).replace(newline + newline, newline + "  \t" + newline)
     fast = parse_text(text)
     # The same file with the bulk paths switched off: every body read line by line.
-    import ceng2mi.parser as parser
+    import ceng2mi.scene.blocks as blocks
 
-    saved = parser._bulk_body, parser._regular_body
-    parser._bulk_body = parser._regular_body = lambda *args: None
+    saved = blocks.bulk_body, blocks.regular_body
+    blocks.bulk_body = blocks.regular_body = lambda *args: None
     try:
         slow = parse_text(text)
     finally:
-        parser._bulk_body, parser._regular_body = saved
+        blocks.bulk_body, blocks.regular_body = saved
     assert fast.vertices.shape == (N, 3)
     assert np.array_equal(fast.vertices, slow.vertices)
     assert np.array_equal(fast.meshes[0].faces, slow.meshes[0].faces)

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from ceng2mi.errors import SceneError
-from ceng2mi.parser import parse_file
+from ceng2mi.scene.errors import SceneError
+from ceng2mi.scene.parser import parse_file
 
 CORPUS = Path(__file__).resolve().parents[1] / "corpus"
 VALID = sorted((CORPUS / "valid").glob("*.txt"))
@@ -48,7 +48,7 @@ def test_valid_scene(scene, raytracer, tmp_path):
     # and both engines draw the same picture from it, unless the scene is outside the range
     # float32 renders exactly (a zero shadow epsilon: acne that depends on double rounding),
     # which `ceng2mi render` then says
-    from ceng2mi.exactness import check_float32_range
+    from ceng2mi.render.exactness import check_float32_range
     from ceng2mi.imageio import read_ppm, to_8bit
     from ceng2mi.render import render_file
     from render_helpers import assert_agree

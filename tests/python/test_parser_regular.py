@@ -11,10 +11,12 @@ import subprocess
 import numpy as np
 import pytest
 
-import ceng2mi.parser as parser
-from ceng2mi.errors import SceneError
+import ceng2mi.scene.blocks as blocks
+import ceng2mi.scene.parser as parser
+from ceng2mi.scene.errors import SceneError
 from render_helpers import PARSER_TEST_HEAD as HEAD
-from ceng2mi.parser import _regular_body, parse_file, parse_text
+from ceng2mi.scene.list_bodies import regular_body as _regular_body
+from ceng2mi.scene.parser import parse_file, parse_text
 
 N = 3000
 
@@ -41,12 +43,12 @@ def regular_scene(decimals=6, vertex_line=None, face_line=None, k=2345, tail="\n
 
 def _slow(text):
     """The same file read line by line (both bulk paths switched off)."""
-    saved = parser._regular_body, parser._bulk_body
-    parser._regular_body = parser._bulk_body = lambda *args: None
+    saved = blocks.regular_body, blocks.bulk_body
+    blocks.regular_body = blocks.bulk_body = lambda *args: None
     try:
         return parse_text(text)
     finally:
-        parser._regular_body, parser._bulk_body = saved
+        blocks.regular_body, blocks.bulk_body = saved
 
 
 def _python_values(text):
@@ -62,18 +64,18 @@ def _python_values(text):
 def _parse_counting_regular(text):
     """parse_text, and how many bodies _regular_body took."""
     taken = []
-    saved = parser._regular_body
+    saved = blocks.regular_body
 
     def counting(*args):
         values = saved(*args)
         taken.append(values is not None)
         return values
 
-    parser._regular_body = counting
+    blocks.regular_body = counting
     try:
         return parse_text(text), sum(taken)
     finally:
-        parser._regular_body = saved
+        blocks.regular_body = saved
 
 
 @pytest.mark.parametrize("decimals", [6, 1, 10, "mixed"])

@@ -115,7 +115,7 @@ def test_thread_count_does_not_change_the_image():
 
 
 # Generated scenes (scenes/generated/ is git-ignored, so a clean clone has none): made here with
-# ceng2mi.procedural, at resolutions that keep the test time moderate.
+# ceng2mi.scene.procedural, at resolutions that keep the test time moderate.
 GENERATED = {
     "bunny-5k-512": lambda p, proc: proc.write_bunny_scene(p),
     "blob-100k-400": lambda p, proc: proc.write_mesh_scene(p, 100_000, 400, 400, lights=2),
@@ -125,7 +125,7 @@ GENERATED = {
 
 @pytest.mark.parametrize("name", sorted(GENERATED))
 def test_generated_scene_agrees(name, raytracer, tmp_path):
-    procedural = pytest.importorskip("ceng2mi.procedural")
+    procedural = pytest.importorskip("ceng2mi.scene.procedural")
     scene = tmp_path / f"{name}.txt"
     GENERATED[name](scene, procedural)
     assert_agree(ours(scene), native_image(raytracer, scene, tmp_path), scene)

@@ -131,9 +131,9 @@ XML = """<scene version="3.0.0">
 def test_xml_scene_renders_like_the_txt(tmp_path):
     """The .xml hook: mi.load_file with our plugins. The XML is written here by hand from the
     translated dict (meshes as PLY), independent of the export command."""
-    from ceng2mi.parser import parse_file
+    from ceng2mi.scene.parser import parse_file
     from ceng2mi.render import render_file, set_variant
-    from ceng2mi.translate import scene_dict
+    from ceng2mi.render.translate import scene_dict
 
     set_variant("llvm_ad_rgb")
     d = scene_dict(parse_file(SCENE))

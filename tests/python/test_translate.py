@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from ceng2mi.parser import parse_text
-from ceng2mi.translate import compact, faces_by_material, used_material_ids
+from ceng2mi.scene.parser import parse_text
+from ceng2mi.render.translate import compact, faces_by_material, used_material_ids
 
 SCENE = """#Camera
 0 0 5
@@ -70,7 +70,7 @@ def model():
 @pytest.fixture
 def mi_scene(model):
     from ceng2mi.render import set_variant
-    from ceng2mi.translate import scene_dict
+    from ceng2mi.render.translate import scene_dict
 
     mi = set_variant("llvm_ad_rgb")
     return mi.load_dict(scene_dict(model)), mi

@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .imageio import read_ppm
+from ..imageio import read_ppm
 
 DEFAULT_TIMEOUT_S = 15 * 60
 TAIL_LINES = 20

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import UserError
+from ..scene.errors import UserError
 
 VARIANTS = ("llvm_ad_rgb", "scalar_rgb", "cuda_ad_rgb")
 DEFAULT_VARIANT = "llvm_ad_rgb"
@@ -31,7 +31,7 @@ class RenderResult:
     timings: dict = field(default_factory=dict)  # seconds
     warnings: list = field(default_factory=list)  # "FILE: warning: ..." lines
     scene: object = None  # the scene model (None for .xml input)
-    float32_warnings: list = field(default_factory=list)  # ceng2mi.exactness, .txt input only
+    float32_warnings: list = field(default_factory=list)  # ceng2mi.render.exactness, .txt input only
     precise: bool = False  # rendered in precise mode (double-precision hit points)
 
 
@@ -79,7 +79,7 @@ ROBUST_FROM_FACES = 20_000
 def wants_precise(model, precise="auto"):
     """Whether a parsed scene is rendered in precise mode (double-precision hit points).
 
-    'auto': exactly where float32 alone is not exact, i.e. where ceng2mi.exactness warns (a
+    'auto': exactly where float32 alone is not exact, i.e. where ceng2mi.render.exactness warns (a
     shadow epsilon below the measured 2e-6 x the scene's size seen from the camera): precise
     mode costs kernel time (about 1.3-1.8x) and 72 bytes per triangle, so scenes that do not
     need it do not pay."""
@@ -105,7 +105,7 @@ def load_scene(path, variant=DEFAULT_VARIANT, reflection_miss=None, threads=None
     path = str(path)
     is_xml = path.lower().endswith(".xml")
     if not is_xml and model is None:
-        from .parser import parse_file
+        from ..scene.parser import parse_file
 
         model = parse_file(path)
         warnings = [f"{path}: {w}" for w in model.warnings]
@@ -161,7 +161,7 @@ def render_file(path, variant=DEFAULT_VARIANT, threads=None, reflection_miss=Non
     float32_warnings = []
     if not str(path).lower().endswith(".xml"):
         from .exactness import check_float32_range
-        from .parser import parse_file
+        from ..scene.parser import parse_file
 
         parse_t0 = time.perf_counter()
         parsed = model is None

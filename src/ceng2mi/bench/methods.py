@@ -5,7 +5,7 @@ waits for (start-up, parsing and kernel compilation included), the peak memory i
 own (VmHWM, which the worker and the native tracer report; ``ru_maxrss`` from ``os.wait4`` only
 as a fallback, as Linux counts the parent's size into it), and a cold kernel cache is just a
 fresh ``DRJIT_CACHE_DIR``.
-The Python methods run ``python -m ceng2mi.bench_worker``, which reports the render's own
+The Python methods run ``python -m ceng2mi.bench.worker``, which reports the render's own
 timings (kernel, compile) as JSON lines.
 """
 
@@ -24,9 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .imageio import read_ppm, to_8bit
+from ..imageio import read_ppm, to_8bit
+from ..scene.errors import UserError
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 
 
 @dataclass
@@ -197,12 +198,12 @@ def _native_render_time(stderr):
 
 
 class _Worker(Method):
-    """A method that runs ``python -m ceng2mi.bench_worker``."""
+    """A method that runs ``python -m ceng2mi.bench.worker``."""
 
     def _worker(self, args, scenes, work, env, timeout_s=None):
         out_dir = Path(work) / "worker"
         out_dir.mkdir(parents=True, exist_ok=True)
-        cmd = [sys.executable, "-m", "ceng2mi.bench_worker", *args, "--out", out_dir,
+        cmd = [sys.executable, "-m", "ceng2mi.bench.worker", *args, "--out", out_dir,
                *[str(Path(s).resolve()) for s in scenes]]
         run = run_child(cmd, env=env, cwd=work, timeout_s=timeout_s)
         _check(run, f"{self.label}")
@@ -356,7 +357,7 @@ class StockMitsuba(_Worker):
 def error_stats(ref, image):
     """{'pixels_off_gt1', 'pct_off_gt1', 'max_diff', 'psnr_db', 'mae', 'rmse'} of ``image``
     against ``ref`` (HxWx3 uint8); an image of another size counts as every pixel wrong."""
-    from .image_diff import diff_stats
+    from ..compare.image_diff import diff_stats
 
     if ref.shape != image.shape:
         h, w = ref.shape[:2]
@@ -366,3 +367,32 @@ def error_stats(ref, image):
     rmse = 0.0 if math.isinf(d.psnr_db) else 255.0 * 10.0 ** (-d.psnr_db / 20.0)
     return {"pixels_off_gt1": d.off_by_more, "pct_off_gt1": d.pct(d.off_by_more),
             "max_diff": d.max_diff, "psnr_db": d.psnr_db, "mae": d.mae, "rmse": rmse}
+
+
+def parse_spp(text):
+    try:
+        return [int(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        raise UserError(f"--spp: expected comma-separated integers, found '{text}'") from None
+
+
+def select_methods(args):
+    spp = parse_spp(args.spp)
+    table = {
+        "native": [Native(args.raytracer, args.threads)],
+        "native-1": [Native(args.raytracer, 1)],
+        "llvm-cold": [Ceng2mi("llvm_ad_rgb", "cold", args.threads)],
+        "llvm-warm": [Ceng2mi("llvm_ad_rgb", "warm", args.threads)],
+        "llvm-precise": [Ceng2mi("llvm_ad_rgb", "warm", args.threads, precise="on")],
+        "llvm-float32": [Ceng2mi("llvm_ad_rgb", "warm", args.threads, precise="off")],
+        "scalar": [Ceng2mi("scalar_rgb", "warm", args.threads)],
+        "mitsuba": [StockMitsuba(n) for n in spp],
+    }
+    default = [n for n in table if n != "llvm-float32"]
+    names = default if args.methods is None else [
+        n.strip() for n in args.methods.split(",") if n.strip()]
+    unknown = [n for n in names if n not in table]
+    if unknown:
+        raise UserError(f"--methods: unknown method '{unknown[0]}' (choose from "
+                        f"{', '.join(table)})")
+    return [m for n in names for m in table[n]]

@@ -1,4 +1,4 @@
-"""Render speed figures for issue 3 (a benchmark, not a test): ``python -m ceng2mi.render_bench``.
+"""Render speed figures for issue 3 (a benchmark, not a test): ``python -m ceng2mi.bench.kernel``.
 
 1. kernel: the whole render kernel against a kernel that casts the same rays (primary
    ray_intersect, one ray_test per light, the same mirror rays) and does nothing else, both
@@ -23,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 
 
 def _with_resolution(src, dst, width, height):
@@ -56,7 +56,7 @@ def bench_kernel(scene_path, repeats=7, threads=None):
     """(full render kernel, cast-only kernel) seconds, warm, and the ray count."""
     import drjit as dr
 
-    from .render import load_scene
+    from ..render.engine import load_scene
 
     scene, model, _, _ = load_scene(scene_path, threads=threads)
     integrator = scene.integrator()
@@ -150,12 +150,12 @@ def bench_vs_native(scene_path, repeats=5):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m ceng2mi.render_bench", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m ceng2mi.bench.kernel", description=__doc__)
     p.add_argument("--scene", default=str(REPO / "scenes" / "demo.txt"),
                    help="course-sized scene, rendered at 800x800 (default scenes/demo.txt)")
     p.add_argument("--mesh", default=None,
                    help="the 1M-triangle scene, rendered at 800x800 (default: "
-                        "scenes/generated/mesh-1m.txt, generated with ceng2mi.procedural)")
+                        "scenes/generated/mesh-1m.txt, generated with ceng2mi.scene.procedural)")
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--out", default=str(REPO / "out" / "render_bench"))
     p.add_argument("--skip-mesh", action="store_true")
@@ -176,7 +176,7 @@ def main(argv=None):
           f"warm {c['warm_s']:.2f} s (target < 0.6)")
 
     if not args.skip_mesh and args.mesh is None:
-        from .procedural import generated_scene
+        from ..scene.procedural import generated_scene
 
         args.mesh = str(generated_scene("mesh-1m"))
     if not args.skip_mesh:

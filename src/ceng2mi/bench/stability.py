@@ -1,6 +1,6 @@
 """``ceng2mi bench --stability``: where each float32 method stops agreeing with double precision.
 
-Each sweep changes one thing about a small generated scene (bench_scenes) and renders every
+Each sweep changes one thing about a small generated scene (bench.scenes) and renders every
 value with the native tracer (the double-precision reference) and the methods under test; a
 method *passes* a value when at most 0.01 % of the pixels are off by more than 1 level of
 8 bits (the project's agreement criterion; at 128x128 that is one pixel).
@@ -11,8 +11,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import bench_scenes as gen
-from .errors import UserError
+from . import scenes as gen
+from ..scene.errors import UserError
 
 PASS_PCT = 0.01  # % of pixels allowed off by more than 1 (issue 3's agreement criterion)
 
@@ -80,7 +80,7 @@ def safe_limit(points, breaks):
 def _stability_methods(args):
     """ceng2mi as users get it (precise mode where exactness asks for it), ceng2mi on float32
     alone (what the threshold rests on) and scalar_rgb by default; --methods picks."""
-    from .bench import select_methods
+    from .methods import select_methods
 
     saved = args.methods
     if args.methods is None:
@@ -92,9 +92,9 @@ def _stability_methods(args):
 
 
 def run_stability(args):
-    from . import bench_charts
-    from .bench import progress, write_csv
-    from .bench_methods import MethodFailed, Native, error_stats
+    from . import charts
+    from .tables import progress, write_csv
+    from .methods import MethodFailed, Native, error_stats
 
     out = args.output
     reference = Native(args.raytracer, args.threads)
@@ -170,16 +170,16 @@ def run_stability(args):
             if name == "epsilon":
                 # Against epsilon / the scene's reach from the camera, the scenes line up: the
                 # measured edge, and the render warning's threshold drawn at it.
-                from .exactness import EPSILON_PER_DISTANCE
+                from ..render.exactness import EPSILON_PER_DISTANCE
 
                 rel = [{**r, "value": r["value"] / radius[r["series"]]} for r in sweep_rows
                        if radius.get(r["series"])]
-                bench_charts.stability(
+                charts.stability(
                     chart, name, rel, "#ShadowRayEpsilon / the scene's reach from the camera",
                     log_x, PASS_PCT, breaks,
                     vline=(EPSILON_PER_DISTANCE, "render warns below"))
             else:
-                bench_charts.stability(chart, name, sweep_rows, xlabel, log_x, PASS_PCT, breaks)
+                charts.stability(chart, name, sweep_rows, xlabel, log_x, PASS_PCT, breaks)
             write_csv(out / "stability.csv", rows, STABILITY_FIELDS)
             progress(f"stability: [{k}/{len(all_sweeps)}] {name}: {len(sweep_rows)} renders, "
                      f"{time.perf_counter() - t0:.0f} s; chart {chart}")
@@ -193,8 +193,8 @@ def run_stability(args):
 
 def _radius(path):
     """The scene's reach from its camera (exactness.scene_radius), None if it will not parse."""
-    from .exactness import scene_radius
-    from .parser import parse_file
+    from ..render.exactness import scene_radius
+    from ..scene.parser import parse_file
 
     try:
         return scene_radius(parse_file(str(path)))

@@ -16,7 +16,7 @@ import math
 import mitsuba as mi
 import numpy as np
 
-from .translate import compact, faces_by_material, used_material_ids
+from ..render.translate import compact, faces_by_material, used_material_ids
 
 DEFAULT_SPP = 64
 # Point lights x k, diffuse and glossy reflectances / k: direct light stays as it is, light that

@@ -44,14 +44,14 @@ def pixel_sides(max_pixels, quick=False):
 def write_mesh_scene(path, triangles, width, height):
     """``procedural``'s bumpy blob on a floor, about ``triangles`` faces, two lights; returns
     the face count."""
-    from . import procedural
+    from ..scene import procedural
 
     return procedural.write_mesh_scene(path, triangles, width=width, height=height, lights=2)
 
 
 def write_course_scene(path, width, height):
     """``procedural``'s course-sized bunny (~5k faces, one light) at another resolution."""
-    from . import procedural
+    from ..scene import procedural
 
     return procedural.write_bunny_scene(path, width=width, height=height, lights=1)
 
@@ -81,14 +81,14 @@ def _fit(xs, ys):
 
 
 def _scaling_methods(args):
-    from .bench_methods import Ceng2mi, Native
+    from .methods import Ceng2mi, Native
 
     return [Native(args.raytracer, args.threads), Ceng2mi("llvm_ad_rgb", "warm", args.threads)]
 
 
 def _time(method, scene, work, repeat):
-    from .bench import progress, summarise
-    from .bench_methods import MethodFailed
+    from .tables import progress, summarise
+    from .methods import MethodFailed
 
     try:
         method.prepare(scene, work)
@@ -102,9 +102,9 @@ def _time(method, scene, work, repeat):
 
 
 def run_scaling(args):
-    from . import bench_charts
-    from .bench import progress, write_csv
-    from .errors import UserError
+    from . import charts
+    from .tables import progress, write_csv
+    from ..scene.errors import UserError
 
     methods = _scaling_methods(args)
     for m in methods:
@@ -141,13 +141,13 @@ def run_scaling(args):
             write_csv(out / "scaling.csv", rows, SCALING_FIELDS)
     fits = fit_rows(rows)
     (out / "scaling-fit.json").write_text(json.dumps(fits, indent=1) + "\n")
-    bench_charts.scaling(out / "scaling-triangles.png",
+    charts.scaling(out / "scaling-triangles.png",
                          [r for r in rows if r["sweep"] == "triangles"], "triangles",
                          f"triangles (log scale; {size}x{size} pixels)",
                          {label: {"a_ns": f["a"], "b_ns": f["b"]}
                           for label, f in fits["triangles"].items() if f},
                          "time against triangle count")
-    bench_charts.scaling(out / "scaling-pixels.png", [r for r in rows if r["sweep"] == "pixels"],
+    charts.scaling(out / "scaling-pixels.png", [r for r in rows if r["sweep"] == "pixels"],
                          "pixels", "pixels (log scale; the course-sized scene)", None,
                          "time against pixel count")
     with open(out / "scaling.md", "w") as f:

@@ -16,7 +16,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from .errors import UserError
+from ..scene.errors import UserError
 
 MESH_FOLDER = "meshes"
 
@@ -39,7 +39,7 @@ def _set_variant(variant=None):
     """The variant ceng2mi renders with (libLLVM checked, plugins registered). The written XML
     does not depend on it, and export renders nothing, so without a usable libLLVM it runs on
     scalar_rgb instead of failing."""
-    from .render import DEFAULT_VARIANT, set_variant
+    from ..render.engine import DEFAULT_VARIANT, set_variant
 
     if variant is not None:
         set_variant(variant)
@@ -56,7 +56,7 @@ def exact_dict(scene):
     """(scene dict with our plugins, mesh_children, object_node): the render translator's dict
     (recentred on the camera like every render), with its shared BSDF objects written back as
     ``ceng2mi_material`` dicts."""
-    from . import translate
+    from ..render import translate
 
     d = translate.scene_dict(scene)
 
@@ -86,7 +86,7 @@ def build(scene, physical=False, spp=None, light_factor=None):
         return d, mesh_children, None, warnings
     d, mesh_children, object_node = exact_dict(scene)
     warnings = []
-    from .render import wants_precise
+    from ..render.engine import wants_precise
 
     if wants_precise(scene):
         # The precise mode's double-precision copy of the geometry lives beside the integrator
@@ -154,7 +154,7 @@ def export_file(input_path, output, physical=False, spp=None, light_factor=None,
     ``variant``: the Mitsuba variant to build the dict in (default: ceng2mi's, else scalar_rgb).
     Raises SceneError for a broken scene before anything is created.
     """
-    from .parser import parse_file
+    from ..scene.parser import parse_file
 
     warn = warn or (lambda line: print(line, file=sys.stderr))
     scene = parse_file(input_path)

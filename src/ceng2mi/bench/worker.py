@@ -1,8 +1,8 @@
 """The child process of ``ceng2mi bench``: render scenes, print one JSON line per scene.
 
-    python -m ceng2mi.bench_worker ceng2mi --variant llvm_ad_rgb [--precise auto|on|off]
+    python -m ceng2mi.bench.worker ceng2mi --variant llvm_ad_rgb [--precise auto|on|off]
                                    [--threads N] --out DIR SCENE...
-    python -m ceng2mi.bench_worker mitsuba --variant llvm_ad_rgb --spp N --out DIR SCENE.xml...
+    python -m ceng2mi.bench.worker mitsuba --variant llvm_ad_rgb --spp N --out DIR SCENE.xml...
 
 Each line holds the scene, the image (a float32 HxWx3 .npy in 0..255 units, written to DIR),
 the in-process wall time of that scene, the render's kernel and compile times (from Dr.Jit's
@@ -86,7 +86,7 @@ def render_mitsuba(scene, args):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m ceng2mi.bench_worker")
+    p = argparse.ArgumentParser(prog="python -m ceng2mi.bench.worker")
     p.add_argument("engine", choices=["ceng2mi", "mitsuba"])
     p.add_argument("scenes", nargs="+", type=Path)
     p.add_argument("--variant", default="llvm_ad_rgb")

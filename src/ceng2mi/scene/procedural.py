@@ -7,7 +7,7 @@ Everything is pure numpy (a 2M-triangle scene is written in a few seconds):
 - ``bunny_mesh()``: a course-sized "bunny" (body, head, ears, tail) of about 5k triangles;
 - ``write_mesh_scene(path, triangles, width, height, lights)``: a blob on a floor, framed;
 - ``write_bunny_scene(path)``: the bunny at 512x512 with one light;
-- ``python -m ceng2mi.procedural bench-native``: renders the large scenes with ./Raytracer and
+- ``python -m ceng2mi.scene.procedural bench-native``: renders the large scenes with ./Raytracer and
   prints wall time, rays per second and peak memory.
 
 Generated scenes go to ``scenes/generated/`` (git-ignored).
@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .imageio import atomic_write
+from ..imageio import atomic_write
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 GENERATED = REPO / "scenes" / "generated"
 
 
@@ -266,7 +266,7 @@ def bench_native(names, repeat=3, threads=None, exe=REPO / "Raytracer", json_pat
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="python -m ceng2mi.procedural", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m ceng2mi.scene.procedural", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     gen = sub.add_parser("generate", help="write one procedural scene")
     gen.add_argument("output")

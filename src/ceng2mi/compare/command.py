@@ -13,9 +13,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import image_diff, native_runner
-from .errors import UserError
-from .imageio import read_ppm, to_8bit, write_ppm
+from . import image_diff
+from . import native_runner
+from ..scene.errors import UserError
+from ..imageio import read_ppm, to_8bit, write_ppm
 
 DEFAULT_TOLERANCE_PCT = 0.05
 # Rounding instead of truncating moves about half the channels of every lit pixel up by one
@@ -123,7 +124,7 @@ def _check_usage(args):
 def parse_scenes(scenes):
     """{scene: model} for the text scenes, refusing an invalid one before anything runs (a
     native run may take 15 minutes)."""
-    from .parser import parse_file
+    from ..scene.parser import parse_file
 
     models = {}
     for scene in scenes:
@@ -145,7 +146,7 @@ def find_native(given):
         if not _executable(exe):
             raise UserError(f"--native {given}: not executable (chmod +x?)")
         return exe
-    repo_root = Path(__file__).resolve().parents[2]
+    repo_root = Path(__file__).resolve().parents[3]
     candidates = [repo_root / "Raytracer", Path.cwd() / "Raytracer"]
     for exe in candidates:
         if exe.is_file() and _executable(exe):
@@ -193,7 +194,7 @@ def compare_scene(scene, args, native, model=None, given=None):
 def render_ceng2mi(scene, args, model=None):
     """ceng2mi's 8-bit image of the scene (truncated as RULES.md says), the wall time, and
     render_file's own timings (parse, load, render)."""
-    from .render import render_file
+    from ..render.engine import render_file
 
     start = time.perf_counter()
     rendered = render_file(scene, variant=args.variant, threads=args.threads,
@@ -337,7 +338,7 @@ def _summary_row(r):
 
 
 def _write_json(path, data):
-    from .imageio import atomic_write
+    from ..imageio import atomic_write
 
     text = json.dumps(data, indent=2) + "\n"
     atomic_write(path, lambda tmp: Path(tmp).write_text(text))

@@ -10,7 +10,7 @@ import glob
 import os
 import re
 
-from .errors import UserError
+from ..scene.errors import UserError
 
 MIN_VERSION = 17
 SEARCH_DIRS = ("/usr/lib/x86_64-linux-gnu", "/usr/lib/aarch64-linux-gnu", "/usr/lib/wsl/lib",

@@ -12,7 +12,7 @@ the camera sits at the origin: the image does not change, but float32 keeps its 
 the rays start, so that large coordinates and small shadow epsilons agree with the native
 (double precision) tracer. ``scene_dict(..., recenter=False)`` keeps the file's coordinates.
 
-Needs a Mitsuba variant set and ``ceng2mi_plugins`` registered (``render.py`` does both).
+Needs a Mitsuba variant set and ``ceng2mi_plugins`` registered (``engine.py`` does both).
 Keys (stable, for export and tests): ``camera``, ``integrator``, ``material_<id>``,
 ``sphere_<id>``, ``mesh_material_<id>``.
 """

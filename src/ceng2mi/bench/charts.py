@@ -5,7 +5,7 @@ Kept small (about 800x500 pixels, few colours) so that they can be committed und
 
 import math
 
-from .imageio import atomic_write
+from ..imageio import atomic_write
 
 ONE_LEVEL = 1  # "1 level of 8 bits": a pixel off by more than this is wrong
 

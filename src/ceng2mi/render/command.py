@@ -7,7 +7,7 @@ render, each through a temporary file renamed into place).
 
 import sys
 
-from .render import DEFAULT_VARIANT, VARIANTS
+from .engine import DEFAULT_VARIANT, VARIANTS
 
 
 def add_arguments(p):
@@ -32,8 +32,8 @@ def add_arguments(p):
 
 
 def run(args):
-    from . import imageio
-    from .render import render_file
+    from .. import imageio
+    from .engine import render_file
 
     result = render_file(args.input, variant=args.variant, threads=args.threads,
                          reflection_miss=args.reflection_miss, cache_dir=args.cache_dir,

@@ -206,7 +206,7 @@ def bunny_text(size=128):
     """``procedural``'s course-sized bunny scene (about 5k triangles, one light)."""
     import tempfile
 
-    from . import procedural
+    from ..scene import procedural
 
     with tempfile.TemporaryDirectory() as tmp:
         path = f"{tmp}/bunny.txt"

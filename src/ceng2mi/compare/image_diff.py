@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .imageio import atomic_write, write_png
+from ..imageio import atomic_write, write_png
 
 
 @dataclass
