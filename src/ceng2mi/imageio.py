@@ -72,8 +72,21 @@ def _ppm_tokens(data):
             i = j
 
 
+class PixelRangeError(ValueError):
+    """A PPM whose pixel values lie outside 0..maxval: a tracer that wrote its values without
+    clamping them. Reported, never clipped: clipping would hide the very mistake."""
+
+    def __init__(self, value, row, column, maxval):
+        self.value, self.row, self.column, self.maxval = value, row, column, maxval
+        super().__init__(f"pixel value {value} at row {row}, column {column} is outside "
+                         f"0..{maxval} (values written without clamping)")
+
+
 def read_ppm(path):
-    """Read a P3 or P6 PPM (any maxval, '#' comments) into an HxWx3 uint8 array (0..255)."""
+    """Read a P3 or P6 PPM (any maxval, '#' comments) into an HxWx3 uint8 array (0..255).
+
+    A value outside 0..maxval raises PixelRangeError (P3 can hold any integer; P6 with a
+    maxval below 255 or 65535 can hold bytes above it)."""
     data = Path(path).read_bytes()
     tokens = _ppm_tokens(data)
     try:
@@ -99,10 +112,14 @@ def read_ppm(path):
         if len(values) < count:
             raise ValueError("truncated P3 pixel data")
         pixels = np.array(values, dtype=np.int64)
-    pixels = pixels.reshape(h, w, 3).astype(np.float64)
-    if maxval != 255:
-        pixels = np.round(pixels * (255.0 / maxval))
-    return np.clip(pixels, 0, 255).astype(np.uint8)
+    pixels = pixels.reshape(h, w, 3)
+    bad = (pixels < 0) | (pixels > maxval)
+    if bad.any():
+        row, column, channel = (int(k) for k in np.argwhere(bad)[0])
+        raise PixelRangeError(int(pixels[row, column, channel]), row, column, maxval)
+    if maxval == 255:
+        return pixels.astype(np.uint8)
+    return np.round(pixels * (255.0 / maxval)).astype(np.uint8)
 
 
 def write_exr(path, rgb):
