@@ -102,6 +102,9 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         # primitives in double precision (numpy arrays; mesh face k is row k of a, b, c, its
         # vertices a, a + b, a + c). Set by ceng2mi.render for scenes that need it; None: float32.
         self.precise_geometry = None
+        # The native tracer's edge decisions for primary rays (watertight.refine): a
+        # watertight.Geometry, set by ceng2mi.render for .txt scenes; None: Embree's alone.
+        self.watertight = None
 
     # -- set-up -------------------------------------------------------------------------------
     def _materials(self, scene):
@@ -342,6 +345,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         """The colour seen along primary rays o + t*d (0..255 scale, unclamped)."""
         t = self.t
         si = scene.ray_intersect(self._ray(o, d), ray_flags=mi.RayFlags.Minimal, coherent=True)
+        self.primary_hit = (si.shape, si.prim_index)  # for watertight.refine
         hit = si.is_valid()
         mat = self._material(si, hit)
         p, n, scale = self._surface(o, d, si, hit)
@@ -383,6 +387,13 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             if self.t.jit:
                 colour = self.trace(scene, *self._primary_rays(sensor, width, height))
                 image = mi.TensorXf(dr.ravel(mi.Color3f(colour)), shape=(height, width, 3))
+                if self.watertight is not None:
+                    from . import watertight
+
+                    shapes = dr.reinterpret_array(mi.UInt32, self.primary_hit[0])
+                    prims = self.primary_hit[1]
+                    dr.eval(image, shapes, prims)
+                    image = watertight.refine(self, scene, image, shapes, prims, width, height)
                 if evaluate:
                     dr.eval(image)
                 return image

@@ -139,6 +139,10 @@ def load_scene(path, variant=DEFAULT_VARIANT, reflection_miss=None, threads=None
         else:
             scene = mi.load_dict(d)
         scene.integrator().precise_geometry = geometry64
+        if not variant.startswith("scalar"):
+            from .translate import watertight_geometry
+
+            scene.integrator().watertight = watertight_geometry(model)
     timings["load"] = time.perf_counter() - t1
     return scene, model, warnings, timings
 

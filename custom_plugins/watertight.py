@@ -1,0 +1,293 @@
+"""The native tracer's edge decisions for primary rays, after the float32 pass.
+
+Embree (float32) and the native tracer's watertight double-precision test (native/bvh.h) decide
+a ray that passes within float32 rounding of an edge differently: through a shared edge the
+other triangle, at a silhouette the surface behind, and (non-robust Embree) sometimes neither.
+Where that matters the image shows it as a boundary between shapes (one Mitsuba shape per
+material, one per sphere), so after the float32 pass ``refine`` takes every pixel whose
+primary hit is another shape than one of its 4 neighbours', collects the primitives it and its
+4 neighbours hit (the kernel's own primary hits) and, where none of those is native's answer,
+the primitives sharing a vertex with them, decides among those exactly as native does (the native ray,
+built in double in the file's own coordinates, the sheared edge test with exact signs,
+Moller-Trumbore's t, the smaller positive sphere root, ties to the first primitive in the file)
+and, where that is not Embree's pick, traces the pixel again along the same direction from just
+before the native hit point, nudged into the chosen primitive (or gives it the background).
+Shadow and mirror rays stay float32 (robust Embree: no cracks, but knife edges by rounding).
+
+``Geometry`` (built by ceng2mi.render.engine from the scene model) holds what this needs: the
+primitives in double in file order, which Mitsuba shape and primitive each one is, the camera.
+"""
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+# How far before the native hit point the re-traced ray starts, and how far it is moved into
+# the chosen primitive, relative to the hit point's distance (far above float32's 6e-8,
+# far below anything a pixel shows).
+START_BEFORE = 1e-3
+NUDGE_INTO = 1e-5
+
+
+class Geometry:
+    """Primitives in file order: ``kind`` (0 triangle, 1 sphere), ``a``, ``b``, ``c`` ((P, 3)
+    float64: a triangle's vertices; a sphere's centre in ``a`` and radius in ``b[:, 0]``), and
+    per Mitsuba shape id the file index of each of its primitives (``by_shape``); the camera
+    (a ceng2mi.scene.model.Camera) and the translation's shift."""
+
+    def __init__(self, kind, a, b, c, by_shape, camera, shift, corners):
+        self.kind, self.a, self.b, self.c = kind, a, b, c
+        self.by_shape, self.camera = by_shape, camera
+        self.shift = np.asarray(shift, dtype=np.float64)
+        self.corners = corners  # (P, 3) file vertex indices of each triangle (a sphere: -1)
+        self._around = None
+
+    def around(self, prims):
+        """The primitives that share a vertex with any of ``prims`` (them included)."""
+        if self._around is None:  # vertex -> primitives, as sorted pairs
+            flat = self.corners.ravel()
+            order = np.argsort(flat, kind="stable")
+            self._around = (flat[order], order // 3)
+        keys, owners = self._around
+        verts = self.corners[prims].ravel()
+        verts = verts[verts >= 0]
+        lo, hi = np.searchsorted(keys, verts, "left"), np.searchsorted(keys, verts, "right")
+        found = [owners[x:y] for x, y in zip(lo, hi)]
+        return np.unique(np.concatenate([np.asarray(prims)] + found))
+
+
+def _dot(x, y):
+    return x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]
+
+
+def _cross(x, y):
+    return np.stack([x[..., 1] * y[..., 2] - x[..., 2] * y[..., 1],
+                     x[..., 2] * y[..., 0] - x[..., 0] * y[..., 2],
+                     x[..., 0] * y[..., 1] - x[..., 1] * y[..., 0]], axis=-1)
+
+
+def _normalize(x):
+    return x / np.sqrt(_dot(x, x))[..., None]
+
+
+def native_rays(camera, pixels):
+    """(origin, direction) of the native tracer's primary rays for flat pixel indices, in its
+    order of operations (RULES.md's camera), in the file's coordinates."""
+    e = np.asarray(camera.position, dtype=np.float64)
+    w = -_normalize(np.asarray(camera.gaze, dtype=np.float64))
+    u = _normalize(_cross(np.asarray(camera.up, dtype=np.float64), w))
+    v = _cross(w, u)
+    m = e - w * float(camera.near_distance)
+    left, right, bottom, top = (float(x) for x in camera.near_plane)
+    q = m + u * left + v * top
+    j, i = np.divmod(pixels, camera.width)
+    su = (i + 0.5) * (right - left) / camera.width
+    sv = (j + 0.5) * (top - bottom) / camera.height
+    s = (q + u * su[:, None]) - v * sv[:, None]
+    return np.tile(e, (len(pixels), 1)), _normalize(s - e)
+
+
+def _exact_edge_sign(p, q, o, d):
+    """The exact sign of d.((p - o) x (q - o)) (every double is an integer times 2^-1074)."""
+    def big(x):
+        n, den = float(x).as_integer_ratio()
+        return n << (1075 - den.bit_length())
+    p, q, o, d = ([big(c) for c in v] for v in (p, q, o, d))
+    a = [p[k] - o[k] for k in range(3)]
+    b = [q[k] - o[k] for k in range(3)]
+    value = (d[0] * (a[1] * b[2] - a[2] * b[1]) + d[1] * (a[2] * b[0] - a[0] * b[2])
+             + d[2] * (a[0] * b[1] - a[1] * b[0]))
+    return (value > 0) - (value < 0)
+
+
+def triangle_t(o, d, a, b, c, plane=False):
+    """native/bvh.h's intersect_triangle for pairs of rays and triangles ((N, 3) each): t, or
+    -1 where missed (``plane``: also the t of the triangle's plane where the ray passes within
+    rounding of one of its edges, else -1)."""
+    ad = np.abs(d)
+    kz = np.where(ad[:, 0] >= ad[:, 1], np.where(ad[:, 0] >= ad[:, 2], 0, 2),
+                  np.where(ad[:, 1] >= ad[:, 2], 1, 2))
+    kx, ky = (kz + 1) % 3, (kz + 2) % 3
+    rows = np.arange(len(d))
+    swap = d[rows, kz] < 0
+    kx, ky = np.where(swap, ky, kx), np.where(swap, kx, ky)
+    sx, sy = d[rows, kx] / d[rows, kz], d[rows, ky] / d[rows, kz]
+
+    def project(v):
+        az, ax, ay = v[rows, kz] - o[rows, kz], v[rows, kx] - o[rows, kx], v[rows, ky] - o[rows, ky]
+        mx, my = sx * az, sy * az
+        return ax - mx, ay - my, np.abs(ax) + np.abs(mx), np.abs(ay) + np.abs(my)
+
+    verts = (a, b, c)
+    proj = [project(v) for v in verts]
+    signs = []
+    near = np.zeros(len(d), dtype=bool)  # within 1e6 roundings of an edge's line
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        p, q = proj[i], proj[j]
+        e = q[0] * p[1] - q[1] * p[0]
+        bound = 2e-15 * (q[2] * p[3] + q[3] * p[2])
+        signs.append(np.where(e > bound, 1, np.where(e < -bound, -1, 0)))
+        near |= np.abs(e) <= 1e6 * bound
+    sure = np.stack(signs)
+    undecided = ~((sure > 0).any(axis=0) & (sure < 0).any(axis=0))
+    for k, (i, j) in enumerate(((0, 1), (1, 2), (2, 0))):
+        for r in np.flatnonzero((signs[k] == 0) & undecided):
+            signs[k][r] = _exact_edge_sign(verts[j][r], verts[i][r], o[r], d[r])
+    sw, su, sv = signs
+    inside = ((sw >= 0) & (su >= 0) & (sv >= 0)) | ((sw <= 0) & (su <= 0) & (sv <= 0))
+    inside &= (sw != 0) | (su != 0) | (sv != 0)
+    e1, e2 = b - a, c - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        det = _dot(e1, _cross(d, e2))
+        t = _dot(e2, _cross(o - a, e1)) / det
+    if plane:
+        return np.where(inside & (det != 0) & (t > 0), t, -1.0), np.where((det != 0) & near, t, -1.0)
+    return np.where(inside & (det != 0) & (t > 0), t, -1.0)
+
+
+def sphere_t(o, d, centre, radius):
+    """native/bvh.h's intersect_sphere for pairs of rays and spheres: t, or -1."""
+    oc = o - centre
+    qa, qb = _dot(d, d), _dot(d, oc)
+    qc = _dot(oc, oc) - radius * radius
+    disc = qb * qb - qa * qc
+    ok = disc >= 0
+    sq = np.sqrt(np.where(ok, disc, 0.0))
+    t1, t2 = (-qb - sq) / qa, (-qb + sq) / qa
+    t = np.where(t1 > 0, t1, t2)
+    return np.where(ok & (t > 0), t, -1.0)
+
+
+def _file_index(geometry, scene, shape_ids, prim):
+    """The file index of each hit (shape registry index, primitive index), -1 for a miss."""
+    out = np.full(len(shape_ids), -1, dtype=np.int64)
+    for shape in scene.shapes():
+        table = geometry.by_shape.get(shape.id())
+        if table is None:
+            continue
+        sel = shape_ids == dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0]
+        out[sel] = table[np.minimum(prim[sel], len(table) - 1)]
+    return out
+
+
+def boundary_pixels(shape_ids, width, height):
+    """Flat indices (numpy) of the pixels whose primary hit is another shape than a
+    4-neighbour's, found by Dr.Jit (``shape_ids``: mi.UInt32 per pixel)."""
+    idx = dr.arange(mi.UInt32, width * height)
+    row = idx // width
+    col = idx - row * width
+    edge = mi.Bool(False)
+    for dc, dr_ in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        c = dr.clip(mi.Int32(col) + dc, 0, width - 1)
+        r = dr.clip(mi.Int32(row) + dr_, 0, height - 1)
+        edge |= dr.gather(mi.UInt32, shape_ids, mi.UInt32(r * width + c)) != shape_ids
+    return np.asarray(dr.compress(edge), dtype=np.int64)
+
+
+def _decide(geometry, pixels, pair_pixel, pair_prim):
+    """Native's nearest primitive per pixel among its candidate pairs (pixel slot, file
+    index): (chosen or -1, its t, the pairs of triangles whose edge the ray passes within
+    rounding of, in front of the answer or the answer itself)."""
+    chosen = np.full(len(pixels), -1, dtype=np.int64)
+    best_t = np.full(len(pixels), np.inf)
+    if not len(pair_prim):
+        return chosen, best_t, (pair_pixel, pair_prim)
+    o, d = native_rays(geometry.camera, pixels[pair_pixel])
+    kind = geometry.kind[pair_prim]
+    t = np.full(len(pair_prim), -1.0)
+    plane = np.full(len(pair_prim), -1.0)
+    tri, sph = kind == 0, kind == 1
+    if tri.any():
+        p = pair_prim[tri]
+        t[tri], plane[tri] = triangle_t(o[tri], d[tri], geometry.a[p], geometry.b[p], geometry.c[p], plane=True)
+    if sph.any():
+        p = pair_prim[sph]
+        t[sph] = sphere_t(o[sph], d[sph], geometry.a[p], geometry.b[p, 0])
+    # nearest t; equally near: the first primitive in the file (the smallest index)
+    t = np.where(t > 0, t, np.inf)
+    order = np.lexsort((pair_prim, t, pair_pixel))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = pair_pixel[order][1:] != pair_pixel[order][:-1]
+    win = order[first]
+    hit = np.isfinite(t[win])
+    chosen[pair_pixel[win[hit]]] = pair_prim[win[hit]]
+    best_t[pair_pixel[win[hit]]] = t[win[hit]]
+    front = tri & (plane > 0) & (plane <= best_t[pair_pixel])
+    return chosen, best_t, (pair_pixel[front], pair_prim[front])
+
+
+def _pairs(slots, prims):
+    """Unique (slot, primitive) pairs of two flat arrays, misses (-1) dropped."""
+    keep = prims >= 0
+    span = int(prims.max()) + 1 if keep.any() else 1
+    key = np.unique(slots[keep].astype(np.int64) * span + prims[keep])
+    return key // span, key % span
+
+
+def refine(integrator, scene, image, shape_ids, prim_ids, width, height):
+    """``image`` (mi.TensorXf, H x W x 3, changed in place and returned) with the boundary
+    pixels decided as native does; ``shape_ids``, ``prim_ids``: the kernel's primary hit per
+    pixel (shape registry index, primitive index; mi.UInt32)."""
+    geometry = integrator.watertight
+    pixels = boundary_pixels(shape_ids, width, height)
+    if not len(pixels):
+        return image
+    j, i = np.divmod(pixels, width)
+    offsets = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
+    around = np.stack([np.clip(j + dj, 0, height - 1) * width + np.clip(i + di, 0, width - 1)
+                       for di, dj in offsets], axis=1)  # (K, 5): the pixel, then its neighbours
+    cast = np.unique(around)
+    at = mi.UInt32(cast.astype(np.uint32))
+    found = _file_index(geometry, scene, np.asarray(dr.gather(mi.UInt32, shape_ids, at), dtype=np.int64),
+                        np.asarray(dr.gather(mi.UInt32, prim_ids, at), dtype=np.int64))
+    lookup = np.empty(width * height, dtype=np.int64)
+    lookup[cast] = found
+    hits = lookup[around]  # (K, 5): what the kernel's rays hit
+    own = hits[:, 0]
+    slots = np.repeat(np.arange(len(pixels)), hits.shape[1])
+    pairs = _pairs(slots, hits.ravel())
+    chosen, best_t, (front_slot, front_prim) = _decide(geometry, pixels, *pairs)
+    # Where the ray passes within rounding of an edge of the answer or of a triangle in front
+    # of it, the primitive on the other side of that edge may be one no neighbour hit (many
+    # triangles at a vertex): try again with those sharing a vertex with it.
+    again = np.unique(front_slot)
+    if len(again):
+        slot_list, prim_list = [pairs[0][np.isin(pairs[0], again)]], [pairs[1][np.isin(pairs[0], again)]]
+        for k in again.tolist():
+            found = geometry.around(front_prim[front_slot == k])
+            slot_list.append(np.full(len(found), k))
+            prim_list.append(found)
+        c2, t2, _ = _decide(geometry, pixels, *_pairs(np.concatenate(slot_list), np.concatenate(prim_list)))
+        chosen[again], best_t[again] = c2[again], t2[again]
+    # native may miss only where a neighbour missed too (else keep Embree's pick)
+    may_miss = (hits < 0).any(axis=1)
+    chosen = np.where((chosen < 0) & ~may_miss, own, chosen)
+    changed = np.flatnonzero(chosen != own)
+    if not len(changed):
+        return image
+    miss = changed[chosen[changed] < 0]
+    if len(miss):
+        _write(image, pixels[miss], np.tile(np.asarray(integrator.background, dtype=np.float32), (len(miss), 1)))
+    redo = changed[chosen[changed] >= 0]
+    if len(redo):
+        prim = chosen[redo]
+        o, d = native_rays(geometry.camera, pixels[redo])
+        p = o + d * best_t[redo][:, None]
+        inner = np.where((geometry.kind[prim] == 0)[:, None],
+                         (geometry.a[prim] + geometry.b[prim] + geometry.c[prim]) / 3.0, geometry.a[prim])
+        dist = np.sqrt(_dot(p - o, p - o))[:, None]
+        towards = inner - p
+        towards -= d * _dot(towards, d)[:, None]  # across the ray only
+        length = np.sqrt(_dot(towards, towards))[:, None]
+        towards = np.where(length > 0, towards / np.where(length > 0, length, 1.0), 0.0)
+        start = p + towards * (NUDGE_INTO * dist) - d * (START_BEFORE * dist) - geometry.shift
+        t = integrator.t
+        colour = integrator.trace(scene, t.Point(start.T), t.Vector(d.T))
+        _write(image, pixels[redo], np.array(mi.Color3f(colour), dtype=np.float32).T)
+    return image
+
+
+def _write(image, pixels, rgb):
+    """image (mi.TensorXf, H x W x 3)[pixels] = rgb ((N, 3) numpy)."""
+    at = (pixels[:, None] * 3 + np.arange(3)).ravel().astype(np.uint32)
+    dr.scatter(image.array, mi.Float(rgb.astype(np.float32).ravel()), mi.UInt32(at))
