@@ -27,6 +27,7 @@ import numpy as np
 # far below anything a pixel shows).
 START_BEFORE = 1e-3
 NUDGE_INTO = 1e-5
+ROUNDS = 4
 
 
 class Geometry:
@@ -191,7 +192,7 @@ def _decide(geometry, pixels, pair_pixel, pair_prim):
     chosen = np.full(len(pixels), -1, dtype=np.int64)
     best_t = np.full(len(pixels), np.inf)
     if not len(pair_prim):
-        return chosen, best_t, (pair_pixel, pair_prim)
+        return chosen, best_t, (pair_pixel, pair_prim, np.zeros(len(pixels)))
     o, d = native_rays(geometry.camera, pixels[pair_pixel])
     kind = geometry.kind[pair_prim]
     t = np.full(len(pair_prim), -1.0)
@@ -213,7 +214,9 @@ def _decide(geometry, pixels, pair_pixel, pair_prim):
     chosen[pair_pixel[win[hit]]] = pair_prim[win[hit]]
     best_t[pair_pixel[win[hit]]] = t[win[hit]]
     front = tri & (plane > 0) & (plane <= best_t[pair_pixel])
-    return chosen, best_t, (pair_pixel[front], pair_prim[front])
+    beyond = np.zeros(len(pixels))  # the farthest such plane per pixel
+    np.maximum.at(beyond, pair_pixel[front], plane[front])
+    return chosen, best_t, (pair_pixel[front], pair_prim[front], beyond)
 
 
 def _pairs(slots, prims):
@@ -224,29 +227,17 @@ def _pairs(slots, prims):
     return key // span, key % span
 
 
-def refine(integrator, scene, image, shape_ids, prim_ids, width, height):
-    """``image`` (mi.TensorXf, H x W x 3, changed in place and returned) with the boundary
-    pixels decided as native does; ``shape_ids``, ``prim_ids``: the kernel's primary hit per
-    pixel (shape registry index, primitive index; mi.UInt32)."""
-    geometry = integrator.watertight
-    pixels = boundary_pixels(shape_ids, width, height)
-    if not len(pixels):
-        return image
+def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
+    """Native's answer (file index or -1, t) for the primary rays of ``pixels``."""
     j, i = np.divmod(pixels, width)
     offsets = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
     around = np.stack([np.clip(j + dj, 0, height - 1) * width + np.clip(i + di, 0, width - 1)
                        for di, dj in offsets], axis=1)  # (K, 5): the pixel, then its neighbours
-    cast = np.unique(around)
-    at = mi.UInt32(cast.astype(np.uint32))
-    found = _file_index(geometry, scene, np.asarray(dr.gather(mi.UInt32, shape_ids, at), dtype=np.int64),
-                        np.asarray(dr.gather(mi.UInt32, prim_ids, at), dtype=np.int64))
-    lookup = np.empty(width * height, dtype=np.int64)
-    lookup[cast] = found
-    hits = lookup[around]  # (K, 5): what the kernel's rays hit
+    hits = hits_at(around.ravel()).reshape(around.shape)  # what their rays hit
     own = hits[:, 0]
     slots = np.repeat(np.arange(len(pixels)), hits.shape[1])
     pairs = _pairs(slots, hits.ravel())
-    chosen, best_t, (front_slot, front_prim) = _decide(geometry, pixels, *pairs)
+    chosen, best_t, (front_slot, front_prim, beyond) = _decide(geometry, pixels, *pairs)
     # Where the ray passes within rounding of an edge of the answer or of a triangle in front
     # of it, the primitive on the other side of that edge may be one no neighbour hit (many
     # triangles at a vertex): try again with those sharing a vertex with it.
@@ -259,9 +250,64 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height):
             prim_list.append(found)
         c2, t2, _ = _decide(geometry, pixels, *_pairs(np.concatenate(slot_list), np.concatenate(prim_list)))
         chosen[again], best_t[again] = c2[again], t2[again]
+        slot_list, prim_list = slot_list + [again], prim_list + [chosen[again]]
+        # still nothing, though the ray passed an edge: what lies behind that edge's plane
+        lost = again[chosen[again] < 0]
+        if len(lost):
+            o, d = native_rays(geometry.camera, pixels[lost])
+            start = o + d * (beyond[lost] * (1 + 1e-3))[:, None] - geometry.shift
+            si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start.T.astype(np.float32)),
+                                              mi.Vector3f(d.T.astype(np.float32))),
+                                     ray_flags=mi.RayFlags.Minimal, coherent=False)
+            behind = _file_index(geometry, scene,
+                                 np.asarray(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64),
+                                 np.asarray(si.prim_index, dtype=np.int64))
+            c3, t3, _ = _decide(geometry, pixels, *_pairs(np.concatenate(slot_list + [lost]),
+                                                          np.concatenate(prim_list + [behind])))
+            chosen[lost], best_t[lost] = c3[lost], t3[lost]
     # native may miss only where a neighbour missed too (else keep Embree's pick)
     may_miss = (hits < 0).any(axis=1)
     chosen = np.where((chosen < 0) & ~may_miss, own, chosen)
+    return chosen, best_t
+
+
+def refine(integrator, scene, image, shape_ids, prim_ids, width, height):
+    """``image`` (mi.TensorXf, H x W x 3, changed in place and returned) with the boundary
+    pixels decided as native does; ``shape_ids``, ``prim_ids``: the kernel's primary hit per
+    pixel (shape registry index, primitive index; mi.UInt32). A pixel whose decision changes
+    makes its neighbours boundary pixels too (up to ROUNDS times)."""
+    geometry = integrator.watertight
+    pixels = boundary_pixels(shape_ids, width, height)
+    if not len(pixels):
+        return image
+    known = np.full(width * height, -2, dtype=np.int64)  # file index per pixel; -2: not looked up
+
+    def hits_at(px):
+        need = np.unique(px[known[px] == -2])
+        if len(need):
+            at = mi.UInt32(need.astype(np.uint32))
+            known[need] = _file_index(geometry, scene,
+                                      np.asarray(dr.gather(mi.UInt32, shape_ids, at), dtype=np.int64),
+                                      np.asarray(dr.gather(mi.UInt32, prim_ids, at), dtype=np.int64))
+        return known[px]
+
+    done = np.zeros(width * height, dtype=bool)
+    all_pixels, all_chosen, all_t, all_own = [], [], [], []
+    for _ in range(ROUNDS):
+        own = hits_at(pixels).copy()
+        chosen, best_t = _decide_pixels(geometry, scene, pixels, hits_at, width, height)
+        done[pixels] = True
+        all_pixels.append(pixels), all_chosen.append(chosen), all_t.append(best_t), all_own.append(own)
+        known[pixels] = chosen  # neighbours decided later see native's answers
+        moved = pixels[chosen != own]
+        j, i = np.divmod(moved, width)
+        nxt = np.concatenate([np.clip(j + dj, 0, height - 1) * width + np.clip(i + di, 0, width - 1)
+                              for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1))]) if len(moved) else moved
+        pixels = np.unique(nxt[~done[nxt]]) if len(nxt) else nxt
+        if not len(pixels):
+            break
+    pixels, chosen = np.concatenate(all_pixels), np.concatenate(all_chosen)
+    best_t, own = np.concatenate(all_t), np.concatenate(all_own)
     changed = np.flatnonzero(chosen != own)
     if not len(changed):
         return image

@@ -69,11 +69,13 @@ def set_variant(variant=DEFAULT_VARIANT, threads=None, cache_dir=None):
 
 
 PRECISE = ("auto", "on", "off")
-# Embree's robust mode: with it Mitsuba's Embree build is 2.5-5x faster here (1M triangles:
-# 1.1 s against 2.5-2.9 s, same process, load ~3; 100k: 0.06-0.1 s against 0.3 s) and its
-# traversal 10-25 % slower, agreement unchanged. Worth it once the build outweighs the render,
-# i.e. from some tens of thousands of triangles.
-ROBUST_FROM_FACES = 20_000
+# Embree's robust mode, for every scene: its float32 test is watertight (a ray through a shared
+# edge hits one of the two triangles: no cracks in shadow and mirror rays either, which
+# custom_plugins/watertight.py does not re-decide; the mirror-grid torture scene shows 799
+# background pixels through its mirror without it). It also builds 2.5-5x faster (1M
+# triangles: 1.1 s against 2.5-2.9 s) and traverses 10-25 % slower (demo 800x800 kernel:
+# +9 %). Scenes from this many faces had it before the watertight work; now all do.
+ROBUST_FROM_FACES = 0
 
 
 def wants_precise(model, precise="auto"):
