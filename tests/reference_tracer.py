@@ -19,7 +19,7 @@ with it bit for bit before truncation:
   in the last bit for a few percent of inputs, which truncation would turn into pixel flips.
 
 API: ``render_reference(path, reflection_miss='background')`` -> HxWx3 float64 (before
-truncation); ``to_8bit(image)``; ``parse(path)`` -> ``RefScene``.
+truncation); ``to_8bit(image)``; ``parse(path)`` -> ``RefScene``; ``primary_rays(scene)``.
 """
 
 import math
@@ -353,6 +353,12 @@ def render_reference(path, reflection_miss="background"):
     scene = parse(path)
     scene.reflection_miss = scene.background if reflection_miss == "background" else np.zeros(3)
     geo = _Geometry(scene)
+    o, d = primary_rays(scene)
+    return _trace(scene, geo, o, d, 0, scene.background).reshape(scene.height, scene.width, 3)
+
+
+def primary_rays(scene):
+    """(origins, directions), (H*W, 3) each, row by row from the top: RULES.md's camera."""
     nx, ny = scene.width, scene.height
     left, right, bottom, top = scene.near_plane
     e = scene.eye
@@ -367,8 +373,7 @@ def render_reference(path, reflection_miss="background"):
     sv = (j + 0.5) * (top - bottom) / ny
     s = (q + u * su[None, :, None]) - v * sv[:, None, None]      # (ny, nx, 3)
     d = normalize((s - e).reshape(-1, 3))
-    o = np.tile(e, (len(d), 1))
-    return _trace(scene, geo, o, d, 0, scene.background).reshape(ny, nx, 3)
+    return np.tile(e, (len(d), 1)), d
 
 
 def to_8bit(image):
