@@ -115,8 +115,9 @@ def floor_grid():
 
 def ground_quad():
     """Course style: a 200x200 ground quad of two triangles split along its diagonal, a sphere
-    on it, one light, 800x800, camera at (0, 5, 25)."""
-    camera = "#Camera\n0 5 25\n0 -0.2 -1\n0 1 0\n-1 1 -1 1\n1.5\n800 800\n"
+    on it, one light, 800x800, camera at (0, 5, 25) looking along -z; the diagonal runs away
+    from the camera (float32 Embree, non-robust, showed 20 background pixels on it)."""
+    camera = "#Camera\n0 5 25\n0 0 -1\n0 1 0\n-1 1 -1 1\n1.5\n800 800\n"
     s = Scene(camera=camera, background=(0, 0, 0), ambient=(25, 25, 25))
     ground = s.material((F(1, 10),) * 3, (F(6, 10),) * 3, (F(1, 10),) * 3, 10)
     ball = s.material((F(1, 10), F(2, 100), F(2, 100)), (F(7, 10), F(1, 10), F(1, 10)), (F(4, 10),) * 3, 30)
@@ -126,7 +127,7 @@ def ground_quad():
     c = s.vertex(100, 0, -100)
     d = s.vertex(-100, 0, -100)
     centre = s.vertex(0, 3, 0)
-    s.mesh(ground, [(a, b, c), (a, c, d)])
+    s.mesh(ground, [(a, b, d), (b, c, d)])
     s.spheres.append((ball, centre, 3))
     return s
 
