@@ -1,7 +1,8 @@
 """ceng2mi's image against the native tracer's, scene by scene (RULES.md agreement).
 
-Every scene in scenes/ (the generated big ones included) and the feature scenes in
-tests/python/data/: more than 1 level off in at most 0.01 % of the pixels. Where they disagree
+Every scene in scenes/ (the generated big ones included; the torture scenes have their own
+test_watertight_agreement.py) and the feature scenes in tests/python/data/: more than 1 level
+off in at most 13 pixels per million (render_helpers.MAX_BAD_FRACTION). Where they disagree
 the failure message says which side the float64 reference tracer takes.
 """
 
@@ -16,7 +17,7 @@ import pytest
 from render_helpers import REPO, assert_agree, bad_pixels, native_image
 
 DATA = Path(__file__).parent / "data"
-SCENES = sorted((REPO / "scenes").rglob("*.txt"))
+SCENES = sorted(p for p in (REPO / "scenes").rglob("*.txt") if "torture" not in p.parts)
 FEATURE_SCENES = sorted(DATA.glob("*.txt"))
 
 

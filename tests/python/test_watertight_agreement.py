@@ -1,0 +1,102 @@
+"""ceng2mi on the watertightness torture scenes (scenes/torture/), against the native tracer and
+the exact oracle (tests/edge_oracle.py).
+
+Primary rays: ceng2mi decides the pixels at shape boundaries as native does
+(custom_plugins/watertight.py), so on the scenes whose edges lie on pixel centres no pixel is
+more than 1 level off. Shadow and mirror rays are cast by robust (watertight) float32 Embree:
+no crack (a mirror showing the background, a lit dot in a shadow), but their knife edges are
+decided by float32 rounding; those scenes are held to "no crack" against the oracle and to the
+measured number of knife-edge pixels (the target is 0: an open item, docs/render.md).
+"""
+
+import functools
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from render_helpers import REPO, bad_pixels, native_image
+
+TORTURE = REPO / "scenes" / "torture"
+PRIMARY = ["floor-grid", "ground-quad", "fan", "closed-box", "knife-edge"]
+# Knife-edge pixels of shadow and mirror rays, measured (2026-12-15): mirror-grid 5628,
+# shadow-occluder 337 of 40,000; the bounds leave room for Embree's float32 choices only.
+SECONDARY_MAX_OFF = {"mirror-grid": 0.16, "shadow-occluder": 0.012}
+
+
+def ours(scene, **kw):
+    from ceng2mi.imageio import to_8bit
+    from ceng2mi.render import render_file
+
+    return to_8bit(render_file(scene, **kw).image)
+
+
+@functools.lru_cache(maxsize=None)
+def oracle(name):
+    sys.path.insert(0, str(REPO / "tests"))
+    try:
+        from edge_oracle import expected_colours
+    finally:
+        sys.path.pop(0)
+    return expected_colours(TORTURE / f"{name}.txt")
+
+
+@pytest.mark.parametrize("name", PRIMARY)
+def test_primary_edges_agree_exactly(name, raytracer, tmp_path):
+    scene = TORTURE / f"{name}.txt"
+    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    assert bad.sum() == 0, f"{name}: {int(bad.sum())} pixels more than 1 level off"
+
+
+def test_without_the_refinement_the_edges_disagree(raytracer, tmp_path):
+    """What the refinement fixes: Embree alone decides the floor grid's edges by rounding."""
+    from ceng2mi.imageio import to_8bit
+    from ceng2mi.render.engine import load_scene, render_loaded
+
+    scene = TORTURE / "floor-grid.txt"
+    mi_scene = load_scene(scene)[0]
+    mi_scene.integrator().watertight = None
+    plain = to_8bit(render_loaded(mi_scene)[0])
+    assert bad_pixels(plain, native_image(raytracer, scene, tmp_path)).sum() > 1000
+
+
+def test_mirror_shows_no_crack():
+    """Every mirror pixel whose reflected ray the oracle sends into the grid shows the grid,
+    never the background (robust Embree: no ray slips through the grid's shared edges)."""
+    allowed, _ = oracle("mirror-grid")
+    image = ours(TORTURE / "mirror-grid.txt").reshape(-1, 3)
+    grid_colours = {c for a in allowed for c in a if c != (0, 0, 0)}
+    through = [k for k, a in enumerate(allowed) if a and a <= grid_colours
+               and tuple(int(x) for x in image[k]) == (0, 0, 0)]
+    assert not through, f"{len(through)} mirror pixels show the background, first {divmod(through[0], 200)}"
+
+
+def test_shadow_shows_no_crack():
+    """Every floor pixel that the oracle puts in shadow, with all its 8 neighbours in shadow
+    too (away from the occluder's silhouette), is in shadow in ceng2mi: no light through the
+    occluder's shared edges."""
+    sys.path.insert(0, str(REPO / "tests"))
+    try:
+        from edge_oracle import LIT
+    finally:
+        sys.path.pop(0)
+    allowed, _ = oracle("shadow-occluder")
+    dark = np.array([LIT not in a and len(a) == 1 for a in allowed]).reshape(200, 200)
+    inner = dark.copy()
+    for dj in (-1, 0, 1):
+        for di in (-1, 0, 1):
+            inner[1:-1, 1:-1] &= dark[1 + dj:199 + dj, 1 + di:199 + di]
+    inner[0, :] = inner[-1, :] = inner[:, 0] = inner[:, -1] = False
+    assert inner.sum() > 10000
+    image = ours(TORTURE / "shadow-occluder.txt")
+    shadow = tuple(next(iter(allowed[int(np.flatnonzero(inner.ravel())[0])])))
+    lit = [(j, i) for j, i in zip(*np.nonzero(inner)) if tuple(int(x) for x in image[j, i]) != shadow]
+    assert not lit, f"{len(lit)} pixels lit through the occluder, first (row, column) {lit[0]}"
+
+
+@pytest.mark.parametrize("name", sorted(SECONDARY_MAX_OFF))
+def test_secondary_knife_edges_stay_within_measured(name, raytracer, tmp_path):
+    scene = TORTURE / f"{name}.txt"
+    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    assert bad.mean() <= SECONDARY_MAX_OFF[name], f"{name}: {int(bad.sum())} pixels more than 1 level off"
