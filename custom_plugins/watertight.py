@@ -192,7 +192,7 @@ def _decide(geometry, pixels, pair_pixel, pair_prim):
     chosen = np.full(len(pixels), -1, dtype=np.int64)
     best_t = np.full(len(pixels), np.inf)
     if not len(pair_prim):
-        return chosen, best_t, (pair_pixel, pair_prim, np.zeros(len(pixels)))
+        return chosen, best_t, (pair_pixel, pair_prim, np.zeros(0))
     o, d = native_rays(geometry.camera, pixels[pair_pixel])
     kind = geometry.kind[pair_prim]
     t = np.full(len(pair_prim), -1.0)
@@ -214,9 +214,7 @@ def _decide(geometry, pixels, pair_pixel, pair_prim):
     chosen[pair_pixel[win[hit]]] = pair_prim[win[hit]]
     best_t[pair_pixel[win[hit]]] = t[win[hit]]
     front = tri & (plane > 0) & (plane <= best_t[pair_pixel])
-    beyond = np.zeros(len(pixels))  # the farthest such plane per pixel
-    np.maximum.at(beyond, pair_pixel[front], plane[front])
-    return chosen, best_t, (pair_pixel[front], pair_prim[front], beyond)
+    return chosen, best_t, (pair_pixel[front], pair_prim[front], plane[front])
 
 
 def _pairs(slots, prims):
@@ -237,7 +235,7 @@ def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
     own = hits[:, 0]
     slots = np.repeat(np.arange(len(pixels)), hits.shape[1])
     pairs = _pairs(slots, hits.ravel())
-    chosen, best_t, (front_slot, front_prim, beyond) = _decide(geometry, pixels, *pairs)
+    chosen, best_t, (front_slot, front_prim, front_plane) = _decide(geometry, pixels, *pairs)
     # Where the ray passes within rounding of an edge of the answer or of a triangle in front
     # of it, the primitive on the other side of that edge may be one no neighbour hit (many
     # triangles at a vertex): try again with those sharing a vertex with it.
@@ -255,7 +253,8 @@ def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
         lost = again[chosen[again] < 0]
         if len(lost):
             o, d = native_rays(geometry.camera, pixels[lost])
-            start = o + d * (beyond[lost] * (1 + 1e-3))[:, None] - geometry.shift
+            beyond = np.array([front_plane[front_slot == k].max() for k in lost.tolist()])
+            start = o + d * (beyond * (1 + 1e-3))[:, None] - geometry.shift
             si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start.T.astype(np.float32)),
                                               mi.Vector3f(d.T.astype(np.float32))),
                                      ray_flags=mi.RayFlags.Minimal, coherent=False)
