@@ -59,6 +59,11 @@ def exact_dict(scene):
     from ..render import translate
 
     d = translate.scene_dict(scene)
+    # Robust (watertight) Embree, as every render has it (render.engine.ROBUST_FROM_FACES)
+    from ..render.engine import ROBUST_FROM_FACES
+
+    if scene.face_count >= ROBUST_FROM_FACES:
+        d["embree_use_robust_intersections"] = True
 
     def material_key(material_id):
         return f"material_{material_id}"
