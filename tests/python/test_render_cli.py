@@ -1,6 +1,7 @@
 """`ceng2mi render` as a user runs it: outputs, bad input, EXR/PNG, the .xml hook, wheels."""
 
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -187,6 +188,9 @@ def test_broken_xml_is_one_line(tmp_path):
 def wheel_install(tmp_path_factory):
     """The package as a non-editable wheel, installed into a plain folder."""
     build = tmp_path_factory.mktemp("wheel")
+    # setuptools stages the wheel in the checkout's build/lib and keeps what is there: files
+    # of an older layout would land in the wheel beside the new ones.
+    shutil.rmtree(REPO / "build" / "lib", ignore_errors=True)
     proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
                            str(build), str(REPO)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
@@ -202,9 +206,12 @@ def test_wheel_install_renders(wheel_install, tmp_path, raytracer):
     wheel, target = wheel_install
     names = zipfile.ZipFile(wheel).namelist()
     for module in ("ceng2mi_plugins/__init__.py", "ceng2mi_plugins/integrator.py",
-                   "ceng2mi_plugins/sensor.py", "ceng2mi_plugins/bsdf.py", "ceng2mi/render.py",
-                   "ceng2mi/parser.py"):
+                   "ceng2mi_plugins/sensor.py", "ceng2mi_plugins/bsdf.py"):
         assert module in names
+    # every module of the package, and nothing else
+    src = REPO / "src"
+    assert {n for n in names if n.startswith("ceng2mi/") and n.endswith(".py")} == \
+        {str(p.relative_to(src)) for p in (src / "ceng2mi").rglob("*.py")}
     env = dict(os.environ, PYTHONPATH=str(target))
     where = subprocess.run([sys.executable, "-c",
                             "import mitsuba as mi; mi.set_variant('llvm_ad_rgb'); "
