@@ -1,0 +1,6 @@
+"""``ceng2mi grade``: a class's submissions and a few scenes in, a gradebook out.
+
+Each submission (a folder, ``.zip`` or ``.tar.gz``) is unpacked (``unpack``), built with
+``make`` and run on every scene inside a sandbox (``sandbox``, ``build``), its images compared
+with ceng2mi's and diagnosed, and the verdicts written as a gradebook (CSV and HTML).
+"""
