@@ -73,8 +73,9 @@ def _ppm_tokens(data):
 
 
 def read_ppm(path):
-    """Read a P3 or P6 PPM (any maxval, '#' comments) into an HxWx3 uint8 array (0..255)."""
-    data = Path(path).read_bytes()
+    """Read a P3 or P6 PPM (any maxval, '#' comments) into an HxWx3 uint8 array (0..255).
+    ``path`` may also be the file's bytes (read back safely from a sandboxed run)."""
+    data = bytes(path) if isinstance(path, (bytes, bytearray)) else Path(path).read_bytes()
     tokens = _ppm_tokens(data)
     try:
         magic, _ = next(tokens)

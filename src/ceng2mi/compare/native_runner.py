@@ -51,8 +51,12 @@ class NativeRun:
         }
 
 
-def run_native(exe, scene, timeout_s=DEFAULT_TIMEOUT_S):
-    """Run ``exe input.txt`` in a fresh temporary folder holding a copy of ``scene``."""
+def run_native(exe, scene, timeout_s=DEFAULT_TIMEOUT_S, sandbox=None):
+    """Run ``exe input.txt`` in a fresh temporary folder holding a copy of ``scene``.
+
+    With ``sandbox`` (a ``ceng2mi.grade.sandbox.Sandbox``) the tracer runs inside it: it sees
+    that folder and itself (read-only) only, and its image is read back only as a regular file
+    under the sandbox's file-size limit."""
     exe = Path(exe).resolve()
     with tempfile.TemporaryDirectory(prefix="ceng2mi-native-",
                                      ignore_cleanup_errors=True) as root:
@@ -61,35 +65,17 @@ def run_native(exe, scene, timeout_s=DEFAULT_TIMEOUT_S):
         work = Path(root) / "run"
         work.mkdir()
         shutil.copyfile(scene, work / "input.txt")
-        out_log, err_log = Path(root) / "stdout", Path(root) / "stderr"
-        with open(out_log, "wb") as out, open(err_log, "wb") as err:
-            start = time.perf_counter()
-            try:
-                proc = subprocess.Popen([str(exe), "input.txt"], cwd=work,
-                                        stdin=subprocess.DEVNULL, stdout=out, stderr=err,
-                                        start_new_session=True)
-            except OSError as e:
-                return NativeRun(None, 0.0, failure=f"cannot run {exe}: {e.strerror or e}")
-            timed_out = False
-            try:
-                proc.wait(timeout=timeout_s)
-            except subprocess.TimeoutExpired:
-                timed_out = True
-            finally:
-                # Its own session: this ends the tracer and anything it started (a wrapper
-                # script's child, a forgotten background job), on timeout or Ctrl-C.
-                _kill_group(proc.pid)
-                proc.wait()
-            wall_s = time.perf_counter() - start
-        run = NativeRun(None, wall_s, returncode=proc.returncode, timed_out=timed_out,
-                        stderr_tail=_tail(err_log), stdout_tail=_tail(out_log))
-        if timed_out:
-            run.returncode = None
-            run.failure = f"timed out after {_seconds(timeout_s)} (killed)"
+        if sandbox is None:
+            run = _run_here(exe, work, Path(root), timeout_s)
+            read = read_ppm
+        else:
+            run = _run_sandboxed(sandbox, exe, work, timeout_s)
+            read = lambda path: read_ppm(sandbox.read_output(work, path.relative_to(work)))
+        if run.failure or run.timed_out:
             return run
-        image_path, problem = _find_image(work)
-        if proc.returncode != 0:
-            run.failure = _exit_text(proc.returncode)
+        image_path, problem = _find_image(work, links=sandbox is not None)
+        if run.returncode != 0:
+            run.failure = _exit_text(run.returncode)
             if image_path is not None:
                 run.failure += f" (after writing {image_path.relative_to(work)})"
             return run
@@ -98,10 +84,54 @@ def run_native(exe, scene, timeout_s=DEFAULT_TIMEOUT_S):
             return run
         run.output_name = str(image_path.relative_to(work))
         try:
-            run.image = read_ppm(image_path)
+            run.image = read(image_path)
         except (ValueError, OSError) as e:
             run.failure = f"{run.output_name} is not a readable PPM: {e}"
         return run
+
+
+def _run_here(exe, work, logs, timeout_s):
+    out_log, err_log = logs / "stdout", logs / "stderr"
+    with open(out_log, "wb") as out, open(err_log, "wb") as err:
+        start = time.perf_counter()
+        try:
+            proc = subprocess.Popen([str(exe), "input.txt"], cwd=work,
+                                    stdin=subprocess.DEVNULL, stdout=out, stderr=err,
+                                    start_new_session=True)
+        except OSError as e:
+            return NativeRun(None, 0.0, failure=f"cannot run {exe}: {e.strerror or e}")
+        timed_out = False
+        try:
+            proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            timed_out = True
+        finally:
+            # Its own session: this ends the tracer and anything it started (a wrapper
+            # script's child, a forgotten background job), on timeout or Ctrl-C.
+            _kill_group(proc.pid)
+            proc.wait()
+        wall_s = time.perf_counter() - start
+    run = NativeRun(None, wall_s, returncode=proc.returncode, timed_out=timed_out,
+                    stderr_tail=_tail(err_log), stdout_tail=_tail(out_log))
+    if timed_out:
+        run.returncode = None
+        run.failure = f"timed out after {_seconds(timeout_s)} (killed)"
+    return run
+
+
+def _run_sandboxed(sandbox, exe, work, timeout_s):
+    result = sandbox.run([str(exe), "input.txt"], work, readonly=[exe], wall_s=timeout_s)
+    run = NativeRun(None, result.wall_s, returncode=result.returncode,
+                    timed_out=result.limit == "wall time",
+                    stderr_tail=_tail_text(result.stderr),
+                    stdout_tail=_tail_text(result.stdout))
+    if run.timed_out:
+        run.returncode = None
+        run.failure = f"timed out after {_seconds(timeout_s)} (killed)"
+    elif result.limit:
+        run.failure = (f"stopped at the sandbox's {result.limit} limit "
+                       f"({_exit_text(result.returncode)})")
+    return run
 
 
 def _kill_group(pgid):
@@ -111,10 +141,11 @@ def _kill_group(pgid):
         pass  # the group is already gone
 
 
-def _find_image(work):
-    """(path, None) for the image to compare, or (None, reason) when there is none."""
+def _find_image(work, links=False):
+    """(path, None) for the image to compare, or (None, reason) when there is none.
+    ``links``: an ``output.ppm`` that is a link counts (to be refused when read)."""
     main = work / "output.ppm"
-    if main.is_file():
+    if main.is_file() or (links and main.is_symlink()):
         return main, None
     ppms = sorted(p for p in work.rglob("*") if p.is_file() and p.suffix.lower() == ".ppm")
     if len(ppms) == 1:
@@ -151,6 +182,9 @@ def _tail(path):
     with open(path, "rb") as f:
         f.seek(0, os.SEEK_END)
         f.seek(max(0, f.tell() - TAIL_CHARS))  # a chatty tracer may print megabytes
-        data = f.read()
-    lines = data.decode("utf-8", errors="replace").splitlines()
+        return _tail_text(f.read())
+
+
+def _tail_text(data):
+    lines = data[-TAIL_CHARS:].decode("utf-8", errors="replace").splitlines()
     return "\n".join(lines[-TAIL_LINES:])

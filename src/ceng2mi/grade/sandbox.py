@@ -23,7 +23,8 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import UserError
+from ..scene.errors import UserError
+from .unpack import read_output
 
 GiB = 1 << 30
 SANDBOX_DIR = "/sub"  # where the scratch folder appears inside the sandbox
@@ -100,9 +101,10 @@ class Sandbox:
                     "apt-get install bubblewrap), or pass --no-sandbox to run the submissions "
                     "unsandboxed, only if you trust their code")
 
-    def run(self, argv, workdir, *, readonly=(), stderr_to_stdout=False):
+    def run(self, argv, workdir, *, readonly=(), stderr_to_stdout=False, wall_s=None):
         """Run ``argv`` in ``workdir`` (seen as /sub, the only writable path; ``readonly``
-        paths appear read-only at their own paths) and return a RunResult."""
+        paths appear read-only at their own paths) and return a RunResult. ``wall_s``
+        replaces the limits' wall time for this run."""
         workdir = Path(workdir).resolve()
         if not workdir.is_dir():
             raise FileNotFoundError(f"scratch folder {workdir} does not exist")
@@ -118,7 +120,8 @@ class Sandbox:
                 out_path, err_path = Path(logs) / "stdout", Path(logs) / "stderr"
                 with open(out_path, "wb") as out, open(err_path, "wb") as err:
                     result = self._run(self._command(argv, workdir, readonly, cgroup),
-                                       workdir, cgroup, out, out if stderr_to_stdout else err)
+                                       workdir, cgroup, out, out if stderr_to_stdout else err,
+                                       self.limits.wall_s if wall_s is None else wall_s)
                 result.stdout = _tail_bytes(out_path)
                 result.stderr = b"" if stderr_to_stdout else _tail_bytes(err_path)
             result.limit = _limit_hit(result, self.limits, cgroup)
@@ -127,7 +130,12 @@ class Sandbox:
             if cgroup:
                 cgroup.remove()
 
-    def _run(self, cmd, workdir, cgroup, out, err):
+    def read_output(self, root, relative):
+        """What a run wrote at ``root/relative``: a regular file reached through no link, at
+        most the file-size limit (SubmissionError otherwise)."""
+        return read_output(root, relative, max_bytes=self.limits.file_bytes or 16 * GiB)
+
+    def _run(self, cmd, workdir, cgroup, out, err, wall_s):
         env = ({"PATH": SANDBOX_PATH, "HOME": "/tmp", "TMPDIR": "/tmp", "LANG": "C.UTF-8"}
                if self.enabled else
                {"PATH": os.environ.get("PATH", SANDBOX_PATH), "HOME": str(workdir),
@@ -143,7 +151,7 @@ class Sandbox:
                     state["timed_out"] = True
                     _kill_all(proc.pid, cgroup)
 
-        timer = threading.Timer(self.limits.wall_s, wall_limit) if self.limits.wall_s else None
+        timer = threading.Timer(wall_s, wall_limit) if wall_s else None
         if timer:
             timer.daemon = True
             timer.start()
@@ -400,12 +408,11 @@ def _bwrap_problem(sandbox):
             _BWRAP_CHECKED[key] = "setpriv (util-linux) is not installed"
         else:
             with tempfile.TemporaryDirectory(prefix="ceng2mi-sandbox-check-") as scratch:
-                probe = Sandbox.__new__(Sandbox)
-                probe.__dict__.update(sandbox.__dict__, limits=Limits(wall_s=30.0))
-                result = probe.run(["/bin/true"], scratch)
+                result = sandbox.run(["/bin/true"], scratch, wall_s=30.0)
             if result.returncode == 0:
                 _BWRAP_CHECKED[key] = None
             else:
                 lines = (result.stderr or result.stdout).decode(errors="replace").splitlines()
-                _BWRAP_CHECKED[key] = (f"bwrap fails ({lines[-1].strip() if lines else result.describe()})")
+                _BWRAP_CHECKED[key] = ("bwrap fails: "
+                                       + (lines[-1].strip() if lines else result.describe()))
     return _BWRAP_CHECKED[key]

@@ -19,7 +19,7 @@ MAKEFILES = ("GNUmakefile", "makefile", "Makefile")
 JUNK = ("__MACOSX",)  # what macOS's zip adds beside the real folder
 
 
-class SubmissionError(Exception):
+class SubmissionError(ValueError):
     """A submission that cannot be graded as it is; ``reason`` is one line."""
 
     def __init__(self, reason):
