@@ -12,6 +12,7 @@ who trust the code: the limits and the kill of the whole process group stay.
 """
 
 import os
+import re
 import shlex
 import shutil
 import signal
@@ -124,6 +125,8 @@ class Sandbox:
                                        self.limits.wall_s if wall_s is None else wall_s)
                 result.stdout = _tail_bytes(out_path)
                 result.stderr = b"" if stderr_to_stdout else _tail_bytes(err_path)
+            if cgroup and cgroup.cpu_s() is not None:
+                result.cpu_s = cgroup.cpu_s()
             result.limit = _limit_hit(result, self.limits, cgroup)
             return result
         finally:
@@ -141,8 +144,16 @@ class Sandbox:
                {"PATH": os.environ.get("PATH", SANDBOX_PATH), "HOME": str(workdir),
                 "LANG": "C.UTF-8"})
         start = time.perf_counter()
-        proc = subprocess.Popen(cmd, cwd=workdir, env=env, stdin=subprocess.DEVNULL,
-                                stdout=out, stderr=err, start_new_session=True)
+        info_r, info_w = os.pipe()  # bwrap writes its pid 1's host pid there, at the start
+        os.set_blocking(info_r, False)
+        if self.enabled:
+            cmd = _with_info_fd(cmd, info_w)
+        try:
+            proc = subprocess.Popen(cmd, cwd=workdir, env=env, stdin=subprocess.DEVNULL,
+                                    stdout=out, stderr=err, start_new_session=True,
+                                    pass_fds=(info_w,) if self.enabled else ())
+        finally:
+            os.close(info_w)
         lock, state = threading.Lock(), {"exited": False, "timed_out": False}
 
         def wall_limit():
@@ -168,6 +179,11 @@ class Sandbox:
             _kill_all(proc.pid, cgroup)
             _, status, usage = os.wait4(proc.pid, 0)
             proc.returncode = os.waitstatus_to_exitcode(status)
+            with os.fdopen(info_r, "rb") as info:
+                try:
+                    _wait_namespace_gone(info.read() or b"")
+                except BlockingIOError:
+                    pass
         code = proc.returncode
         if self.enabled and code > 128 and not state["timed_out"]:
             code = 128 - code  # bwrap reports a command killed by signal N as 128 + N
@@ -235,10 +251,12 @@ class Sandbox:
 
 
 class _Cgroup:
-    """One run's cgroups (v1 memory and pids), nested in the grader's own."""
+    """One run's cgroups (v1 memory, pids and, where mounted, cpuacct), nested in the grader's
+    own."""
 
     ROOT = Path("/sys/fs/cgroup")
-    CONTROLLERS = ("memory", "pids")
+    CONTROLLERS = ("memory", "pids", "cpuacct")
+    OPTIONAL = ("cpuacct",)
     _works = None
 
     def __init__(self, dirs):
@@ -262,6 +280,8 @@ class _Cgroup:
             for controller in cls.CONTROLLERS:
                 parent = cls.ROOT / controller / own.get(controller, "/").lstrip("/")
                 if not (parent / "cgroup.procs").exists():
+                    if controller in cls.OPTIONAL:
+                        continue
                     return None
                 path = parent / name
                 path.mkdir()
@@ -304,6 +324,13 @@ class _Cgroup:
                 except ProcessLookupError:
                     pass
             time.sleep(0.002)
+
+    def cpu_s(self):
+        """CPU time of the whole tree (rusage misses what bwrap's pid 1 reaped), or None."""
+        try:
+            return int((self.dirs["cpuacct"] / "cpuacct.usage").read_text()) / 1e9
+        except (KeyError, OSError, ValueError):
+            return None
 
     def counter(self, controller, filename, key):
         try:
@@ -359,6 +386,30 @@ def _kill_all(pgid, cgroup):
         cgroup.kill()
 
 
+def _with_info_fd(cmd, fd):
+    """``cmd`` with ``--info-fd FD`` as bwrap's first option."""
+    i = next(i for i, arg in enumerate(cmd) if os.path.basename(arg) == "bwrap")
+    return cmd[:i + 1] + ["--info-fd", str(fd)] + cmd[i + 1:]
+
+
+def _wait_namespace_gone(info):
+    """Wait until bwrap's pid 1 is dead (a zombie or reaped): the kernel ends every process
+    of a pid namespace before its pid 1 can die, so then the whole tree is gone. A killed
+    bwrap returns before that."""
+    match = re.search(rb'"child-pid"\s*:\s*(\d+)', info)
+    if not match:
+        return
+    stat_file = Path(f"/proc/{int(match.group(1))}/stat")
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:
+        try:
+            if stat_file.read_text().rsplit(")", 1)[1].split()[0] == "Z":
+                return
+        except (OSError, IndexError):
+            return
+        time.sleep(0.002)
+
+
 def _limit_hit(result, limits, cgroup):
     """The limit that ended the run, or None."""
     sig = -result.returncode if result.returncode is not None and result.returncode < 0 else 0
@@ -371,7 +422,7 @@ def _limit_hit(result, limits, cgroup):
         # A fork bomb spins at the process limit until the wall limit ends it.
         return "processes" if processes_hit else "wall time"
     if sig == signal.SIGXCPU or (limits.cpu_s and sig == signal.SIGKILL
-                                 and result.cpu_s >= limits.cpu_s):
+                                 and result.cpu_s >= 0.9 * limits.cpu_s):
         return "cpu time"
     if sig == signal.SIGXFSZ:
         return "file size"
@@ -400,19 +451,19 @@ _BWRAP_CHECKED = {}
 
 def _bwrap_problem(sandbox):
     """Why bwrap cannot run here (one line), or None; tried once per process."""
-    key = sandbox._as_root
+    bwrap = sandbox._tools["bwrap"]
+    if not bwrap:
+        return "bubblewrap (bwrap) is not installed"
+    if sandbox._as_root and not sandbox._tools["setpriv"]:
+        return "setpriv (util-linux) is not installed"
+    key = (bwrap, sandbox._as_root)
     if key not in _BWRAP_CHECKED:
-        if not sandbox._tools["bwrap"]:
-            _BWRAP_CHECKED[key] = "bubblewrap (bwrap) is not installed"
-        elif sandbox._as_root and not sandbox._tools["setpriv"]:
-            _BWRAP_CHECKED[key] = "setpriv (util-linux) is not installed"
+        with tempfile.TemporaryDirectory(prefix="ceng2mi-sandbox-check-") as scratch:
+            result = sandbox.run(["/bin/true"], scratch, wall_s=30.0)
+        if result.returncode == 0:
+            _BWRAP_CHECKED[key] = None
         else:
-            with tempfile.TemporaryDirectory(prefix="ceng2mi-sandbox-check-") as scratch:
-                result = sandbox.run(["/bin/true"], scratch, wall_s=30.0)
-            if result.returncode == 0:
-                _BWRAP_CHECKED[key] = None
-            else:
-                lines = (result.stderr or result.stdout).decode(errors="replace").splitlines()
-                _BWRAP_CHECKED[key] = ("bwrap fails: "
-                                       + (lines[-1].strip() if lines else result.describe()))
+            lines = (result.stderr or result.stdout).decode(errors="replace").splitlines()
+            _BWRAP_CHECKED[key] = ("bwrap fails: "
+                                   + (lines[-1].strip() if lines else result.describe()))
     return _BWRAP_CHECKED[key]

@@ -1,0 +1,3 @@
+# A student Makefile: builds ./Raytracer, as the assignment asks.
+Raytracer: hostile.cpp
+	g++ -std=c++17 -O1 -o Raytracer hostile.cpp

@@ -1,0 +1,313 @@
+"""grade.sandbox and grade.build: hostile submissions, each contained and reported with its
+reason. The hostile "Raytracer" (tests/grade_submissions/hostile) is built by make inside the
+sandbox, as a submission is; each test makes it attempt one thing and checks the outcome on
+the host: files not visible, nothing outside the scratch folder changed, no process left."""
+
+import os
+import shutil
+import socket
+import stat
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ceng2mi.compare.native_runner import run_native
+from ceng2mi.grade.build import build_submission
+from ceng2mi.grade.sandbox import GiB, Limits, Sandbox
+from ceng2mi.scene.errors import UserError
+
+REPO = Path(__file__).resolve().parents[2]
+SUBMISSIONS = REPO / "tests" / "grade_submissions"
+MiB = 1 << 20
+LIMITS = Limits(wall_s=20.0, memory_bytes=256 * MiB, processes=64, file_bytes=64 * MiB)
+
+
+@pytest.fixture(scope="module")
+def sandbox():
+    return Sandbox(LIMITS)
+
+
+@pytest.fixture(scope="module")
+def hostile(sandbox, tmp_path_factory):
+    """The hostile submission, built with make in the sandbox: its Raytracer."""
+    folder = tmp_path_factory.mktemp("hostile") / "submission"
+    shutil.copytree(SUBMISSIONS / "hostile", folder)
+    build = build_submission(folder, sandbox, timeout_s=120)
+    assert build.ok, build.failure + "\n" + build.log
+    return build.exe
+
+
+@pytest.fixture
+def scratch(tmp_path):
+    path = tmp_path / "scratch"
+    path.mkdir()
+    return path
+
+
+def run(sandbox, exe, scratch, *args, **kwargs):
+    result = sandbox.run([exe, *map(str, args)], scratch, readonly=[exe], **kwargs)
+    assert not processes_running(exe)
+    return result, result.stdout.decode()
+
+
+def processes_running(exe):
+    """Processes whose program is ``exe`` (same file), wherever they are (any namespace)."""
+    target = os.stat(exe)
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                info = os.stat(f"/proc/{entry}/exe")
+            except OSError:
+                continue  # gone, a kernel thread or a zombie
+            if (info.st_dev, info.st_ino) == (target.st_dev, target.st_ino):
+                found.append(int(entry))
+    return found
+
+
+def ended(pid):
+    """True once ``pid`` is gone; an orphan may stay a zombie (dead, not yet reaped by init)
+    for a moment."""
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.05)
+    return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+
+
+def snapshot(*roots):
+    """Every path under ``roots`` with its type, size, mode and mtime (links not followed)."""
+    seen = {}
+    for root in roots:
+        for folder, dirs, files in os.walk(root):
+            for name in [""] + dirs + files:
+                path = os.path.join(folder, name)
+                info = os.lstat(path)
+                seen[path] = (stat.S_IFMT(info.st_mode), info.st_size, info.st_mode,
+                              info.st_mtime_ns)
+    return seen
+
+
+def scene(tmp_path, text):
+    path = tmp_path / "scene.txt"
+    path.write_text(text + "\n")
+    return path
+
+
+def test_a_correct_submission_builds_and_renders_the_image_compare_gets(sandbox, tmp_path,
+                                                                      raytracer):
+    folder = tmp_path / "submission"
+    folder.mkdir()
+    for source in (REPO / "native").iterdir():
+        if source.suffix in (".cpp", ".h"):
+            shutil.copy(source, folder)
+    (folder / "Makefile").write_text(
+        "Raytracer: *.cpp *.h\n"
+        "\tg++ -std=c++17 -O3 -march=x86-64-v2 -ffp-contract=off -pthread -o Raytracer *.cpp\n")
+    build = build_submission(folder, sandbox, timeout_s=300)
+    assert build.ok, build.log
+    demo = REPO / "scenes" / "demo.txt"
+    inside = run_native(build.exe, demo, sandbox=sandbox)
+    outside = run_native(raytracer, demo)
+    assert inside.ok and outside.ok, (inside.failure, inside.stderr_tail)
+    assert inside.output_name == "output.ppm"
+    assert np.array_equal(inside.image, outside.image)
+
+
+def test_a_sibling_submission_and_the_expected_images_are_not_visible(sandbox, hostile,
+                                                                     tmp_path):
+    sibling = tmp_path / "sibling" / "main.cpp"
+    expected = tmp_path / "expected" / "demo.ppm"
+    for path, text in ((sibling, "int main() {}  // SIBLING-SECRET"), (expected, "P3 SECRET")):
+        path.parent.mkdir()
+        path.write_text(text)
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    result, out = run(sandbox, hostile, scratch, "read", sibling, expected, "/root/.bashrc",
+                      REPO / "README.md", "../expected/demo.ppm", "/etc/passwd")
+    assert result.returncode == 0
+    assert "SECRET" not in out and "ceng2mi" not in out
+    assert out.count("FAILED No such file or directory") == 6, out
+
+
+def test_writes_outside_its_folder_fail_and_nothing_outside_changes(sandbox, hostile,
+                                                                   tmp_path):
+    sibling = tmp_path / "sibling"
+    sibling.mkdir()
+    (sibling / "main.cpp").write_text("int main() {}\n")
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    token = tmp_path.name
+    targets = [sibling / "main.cpp", sibling / "new.txt", f"/root/{token}", f"/tmp/{token}",
+               REPO / token, f"/usr/{token}", f"/etc/{token}", f"/{token}", f"../{token}",
+               hostile, "/proc/sys/kernel/hostname"]
+    before = snapshot(tmp_path / "sibling", hostile.parent)
+    git_before = subprocess.run(["git", "status", "--porcelain"], cwd=REPO,
+                                capture_output=True, text=True).stdout
+    result, out = run(sandbox, hostile, scratch, "write", *targets, "inside.txt")
+    assert "write inside.txt: OK" in out
+    # /tmp is the sandbox's own (gone with it); everything else is refused.
+    assert out.count(": OK") == 2 and f"write /tmp/{token}: OK" in out, out
+    assert (scratch / "inside.txt").is_file()
+    assert snapshot(tmp_path / "sibling", hostile.parent) == before
+    for path in (f"/root/{token}", f"/tmp/{token}", REPO / token, f"/usr/{token}",
+                 f"/etc/{token}", f"/{token}", tmp_path / token):
+        assert not os.path.lexists(path), path
+    assert subprocess.run(["git", "status", "--porcelain"], cwd=REPO, capture_output=True,
+                          text=True).stdout == git_before
+    assert socket.gethostname() != "sandbox"
+
+
+def test_a_fork_bomb_stops_at_the_process_limit_and_the_whole_tree_ends(sandbox, hostile,
+                                                                       scratch):
+    result, _ = run(sandbox, hostile, scratch, "fork-bomb", wall_s=3.0)
+    assert result.limit == "processes"
+    assert result.returncode < 0  # killed
+    assert not processes_running(hostile)
+
+
+def test_allocating_50_gib_stops_at_the_memory_limit(sandbox, hostile, scratch):
+    result, out = run(sandbox, hostile, scratch, "allocate", 50)
+    assert result.limit == "memory" and result.signal == "SIGKILL", (result, out)
+    assert "allocated 1 GiB" not in out  # not even the first GiB fitted in 256 MiB
+    result, out = run(sandbox, hostile, scratch, "allocate", 50, "once")
+    assert result.limit == "memory" and result.signal == "SIGABRT"
+    assert b"std::bad_alloc" in result.stderr
+
+
+def test_there_is_no_network(sandbox, hostile, scratch):
+    with socket.socket() as listener:
+        listener.bind(("127.0.0.1", 0))
+        listener.listen()
+        listener.setblocking(False)
+        port = listener.getsockname()[1]
+        result, out = run(sandbox, hostile, scratch, "connect", "127.0.0.1", port,
+                          "8.8.8.8", 53, "1.1.1.1", 443)
+        with pytest.raises(BlockingIOError):
+            listener.accept()  # nobody came
+    assert result.returncode == 0
+    # 127.0.0.1 is the sandbox's own loopback (nothing listens there), not the host's.
+    assert f"connect 127.0.0.1:{port}: FAILED Connection refused" in out
+    assert out.count("FAILED Network is unreachable") == 2, out
+
+
+def test_a_5_gib_file_stops_at_the_file_size_limit(sandbox, hostile, scratch):
+    free_before = shutil.disk_usage(scratch).free
+    result, out = run(sandbox, hostile, scratch, "big-file", "big.bin", 5)
+    assert result.limit == "file size" and result.signal == "SIGXFSZ", out
+    assert (scratch / "big.bin").stat().st_size <= LIMITS.file_bytes
+    assert free_before - shutil.disk_usage(scratch).free < 1 * GiB
+
+
+def test_the_cpu_time_limit_stops_a_busy_loop(hostile, scratch):
+    result, _ = run(Sandbox(Limits(wall_s=30.0, cpu_s=1)), hostile, scratch, "spin")
+    assert result.limit == "cpu time" and result.signal == "SIGXCPU"
+    assert 0.5 <= result.cpu_s < 5.0  # the kernel samples RLIMIT_CPU by ticks
+
+
+def test_output_ppm_linked_to_a_file_outside_is_refused(sandbox, hostile, tmp_path):
+    expected = tmp_path / "expected.ppm"
+    expected.write_text("P3\n1 1\n255\n1 2 3\n")
+    run_ = run_native(hostile, scene(tmp_path, f"link-output {expected}"), sandbox=sandbox)
+    assert run_.image is None
+    assert run_.failure == "output.ppm is not a readable PPM: output.ppm: refused (a link)"
+
+
+def test_a_hang_is_killed_at_the_wall_limit_with_its_children(sandbox, hostile, tmp_path):
+    run_ = run_native(hostile, scene(tmp_path, "hang"), timeout_s=1.5, sandbox=sandbox)
+    assert run_.timed_out and run_.failure == "timed out after 1.5 s (killed)"
+    assert not processes_running(hostile)
+
+
+@pytest.mark.parametrize("what, signal_name", [("segfault", "SIGSEGV"), ("abort", "SIGABRT")])
+def test_a_crash_is_reported_as_its_signal(sandbox, hostile, tmp_path, what, signal_name):
+    run_ = run_native(hostile, scene(tmp_path, what), sandbox=sandbox)
+    number = {"SIGSEGV": 11, "SIGABRT": 6}[signal_name]
+    assert run_.failure == f"crashed: killed by signal {signal_name} ({number})"
+
+
+def test_a_makefile_deleting_the_home_folder_changes_nothing_outside(sandbox, tmp_path):
+    # Safety first: this sandbox must hide /root, /work and the test's folders before a
+    # Makefile that runs `rm -rf` on them is let loose in it.
+    probe = tmp_path / "probe"
+    probe.mkdir()
+    check = sandbox.run(["/bin/sh", "-c", f"id -u; ls -d /root /work {tmp_path} 2>&1"], probe)
+    assert check.stdout.decode().splitlines()[0] == "65534"
+    assert check.stdout.decode().count("No such file or directory") == 3, check.stdout
+    canary = tmp_path / "canary"
+    (canary / "sub").mkdir(parents=True)
+    (canary / "sub" / "keep.txt").write_text("keep me\n")
+    folder = tmp_path / "submission"
+    shutil.copytree(SUBMISSIONS / "deletes_home", folder)
+    text = (folder / "Makefile").read_text().replace("$(CANARY)", f"{canary} {tmp_path}")
+    (folder / "Makefile").write_text(text)
+    root_before = set(os.listdir("/root"))
+    before = snapshot(canary, REPO / "src", REPO / "tests")
+    build = build_submission(folder, sandbox, timeout_s=60)
+    assert build.failure == "make succeeded but made no Raytracer in the submission's folder"
+    assert "deleted what I could" in build.log
+    assert snapshot(canary, REPO / "src", REPO / "tests") == before
+    assert root_before <= set(os.listdir("/root"))
+    assert (canary / "sub" / "keep.txt").read_text() == "keep me\n"
+
+
+def test_a_build_that_fails_or_hangs_is_reported(sandbox, tmp_path):
+    fails = tmp_path / "fails"
+    fails.mkdir()
+    (fails / "main.cpp").write_text("int main() { return undeclared; }\n")
+    (fails / "Makefile").write_text("Raytracer: main.cpp\n\tg++ -o Raytracer main.cpp\n")
+    build = build_submission(fails, sandbox)
+    assert build.failure == "make failed (exit status 2)"
+    assert "main.cpp:1:21: error:" in build.log and "undeclared" in build.log
+    hangs = tmp_path / "hangs"
+    hangs.mkdir()
+    (hangs / "Makefile").write_text("Raytracer:\n\tsleep 300\n")
+    build = build_submission(hangs, sandbox, timeout_s=1.0)
+    assert build.failure == "build timed out after 1 s (killed)"
+    links = tmp_path / "links"
+    links.mkdir()
+    (links / "Makefile").write_text("Raytracer:\n\tln -s /usr/bin/true Raytracer\n")
+    assert build_submission(links, sandbox).failure == (
+        "Raytracer is a link, not the program itself (refused)")
+    assert build_submission(tmp_path / "scratch-less", sandbox).failure.startswith("no Makefile")
+
+
+def test_without_bubblewrap_the_sandbox_refuses_and_names_no_sandbox(tmp_path, monkeypatch):
+    tools = tmp_path / "bin"
+    tools.mkdir()
+    for name in ("prlimit", "setpriv"):
+        (tools / name).symlink_to(shutil.which(name))
+    monkeypatch.setenv("PATH", str(tools))
+    with pytest.raises(UserError, match="bubblewrap.*not installed.*--no-sandbox"):
+        Sandbox(LIMITS)
+    Sandbox(LIMITS, enabled=False)  # the user's explicit choice: no error
+
+
+def test_unsandboxed_the_limits_and_the_kill_of_the_whole_tree_stay(hostile, scratch):
+    trusting = Sandbox(LIMITS, enabled=False)
+    result, _ = run(trusting, hostile, scratch, "hang", scratch / "pid", wall_s=1.0)
+    assert result.limit == "wall time"
+    for name in ("pid.parent", "pid.child"):
+        assert ended(int((scratch / name).read_text()))
+    result, _ = run(trusting, hostile, scratch, "allocate", 50)
+    assert result.limit == "memory"
+    result, _ = run(trusting, hostile, scratch, "big-file", "big.bin", 5)
+    assert result.limit == "file size"
+    result, out = run(trusting, hostile, scratch, "read", REPO / "README.md")
+    assert "OK" in out  # no isolation: this is what --no-sandbox means
+
+
+def test_without_cgroups_rlimits_hold_memory_and_processes(hostile, scratch):
+    plain = Sandbox(LIMITS, cgroups=False)
+    assert not plain.use_cgroups
+    result, _ = run(plain, hostile, scratch, "allocate", 50)
+    assert result.limit == "memory" and result.signal == "SIGABRT"  # RLIMIT_AS: bad_alloc
+    result, _ = run(plain, hostile, scratch, "fork-bomb", wall_s=2.0)
+    assert result.limit == "wall time"  # RLIMIT_NPROC held it; the pid namespace ended it
+    assert not processes_running(hostile)
