@@ -7,7 +7,7 @@ HDRS     := $(wildcard native/*.h)
 VENV     := .venv
 PY       := $(VENV)/bin/python
 
-.PHONY: all demo test test-python test-native-sanitizers bench-native bench venv llvm clean broken-variants
+.PHONY: all demo test test-python test-native-sanitizers bench-native bench venv llvm sandbox clean broken-variants
 
 all: Raytracer
 
@@ -41,11 +41,15 @@ venv: $(VENV)/.installed
 llvm:
 	@scripts/ensure-libllvm.sh
 
+# The sandbox of `ceng2mi grade` (and its tests): bubblewrap.
+sandbox:
+	@scripts/ensure-bubblewrap.sh
+
 # Render a bundled scene with both engines and show how they compare.
 demo: Raytracer venv llvm
 	scripts/demo.sh
 
-test: Raytracer build/Raytracer-asan broken-variants venv llvm
+test: Raytracer build/Raytracer-asan broken-variants venv llvm sandbox
 	$(PY) -m pytest -q tests
 
 bench-native: Raytracer venv
