@@ -13,12 +13,12 @@ who trust the code: the limits and the kill of the whole process group stay.
 
 import os
 import re
+import select
 import shlex
 import shutil
 import signal
 import subprocess
 import tempfile
-import threading
 import time
 import uuid
 from dataclasses import dataclass
@@ -115,16 +115,14 @@ class Sandbox:
             workdir.chmod(workdir.stat().st_mode | 0o111)
         cgroup = _Cgroup.create(self.limits) if self.use_cgroups else None
         try:
-            with tempfile.TemporaryDirectory(prefix="ceng2mi-sandbox-") as logs:
-                # The logs live outside the scratch folder, as regular files: RLIMIT_FSIZE
-                # caps what a chatty program can write to them.
-                out_path, err_path = Path(logs) / "stdout", Path(logs) / "stderr"
-                with open(out_path, "wb") as out, open(err_path, "wb") as err:
-                    result = self._run(self._command(argv, workdir, readonly, cgroup),
-                                       workdir, cgroup, out, out if stderr_to_stdout else err,
-                                       self.limits.wall_s if wall_s is None else wall_s)
-                result.stdout = _tail_bytes(out_path)
-                result.stderr = b"" if stderr_to_stdout else _tail_bytes(err_path)
+            # The logs live outside the scratch folder, as (unnamed) regular files:
+            # RLIMIT_FSIZE caps what a chatty program can write to them.
+            with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+                result = self._run(self._command(argv, workdir, readonly, cgroup), workdir,
+                                   cgroup, out, out if stderr_to_stdout else err,
+                                   self.limits.wall_s if wall_s is None else wall_s)
+                result.stdout = _tail_bytes(out)
+                result.stderr = b"" if stderr_to_stdout else _tail_bytes(err)
             if cgroup and cgroup.cpu_s() is not None:
                 result.cpu_s = cgroup.cpu_s()
             result.limit = _limit_hit(result, self.limits, cgroup)
@@ -154,28 +152,18 @@ class Sandbox:
                                     pass_fds=(info_w,) if self.enabled else ())
         finally:
             os.close(info_w)
-        lock, state = threading.Lock(), {"exited": False, "timed_out": False}
-
-        def wall_limit():
-            with lock:
-                if not state["exited"]:
-                    state["timed_out"] = True
-                    _kill_all(proc.pid, cgroup)
-
-        timer = threading.Timer(wall_s, wall_limit) if wall_s else None
-        if timer:
-            timer.daemon = True
-            timer.start()
+        timed_out = False
         try:
-            # Wait without reaping first, so the timer never signals a reused process id.
-            os.waitid(os.P_PID, proc.pid, os.WEXITED | os.WNOWAIT)
-            with lock:
-                state["exited"] = True
+            # A pidfd turns readable when the process ends, and names that process only:
+            # no thread, and no signal ever reaches a reused process id.
+            pidfd = os.pidfd_open(proc.pid)
+            try:
+                timed_out = not _wait_readable(pidfd, wall_s)
+            finally:
+                os.close(pidfd)
         finally:
-            if timer:
-                timer.cancel()
             # Whatever it left behind (a background job, a daemon that left the group) ends
-            # with it; on Ctrl-C this ends the run itself.
+            # with it; on timeout or Ctrl-C this ends the run itself.
             _kill_all(proc.pid, cgroup)
             _, status, usage = os.wait4(proc.pid, 0)
             proc.returncode = os.waitstatus_to_exitcode(status)
@@ -185,11 +173,11 @@ class Sandbox:
                 except BlockingIOError:
                     pass
         code = proc.returncode
-        if self.enabled and code > 128 and not state["timed_out"]:
+        if self.enabled and code > 128 and not timed_out:
             code = 128 - code  # bwrap reports a command killed by signal N as 128 + N
         return RunResult(returncode=code, wall_s=time.perf_counter() - start,
                          cpu_s=usage.ru_utime + usage.ru_stime, stdout=b"", stderr=b"",
-                         limit="wall time" if state["timed_out"] else None,
+                         limit="wall time" if timed_out else None,
                          max_rss_bytes=usage.ru_maxrss * 1024)
 
     def _command(self, argv, workdir, readonly, cgroup):
@@ -393,21 +381,26 @@ def _with_info_fd(cmd, fd):
 
 
 def _wait_namespace_gone(info):
-    """Wait until bwrap's pid 1 is dead (a zombie or reaped): the kernel ends every process
-    of a pid namespace before its pid 1 can die, so then the whole tree is gone. A killed
-    bwrap returns before that."""
+    """Wait until bwrap's pid 1 has ended: the kernel ends every process of a pid namespace
+    before its pid 1, so then the whole tree is gone (a killed bwrap returns before that)."""
     match = re.search(rb'"child-pid"\s*:\s*(\d+)', info)
     if not match:
         return
-    stat_file = Path(f"/proc/{int(match.group(1))}/stat")
-    deadline = time.monotonic() + 10.0
-    while time.monotonic() < deadline:
-        try:
-            if stat_file.read_text().rsplit(")", 1)[1].split()[0] == "Z":
-                return
-        except (OSError, IndexError):
-            return
-        time.sleep(0.002)
+    try:
+        pidfd = os.pidfd_open(int(match.group(1)))
+    except ProcessLookupError:
+        return
+    try:
+        _wait_readable(pidfd, 10.0)
+    finally:
+        os.close(pidfd)
+
+
+def _wait_readable(fd, timeout_s):
+    """True when ``fd`` turned readable within ``timeout_s`` (None or 0: no limit)."""
+    poller = select.poll()
+    poller.register(fd, select.POLLIN)
+    return bool(poller.poll(timeout_s * 1000 if timeout_s else None))
 
 
 def _limit_hit(result, limits, cgroup):
@@ -431,11 +424,10 @@ def _limit_hit(result, limits, cgroup):
     return None
 
 
-def _tail_bytes(path, keep=KEEP_OUTPUT):
-    with open(path, "rb") as f:
-        f.seek(0, os.SEEK_END)
-        f.seek(max(0, f.tell() - keep))
-        return f.read()
+def _tail_bytes(f, keep=KEEP_OUTPUT):
+    f.seek(0, os.SEEK_END)
+    f.seek(max(0, f.tell() - keep))
+    return f.read()
 
 
 def _chown_tree(root, uid):
