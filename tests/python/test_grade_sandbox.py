@@ -8,6 +8,7 @@ import shutil
 import socket
 import stat
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -16,7 +17,7 @@ import pytest
 
 from ceng2mi.compare.native_runner import run_native
 from ceng2mi.grade.build import build_submission
-from ceng2mi.grade.sandbox import GiB, Limits, Sandbox
+from ceng2mi.grade.sandbox import GiB, Limits, Sandbox, _Cgroup
 from ceng2mi.scene.errors import UserError
 
 REPO = Path(__file__).resolve().parents[2]
@@ -230,6 +231,29 @@ def test_a_crash_is_reported_as_its_signal(sandbox, hostile, tmp_path, what, sig
     run_ = run_native(hostile, scene(tmp_path, what), sandbox=sandbox)
     number = {"SIGSEGV": 11, "SIGABRT": 6}[signal_name]
     assert run_.failure == f"crashed: killed by signal {signal_name} ({number})"
+
+
+def test_a_grader_killed_mid_run_takes_the_run_with_it(sandbox, hostile, scratch):
+    grader = subprocess.Popen([sys.executable, "-c", (
+        "import sys; from ceng2mi.grade.sandbox import Sandbox, Limits; "
+        "Sandbox(Limits()).run([sys.argv[1], 'hang', '/sub/pid'], sys.argv[2], "
+        "readonly=[sys.argv[1]])"), str(hostile), str(scratch)])
+    try:
+        deadline = time.monotonic() + 30
+        while not (scratch / "pid.child").exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert processes_running(hostile)
+    finally:
+        grader.kill()  # as a Dask worker dies: SIGKILL, no clean-up of its own
+        grader.wait()
+    deadline = time.monotonic() + 10
+    while processes_running(hostile) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not processes_running(hostile)
+    cgroups = [p for p in Path("/sys/fs/cgroup").glob(f"*/**/ceng2mi-{grader.pid}-*")]
+    assert cgroups  # left behind by the killed grader, until the next one starts:
+    _Cgroup.remove_orphans()
+    assert not [p for p in cgroups if p.exists()]
 
 
 def test_a_makefile_deleting_the_home_folder_changes_nothing_outside(sandbox, tmp_path):

@@ -182,7 +182,11 @@ class Sandbox:
 
     def _command(self, argv, workdir, readonly, cgroup):
         limits = self.limits
-        cmd = [self._tools["prlimit"], "--core=0"]
+        # Killed with the grader (a Dask worker killed mid-job): bwrap then takes its pid
+        # namespace with it.
+        setpriv = self._tools["setpriv"]
+        cmd = [setpriv, "--pdeathsig", "KILL", "--"] if setpriv else []
+        cmd += [self._tools["prlimit"], "--core=0"]
         if limits.cpu_s:
             # SIGXCPU at the limit, SIGKILL a second later for a program that ignores it.
             soft = max(1, int(limits.cpu_s + 0.999))
@@ -253,11 +257,29 @@ class _Cgroup:
     @classmethod
     def available(cls):
         if cls._works is None:
+            cls.remove_orphans()
             cgroup = cls.create(Limits())
             cls._works = cgroup is not None
             if cgroup:
                 cgroup.remove()
         return cls._works
+
+    @classmethod
+    def remove_orphans(cls):
+        """End what runs in, and remove, the cgroups of graders that died mid-run (a killed
+        Dask worker): their names carry the creator's process id."""
+        own = _own_cgroups()
+        for controller in cls.CONTROLLERS:
+            parent = cls.ROOT / controller / own.get(controller, "/").lstrip("/")
+            for path in parent.glob("ceng2mi-*-*"):
+                try:
+                    os.kill(int(path.name.split("-")[1]), 0)
+                    continue  # its grader is alive
+                except ProcessLookupError:
+                    pass
+                except (ValueError, PermissionError):
+                    continue
+                cls({controller: path}).remove()
 
     @classmethod
     def create(cls, limits):
