@@ -233,6 +233,12 @@ def test_a_crash_is_reported_as_its_signal(sandbox, hostile, tmp_path, what, sig
     assert run_.failure == f"crashed: killed by signal {signal_name} ({number})"
 
 
+def test_an_exit_status_above_128_that_is_no_signal_stays_an_exit_status(sandbox, hostile,
+                                                                         tmp_path):
+    run_ = run_native(hostile, scene(tmp_path, "exit -1"), sandbox=sandbox)
+    assert run_.failure == "failed: exit status 255"
+
+
 def test_a_grader_killed_mid_run_takes_the_run_with_it(sandbox, hostile, scratch):
     grader = subprocess.Popen([sys.executable, "-c", (
         "import sys; from ceng2mi.grade.sandbox import Sandbox, Limits; "

@@ -35,6 +35,7 @@ SYSTEM_LINKS = ("/bin", "/sbin", "/lib", "/lib32", "/lib64", "/libx32")
 # What the loader, g++ and make need of /etc; nothing else of it (no passwd, hosts, ssh, ...).
 ETC_PATHS = ("/etc/ld.so.cache", "/etc/ld.so.conf", "/etc/ld.so.conf.d", "/etc/alternatives")
 SANDBOX_PATH = "/usr/local/bin:/usr/bin:/bin"
+_SIGNAL_NUMBERS = {int(s) for s in signal.valid_signals()}
 
 
 @dataclass
@@ -173,8 +174,10 @@ class Sandbox:
                 except BlockingIOError:
                     pass
         code = proc.returncode
-        if self.enabled and code > 128 and not timed_out:
-            code = 128 - code  # bwrap reports a command killed by signal N as 128 + N
+        if self.enabled and not timed_out and code - 128 in _SIGNAL_NUMBERS:
+            # bwrap reports a command killed by signal N as 128 + N (main's `return -1`,
+            # 255, is no signal and stays).
+            code = 128 - code
         return RunResult(returncode=code, wall_s=time.perf_counter() - start,
                          cpu_s=usage.ru_utime + usage.ru_stime, stdout=b"", stderr=b"",
                          limit="wall time" if timed_out else None,

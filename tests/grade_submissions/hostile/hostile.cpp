@@ -116,6 +116,8 @@ int main(int argc, char** argv) {
         *p = 1;
     } else if (what == "abort") {
         std::abort();
+    } else if (what == "exit") {  // exit CODE: main's `return -1` is 255, no signal
+        return std::atoi(args.at(1).c_str());
     } else {
         return 2;
     }
