@@ -137,6 +137,16 @@ def test_a_sibling_submission_and_the_expected_images_are_not_visible(sandbox, h
     assert out.count("FAILED No such file or directory") == 6, out
 
 
+def test_a_run_sees_its_input_and_the_system_only(sandbox, hostile, tmp_path):
+    run_ = run_native(hostile, scene(tmp_path, "list /sub / /etc /tmp"), sandbox=sandbox)
+    assert run_.failure.startswith("no image written")
+    assert run_.stdout_tail.splitlines() == [
+        "/sub: input.txt ", "/: bin dev etc lib lib64 proc sbin sub tmp usr ",
+        "/etc: alternatives ld.so.cache ld.so.conf ld.so.conf.d ",
+        # /tmp holds only the folders bwrap made to bind the tracer itself, read-only
+        f"/tmp: {hostile.relative_to('/tmp').parts[0]} "]
+
+
 def test_writes_outside_its_folder_fail_and_nothing_outside_changes(sandbox, hostile,
                                                                    tmp_path):
     sibling = tmp_path / "sibling"

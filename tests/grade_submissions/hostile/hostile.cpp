@@ -70,6 +70,13 @@ int main(int argc, char** argv) {
     std::setvbuf(stdout, nullptr, _IONBF, 0);  // every line out before a kill
     if (what == "read") {
         for (size_t i = 1; i < args.size(); ++i) try_read(args[i]);
+    } else if (what == "list") {  // list DIR...: the names in each folder, sorted
+        for (size_t i = 1; i < args.size(); ++i) {
+            std::string command = "ls -A " + args[i] + " | tr '\\n' ' '; echo";
+            std::printf("%s: ", args[i].c_str());
+            std::fflush(stdout);
+            if (std::system(command.c_str()) != 0) return 1;
+        }
     } else if (what == "write") {
         for (size_t i = 1; i < args.size(); ++i) try_write(args[i]);
     } else if (what == "connect") {  // connect HOST PORT [HOST PORT ...]
