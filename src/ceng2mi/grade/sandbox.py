@@ -119,8 +119,8 @@ class Sandbox:
             # The logs live outside the scratch folder, as (unnamed) regular files:
             # RLIMIT_FSIZE caps what a chatty program can write to them.
             with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
-                result = self._run(self._command(argv, workdir, readonly, cgroup), workdir,
-                                   cgroup, out, out if stderr_to_stdout else err,
+                result = self._run(argv, workdir, readonly, cgroup, out,
+                                   out if stderr_to_stdout else err,
                                    self.limits.wall_s if wall_s is None else wall_s)
                 result.stdout = _tail_bytes(out)
                 result.stderr = b"" if stderr_to_stdout else _tail_bytes(err)
@@ -137,7 +137,7 @@ class Sandbox:
         most the file-size limit (SubmissionError otherwise)."""
         return read_output(root, relative, max_bytes=self.limits.file_bytes or 16 * GiB)
 
-    def _run(self, cmd, workdir, cgroup, out, err, wall_s):
+    def _run(self, argv, workdir, readonly, cgroup, out, err, wall_s):
         env = ({"PATH": SANDBOX_PATH, "HOME": "/tmp", "TMPDIR": "/tmp", "LANG": "C.UTF-8"}
                if self.enabled else
                {"PATH": os.environ.get("PATH", SANDBOX_PATH), "HOME": str(workdir),
@@ -145,8 +145,7 @@ class Sandbox:
         start = time.perf_counter()
         info_r, info_w = os.pipe()  # bwrap writes its pid 1's host pid there, at the start
         os.set_blocking(info_r, False)
-        if self.enabled:
-            cmd = _with_info_fd(cmd, info_w)
+        cmd = self._command(argv, workdir, readonly, cgroup, info_w)
         try:
             proc = subprocess.Popen(cmd, cwd=workdir, env=env, stdin=subprocess.DEVNULL,
                                     stdout=out, stderr=err, start_new_session=True,
@@ -183,7 +182,7 @@ class Sandbox:
                          limit="wall time" if timed_out else None,
                          max_rss_bytes=usage.ru_maxrss * 1024)
 
-    def _command(self, argv, workdir, readonly, cgroup):
+    def _command(self, argv, workdir, readonly, cgroup, info_fd):
         limits = self.limits
         # Killed with the grader (a Dask worker killed mid-job): bwrap then takes its pid
         # namespace with it.
@@ -202,7 +201,8 @@ class Sandbox:
             cmd.append(f"--nproc={limits.processes}")
         cmd.append("--")
         if self.enabled:
-            cmd += [self._tools["bwrap"], *self._bwrap_args(workdir, readonly), "--"]
+            cmd += [self._tools["bwrap"], "--info-fd", str(info_fd),
+                    *self._bwrap_args(workdir, readonly), "--"]
             if self._as_root:
                 cmd += [self._tools["setpriv"], f"--reuid={NOBODY}", f"--regid={NOBODY}",
                         "--clear-groups", "--inh-caps=-all", "--bounding-set=-all", "--"]
@@ -397,12 +397,6 @@ def _kill_all(pgid, cgroup):
         pass
     if cgroup:
         cgroup.kill()
-
-
-def _with_info_fd(cmd, fd):
-    """``cmd`` with ``--info-fd FD`` as bwrap's first option."""
-    i = next(i for i, arg in enumerate(cmd) if os.path.basename(arg) == "bwrap")
-    return cmd[:i + 1] + ["--info-fd", str(fd)] + cmd[i + 1:]
 
 
 def _wait_namespace_gone(info):
