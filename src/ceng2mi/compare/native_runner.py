@@ -110,6 +110,7 @@ def _run_here(exe, work, logs, timeout_s):
             # script's child, a forgotten background job), on timeout or Ctrl-C.
             _kill_group(proc.pid)
             proc.wait()
+            _wait_group_gone(proc.pid)
         wall_s = time.perf_counter() - start
     run = NativeRun(None, wall_s, returncode=proc.returncode, timed_out=timed_out,
                     stderr_tail=_tail(err_log), stdout_tail=_tail(out_log))
@@ -139,6 +140,19 @@ def _kill_group(pgid):
         os.killpg(pgid, signal.SIGKILL)
     except (ProcessLookupError, PermissionError):
         pass  # the group is already gone
+
+
+def _wait_group_gone(pgid, limit_s=1.0):
+    """A SIGKILLed process dies when next scheduled, not at once: wait (a moment, on a loaded
+    machine) until the group is gone, so "killed" is true when we return. An orphan that
+    init is slow to reap stays a member (a zombie) until the limit."""
+    deadline = time.monotonic() + limit_s
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(pgid, 0)
+        except (ProcessLookupError, PermissionError):
+            return
+        time.sleep(0.005)
 
 
 def _find_image(work, links=False):
