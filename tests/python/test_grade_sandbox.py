@@ -351,3 +351,8 @@ def test_without_cgroups_rlimits_hold_memory_and_processes(hostile, scratch):
     result, _ = run(plain, hostile, scratch, "fork-bomb", wall_s=2.0)
     assert result.limit == "wall time"  # RLIMIT_NPROC held it; the pid namespace ended it
     assert not processes_running(hostile)
+    # /tmp is memory: capped at the memory limit even where no cgroup counts it.
+    no_file_limit = Sandbox(Limits(wall_s=20.0, memory_bytes=256 * MiB, file_bytes=None),
+                            cgroups=False)
+    result, out = run(no_file_limit, hostile, scratch, "big-file", "/tmp/big.bin", 1)
+    assert result.returncode == 1 and "No space left on device" in out, out

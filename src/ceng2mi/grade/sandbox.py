@@ -232,8 +232,11 @@ class Sandbox:
         args += ["--perms", "0755", "--dir", "/etc"]
         for path in ETC_PATHS:
             args += ["--ro-bind-try", path, path]
-        args += ["--proc", "/proc", "--dev", "/dev", "--perms", "1777", "--tmpfs", "/tmp",
-                 "--bind", str(workdir), SANDBOX_DIR]
+        args += ["--proc", "/proc", "--dev", "/dev", "--perms", "1777"]
+        if self.limits.memory_bytes:
+            # tmpfs lives in memory: at most the memory limit (the cgroup charges it too).
+            args += ["--size", str(self.limits.memory_bytes)]
+        args += ["--tmpfs", "/tmp", "--bind", str(workdir), SANDBOX_DIR]
         made = {"/", "/tmp", SANDBOX_DIR}
         for path in readonly:
             path = Path(path).resolve()
