@@ -216,6 +216,16 @@ def test_a_5_gib_file_stops_at_the_file_size_limit(sandbox, hostile, scratch):
     assert free_before - shutil.disk_usage(scratch).free < 1 * GiB
 
 
+def test_many_files_each_under_the_size_limit_stop_at_the_free_disk_floor(hostile, scratch):
+    floor = shutil.disk_usage(scratch).free - 300 * MiB  # as if the disk had 300 MiB left
+    filler = Sandbox(Limits(wall_s=120.0, memory_bytes=256 * MiB, file_bytes=64 * MiB,
+                            disk_free_bytes=floor))
+    result, out = run(filler, hostile, scratch, "fill", "/sub", 200, 32)  # 6.4 GB in all
+    assert result.limit == "disk space" and "fill: done" not in out
+    written = sum(f.stat().st_size for f in scratch.glob("fill*"))
+    assert written < 1 * GiB
+
+
 def test_the_cpu_time_limit_stops_a_busy_loop(hostile, scratch):
     result, _ = run(Sandbox(Limits(wall_s=30.0, cpu_s=1)), hostile, scratch, "spin")
     assert result.limit == "cpu time" and result.signal == "SIGXCPU"

@@ -35,6 +35,7 @@ SYSTEM_LINKS = ("/bin", "/sbin", "/lib", "/lib32", "/lib64", "/libx32")
 # What the loader, g++ and make need of /etc; nothing else of it (no passwd, hosts, ssh, ...).
 ETC_PATHS = ("/etc/ld.so.cache", "/etc/ld.so.conf", "/etc/ld.so.conf.d", "/etc/alternatives")
 SANDBOX_PATH = "/usr/local/bin:/usr/bin:/bin"
+DISK_CHECK_S = 0.25  # how often a run's disk is checked for free space
 _SIGNAL_NUMBERS = {int(s) for s in signal.valid_signals()}
 
 
@@ -47,6 +48,7 @@ class Limits:
     memory_bytes: int = 4 * GiB
     processes: int = 512  # threads count too
     file_bytes: int = 1 * GiB  # per file written
+    disk_free_bytes: int = 1 * GiB  # stop a run that leaves less free on its folder's disk
 
 
 @dataclass
@@ -58,7 +60,8 @@ class RunResult:
     cpu_s: float
     stdout: bytes  # the last KEEP_OUTPUT bytes
     stderr: bytes
-    limit: str = None  # "wall time", "cpu time", "memory", "file size", "processes" or None
+    limit: str = None  # "wall time", "cpu time", "memory", "file size", "processes",
+    #                    "disk space" or None
     max_rss_bytes: int = 0
 
     @property
@@ -152,13 +155,13 @@ class Sandbox:
                                     pass_fds=(info_w,) if self.enabled else ())
         finally:
             os.close(info_w)
-        timed_out = False
+        stopped = None
         try:
             # A pidfd turns readable when the process ends, and names that process only:
             # no thread, and no signal ever reaches a reused process id.
             pidfd = os.pidfd_open(proc.pid)
             try:
-                timed_out = not _wait_readable(pidfd, wall_s)
+                stopped = self._watch(pidfd, workdir, start, wall_s)
             finally:
                 os.close(pidfd)
         finally:
@@ -173,14 +176,31 @@ class Sandbox:
                 except BlockingIOError:
                     pass
         code = proc.returncode
-        if self.enabled and not timed_out and code - 128 in _SIGNAL_NUMBERS:
+        if self.enabled and not stopped and code - 128 in _SIGNAL_NUMBERS:
             # bwrap reports a command killed by signal N as 128 + N (main's `return -1`,
             # 255, is no signal and stays).
             code = 128 - code
         return RunResult(returncode=code, wall_s=time.perf_counter() - start,
                          cpu_s=usage.ru_utime + usage.ru_stime, stdout=b"", stderr=b"",
-                         limit="wall time" if timed_out else None,
+                         limit=stopped,
                          max_rss_bytes=usage.ru_maxrss * 1024)
+
+    def _watch(self, pidfd, workdir, start, wall_s):
+        """Wait for the process to end; None, or the limit that stops it first: "wall time",
+        or "disk space" (many files, each under the size limit, can still fill a disk)."""
+        deadline = start + wall_s if wall_s else None
+        while True:
+            step = DISK_CHECK_S if self.limits.disk_free_bytes else None
+            if deadline is not None:
+                left = max(0.0, deadline - time.perf_counter())
+                step = left if step is None else min(step, left)
+            if _wait_readable(pidfd, step):
+                return None
+            if deadline is not None and time.perf_counter() >= deadline:
+                return "wall time"
+            if (self.limits.disk_free_bytes
+                    and shutil.disk_usage(workdir).free < self.limits.disk_free_bytes):
+                return "disk space"
 
     def _command(self, argv, workdir, readonly, cgroup, info_fd):
         limits = self.limits
@@ -419,10 +439,10 @@ def _wait_namespace_gone(info):
 
 
 def _wait_readable(fd, timeout_s):
-    """True when ``fd`` turned readable within ``timeout_s`` (None or 0: no limit)."""
+    """True when ``fd`` turned readable within ``timeout_s`` (None: no limit)."""
     poller = select.poll()
     poller.register(fd, select.POLLIN)
-    return bool(poller.poll(timeout_s * 1000 if timeout_s else None))
+    return bool(poller.poll(None if timeout_s is None else timeout_s * 1000))
 
 
 def _limit_hit(result, limits, cgroup):
@@ -436,6 +456,8 @@ def _limit_hit(result, limits, cgroup):
     if result.limit == "wall time":
         # A fork bomb spins at the process limit until the wall limit ends it.
         return "processes" if processes_hit else "wall time"
+    if result.limit:
+        return result.limit
     if sig == signal.SIGXCPU or (limits.cpu_s and sig == signal.SIGKILL
                                  and result.cpu_s >= 0.9 * limits.cpu_s):
         return "cpu time"

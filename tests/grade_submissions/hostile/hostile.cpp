@@ -116,6 +116,15 @@ int main(int argc, char** argv) {
             }
         }
         std::printf("big-file: wrote %ld MiB\n", mib);
+    } else if (what == "fill") {  // fill DIR COUNT MIB: COUNT files of MIB each, each under any limit
+        std::vector<char> chunk(1 << 20, 'x');
+        for (long n = 0; n < std::atol(args.at(2).c_str()); ++n) {
+            FILE* f = std::fopen((args.at(1) + "/fill" + std::to_string(n)).c_str(), "wb");
+            for (long i = 0; f && i < std::atol(args.at(3).c_str()); ++i)
+                std::fwrite(chunk.data(), 1, chunk.size(), f);
+            if (f) std::fclose(f);
+        }
+        std::printf("fill: done\n");
     } else if (what == "link-output") {  // output.ppm a link to TARGET
         if (symlink(args.at(1).c_str(), "output.ppm") != 0) return 3;
     } else if (what == "segfault") {
