@@ -49,7 +49,6 @@ class Limits:
     processes: int = 512  # threads count too
     file_bytes: int = 1 * GiB  # per file written
     disk_free_bytes: int = 1 * GiB  # stop a run that leaves less free on its folder's disk
-    #                                (or half what was free, where that is less)
 
 
 @dataclass
@@ -190,12 +189,8 @@ class Sandbox:
         """Wait for the process to end; None, or the limit that stops it first: "wall time",
         or "disk space" (many files, each under the size limit, can still fill a disk)."""
         deadline = start + wall_s if wall_s else None
-        floor = self.limits.disk_free_bytes
-        if floor:
-            # On a disk already that full, half of what is left is what it may take.
-            floor = min(floor, shutil.disk_usage(workdir).free // 2)
         while True:
-            step = DISK_CHECK_S if floor else None
+            step = DISK_CHECK_S if self.limits.disk_free_bytes else None
             if deadline is not None:
                 left = max(0.0, deadline - time.perf_counter())
                 step = left if step is None else min(step, left)
@@ -203,7 +198,8 @@ class Sandbox:
                 return None
             if deadline is not None and time.perf_counter() >= deadline:
                 return "wall time"
-            if floor and shutil.disk_usage(workdir).free < floor:
+            if (self.limits.disk_free_bytes
+                    and shutil.disk_usage(workdir).free < self.limits.disk_free_bytes):
                 return "disk space"
 
     def _command(self, argv, workdir, readonly, cgroup, info_fd):
