@@ -175,6 +175,13 @@ def test_writes_outside_its_folder_fail_and_nothing_outside_changes(sandbox, hos
     assert socket.gethostname() != "sandbox"
 
 
+def test_a_new_user_namespace_is_refused(sandbox, scratch):
+    # It would give the program every capability inside it: kernel attack surface only.
+    result = sandbox.run(["unshare", "--user", "--map-root-user", "id"], scratch)
+    assert result.returncode == 1
+    assert b"unshare failed: Operation not permitted" in result.stderr
+
+
 def test_a_fork_bomb_stops_at_the_process_limit_and_the_whole_tree_ends(sandbox, hostile,
                                                                        scratch):
     result, _ = run(sandbox, hostile, scratch, "fork-bomb", wall_s=3.0)

@@ -12,11 +12,13 @@ who trust the code: the limits and the kill of the whole process group stay.
 """
 
 import os
+import platform
 import re
 import select
 import shlex
 import shutil
 import signal
+import struct
 import subprocess
 import tempfile
 import time
@@ -37,6 +39,33 @@ ETC_PATHS = ("/etc/ld.so.cache", "/etc/ld.so.conf", "/etc/ld.so.conf.d", "/etc/a
 SANDBOX_PATH = "/usr/local/bin:/usr/bin:/bin"
 DISK_CHECK_S = 0.25  # how often a run's disk is checked for free space
 _SIGNAL_NUMBERS = {int(s) for s in signal.valid_signals()}
+
+
+def _seccomp_no_user_namespaces():
+    """A classic-BPF seccomp filter (as Flatpak's): unshare/clone with CLONE_NEWUSER fail with
+    EPERM, clone3 with ENOSYS (its flags are out of the filter's reach; glibc falls back to
+    clone), x32 system calls with EPERM. A new user namespace would give the program every
+    capability inside it: kernel attack surface it has no use for."""
+    ld, jeq, jge, jset, ret = 0x20, 0x15, 0x35, 0x45, 0x06
+    allow, eperm, enosys = 0x7FFF0000, 0x00050000 | 1, 0x00050000 | 38
+    program = [
+        (ld, 0, 0, 4),                  # 0: arch
+        (jeq, 0, 7, 0xC000003E),        # 1: x86_64, else allow (9): other arches unfiltered
+        (ld, 0, 0, 0),                  # 2: system call number
+        (jge, 6, 0, 0x40000000),        # 3: x32 -> EPERM (10)
+        (jeq, 6, 0, 435),               # 4: clone3 -> ENOSYS (11)
+        (jeq, 1, 0, 272),               # 5: unshare -> check flags (7)
+        (jeq, 0, 2, 56),                # 6: clone -> check flags (7), else allow (9)
+        (ld, 0, 0, 16),                 # 7: flags (args[0], low 32 bits)
+        (jset, 1, 0, 0x10000000),       # 8: CLONE_NEWUSER -> EPERM (10)
+        (ret, 0, 0, allow),             # 9
+        (ret, 0, 0, eperm),             # 10
+        (ret, 0, 0, enosys),            # 11
+    ]
+    return b"".join(struct.pack("<HBBI", *insn) for insn in program)
+
+
+SECCOMP_FILTER = _seccomp_no_user_namespaces() if platform.machine() == "x86_64" else None
 
 
 @dataclass
@@ -148,13 +177,21 @@ class Sandbox:
         start = time.perf_counter()
         info_r, info_w = os.pipe()  # bwrap writes its pid 1's host pid there, at the start
         os.set_blocking(info_r, False)
-        cmd = self._command(argv, workdir, readonly, cgroup, info_w)
+        seccomp = None
+        if self.enabled and SECCOMP_FILTER:
+            seccomp = os.memfd_create("ceng2mi-seccomp")
+            os.write(seccomp, SECCOMP_FILTER)
+            os.lseek(seccomp, 0, os.SEEK_SET)
+        cmd = self._command(argv, workdir, readonly, cgroup, info_w, seccomp)
         try:
             proc = subprocess.Popen(cmd, cwd=workdir, env=env, stdin=subprocess.DEVNULL,
                                     stdout=out, stderr=err, start_new_session=True,
-                                    pass_fds=(info_w,) if self.enabled else ())
+                                    pass_fds=[fd for fd in (info_w, seccomp) if fd is not None]
+                                    if self.enabled else ())
         finally:
             os.close(info_w)
+            if seccomp is not None:
+                os.close(seccomp)
         stopped = None
         try:
             # A pidfd turns readable when the process ends, and names that process only:
@@ -202,7 +239,7 @@ class Sandbox:
                     and shutil.disk_usage(workdir).free < self.limits.disk_free_bytes):
                 return "disk space"
 
-    def _command(self, argv, workdir, readonly, cgroup, info_fd):
+    def _command(self, argv, workdir, readonly, cgroup, info_fd, seccomp_fd):
         limits = self.limits
         # Killed with the grader (a Dask worker killed mid-job): bwrap then takes its pid
         # namespace with it.
@@ -221,8 +258,10 @@ class Sandbox:
             cmd.append(f"--nproc={limits.processes}")
         cmd.append("--")
         if self.enabled:
-            cmd += [self._tools["bwrap"], "--info-fd", str(info_fd),
-                    *self._bwrap_args(workdir, readonly), "--"]
+            cmd += [self._tools["bwrap"], "--info-fd", str(info_fd)]
+            if seccomp_fd is not None:
+                cmd += ["--add-seccomp-fd", str(seccomp_fd)]
+            cmd += [*self._bwrap_args(workdir, readonly), "--"]
             if self._as_root:
                 cmd += [self._tools["setpriv"], f"--reuid={NOBODY}", f"--regid={NOBODY}",
                         "--clear-groups", "--inh-caps=-all", "--bounding-set=-all", "--"]
