@@ -9,6 +9,7 @@ import socket
 import stat
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -358,6 +359,54 @@ def test_unsandboxed_the_limits_and_the_kill_of_the_whole_tree_stay(hostile, scr
     assert result.limit == "file size"
     result, out = run(trusting, hostile, scratch, "read", REPO / "README.md")
     assert "OK" in out  # no isolation: this is what --no-sandbox means
+
+
+USER_SCRIPT = """
+import sys
+from ceng2mi.grade.sandbox import Limits, Sandbox
+exe, scratch = sys.argv[1:3]
+sandbox = Sandbox(Limits(wall_s=20.0, memory_bytes=256 << 20))
+print("cgroups", sandbox.use_cgroups)
+for attempt in (["read", "/etc/passwd", "/root"], ["connect", "8.8.8.8", "53"],
+                ["write", "/usr/x", "/sub/ok.txt"], ["allocate", "50"]):
+    result = sandbox.run([exe, *attempt], scratch, readonly=[exe])
+    print(result.stdout.decode().strip(), result.limit)
+print(sandbox.run([exe, "hang"], scratch, readonly=[exe], wall_s=1.0).limit)
+"""
+
+
+def test_run_by_a_plain_user_the_sandbox_still_isolates(hostile):
+    # bwrap then makes its own user namespace (--unshare-user --disable-userns); no cgroup is
+    # writable for the user, so the rlimits hold memory and processes. The venv's Python may
+    # live under /root, so Debian's runs this.
+    python = Path("/usr/bin/python3")
+    if os.geteuid() != 0 or not python.exists():
+        pytest.skip("needs root (to become a plain user) and /usr/bin/python3")
+    home = Path(tempfile.mkdtemp(prefix="ceng2mi-user-"))
+    try:
+        (home / "scratch").mkdir()
+        shutil.copy(hostile, home / "Raytracer")
+        for path in (home, home / "scratch", home / "Raytracer"):
+            os.chown(path, 65534, 65534)
+        home.chmod(0o755)
+        out = subprocess.run(
+            ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", str(python), "-c",
+             USER_SCRIPT, str(home / "Raytracer"), str(home / "scratch")],
+            env={"PYTHONPATH": str(REPO / "src"), "PATH": os.environ["PATH"], "HOME": "/tmp"},
+            capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.splitlines() == [
+            "cgroups False",
+            "read /etc/passwd: FAILED No such file or directory",
+            "read /root: FAILED No such file or directory None",
+            "connect 8.8.8.8:53: FAILED Network is unreachable None",
+            "write /usr/x: FAILED Read-only file system",
+            "write /sub/ok.txt: OK 32 bytes None",
+            " memory",
+            "wall time"]
+        assert not processes_running(home / "Raytracer")
+    finally:
+        shutil.rmtree(home)
 
 
 def test_without_cgroups_rlimits_hold_memory_and_processes(hostile, scratch):
