@@ -91,7 +91,7 @@ class RunResult:
     stderr: bytes
     limit: str = None  # "wall time", "cpu time", "memory", "file size", "processes",
     #                    "disk space" or None
-    max_rss_bytes: int = 0
+    max_rss_bytes: int = 0  # peak memory: the memory cgroup's, else the largest process's
 
     @property
     def signal(self):
@@ -156,8 +156,10 @@ class Sandbox:
                                    self.limits.wall_s if wall_s is None else wall_s)
                 result.stdout = _tail_bytes(out)
                 result.stderr = b"" if stderr_to_stdout else _tail_bytes(err)
-            if cgroup and cgroup.cpu_s() is not None:
-                result.cpu_s = cgroup.cpu_s()
+            if cgroup:
+                # The whole tree's figures (rusage misses what bwrap's pid 1 reaped).
+                result.cpu_s = cgroup.cpu_s() if cgroup.cpu_s() is not None else result.cpu_s
+                result.max_rss_bytes = cgroup.peak_memory() or result.max_rss_bytes
             result.limit = _limit_hit(result, self.limits, cgroup)
             return result
         finally:
@@ -399,6 +401,13 @@ class _Cgroup:
                 except ProcessLookupError:
                     pass
             time.sleep(0.002)
+
+    def peak_memory(self):
+        """Peak memory of the whole tree in bytes (page cache included), or 0."""
+        try:
+            return int((self.dirs["memory"] / "memory.max_usage_in_bytes").read_text())
+        except (KeyError, OSError, ValueError):
+            return 0
 
     def cpu_s(self):
         """CPU time of the whole tree (rusage misses what bwrap's pid 1 reaped), or None."""
