@@ -6,12 +6,13 @@ other triangle, at a silhouette the surface behind, and (non-robust Embree) some
 Where that matters the image shows it as a boundary between shapes (one Mitsuba shape per
 material, one per sphere), so after the float32 pass ``refine`` takes every pixel whose
 primary hit is another shape than one of its 4 neighbours', collects the primitives it and its
-4 neighbours hit (the kernel's own primary hits) and, where none of those is native's answer,
-the primitives sharing a vertex with them, decides among those exactly as native does (the native ray,
-built in double in the file's own coordinates, the sheared edge test with exact signs,
-Moller-Trumbore's t, the smaller positive sphere root, ties to the first primitive in the file)
-and, where that is not Embree's pick, traces the pixel again along the same direction from just
-before the native hit point, nudged into the chosen primitive (or gives it the background).
+4 neighbours hit (the kernel's own primary hits; where the ray passes within rounding of an
+edge, also the triangles sharing a vertex with it, and what lies behind that edge), decides
+among those exactly as native does (the native ray, built in double in the file's own
+coordinates, the sheared edge test with exact signs, Moller-Trumbore's t, the smaller positive
+sphere root, ties to the first primitive in the file) and, where that is not Embree's pick,
+traces the pixel again along the same direction from just before the native hit point, nudged
+into the chosen primitive (or gives it the background).
 Shadow and mirror rays stay float32 (robust Embree: no cracks, but knife edges by rounding).
 
 ``Geometry`` (built by ceng2mi.render.engine from the scene model) holds what this needs: the

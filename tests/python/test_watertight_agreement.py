@@ -100,3 +100,62 @@ def test_secondary_knife_edges_stay_within_measured(name, raytracer, tmp_path):
     scene = TORTURE / f"{name}.txt"
     bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
     assert bad.mean() <= SECONDARY_MAX_OFF[name], f"{name}: {int(bad.sum())} pixels more than 1 level off"
+
+
+def _reference():
+    sys.path.insert(0, str(REPO / "tests"))
+    try:
+        import reference_tracer
+    finally:
+        sys.path.pop(0)
+    return reference_tracer
+
+
+@pytest.mark.parametrize("name", ["scenes/demo.txt", "scenes/asymmetric-near-plane.txt",
+                                  "scenes/non-square-pixels.txt", "scenes/up-not-perpendicular.txt",
+                                  "scenes/torture/floor-grid.txt"])
+def test_native_rays_are_the_native_tracers(name):
+    """The refinement's primary rays are native's bit for bit (the reference repeats native's)."""
+    from ceng2mi.render.engine import set_variant
+    from ceng2mi.scene.parser import parse_file
+
+    set_variant()
+    from ceng2mi_plugins.watertight import native_rays
+
+    ref = _reference()
+    scene = ref.parse(REPO / name)
+    o, d = ref.primary_rays(scene)
+    camera = parse_file(REPO / name).camera
+    o2, d2 = native_rays(camera, np.arange(camera.width * camera.height))
+    assert np.array_equal(o, o2) and np.array_equal(d, d2)
+
+
+def test_refinement_triangle_test_is_the_references():
+    """custom_plugins/watertight.triangle_t against the float64 reference's watertight test
+    (itself bit-identical to native), on rays through edges and vertices of a triangle fan."""
+    from ceng2mi.render.engine import set_variant
+
+    set_variant()
+    from ceng2mi_plugins.watertight import triangle_t
+
+    ref = _reference()
+    rng = np.random.default_rng(3)
+    centre = np.array([0.05, 0.05, 0.0])
+    rim = [centre + [np.cos(a) * 3, np.sin(a) * 3, 0.0] for a in np.linspace(0, 2 * np.pi, 13)[:-1]]
+    tris = [(centre, rim[k], rim[(k + 1) % 12]) for k in range(12)]
+    # targets on the spokes, at the centre and at random, seen from a few origins
+    targets = [centre + (r - centre) * s for r in rim for s in (0.0, 0.25, 0.5, 1.0)]
+    targets += list(centre + rng.normal(size=(40, 3)) * [2, 2, 0])
+    origins = [np.array([0.0, 0.0, 10.0]), np.array([1.3, -0.7, 4.0]), np.array([-2.0, 3.0, -6.0])]
+    o = np.array([e for e in origins for _ in targets])
+    d = ref.normalize(np.array([t - e for e in origins for t in targets]))
+    shear = ref._Shear(o, d)
+    rows = np.arange(len(o))
+    for a, b, c in tris:
+        geo_t = triangle_t(o, d, np.tile(a, (len(o), 1)), np.tile(b, (len(o), 1)), np.tile(c, (len(o), 1)))
+        inside = shear.inside((a, b, c), rows)
+        e1, e2 = b - a, c - a
+        det = ref.dot(np.tile(e1, (len(o), 1)), ref.cross(d, np.tile(e2, (len(o), 1))))
+        t = ref.dot(np.tile(e2, (len(o), 1)), ref.cross(o - a, np.tile(e1, (len(o), 1)))) / det
+        expected = np.where(inside & (det != 0) & (t > 0), t, -1.0)
+        assert np.array_equal(geo_t, expected)
