@@ -32,30 +32,66 @@ ROUNDS = 4
 
 
 class Geometry:
-    """Primitives in file order: ``kind`` (0 triangle, 1 sphere), ``a``, ``b``, ``c`` ((P, 3)
-    float64: a triangle's vertices; a sphere's centre in ``a`` and radius in ``b[:, 0]``), and
-    per Mitsuba shape id the file index of each of its primitives (``by_shape``); the camera
+    """The scene's primitives in double precision, in file order, looked up only where the
+    refinement needs them (a 1M-triangle scene keeps no copy): ``vertices`` ((N, 3) float64, the
+    file's), ``objects`` (file order: ``("sphere", centre, radius)``, ``("triangle", (3,)
+    vertex indices)`` or ``("mesh", (F, 3) vertex indices)``, indices 0-based, or 1-based with
+    ``one_based``), ``by_shape`` (Mitsuba shape id -> (first primitive index of each run, file
+    index it starts at): a shape's primitives are runs of consecutive file indices), the camera
     (a ceng2mi.scene.model.Camera) and the translation's shift."""
 
-    def __init__(self, kind, a, b, c, by_shape, camera, shift, corners):
-        self.kind, self.a, self.b, self.c = kind, a, b, c
-        self.by_shape, self.camera = by_shape, camera
+    def __init__(self, vertices, objects, by_shape, camera, shift, one_based=True):
+        self.vertices, self.objects, self.by_shape = vertices, objects, by_shape
+        self.camera, self.base = camera, 1 if one_based else 0
         self.shift = np.asarray(shift, dtype=np.float64)
-        self.corners = corners  # (P, 3) file vertex indices of each triangle (a sphere: -1)
-        self._around = None
+        sizes = [1 if kind != "mesh" else len(data[0]) for kind, *data in objects]
+        self.starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
 
-    def around(self, prims):
-        """The primitives that share a vertex with any of ``prims`` (them included)."""
-        if self._around is None:  # vertex -> primitives, as sorted pairs
-            flat = self.corners.ravel()
-            order = np.argsort(flat, kind="stable")
-            self._around = (flat[order], order // 3)
-        keys, owners = self._around
-        verts = self.corners[prims].ravel()
-        verts = verts[verts >= 0]
-        lo, hi = np.searchsorted(keys, verts, "left"), np.searchsorted(keys, verts, "right")
-        found = [owners[x:y] for x, y in zip(lo, hi)]
-        return np.unique(np.concatenate([np.asarray(prims)] + found))
+    def file_index(self, shape_id, prim):
+        """The file index of primitives ``prim`` of Mitsuba shape ``shape_id``."""
+        local, first = self.by_shape[shape_id]
+        run = np.searchsorted(local, prim, "right") - 1
+        return first[run] + (prim - local[run])
+
+    def corners(self, prims):
+        """(kind: 0 triangle, 1 sphere; (K, 3) 0-based vertex indices, a sphere's centre 3
+        times) of file indices ``prims``."""
+        obj = np.searchsorted(self.starts, prims, "right") - 1
+        kind = np.zeros(len(prims), dtype=np.int64)
+        corners = np.zeros((len(prims), 3), dtype=np.int64)
+        for k in np.unique(obj).tolist():
+            sel = obj == k
+            what, *data = self.objects[k]
+            if what == "sphere":
+                kind[sel], corners[sel] = 1, data[0] - self.base
+            elif what == "triangle":
+                corners[sel] = np.asarray(data[0]) - self.base
+            else:
+                corners[sel] = np.asarray(data[0][prims[sel] - self.starts[k]]) - self.base
+        return kind, corners
+
+    def prims(self, prims):
+        """(kind, a, b, c) of file indices ``prims``: a triangle's vertices, a sphere's centre
+        in ``a`` and radius in ``b[:, 0]``."""
+        kind, corners = self.corners(prims)
+        a, b, c = (self.vertices[corners[:, k]] for k in range(3))
+        for r in np.flatnonzero(kind == 1).tolist():
+            b[r] = (self.objects[np.searchsorted(self.starts, prims[r], "right") - 1][2], 0.0, 0.0)
+        return kind, a, b, c
+
+    def touching(self, verts):
+        """The triangles (file indices) with a vertex among ``verts`` (0-based)."""
+        verts = np.unique(verts)
+        found = []
+        for k, (what, *data) in enumerate(self.objects):
+            if what == "triangle":
+                if np.isin(np.asarray(data[0]) - self.base, verts).any():
+                    found.append(np.array([self.starts[k]]))
+            elif what == "mesh" and len(data[0]):
+                faces = np.asarray(data[0])
+                hit = np.isin(faces, verts + self.base, kind="table").any(axis=1)
+                found.append(self.starts[k] + np.flatnonzero(hit))
+        return np.concatenate(found) if found else np.zeros(0, dtype=np.int64)
 
 
 def _dot(x, y):
@@ -164,11 +200,11 @@ def _file_index(geometry, scene, shape_ids, prim):
     """The file index of each hit (shape registry index, primitive index), -1 for a miss."""
     out = np.full(len(shape_ids), -1, dtype=np.int64)
     for shape in scene.shapes():
-        table = geometry.by_shape.get(shape.id())
-        if table is None:
+        if shape.id() not in geometry.by_shape:
             continue
         sel = shape_ids == dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0]
-        out[sel] = table[np.minimum(prim[sel], len(table) - 1)]
+        if sel.any():
+            out[sel] = geometry.file_index(shape.id(), prim[sel])
     return out
 
 
@@ -195,16 +231,14 @@ def _decide(geometry, pixels, pair_pixel, pair_prim):
     if not len(pair_prim):
         return chosen, best_t, (pair_pixel, pair_prim, np.zeros(0))
     o, d = native_rays(geometry.camera, pixels[pair_pixel])
-    kind = geometry.kind[pair_prim]
+    kind, a, b, c = geometry.prims(pair_prim)
     t = np.full(len(pair_prim), -1.0)
     plane = np.full(len(pair_prim), -1.0)
     tri, sph = kind == 0, kind == 1
     if tri.any():
-        p = pair_prim[tri]
-        t[tri], plane[tri] = triangle_t(o[tri], d[tri], geometry.a[p], geometry.b[p], geometry.c[p], plane=True)
+        t[tri], plane[tri] = triangle_t(o[tri], d[tri], a[tri], b[tri], c[tri], plane=True)
     if sph.any():
-        p = pair_prim[sph]
-        t[sph] = sphere_t(o[sph], d[sph], geometry.a[p], geometry.b[p, 0])
+        t[sph] = sphere_t(o[sph], d[sph], a[sph], b[sph, 0])
     # nearest t; equally near: the first primitive in the file (the smallest index)
     t = np.where(t > 0, t, np.inf)
     order = np.lexsort((pair_prim, t, pair_pixel))
@@ -243,8 +277,12 @@ def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
     again = np.unique(front_slot)
     if len(again):
         slot_list, prim_list = [pairs[0][np.isin(pairs[0], again)]], [pairs[1][np.isin(pairs[0], again)]]
+        _, front_corners = geometry.corners(front_prim)
+        near = geometry.touching(front_corners.ravel())  # one pass over the meshes for all
+        _, near_corners = geometry.corners(near)
         for k in again.tolist():
-            found = geometry.around(front_prim[front_slot == k])
+            mine = front_corners[front_slot == k].ravel()
+            found = near[np.isin(near_corners, mine).any(axis=1)]
             slot_list.append(np.full(len(found), k))
             prim_list.append(found)
         c2, t2, _ = _decide(geometry, pixels, *_pairs(np.concatenate(slot_list), np.concatenate(prim_list)))
@@ -316,11 +354,10 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height):
         _write(image, pixels[miss], np.tile(np.asarray(integrator.background, dtype=np.float32), (len(miss), 1)))
     redo = changed[chosen[changed] >= 0]
     if len(redo):
-        prim = chosen[redo]
+        kind, a, b, c = geometry.prims(chosen[redo])
         o, d = native_rays(geometry.camera, pixels[redo])
         p = o + d * best_t[redo][:, None]
-        inner = np.where((geometry.kind[prim] == 0)[:, None],
-                         (geometry.a[prim] + geometry.b[prim] + geometry.c[prim]) / 3.0, geometry.a[prim])
+        inner = np.where((kind == 0)[:, None], (a + b + c) / 3.0, a)
         dist = np.sqrt(_dot(p - o, p - o))[:, None]
         towards = inner - p
         towards -= d * _dot(towards, d)[:, None]  # across the ray only

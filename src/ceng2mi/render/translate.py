@@ -165,39 +165,34 @@ def scene_dict(scene, reflection_miss="background", recenter=True, geometry64=No
 
 
 def watertight_geometry(scene):
-    """The primitives in double precision, in the native tracer's (file) order, with the Mitsuba
-    shape and primitive each one became: ceng2mi_plugins.watertight.Geometry (the integrator's
-    native edge decisions)."""
+    """The primitives in the native tracer's (file) order, with the Mitsuba shape and primitive
+    each one became: ceng2mi_plugins.watertight.Geometry (the integrator's native edge
+    decisions). No copy of the geometry: the model's own arrays, looked up when needed."""
     from ceng2mi_plugins.watertight import Geometry
 
-    vertices = np.asarray(scene.vertices, dtype=np.float64)
     objects = sorted([(s.line, "sphere", s) for s in scene.spheres]
                      + [(t.line, "triangle", t) for t in scene.triangles]
                      + [(m.line, "mesh", m) for m in scene.meshes], key=lambda x: x[0])
-    kinds, corners, first = [], [], {}
+    entries, first, start = [], {}, 0
     for _, kind, obj in objects:
-        first[id(obj)] = len(kinds)
+        first[id(obj)] = start
         if kind == "sphere":
-            kinds.append(1)
-            corners.append(np.array([[obj.center, obj.center, obj.center]], dtype=np.int64))
+            entries.append(("sphere", int(obj.center), float(obj.radius)))
+            start += 1
         elif kind == "triangle":
-            kinds.append(0)
-            corners.append(np.asarray([obj.vertices], dtype=np.int64))
+            entries.append(("triangle", tuple(int(v) for v in obj.vertices)))
+            start += 1
         else:
-            kinds.extend([0] * len(obj.faces))
-            corners.append(np.asarray(obj.faces, dtype=np.int64).reshape(-1, 3))
-    corners = np.concatenate(corners) - 1 if corners else np.zeros((0, 3), dtype=np.int64)
-    a, b, c = vertices[corners[:, 0]], vertices[corners[:, 1]], vertices[corners[:, 2]]
-    kind = np.asarray(kinds, dtype=np.int64)
-    radius = {first[id(s)]: float(s.radius) for s in scene.spheres}
-    for index, r in radius.items():
-        b[index] = (r, 0.0, 0.0)
-    by_shape = {f"sphere_{s.id}": np.array([first[id(s)]]) for s in scene.spheres}
-    # a material's mesh: its triangles, then its mesh faces (faces_by_material's order)
-    for mid in faces_by_material(scene):
-        parts = [[first[id(t)]] for t in scene.triangles if t.material == mid]
-        parts += [first[id(m)] + np.arange(len(m.faces)) for m in scene.meshes
-                  if m.material == mid and len(m.faces)]
-        by_shape[f"mesh_material_{mid}"] = np.concatenate([np.asarray(p) for p in parts])
-    corners = np.where((kind == 0)[:, None], corners, -1)
-    return Geometry(kind, a, b, c, by_shape, scene.camera, _floats(scene.camera.position), corners)
+            entries.append(("mesh", obj.faces))
+            start += len(obj.faces)
+    by_shape = {f"sphere_{s.id}": (np.array([0]), np.array([first[id(s)]])) for s in scene.spheres}
+    # a material's mesh: its triangles, then its mesh faces (faces_by_material's order), as runs
+    materials = {t.material for t in scene.triangles} | {m.material for m in scene.meshes if len(m.faces)}
+    for mid in materials:
+        runs = [(first[id(t)], 1) for t in scene.triangles if t.material == mid]
+        runs += [(first[id(m)], len(m.faces)) for m in scene.meshes if m.material == mid and len(m.faces)]
+        sizes = np.array([n for _, n in runs], dtype=np.int64)
+        local = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        by_shape[f"mesh_material_{mid}"] = (local, np.array([f for f, _ in runs], dtype=np.int64))
+    return Geometry(np.asarray(scene.vertices, dtype=np.float64), entries, by_shape, scene.camera,
+                    _floats(scene.camera.position))
