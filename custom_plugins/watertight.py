@@ -46,6 +46,15 @@ class Geometry:
         self.shift = np.asarray(shift, dtype=np.float64)
         sizes = [1 if kind != "mesh" else len(data[0]) for kind, *data in objects]
         self.starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        # per object: 0 a triangle, 1 a sphere, 2 a mesh; a single primitive's corners, radius
+        self.kinds = np.array([{"triangle": 0, "sphere": 1, "mesh": 2}[o[0]] for o in objects] or [0])
+        self.single = np.zeros((len(objects) or 1, 3), dtype=np.int64)
+        self.radius = np.zeros(len(objects) or 1)
+        for k, (what, *data) in enumerate(objects):
+            if what == "sphere":
+                self.single[k], self.radius[k] = data[0] - self.base, data[1]
+            elif what == "triangle":
+                self.single[k] = np.asarray(data[0]) - self.base
 
     def file_index(self, shape_id, prim):
         """The file index of primitives ``prim`` of Mitsuba shape ``shape_id``."""
@@ -55,43 +64,37 @@ class Geometry:
 
     def corners(self, prims):
         """(kind: 0 triangle, 1 sphere; (K, 3) 0-based vertex indices, a sphere's centre 3
-        times) of file indices ``prims``."""
+        times; the object of each) of file indices ``prims``."""
         obj = np.searchsorted(self.starts, prims, "right") - 1
-        kind = np.zeros(len(prims), dtype=np.int64)
-        corners = np.zeros((len(prims), 3), dtype=np.int64)
-        for k in np.unique(obj).tolist():
+        kind = (self.kinds[obj] == 1).astype(np.int64)
+        corners = self.single[obj]
+        meshes = self.kinds[obj] == 2
+        for k in np.unique(obj[meshes]).tolist():
             sel = obj == k
-            what, *data = self.objects[k]
-            if what == "sphere":
-                kind[sel], corners[sel] = 1, data[0] - self.base
-            elif what == "triangle":
-                corners[sel] = np.asarray(data[0]) - self.base
-            else:
-                corners[sel] = np.asarray(data[0][prims[sel] - self.starts[k]]) - self.base
-        return kind, corners
+            corners[sel] = np.asarray(self.objects[k][1][prims[sel] - self.starts[k]]) - self.base
+        return kind, corners, obj
 
     def prims(self, prims):
         """(kind, a, b, c) of file indices ``prims``: a triangle's vertices, a sphere's centre
         in ``a`` and radius in ``b[:, 0]``."""
-        kind, corners = self.corners(prims)
+        kind, corners, obj = self.corners(prims)
         a, b, c = (self.vertices[corners[:, k]] for k in range(3))
-        for r in np.flatnonzero(kind == 1).tolist():
-            b[r] = (self.objects[np.searchsorted(self.starts, prims[r], "right") - 1][2], 0.0, 0.0)
+        sph = kind == 1
+        b[sph] = 0.0
+        b[sph, 0] = self.radius[obj[sph]]
         return kind, a, b, c
 
     def touching(self, verts):
         """The triangles (file indices) with a vertex among ``verts`` (0-based)."""
-        verts = np.unique(verts)
-        found = []
-        for k, (what, *data) in enumerate(self.objects):
-            if what == "triangle":
-                if np.isin(np.asarray(data[0]) - self.base, verts).any():
-                    found.append(np.array([self.starts[k]]))
-            elif what == "mesh" and len(data[0]):
-                faces = np.asarray(data[0])
-                hit = np.isin(faces, verts + self.base, kind="table").any(axis=1)
-                found.append(self.starts[k] + np.flatnonzero(hit))
-        return np.concatenate(found) if found else np.zeros(0, dtype=np.int64)
+        mark = np.zeros(len(self.vertices) + 1, dtype=bool)  # by file index (base included)
+        mark[np.unique(verts) + self.base] = True
+        singles = np.flatnonzero(self.kinds == 0)
+        found = [self.starts[singles[mark[self.single[singles] + self.base].any(axis=1)]]]
+        for k in np.flatnonzero(self.kinds == 2).tolist():
+            faces = self.objects[k][1]
+            hit = mark[faces[:, 0]] | mark[faces[:, 1]] | mark[faces[:, 2]]
+            found.append(self.starts[k] + np.flatnonzero(hit))
+        return np.concatenate(found)
 
 
 def _dot(x, y):
@@ -158,14 +161,19 @@ def triangle_t(o, d, a, b, c, plane=False):
 
     verts = (a, b, c)
     proj = [project(v) for v in verts]
-    signs = []
-    near = np.zeros(len(d), dtype=bool)  # within 1e6 roundings of an edge's line
+    signs, close = [], []
     for i, j in ((0, 1), (1, 2), (2, 0)):
         p, q = proj[i], proj[j]
         e = q[0] * p[1] - q[1] * p[0]
         bound = 2e-15 * (q[2] * p[3] + q[3] * p[2])
         signs.append(np.where(e > bound, 1, np.where(e < -bound, -1, 0)))
-        near |= np.abs(e) <= 1e6 * bound
+        close.append(np.abs(e) <= 1e6 * bound)
+    # within 1e6 roundings of an edge itself (not of its line beyond the triangle): close to
+    # that edge's line, and on the inner side of the other two
+    near = np.zeros(len(d), dtype=bool)
+    for k in range(3):
+        u, v = signs[(k + 1) % 3], signs[(k + 2) % 3]
+        near |= close[k] & (u * v >= 0)
     sure = np.stack(signs)
     undecided = ~((sure > 0).any(axis=0) & (sure < 0).any(axis=0))
     for k, (i, j) in enumerate(((0, 1), (1, 2), (2, 0))):
@@ -277,9 +285,9 @@ def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
     again = np.unique(front_slot)
     if len(again):
         slot_list, prim_list = [pairs[0][np.isin(pairs[0], again)]], [pairs[1][np.isin(pairs[0], again)]]
-        _, front_corners = geometry.corners(front_prim)
+        _, front_corners, _ = geometry.corners(front_prim)
         near = geometry.touching(front_corners.ravel())  # one pass over the meshes for all
-        _, near_corners = geometry.corners(near)
+        _, near_corners, _ = geometry.corners(near)
         for k in again.tolist():
             mine = front_corners[front_slot == k].ravel()
             found = near[np.isin(near_corners, mine).any(axis=1)]
