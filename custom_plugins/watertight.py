@@ -217,17 +217,16 @@ def _file_index(geometry, scene, shape_ids, prim):
 
 
 def boundary_pixels(shape_ids, width, height):
-    """Flat indices (numpy) of the pixels whose primary hit is another shape than a
-    4-neighbour's, found by Dr.Jit (``shape_ids``: mi.UInt32 per pixel)."""
-    idx = dr.arange(mi.UInt32, width * height)
-    row = idx // width
-    col = idx - row * width
-    edge = mi.Bool(False)
-    for dc, dr_ in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-        c = dr.clip(mi.Int32(col) + dc, 0, width - 1)
-        r = dr.clip(mi.Int32(row) + dr_, 0, height - 1)
-        edge |= dr.gather(mi.UInt32, shape_ids, mi.UInt32(r * width + c)) != shape_ids
-    return np.asarray(dr.compress(edge), dtype=np.int64)
+    """Flat indices of the pixels whose primary hit is another shape than a 4-neighbour's
+    (``shape_ids``: numpy, one per pixel)."""
+    ids = shape_ids.reshape(height, width)
+    edge = np.zeros(ids.shape, dtype=bool)
+    dx, dy = ids[:, 1:] != ids[:, :-1], ids[1:, :] != ids[:-1, :]
+    edge[:, 1:] |= dx
+    edge[:, :-1] |= dx
+    edge[1:, :] |= dy
+    edge[:-1, :] |= dy
+    return np.flatnonzero(edge.ravel())
 
 
 def _decide(geometry, pixels, pair_pixel, pair_prim):
@@ -323,6 +322,7 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height):
     pixel (shape registry index, primitive index; mi.UInt32). A pixel whose decision changes
     makes its neighbours boundary pixels too (up to ROUNDS times)."""
     geometry = integrator.watertight
+    shape_ids, prim_ids = np.asarray(shape_ids), np.asarray(prim_ids)  # one copy each, 4 B/pixel
     pixels = boundary_pixels(shape_ids, width, height)
     if not len(pixels):
         return image
@@ -331,10 +331,8 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height):
     def hits_at(px):
         need = np.unique(px[known[px] == -2])
         if len(need):
-            at = mi.UInt32(need.astype(np.uint32))
-            known[need] = _file_index(geometry, scene,
-                                      np.asarray(dr.gather(mi.UInt32, shape_ids, at), dtype=np.int64),
-                                      np.asarray(dr.gather(mi.UInt32, prim_ids, at), dtype=np.int64))
+            known[need] = _file_index(geometry, scene, shape_ids[need].astype(np.int64),
+                                      prim_ids[need].astype(np.int64))
         return known[px]
 
     done = np.zeros(width * height, dtype=bool)
