@@ -7,7 +7,7 @@ HDRS     := $(wildcard native/*.h)
 VENV     := .venv
 PY       := $(VENV)/bin/python
 
-.PHONY: all demo test test-python test-native-sanitizers bench-native bench venv llvm clean broken-variants
+.PHONY: all demo test test-python test-native-sanitizers bench-native bench venv llvm clean mistake-variants
 
 all: Raytracer
 
@@ -19,19 +19,15 @@ build/Raytracer-asan: $(SRCS) $(HDRS)
 	@mkdir -p build
 	$(CXX) -std=c++17 -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined -Wall -Wextra -pthread -o $@ $(SRCS)
 
-# Deliberately broken tracers for the compare tests: each breaks one rule of RULES.md
-# (see the BREAK_* macros in native/).
-BROKEN := rounding normal-offset gated-specular black-miss
-BREAK_FLAG_rounding       := -DBREAK_ROUNDING
-BREAK_FLAG_normal-offset  := -DBREAK_NORMAL_OFFSET
-BREAK_FLAG_gated-specular := -DBREAK_GATED_SPECULAR
-BREAK_FLAG_black-miss     := -DBREAK_BLACK_MISS
+# Tracers with mistakes built in on purpose (the catalogue of `ceng2mi diagnose`): every id is a
+# compile-time switch -DMISTAKE_<ID> of native/; build/mistakes/Raytracer-<id>[+<id>...] (ids
+# sorted) turns those on. The script recompiles only the units a switch touches.
+MISTAKE_IDS = $(shell grep -ohE 'MISTAKE_[A-Z0-9_]+' native/*.cpp native/*.h | sort -u | sed 's/^MISTAKE_//' | tr 'A-Z_' 'a-z-')
 
-broken-variants: $(addprefix build/Raytracer-,$(BROKEN))
+mistake-variants: $(addprefix build/mistakes/Raytracer-,$(MISTAKE_IDS))
 
-$(addprefix build/Raytracer-,$(BROKEN)): build/Raytracer-%: $(SRCS) $(HDRS)
-	@mkdir -p build
-	$(CXX) $(CXXFLAGS) $(BREAK_FLAG_$*) -o $@ $(SRCS) $(LDFLAGS)
+build/mistakes/Raytracer-%: $(SRCS) $(HDRS) scripts/build-mistake-variant.sh
+	@CXX='$(CXX)' CXXFLAGS='$(CXXFLAGS)' LDFLAGS='$(LDFLAGS)' scripts/build-mistake-variant.sh '$*'
 
 $(VENV)/.installed: pyproject.toml
 	scripts/setup-venv.sh
@@ -45,7 +41,7 @@ llvm:
 demo: Raytracer venv llvm
 	scripts/demo.sh
 
-test: Raytracer build/Raytracer-asan broken-variants venv llvm
+test: Raytracer build/Raytracer-asan mistake-variants venv llvm
 	$(PY) -m pytest -q tests
 
 bench-native: Raytracer venv

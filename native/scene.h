@@ -9,14 +9,14 @@
 
 struct Camera {
     Vec3 position, gaze, up;
-    double left = 0, right = 0, bottom = 0, top = 0;
-    double near_distance = 1;
+    real left = 0, right = 0, bottom = 0, top = 0;
+    real near_distance = 1;
     int width = 0, height = 0;
 };
 
 struct Material {
     Vec3 ambient, diffuse, specular, mirror;
-    double phong = 1;
+    real phong = 1;
     bool has_mirror = false;  // mirror reflectance not all zero
 };
 
@@ -35,7 +35,7 @@ constexpr uint32_t kSphereFlag = 0x80000000u;  // in Scene::prim_meta: the primi
 struct Scene {
     Vec3 background;
     int max_depth = 0;
-    double epsilon = 1e-3;
+    real epsilon = 1e-3;
     Vec3 ambient_light;
     Camera camera;
     std::vector<Material> materials;

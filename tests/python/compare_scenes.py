@@ -158,12 +158,12 @@ MIRROR_SPHERE = CAMERA_AHEAD + """
 1.5
 """
 
-# make broken-variants target -> the scene that shows its broken rule
+# mistake id (native variant build/mistakes/Raytracer-<id>) -> the scene that shows its broken rule
 VARIANT_SCENES = {
-    "rounding": LIT_SPHERE,
-    "normal-offset": PLATE_SHADOW,
-    "gated-specular": FLOOR_LIT_FROM_BELOW,
-    "black-miss": MIRROR_SPHERE,
+    "round-not-truncate": LIT_SPHERE,
+    "shadow-offset-normal": PLATE_SHADOW,
+    "specular-gated": FLOOR_LIT_FROM_BELOW,
+    "reflection-miss-black": MIRROR_SPHERE,
 }
 
 

@@ -1,5 +1,5 @@
 """compare against genuinely different tracers: builds of our native tracer that each break
-one rule of RULES.md (`make broken-variants`). Each must be reported as failing, with numbers
+one rule of RULES.md (mistake variants, `make build/mistakes/Raytracer-<id>`). Each must be reported as failing, with numbers
 in the JSON that match an independent count from the two images."""
 
 import json
@@ -16,9 +16,9 @@ VARIANTS = list(VARIANT_SCENES)
 
 @pytest.fixture(scope="session")
 def broken_variants(repo_root):
-    subprocess.run(["make", "-C", str(repo_root), "broken-variants"], check=True,
-                   capture_output=True)
-    return {name: repo_root / "build" / f"Raytracer-{name}" for name in VARIANTS}
+    targets = [f"build/mistakes/Raytracer-{name}" for name in VARIANTS]
+    subprocess.run(["make", "-C", str(repo_root), *targets], check=True, capture_output=True)
+    return {name: repo_root / target for name, target in zip(VARIANTS, targets)}
 
 
 @pytest.fixture(scope="module")
@@ -84,18 +84,18 @@ def test_broken_variant_fails(ceng2mi_cmd, broken_variants, scenes, tmp_path, va
     assert np.array_equal(_read_png(report / data["files"]["mask"])[:, :, 0] > 0.5, mask)
 
     # And they show the rule the variant breaks.
-    if variant == "rounding":
+    if variant == "round-not-truncate":
         # Rounding is never more than one step from truncating, and only ever up.
         assert d["max_diff"] == 1 and d["off_by_more"] == 0 and signed.min() >= 0
         assert d["off_by_1_pct"] > 5
         assert "off by 1" in data["reason"]
-    elif variant == "normal-offset":
+    elif variant == "shadow-offset-normal":
         # The shadow strip is lit: brighter there, nowhere darker.
         assert d["off_by_more_pct"] > 0.5 and signed.min() >= -1
-    elif variant == "gated-specular":
+    elif variant == "specular-gated":
         # The floor loses its specular: darker almost everywhere on it.
         assert d["off_by_more_pct"] > 20 and signed.max() <= 1
-    elif variant == "black-miss":
+    elif variant == "reflection-miss-black":
         # Every mirror pixel loses exactly 0.5 * (200 100 50) (+-1 where ceng2mi's float32
         # lands on the other side of an integer).
         assert 99 <= d["max_diff"] <= 101 and d["off_by_more_pct"] > 10
@@ -104,8 +104,8 @@ def test_broken_variant_fails(ceng2mi_cmd, broken_variants, scenes, tmp_path, va
 
 
 def test_black_miss_passes_with_the_black_option(ceng2mi_cmd, broken_variants, scenes):
-    rc, out, err = compare(ceng2mi_cmd, scenes["black-miss"], "--native",
-                           broken_variants["black-miss"], "--reflection-miss", "black")
+    rc, out, err = compare(ceng2mi_cmd, scenes["reflection-miss-black"], "--native",
+                           broken_variants["reflection-miss-black"], "--reflection-miss", "black")
     assert rc == 0, out + err
 
 
@@ -118,6 +118,6 @@ def _read_png(path):
 def test_rounding_passes_when_off_by_1_is_tolerated(ceng2mi_cmd, broken_variants, scenes):
     # Rounding only ever moves a channel by one step: the off-by-more-than-1 rule alone
     # cannot see it, which is why the off-by-1 tolerance exists.
-    rc, out, err = compare(ceng2mi_cmd, scenes["rounding"], "--native",
-                           broken_variants["rounding"], "--tolerance-off-by-1", "100")
+    rc, out, err = compare(ceng2mi_cmd, scenes["round-not-truncate"], "--native",
+                           broken_variants["round-not-truncate"], "--tolerance-off-by-1", "100")
     assert rc == 0, out + err
