@@ -5,6 +5,7 @@
 // resolved after the whole file is read, because tags may come in any order.
 #include "parser.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <charconv>
 #include <string_view>
@@ -176,8 +177,10 @@ class Parser {
 
 void Parser::start_tag(TagKind kind, uint32_t line) {
     finish_tag();
-#ifdef MISTAKE_TAGS_IN_ORDER  // kTags is in the sample files' order; this parser reads it top-down
-    if (kind < tag_)
+#ifdef MISTAKE_TAGS_IN_ORDER
+    // This parser reads the blocks top-down in the sample files' order (kTags' order), then any
+    // mix of objects (#Sphere, #Triangle, #Mesh).
+    if (tag_ >= 0 && std::min<int>(kind, kSphere) < std::min<int>(tag_, kSphere))
         fail(line, std::string(kTags[kind].name) + " after " + tag_name() + ": tags must come in the sample files' order");
 #endif
     if (kTags[kind].singleton) {

@@ -89,3 +89,13 @@ def build(target):
     if not exe.exists():
         subprocess.run(["make", "-C", str(REPO), target], check=True, capture_output=True)
     return exe
+
+
+def mistake_variant(*ids):
+    """The tracer with the given mistake switches turned on (build/mistakes/Raytracer-<ids>,
+    native/README.md), brought up to date by make."""
+    name = "+".join(sorted(ids))
+    target = f"build/mistakes/Raytracer-{name}"
+    proc = subprocess.run(["make", "-s", "-C", str(REPO), target], capture_output=True, text=True)
+    assert proc.returncode == 0, f"make {target} failed:\n{proc.stderr}"
+    return Native(name, REPO / target, sanitized=False)
