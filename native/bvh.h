@@ -151,7 +151,7 @@ inline double intersect_triangle(const PrimGeom& g, const TriRay& r) {
 }
 #endif
 
-// Sphere: the smallest positive root (or -1).
+// Sphere: the smallest positive root (or kMiss).
 inline double intersect_sphere(const PrimGeom& g, const Vec3& o, const Vec3& d) {
     const double r = g.b.x;
     const Vec3 oc = o - g.a;

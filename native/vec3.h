@@ -1,5 +1,6 @@
-// Double-precision 3-vectors (of `real`, below). Every operation is written out component by component, left to
-// right, so that the float64 reference tracer (tests/reference_tracer.py) can repeat it bit for bit.
+// Double-precision 3-vectors (of `real`, below). Every operation is written out component by
+// component, left to right, so that the float64 reference tracer (tests/reference_tracer.py)
+// can repeat it bit for bit.
 #pragma once
 #include <cmath>
 
