@@ -248,13 +248,25 @@ inline int hit_children(const BvhNode& n, const SlabRay& r, double tmax, double 
     const __m128d ay1 = _mm_mul_pd(_mm_sub_pd(load2(n.hi[1]), r.oy), r.iy);
     const __m128d az0 = _mm_mul_pd(_mm_sub_pd(load2(n.lo[2]), r.oz), r.iz);
     const __m128d az1 = _mm_mul_pd(_mm_sub_pd(load2(n.hi[2]), r.oz), r.iz);
+#ifdef MISTAKE_HITS_BEHIND_ORIGIN  // boxes behind the origin are entered too
+    const __m128d tmin = _mm_set1_pd(-std::numeric_limits<double>::infinity());
+#else
+    const __m128d tmin = _mm_setzero_pd();
+#endif
     const __m128d lo = _mm_max_pd(_mm_max_pd(_mm_min_pd(ax0, ax1), _mm_min_pd(ay0, ay1)),
-                                  _mm_max_pd(_mm_min_pd(az0, az1), _mm_setzero_pd()));
+                                  _mm_max_pd(_mm_min_pd(az0, az1), tmin));
     const __m128d hi = _mm_min_pd(_mm_min_pd(_mm_max_pd(ax0, ax1), _mm_max_pd(ay0, ay1)),
                                   _mm_min_pd(_mm_max_pd(az0, az1), _mm_set1_pd(tmax)));
     _mm_storeu_pd(tnear, lo);
     return _mm_movemask_pd(_mm_cmple_pd(lo, hi));
 }
+
+// Whether a test's t is a nearest-hit candidate (hits-behind-origin: any t but a miss's NaN).
+#ifdef MISTAKE_HITS_BEHIND_ORIGIN
+inline bool counts(double t) { return t == t; }
+#else
+inline bool counts(double t) { return t > 0; }
+#endif
 
 inline double intersect(const PrimGeom& g, uint32_t meta, const TriRay& r) {
     return (meta & kSphereFlag) ? intersect_sphere(g, r.o, r.d) : intersect_triangle(g, r);
@@ -319,8 +331,8 @@ int exact_edge_sign(const Vec3& p, const Vec3& q, const Vec3& o, const Vec3& d) 
 }
 
 TriRay::TriRay(const Vec3& o_, const Vec3& d_, double vmax) : o(o_), d(d_) {
-    const double* dd = watertight::xyz(d);
-    const double* oo = watertight::xyz(o);
+    const real* dd = watertight::xyz(d);
+    const real* oo = watertight::xyz(o);
     const double ax = std::fabs(d.x), ay = std::fabs(d.y), az = std::fabs(d.z);
     kz = ax >= ay ? (ax >= az ? 0 : 2) : (ay >= az ? 1 : 2);
     kx = kz == 2 ? 0 : kz + 1;
@@ -344,8 +356,8 @@ namespace watertight {
 // within 10 eps (|qx| |py| + |qy| |px|) in these sizes (8 from the coordinates, 2 from the
 // products and the difference): 2e-15 covers it with room for the bound's own rounding.
 void rounding_sizes(const Vec3& v, const TriRay& r, double& sx, double& sy) {
-    const double* p = xyz(v);
-    const double* o = xyz(r.o);
+    const real* p = xyz(v);
+    const real* o = xyz(r.o);
     const double az = p[r.kz] - o[r.kz];
     sx = std::fabs(p[r.kx] - o[r.kx]) + std::fabs(r.sx * az);
     sy = std::fabs(p[r.ky] - o[r.ky]) + std::fabs(r.sy * az);
@@ -442,6 +454,9 @@ bool Bvh::closest(const Vec3& o, const Vec3& d, Hit& hit) const {
     const TriRay tri(o, d, vmax_);
     double best = std::numeric_limits<double>::infinity();
     uint32_t best_prim = 0, best_file = UINT32_MAX;
+#ifdef MISTAKE_NEAREST_NOT_TAKEN
+    double first_t = 0;  // the hit's t (best stays infinite: no distance prunes the tree)
+#endif
     struct Entry { uint32_t node; double tnear; };
     Entry stack[2 * kMaxDepth + 4];
     int sp = 0;
@@ -449,8 +464,12 @@ bool Bvh::closest(const Vec3& o, const Vec3& d, Hit& hit) const {
     auto test_leaf = [&](uint32_t first, uint32_t count) {
         for (uint32_t i = first, e = first + count; i < e; i++) {
             const double t = intersect(prims_[i], meta_[i], tri);
-            if (t > 0 && (t < best || (t == best && file_index_[i] < best_file)))
+#ifdef MISTAKE_NEAREST_NOT_TAKEN  // the primitive first in the file that is hit at all wins
+            if (counts(t) && file_index_[i] < best_file) first_t = t, best_prim = i, best_file = file_index_[i];
+#else
+            if (counts(t) && (t < best || (t == best && file_index_[i] < best_file)))
                 best = t, best_prim = i, best_file = file_index_[i];
+#endif
         }
     };
     for (;;) {
@@ -479,7 +498,11 @@ bool Bvh::closest(const Vec3& o, const Vec3& d, Hit& hit) const {
         for (;;) {
             if (sp == 0) {
                 if (best_file == UINT32_MAX) return false;
+#ifdef MISTAKE_NEAREST_NOT_TAKEN
+                hit.t = first_t;
+#else
                 hit.t = best;
+#endif
                 hit.prim = best_prim;
                 return true;
             }

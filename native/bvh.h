@@ -8,6 +8,7 @@
 #pragma once
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "scene.h"
@@ -76,14 +77,14 @@ struct TriRay {
 int exact_edge_sign(const Vec3& p, const Vec3& q, const Vec3& o, const Vec3& d);
 
 namespace watertight {
-inline const double* xyz(const Vec3& v) { return &v.x; }  // Vec3 is three doubles in a row
+inline const real* xyz(const Vec3& v) { return &v.x; }  // Vec3 is three reals in a row
 
 // A vertex relative to the ray origin, sheared: x = a_kx - sx a_kz, y = a_ky - sy a_kz.
 struct Projected {
     double x, y;
 };
 inline Projected project(const Vec3& v, const TriRay& r) {
-    const double* p = xyz(v);
+    const real* p = xyz(v);
     const double az = p[r.kz] - r.oz;
     return {(p[r.kx] - r.ox) - r.sx * az, (p[r.ky] - r.oy) - r.sy * az};
 }
@@ -99,25 +100,58 @@ inline int edge_sign(double e, const Vec3& vp, const Vec3& vq, const TriRay& r) 
 }
 }  // namespace watertight
 
+// The value a test returns for a miss (hits-behind-origin: any t is a hit, so NaN).
+#ifdef MISTAKE_HITS_BEHIND_ORIGIN
+constexpr double kMiss = std::numeric_limits<double>::quiet_NaN();
+#else
+constexpr double kMiss = -1;
+#endif
+
+#ifdef MISTAKE_NOT_WATERTIGHT
+// The plain Moller-Trumbore test, rejecting small determinants: rounding lets a ray through
+// an edge shared by two triangles miss both (the cracks of RULES.md's floor grid).
+inline double intersect_triangle(const PrimGeom& g, const TriRay& r) {
+    const Vec3 e1 = g.b - g.a, e2 = g.c - g.a;
+    const Vec3 pvec = cross(r.d, e2);
+    const double det = dot(e1, pvec);
+#ifdef MISTAKE_BACKFACE_CULLING
+    if (det < 1e-9) return kMiss;
+#else
+    if (std::fabs(det) < 1e-9) return kMiss;
+#endif
+    const Vec3 tvec = r.o - g.a;
+    const double u = dot(tvec, pvec) / det;
+    if (!(u >= 0 && u <= 1)) return kMiss;
+    const Vec3 qvec = cross(tvec, e1);
+    const double v = dot(r.d, qvec) / det;
+    if (!(v >= 0 && u + v <= 1)) return kMiss;
+    return dot(e2, qvec) / det;
+}
+#else
 inline double intersect_triangle(const PrimGeom& g, const TriRay& r) {
     using namespace watertight;
     const Projected A = project(g.a, r), B = project(g.b, r);
     const int sw = edge_sign(B.x * A.y - B.y * A.x, g.a, g.b, r);  // edge a -> b
     const Projected C = project(g.c, r);
     const int su = edge_sign(C.x * B.y - C.y * B.x, g.b, g.c, r);  // edge b -> c
-    if (sw * su < 0) return -1;
+    if (sw * su < 0) return kMiss;
     const int sv = edge_sign(A.x * C.y - A.y * C.x, g.c, g.a, r);  // edge c -> a
-    if (sv * su < 0 || sv * sw < 0) return -1;
-    if (su == 0 && sv == 0 && sw == 0) return -1;  // the ray lies in the triangle's plane
+    if (sv * su < 0 || sv * sw < 0) return kMiss;
+    if (su == 0 && sv == 0 && sw == 0) return kMiss;  // the ray lies in the triangle's plane
     // t by Moller-Trumbore on the file-order vertices.
     const Vec3 e1 = g.b - g.a, e2 = g.c - g.a;
     const double det = dot(e1, cross(r.d, e2));
-    if (det == 0) return -1;
+#ifdef MISTAKE_BACKFACE_CULLING  // only the front face is hit (det > 0: the ray meets n = e1 x e2 head-on)
+    if (!(det > 0)) return kMiss;
+#else
+    if (det == 0) return kMiss;
+#endif
     const Vec3 qvec = cross(r.o - g.a, e1);
     return dot(e2, qvec) / det;
 }
+#endif
 
-// Sphere: the smallest positive root (or -1).
+// Sphere: the smallest positive root (or kMiss).
 inline double intersect_sphere(const PrimGeom& g, const Vec3& o, const Vec3& d) {
     const double r = g.b.x;
     const Vec3 oc = o - g.a;
@@ -125,9 +159,12 @@ inline double intersect_sphere(const PrimGeom& g, const Vec3& o, const Vec3& d) 
     const double b = dot(d, oc);
     const double c = dot(oc, oc) - r * r;
     const double disc = b * b - a * c;
-    if (!(disc >= 0)) return -1;
+    if (!(disc >= 0)) return kMiss;
     const double sq = std::sqrt(disc);
     const double t1 = (-b - sq) / a;
+#ifdef MISTAKE_HITS_BEHIND_ORIGIN  // the smaller root, whatever its sign
+    return t1;
+#endif
     if (t1 > 0) return t1;
     return (-b + sq) / a;
 }
