@@ -3,7 +3,11 @@
 Parameters: ``max_depth`` (mirror bounces), ``shadow_epsilon``, ``ambient`` and ``background``
 (3-vectors, 0..255 scale), ``reflection_miss`` (``background`` or ``black``: what a reflected ray
 that hits nothing contributes) and ``lights``: the point lights as a table, one light per
-``;``-separated row of six numbers ``x y z r g b`` (position, intensity).
+``;``-separated row of six numbers ``x y z r g b`` (position, intensity); ``mistakes``: a
+comma-separated list of ids of ceng2mi.diagnose.catalogue whose engine is ``integrator``: the
+image a tracer with those mistakes renders (default: none, RULES.md exactly). The switches
+branch in Python, so the default kernel is the one without them and each set of mistakes
+compiles its own kernel (cached as any other).
 
 It overrides ``render()``: one ray per pixel through the pixel centre, built in double precision
 from the ``ceng2mi_camera`` sensor (any other sensor is sampled at pixel centres). The kernel is
@@ -71,6 +75,27 @@ def format_light_table(lights):
                      for pos, intensity in lights)
 
 
+def check_mistakes(ids):
+    """A comma-separated string (or iterable) of mistake ids -> frozenset; an id that is not
+    an integrator switch of the catalogue is a ValueError."""
+    items = ids.split(",") if isinstance(ids, str) else list(ids)
+    found = frozenset(i.strip() for i in items if i.strip())
+    if found:
+        from ceng2mi.diagnose.catalogue import ids as catalogue_ids
+
+        unknown = sorted(found - set(catalogue_ids("integrator")))
+        if unknown:
+            raise ValueError(f"ceng2mi_whitted: unknown mistake(s) {', '.join(unknown)} "
+                             "(not an integrator switch of ceng2mi.diagnose.catalogue)")
+    return found
+
+
+# backface-culling: how far past a back face a ray is cast again (relative to the distance
+# travelled, plus an absolute floor in scene units), and at most how many back faces in a row.
+CULL_STEP = 2.0 ** -20
+CULL_PASSES = 64
+
+
 def _largest(v):
     """max(|v.x|, |v.y|, |v.z|): the size float32 rounds a point at."""
     return dr.maximum(dr.maximum(dr.abs(v.x), dr.abs(v.y)), dr.abs(v.z))
@@ -96,6 +121,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         if self.reflection_miss not in ("background", "black"):
             raise ValueError("ceng2mi_whitted: 'reflection_miss' is 'background' or 'black'")
         self.lights = parse_light_table(str(props.get("lights", "")))
+        self.mistakes = check_mistakes(str(props.get("mistakes", "")))
         # Benchmarks only (ceng2mi.render_bench): cast the same rays, skip the shading maths.
         self.cast_only = False
         # Precise mode: {shape id: ("mesh", a, b, c) | ("sphere", centre, radius)}, the
@@ -151,10 +177,59 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         t.epsilon = dr.opaque(t.Float, self.shadow_epsilon)
         t.lights = [(dr.opaque(t.Point, pos), dr.opaque(t.Color, inten))
                     for pos, inten in self.lights]
-        t.max_depth = dr.opaque(mi.UInt32, self.max_depth)
+        t.max_depth = dr.opaque(mi.UInt32, self._depth())
+        if self.mistakes & {"sphere-normal-unnormalized", "two-sided-lighting",
+                            "backface-culling"}:
+            self._shape_tables(scene, t)
         if t.precise:
             self._geometry_tables(scene, t)
         return t
+
+    def _depth(self):
+        """The bounce limit: MaxRecursionDepth, one more for mirror-depth-off-by-one."""
+        return self.max_depth + ("mirror-depth-off-by-one" in self.mistakes)
+
+    def _shape_tables(self, scene, t):
+        """For the normal and culling mistakes: each shape's sphere radius by registry index
+        (0: a mesh)."""
+        radius = {}
+        for shape in scene.shapes():
+            reg = dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0]
+            sphere = shape.shape_type() == mi.ShapeType.Sphere
+            # a sphere's to_world is translate(centre) * scale(radius)
+            radius[reg] = float(mi.traverse(shape)["to_world"].matrix[0][0][0]) if sphere else 0.0
+        t.sphere_radius = t.Float([radius.get(r, 0.0) for r in range(max(radius, default=0) + 1)])
+
+    def _hit_radius(self, si, hit):
+        """The hit sphere's radius, 0 for a triangle."""
+        reg = dr.reinterpret_array(mi.UInt32, si.shape)
+        return dr.gather(self.t.Float, self.t.sphere_radius, reg, hit)
+
+    def _normal_mistakes(self, si, d, n, hit):
+        """The normal as the mistakes compute it (n itself without them)."""
+        if "sphere-normal-unnormalized" in self.mistakes:
+            radius = self._hit_radius(si, hit)
+            n = dr.select(radius > 0, n * radius, n)
+        if "two-sided-lighting" in self.mistakes:
+            n = dr.select((self._hit_radius(si, hit) == 0) & (dr.dot(n, d) > 0), -n, n)
+        return n
+
+    @dr.syntax
+    def _cull(self, scene, o, d, maxt, active):
+        """backface-culling: (origin, maxt) moved past the triangles a ray o + t*d (t < maxt)
+        meets from behind before its first front hit, so that a cast from there finds it."""
+        back = mi.Bool(active)
+        passes = mi.UInt32(0)
+        while back:
+            si = scene.ray_intersect(self._ray(o, d, mi.Float(maxt)),
+                                     ray_flags=mi.RayFlags.Minimal, coherent=False, active=back)
+            back = si.is_valid() & (self._hit_radius(si, back) == 0) & (dr.dot(si.n, d) > 0)
+            step = self.t.Float(si.t) * (1.0 + CULL_STEP) + CULL_STEP
+            o = dr.select(back, o + d * step, o)
+            maxt = dr.select(back, maxt - step, maxt)
+            passes += 1
+            back &= passes < CULL_PASSES
+        return o, maxt
 
     def _geometry_tables(self, scene, t):
         """Double-precision copies of the primitives (from ``precise_geometry``), found from a
@@ -222,7 +297,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         rounds the hit primitive at (its largest coordinate; see _offset), None in float32."""
         t = self.t
         if not t.precise:
-            return o + si.t * d, si.n, None
+            return o + si.t * d, self._normal_mistakes(si, d, si.n, hit), None
         reg = dr.reinterpret_array(mi.UInt32, si.shape)
         kind = dr.gather(mi.UInt32, t.shape_kind, reg, hit)
         idx = dr.gather(mi.UInt32, t.shape_base, reg, hit) + si.prim_index
@@ -255,7 +330,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         scale_tri = dr.maximum(_largest(a), dr.maximum(_largest(a + b), _largest(a + c)))
         scale_sph = _largest(centre) + radius
         scale = dr.select(tri, scale_tri, dr.select(sph, scale_sph, 0.0))
-        return p, n, scale
+        return p, self._normal_mistakes(si, d, n, hit), scale
 
     def _shade(self, scene, d, p, n, scale, mat, active):
         """RULES.md's colour at a hit, without the mirror term."""
@@ -263,25 +338,52 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         ka, kd, ks, phong, _ = mat
         wo = -d
         colour = t.Color(0.0) if self.cast_only else ka * t.ambient_light
+        m = self.mistakes
+        if "ambient-missing" in m:
+            colour = t.Color(0.0)
+        if "ambient-per-light" in m:
+            colour = colour * len(t.lights)
+        ambient, blocked_any = colour, mi.Bool(False)
         for light_pos, intensity in t.lights:  # unrolled: one shadow ray per light
             to_light = light_pos - p
             dist2 = dr.squared_norm(to_light)
             dist = dr.sqrt(dist2)
             l = to_light / dist
             eps = self._offset(p, n, scale, l)
-            shadow = self._ray(p + l * eps, l, mi.Float(dist - (eps - t.epsilon)))
-            lit = active & ~scene.ray_test(shadow, active)
+            origin, maxt = p + l * eps, dist - (eps - t.epsilon)
+            if "shadow-offset-normal" in m:
+                origin, maxt = p + n * self._offset(p, n, scale, n), dist
+            if "shadow-beyond-light" in m:
+                maxt = t.Float(dr.inf)
+            if "backface-culling" in m:
+                origin, maxt = self._cull(scene, origin, l, maxt, active)
+            blocked = scene.ray_test(self._ray(origin, l, mi.Float(maxt)), active)
+            lit = active & ~blocked
+            blocked_any |= active & blocked
             if self.cast_only:
                 colour = dr.select(lit, colour + 1.0, colour)
                 continue
+            if "light-dir-unnormalized" in m:
+                l = to_light
             h = dr.normalize(l + wo)
+            if "half-vector-unnormalized" in m:
+                h = l + wo
             n_dot_l = dr.maximum(0.0, dr.dot(n, l))
             n_dot_h = dr.maximum(0.0, dr.dot(n, h))
+            if "phong-reflection-vector" in m:  # r = reflect(-l, n); (r.v) with v = wo
+                n_dot_h = dr.maximum(0.0, dr.dot(2.0 * dr.dot(n, l) * n - l, wo))
             # pow(x, phong) with C's pow(0, 0) = 1 and pow(0, p > 0) = 0.
             spec = dr.select(phong == 0, 1.0,
                              dr.select(n_dot_h > 0, dr.exp2(dr.log2(n_dot_h) * phong), 0.0))
-            term = intensity / dist2 * (kd * n_dot_l + ks * spec)
+            if "specular-gated" in m:
+                spec = dr.select(n_dot_l > 0, spec, 0.0)
+            term = (intensity / (dist if "inverse-distance" in m else dist2)
+                    * (kd * n_dot_l + ks * spec))
+            if "clamp-per-light" in m:
+                term = dr.minimum(term, 255.0)
             colour = dr.select(lit, colour + term, colour)
+        if "one-shadow-all-lights" in m:
+            colour = dr.select(blocked_any, ambient, colour)
         return colour
 
     def _offset(self, p, n, scale, direction):
@@ -312,17 +414,26 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
     def _reflect(self, d, p, n, scale):
         """The mirror ray: origin p + r*eps, direction r = d - 2 (d.n) n."""
         r = d - 2.0 * dr.dot(d, n) * n
+        if "reflection-offset-normal" in self.mistakes:
+            return p + n * self._offset(p, n, scale, n), r
         return p + r * self._offset(p, n, scale, r), r
 
     def _bounce(self, scene, o, d, active):
         """One reflected ray: (contribution, km, next origin, next direction, hit)."""
-        si = scene.ray_intersect(self._ray(o, d), ray_flags=mi.RayFlags.Minimal,
+        maxt = dr.inf
+        if "backface-culling" in self.mistakes:
+            o, maxt = self._cull(scene, o, d, self.t.Float(dr.inf), active)
+        si = scene.ray_intersect(self._ray(o, d, mi.Float(maxt)), ray_flags=mi.RayFlags.Minimal,
                                  coherent=False, active=active)
         hit = active & si.is_valid()
         mat = self._material(si, hit)
+        if "ambient-missing-in-reflections" in self.mistakes:
+            mat = (self.t.Color(0.0),) + mat[1:]
         p, n, scale = self._surface(o, d, si, hit)
         local = self._shade(scene, d, p, n, scale, mat, hit)
         miss = self.t.background if self.reflection_miss == "background" else self.t.Color(0.0)
+        if "reflection-miss-black" in self.mistakes:
+            miss = self.t.Color(0.0)
         contribution = dr.select(hit, local, dr.select(active, miss, 0.0))
         o, d = self._reflect(d, p, n, scale)
         return contribution, mat[4], o, d, hit
@@ -341,17 +452,40 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
     def trace(self, scene, o, d):
         """The colour seen along primary rays o + t*d (0..255 scale, unclamped)."""
         t = self.t
-        si = scene.ray_intersect(self._ray(o, d), ray_flags=mi.RayFlags.Minimal, coherent=True)
+        maxt = dr.inf
+        if "backface-culling" in self.mistakes:
+            o, maxt = self._cull(scene, o, d, t.Float(dr.inf),
+                                 dr.full(mi.Bool, True, dr.width(d)))
+        si = scene.ray_intersect(self._ray(o, d, mi.Float(maxt)), ray_flags=mi.RayFlags.Minimal,
+                                 coherent=True)
         hit = si.is_valid()
         mat = self._material(si, hit)
         p, n, scale = self._surface(o, d, si, hit)
         colour = dr.select(hit, self._shade(scene, d, p, n, scale, mat, hit), t.background)
-        if t.mirrors and self.max_depth > 0:
+        if t.mirrors and self._depth() > 0:
             km = mat[4]
             active = hit & dr.any(km != 0)
             o2, d2 = self._reflect(d, p, n, scale)
+            if "clamp-per-bounce" in self.mistakes:
+                return self._clamped_bounces(scene, o2, d2, colour, t.Color(km), active)
             colour = self._mirror_loop(scene, o2, d2, colour, t.Color(km), active)
+        if "clamp-per-bounce" in self.mistakes:
+            colour = dr.clip(colour, 0.0, 255.0)
         return colour
+
+    def _clamped_bounces(self, scene, o, d, colour, km, active):
+        """clamp-per-bounce: every ray's colour clamped to 0..255 before the mirror above it
+        weighs it: c_k = clamp(local_k + km_k * c_(k+1)). Nested, so the bounces are unrolled
+        (up to the depth limit) and combined from the deepest one back."""
+        layers = []
+        for _ in range(self._depth()):
+            contribution, km_k, o, d, hit = self._bounce(scene, o, d, active)
+            layers.append((contribution, km_k))
+            active = hit & dr.any(km_k != 0)
+        below = self.t.Color(0.0)
+        for contribution, km_k in reversed(layers):
+            below = dr.clip(contribution + km_k * below, 0.0, 255.0)
+        return dr.clip(colour + km * below, 0.0, 255.0)
 
     # -- rays ---------------------------------------------------------------------------------
     def _primary_rays(self, sensor, width, height):
@@ -366,9 +500,16 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             pos = mi.Point2f((mi.Float(col) + 0.5) / width, (mi.Float(row) + 0.5) / height)
             ray, _ = sensor.sample_ray(0.0, 0.5, pos, mi.Point2f(0.5))
             return t.Point(ray.o), t.Vector(ray.d)
-        e, q, du, dv = sensor.pixel_geometry()
-        fi = mi.Float64(col) + 0.5
-        fj = mi.Float64(row) + 0.5
+        if self.mistakes:
+            width32, height32 = dr.opaque(mi.UInt32, width), dr.opaque(mi.UInt32, height)
+            if "image-mirrored" in self.mistakes:
+                col = width32 - 1 - col
+            if "image-flipped" in self.mistakes:
+                row = height32 - 1 - row
+        e, q, du, dv = sensor.pixel_geometry(self.mistakes)
+        half = 0.0 if "no-pixel-half" in self.mistakes else 0.5
+        fi = mi.Float64(col) + half
+        fj = mi.Float64(row) + half
         e64 = dr.opaque(mi.Point3d, e)
         s = dr.opaque(mi.Point3d, q) + fi * dr.opaque(mi.Vector3d, du) \
             - fj * dr.opaque(mi.Vector3d, dv)
@@ -382,6 +523,10 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         try:
             if self.t.jit:
                 colour = self.trace(scene, *self._primary_rays(sensor, width, height))
+                if "round-not-truncate" in self.mistakes:  # floor(c + 0.5) once truncated
+                    colour = colour + 0.5
+                if "no-clamp" in self.mistakes:  # the 8-bit cast of an int wraps modulo 256
+                    colour = colour - 256.0 * dr.floor(colour / 256.0)
                 image = mi.TensorXf(dr.ravel(mi.Color3f(colour)), shape=(height, width, 3))
                 if evaluate:
                     dr.eval(image)
@@ -426,7 +571,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
     def to_string(self):
         return (f"HomeworkIntegrator[max_depth={self.max_depth}, "
                 f"shadow_epsilon={self.shadow_epsilon}, lights={len(self.lights)}, "
-                f"reflection_miss={self.reflection_miss}]")
+                f"reflection_miss={self.reflection_miss}, "
+                f"mistakes={','.join(sorted(self.mistakes)) or 'none'}]")
 
 
 mi.register_integrator("ceng2mi_whitted", lambda props: HomeworkIntegrator(props))

@@ -53,15 +53,22 @@ class HomeworkCamera(mi.Sensor):
         self.u = _normalize(_cross(self.up, self.w))
         self.v = _cross(self.w, self.u)
 
-    def pixel_geometry(self):
+    def pixel_geometry(self, mistakes=frozenset()):
         """(e, q, du, dv) in double precision, with the pixel (i, j) centre at
-        s = q + (i + 0.5) * du - (j + 0.5) * dv; du, dv are 3-vectors along u and v."""
+        s = q + (i + 0.5) * du - (j + 0.5) * dv; du, dv are 3-vectors along u and v.
+        ``mistakes`` (ceng2mi.diagnose.catalogue ids): the camera mistakes basis-unnormalized
+        (u = cross(up, w), v = cross(w, u)) and square-pixels (rows (r-l)/nx apart)."""
         width, height = self.film().size()
         e, u, v, w, d = self.position, self.u, self.v, self.w, self.near_distance
+        if "basis-unnormalized" in mistakes:
+            u = _cross(self.up, w)
+            v = _cross(w, u)
         m = tuple(e[k] - w[k] * d for k in range(3))
         q = tuple(m[k] + self.left * u[k] + self.top * v[k] for k in range(3))
         su = (self.right - self.left) / width
         sv = (self.top - self.bottom) / height
+        if "square-pixels" in mistakes:
+            sv = su
         return e, q, tuple(su * c for c in u), tuple(sv * c for c in v)
 
     def sample_ray(self, time, wavelength_sample, position_sample, aperture_sample,
