@@ -341,9 +341,9 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         m = self.mistakes
         if "ambient-missing" in m:
             colour = t.Color(0.0)
+        ambient, blocked_any = colour, mi.Bool(False)  # (one-shadow-all-lights)
         if "ambient-per-light" in m:
             colour = colour * len(t.lights)
-        ambient, blocked_any = colour, mi.Bool(False)
         for light_pos, intensity in t.lights:  # unrolled: one shadow ray per light
             to_light = light_pos - p
             dist2 = dr.squared_norm(to_light)

@@ -1,0 +1,77 @@
+"""One scene rendered with any set of the catalogue's mistakes (8-bit images, cached per set).
+
+    renderer = VariantRenderer("scene.txt", native_root=".")
+    correct = renderer.render()                                   # frozenset(): RULES.md
+    wrong = renderer.render(frozenset({"ambient-missing"}))       # an integrator switch
+    cracks = renderer.render(frozenset({"not-watertight"}))       # build/mistakes/Raytracer-...
+
+The scene is parsed and translated once; every integrator variant re-renders the same Mitsuba
+scene with the ``ceng2mi_whitted`` integrator's ``mistakes`` set (each set compiles its kernel
+once, then Dr.Jit's kernel cache serves it). A set holding any id the integrator cannot express
+goes, whole, to the native variant ``build/mistakes/Raytracer-<ids>`` (every id is a switch
+there), built with ``make`` under ``native_root`` when missing and run on the scene.
+"""
+
+import subprocess
+import time
+from pathlib import Path
+
+from ..errors import UserError
+from ..imageio import to_8bit
+from ..native_runner import run_native
+from ..render import load_scene, render_loaded
+from .catalogue import CATALOGUE, parse_ids, variant_name
+
+
+class VariantRenderer:
+    def __init__(self, scene_path, *, native_root=None, threads=None, precise="auto"):
+        self.scene_path = Path(scene_path)
+        self.native_root = Path(native_root) if native_root is not None else None
+        self.scene, self.model, self.warnings, _ = load_scene(self.scene_path, threads=threads,
+                                                              precise=precise)
+        self.integrator = self.scene.integrator()
+        self.images = {}  # frozenset of ids -> (H, W, 3) uint8
+        self.seconds = {}  # frozenset of ids -> seconds its image took
+
+    def render(self, mistakes=frozenset()):
+        """The (H, W, 3) uint8 image of a tracer with these mistakes (ids, or 'a,b')."""
+        mistakes = parse_ids(mistakes)
+        if mistakes not in self.images:
+            t0 = time.perf_counter()
+            if all(CATALOGUE[m].engine == "integrator" for m in mistakes):
+                image = self._render_integrator(mistakes)
+            else:
+                image = self._render_native(mistakes)
+            self.seconds[mistakes] = time.perf_counter() - t0
+            self.images[mistakes] = image
+        return self.images[mistakes]
+
+    def _render_integrator(self, mistakes):
+        self.integrator.mistakes = mistakes
+        try:
+            image, _ = render_loaded(self.scene)
+        finally:
+            self.integrator.mistakes = frozenset()
+        return to_8bit(image)
+
+    def native_variant(self, mistakes):
+        """The native variant's executable, built when missing."""
+        if self.native_root is None:
+            raise UserError(f"{', '.join(sorted(mistakes))}: rendered by a native variant, "
+                            "which needs native_root (the ceng2mi source tree)")
+        target = f"build/mistakes/{variant_name(mistakes)}"
+        exe = self.native_root / target
+        if not exe.exists():
+            proc = subprocess.run(["make", "-s", "-C", str(self.native_root), target],
+                                  capture_output=True, text=True)
+            if proc.returncode != 0 or not exe.exists():
+                tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
+                raise UserError(f"cannot build {target}: {tail[0]}")
+        return exe
+
+    def _render_native(self, mistakes):
+        run = run_native(self.native_variant(mistakes), self.scene_path)
+        if not run.ok:
+            raise UserError(f"{self.scene_path}: native variant {variant_name(mistakes)} "
+                            f"{run.failure}")
+        return run.image
