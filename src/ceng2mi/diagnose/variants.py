@@ -16,10 +16,10 @@ import subprocess
 import time
 from pathlib import Path
 
-from ..errors import UserError
+from ..compare.native_runner import run_native
 from ..imageio import to_8bit
-from ..native_runner import run_native
-from ..render import load_scene, render_loaded
+from ..render.engine import load_scene, render_loaded
+from ..scene.errors import UserError
 from .catalogue import CATALOGUE, parse_ids, variant_name
 
 
