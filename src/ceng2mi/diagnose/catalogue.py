@@ -201,8 +201,9 @@ _MISTAKES = (
             "Return the #BackgroundColor for reflected misses too.", "mirrors", "integrator"),
     Mistake("float-precision",
             "The tracer computes in float instead of double (speckles, shadow acne, cracks).",
-            "Intersection and Shading: the references are computed in double precision (the "
-            "rules' formulas in double).",
+            "Shadows: \"The point is in shadow when any surface is hit at 0 < t < dist\" and "
+            "Intersection: \"The nearest hit with t > 0 wins\" (the references evaluate both in "
+            "double: float's rounding puts hit points inside their own surface).",
             "Use double for every vector and scalar of the tracer.", "precision", "native"),
     Mistake("crlf-unsupported",
             "Scene files with Windows (CRLF) line endings are misread.",

@@ -31,6 +31,7 @@ class VariantRenderer:
                                                               precise=precise)
         self.integrator = self.scene.integrator()
         self.images = {}  # frozenset of ids -> (H, W, 3) uint8
+        self.native_images = {}  # the same, from native variants (render_native)
         self.seconds = {}  # frozenset of ids -> seconds its image took
 
     def render(self, mistakes=frozenset()):
@@ -41,7 +42,7 @@ class VariantRenderer:
             if all(CATALOGUE[m].engine == "integrator" for m in mistakes):
                 image = self._render_integrator(mistakes)
             else:
-                image = self._render_native(mistakes)
+                image = self.render_native(mistakes)
             self.seconds[mistakes] = time.perf_counter() - t0
             self.images[mistakes] = image
         return self.images[mistakes]
@@ -69,9 +70,14 @@ class VariantRenderer:
                 raise UserError(f"cannot build {target}: {tail[0]}")
         return exe
 
-    def _render_native(self, mistakes):
-        run = run_native(self.native_variant(mistakes), self.scene_path)
-        if not run.ok:
-            raise UserError(f"{self.scene_path}: native variant {variant_name(mistakes)} "
-                            f"{run.failure}")
-        return run.image
+    def render_native(self, mistakes):
+        """The native variant's image, whatever the ids' engine (the tests cross-check the
+        integrator's switches against it)."""
+        mistakes = parse_ids(mistakes)
+        if mistakes not in self.native_images:
+            run = run_native(self.native_variant(mistakes), self.scene_path)
+            if not run.ok:
+                raise UserError(f"{self.scene_path}: native variant {variant_name(mistakes)} "
+                                f"{run.failure}")
+            self.native_images[mistakes] = run.image
+        return self.native_images[mistakes]
