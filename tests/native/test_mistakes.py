@@ -199,6 +199,48 @@ def test_two_sided_lighting(release, tmp_path):
     assert both(release, "two-sided-lighting", tmp_path, front) == ((80, 35, 77),) * 2
 
 
+# --- intersection ------------------------------------------------------------------------------
+
+def test_backface_culling(release, tmp_path):
+    # The triangle's back faces the eye: by the rules it is hit (and lit by ambient only).
+    back = scene_text([PLASTIC], [LIGHT_AT_EYE], TRIANGLE_VERTICES, triangles=[(1, (1, 3, 2))])
+    assert both(release, "backface-culling", tmp_path, back) == ((5, 10, 15), BACKGROUND)
+    front = scene_text([PLASTIC], [LIGHT_AT_EYE], TRIANGLE_VERTICES, triangles=[(1, (1, 2, 3))])
+    assert both(release, "backface-culling", tmp_path, front) == ((80, 35, 77),) * 2
+
+
+def test_nearest_not_taken(release, tmp_path):
+    # The far sphere (0,0,-10) comes first in the file: the variant shows it, in the near one's
+    # shadow (the light is at the eye): BEHIND's ambient only.
+    text = scene_text([PLASTIC, BEHIND], [LIGHT_AT_EYE], [(0, 0, -10), (0, 0, -5)], spheres=[(2, 1, 1), (1, 2, 1)])
+    assert both(release, "nearest-not-taken", tmp_path, text) == ((80, 35, 77), truncate(lit(BEHIND, 0, 0, 0)))
+    # Listed near first, the first in the file is the nearest.
+    text = scene_text([PLASTIC, BEHIND], [LIGHT_AT_EYE], [(0, 0, -5), (0, 0, -10)], spheres=[(1, 1, 1), (2, 2, 1)])
+    assert both(release, "nearest-not-taken", tmp_path, text) == ((80, 35, 77),) * 2
+
+
+def test_hits_behind_origin(release, tmp_path):
+    # A sphere behind the eye at (0,0,5); the light at (0,0,10), beyond it. By the rules the
+    # centre ray hits the sphere ahead, whose light the sphere behind blocks: ambient only.
+    # Taking t < 0, the smallest t is the far side of the sphere behind, t = -6 at (0,0,6),
+    # n = l = wo = (0,0,1), 4 from the light: 1600 / 16 = 100, lit head-on.
+    text = scene_text([PLASTIC, BEHIND], [((0, 0, 10), (1600, 1600, 1600))], [(0, 0, -5), (0, 0, 5)],
+                      spheres=[(1, 1, 1), (2, 2, 1)])
+    assert both(release, "hits-behind-origin", tmp_path, text) == ((5, 10, 15), truncate(local(BEHIND)))
+    # Nothing behind the eye: as the rules say.
+    text = scene_text([PLASTIC], [LIGHT_AT_EYE], HEAD_ON, spheres=[(1, 1, 1)])
+    assert both(release, "hits-behind-origin", tmp_path, text) == ((80, 35, 77),) * 2
+
+
+def test_not_watertight(release, tmp_path):
+    # scenes/torture/floor-grid.txt: a floor of triangles whose shared edges run through pixel
+    # centres covers the whole image; Moller-Trumbore lets some rays slip between two of them.
+    correct, variant = images(release, "not-watertight", SCENES / "torture" / "floor-grid.txt", tmp_path)
+    background = (0, 0, 0)
+    assert not (correct == background).all(axis=2).any()
+    assert (variant == background).all(axis=2).sum() > 10
+
+
 # --- shadows -----------------------------------------------------------------------------------
 
 def test_shadow_offset_normal(release, tmp_path):
