@@ -20,7 +20,7 @@ def probe_renderers():
 
 
 def test_the_probes_exist():
-    assert [p.stem for p in PROBES] == ["backfaces", "camera", "far", "mirrors", "offsets", "shading"]
+    assert [p.stem for p in PROBES] == ["backfaces", "camera", "cracks", "far", "mirrors", "offsets", "shading"]
 
 
 def test_correct_image_is_the_render(probe_renderers):

@@ -22,6 +22,8 @@ from ..render.engine import load_scene, render_loaded
 from ..scene.errors import UserError
 from .catalogue import CATALOGUE, parse_ids, variant_name
 
+_MADE = set()  # the native variants brought up to date by this process
+
 
 class VariantRenderer:
     def __init__(self, scene_path, *, native_root=None, threads=None, precise="auto"):
@@ -62,12 +64,13 @@ class VariantRenderer:
                             "which needs native_root (the ceng2mi source tree)")
         target = f"build/mistakes/{variant_name(mistakes)}"
         exe = self.native_root / target
-        if not exe.exists():
+        if exe not in _MADE:  # once per process: make rebuilds a variant older than native/
             proc = subprocess.run(["make", "-s", "-C", str(self.native_root), target],
                                   capture_output=True, text=True)
             if proc.returncode != 0 or not exe.exists():
                 tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
                 raise UserError(f"cannot build {target}: {tail[0]}")
+            _MADE.add(exe)
         return exe
 
     def render_native(self, mistakes):
