@@ -78,15 +78,15 @@ def format_light_table(lights):
 def check_mistakes(ids):
     """A comma-separated string (or iterable) of mistake ids -> frozenset; an id that is not
     an integrator switch of the catalogue is a ValueError."""
-    items = ids.split(",") if isinstance(ids, str) else list(ids)
-    found = frozenset(i.strip() for i in items if i.strip())
-    if found:
-        from ceng2mi.diagnose.catalogue import ids as catalogue_ids
+    if isinstance(ids, str) and not ids.strip():
+        return frozenset()  # (the default path needs no catalogue)
+    from ceng2mi.diagnose.catalogue import CATALOGUE, parse_ids
 
-        unknown = sorted(found - set(catalogue_ids("integrator")))
-        if unknown:
-            raise ValueError(f"ceng2mi_whitted: unknown mistake(s) {', '.join(unknown)} "
-                             "(not an integrator switch of ceng2mi.diagnose.catalogue)")
+    found = parse_ids(ids)
+    native = sorted(m for m in found if CATALOGUE[m].engine != "integrator")
+    if native:
+        raise ValueError(f"ceng2mi_whitted: {', '.join(native)}: not an integrator switch "
+                         "(only the native variants render it)")
     return found
 
 
