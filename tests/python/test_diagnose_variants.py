@@ -9,9 +9,11 @@ from ceng2mi.diagnose.probes import probe_scenes
 from ceng2mi.diagnose.variants import VariantRenderer
 from ceng2mi.imageio import to_8bit
 from ceng2mi.render import render_file
-from render_helpers import MAX_BAD_FRACTION, REPO, assert_agree, bad_pixels, native_image
+from render_helpers import REPO, assert_agree, bad_pixels, native_image
 
 PROBES = probe_scenes()
+
+VARIANT_MAX_BAD_FRACTION = 1e-4
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +57,9 @@ def test_unknown_id_is_refused(probe_renderers):
 
 @pytest.mark.parametrize("mistake", ids("integrator"))
 def test_switch_agrees_with_native_variant(probe_renderers, mistake):
-    # RULES-level agreement over the suite: more than 1 level off in at most 0.01 % of pixels.
+    # More than 1 level off in at most 0.01 % of the suite's pixels (5 of 58,784): variant
+    # images keep Embree's edge decisions (no watertight refinement), so a ray grazing an edge
+    # may go the other way than in the native variant.
     bad, total, per_probe = 0, 0, []
     for r in probe_renderers:
         ours = r.render(frozenset({mistake}))
@@ -64,4 +68,4 @@ def test_switch_agrees_with_native_variant(probe_renderers, mistake):
         bad += off
         total += ours.shape[0] * ours.shape[1]
         per_probe.append(f"{r.scene_path.stem} {off}")
-    assert bad <= MAX_BAD_FRACTION * total, f"{mistake}: pixels off: {', '.join(per_probe)}"
+    assert bad <= VARIANT_MAX_BAD_FRACTION * total, f"{mistake}: pixels off: {', '.join(per_probe)}"
