@@ -1,0 +1,255 @@
+"""``ceng2mi diagnose``: which rules a tracer breaks, found by rendering the mistakes it may make.
+
+``ceng2mi diagnose --list`` prints the catalogue. ``ceng2mi diagnose SCENE... --native PATH``
+runs the tracer as compare does (native_runner) and searches the smallest set of catalogued
+mistakes that reproduces its images (search.py), runs it on rewritten scenes for the input-side
+mistakes (inputs.py) and fits the colour terms where pixels stay unexplained (terms.py).
+``--image PPM`` diagnoses a given image of one scene; no scene runs the probe suite
+(scenes/probes/). Exit status: 0 when no scene shows a mistake, 1 when one does, 2 for an
+invalid scene or bad usage.
+"""
+
+import json
+import sys
+import textwrap
+from pathlib import Path
+
+from ..compare import native_runner
+from ..scene.errors import UserError
+
+PROBES = Path(__file__).resolve().parents[3] / "scenes" / "probes"
+
+
+def add_arguments(parser):
+    parser.add_argument("scenes", nargs="*", metavar="SCENE",
+                        help="scene files (.txt); none: the probe suite scenes/probes/*.txt")
+    parser.add_argument("--list", action="store_true",
+                        help="print the catalogue of mistakes (id, summary, rule, fix, engine)")
+    parser.add_argument("--native", metavar="PATH",
+                        help="the tracer to diagnose (default: the project's ./Raytracer)")
+    parser.add_argument("--image", metavar="PPM",
+                        help="diagnose this image of the one SCENE instead of running a tracer "
+                             "(no input-side checks)")
+    parser.add_argument("--json", action="store_true",
+                        help="print the diagnosis as JSON on stdout instead of tables")
+    parser.add_argument("--report", metavar="DIR",
+                        help="write a picture per finding (your image, the expected one, the "
+                             "expected one with that mistake, the pixels it explains) and "
+                             "diagnosis.json")
+    parser.add_argument("--no-inputs", action="store_true", dest="no_inputs",
+                        help="skip running the tracer on rewritten scenes")
+    parser.add_argument("--timeout", metavar="S", type=float,
+                        default=native_runner.DEFAULT_TIMEOUT_S,
+                        help="time limit per run of the tracer, in seconds (default %(default)s)")
+    parser.add_argument("--threads", type=int, metavar="N",
+                        help="threads for ceng2mi's renders (default: all cores)")
+
+
+def run(args):
+    if args.list:
+        print_catalogue()
+        return 0
+    scenes = _scenes(args)
+    _check_usage(args, scenes)
+    from ..scene.parser import parse_file
+
+    for scene in scenes:
+        parse_file(scene)  # raises SceneError: FILE:LINE: message, exit 2
+    report_dir = Path(args.report) if args.report else None
+    if report_dir:
+        _make_report_dir(report_dir)
+    native = None
+    if args.image:
+        given = [_read_image(args.image)]
+    else:
+        from ..compare.command import find_native
+
+        native = find_native(args.native)
+        given = [_run_tracer(native, scene, args, i, len(scenes))
+                 for i, scene in enumerate(scenes, 1)]
+    tracer = None
+    if native is not None and not args.no_inputs:
+        def tracer(path):
+            return native_runner.run_native(native, path, timeout_s=args.timeout)
+
+    diagnoses = diagnose_images(scenes, given, tracer=tracer, threads=args.threads)
+    if args.json:
+        print(json.dumps(suite_json(diagnoses, given), indent=2))
+    else:
+        for scene, image, d in zip(scenes, given, diagnoses):
+            print("\n".join(format_diagnosis(d, scene, image)), flush=True)
+        if len(scenes) > 1:
+            print("\n".join(format_summary(diagnoses)))
+    if report_dir:
+        write_report(report_dir, diagnoses, given)
+    return 0 if all(d is not None and d.verdict == "no mistake found" for d in diagnoses) else 1
+
+
+def _scenes(args):
+    if args.scenes:
+        return list(args.scenes)
+    probes = sorted(str(p) for p in PROBES.glob("*.txt"))
+    if not probes:
+        raise UserError(f"no scene given and no probe scenes in {PROBES}")
+    return probes
+
+
+def _check_usage(args, scenes):
+    if args.image and args.native:
+        raise UserError("--image and --native exclude each other")
+    if args.image and len(scenes) != 1:
+        raise UserError(f"--image diagnoses one scene, {len(scenes)} given")
+    if not args.timeout > 0:
+        raise UserError(f"--timeout must be positive, found {args.timeout:g}")
+    for scene in scenes:
+        if Path(scene).suffix.lower() == ".xml":
+            raise UserError(f"{scene}: diagnose reads the text format, not Mitsuba XML")
+
+
+def _read_image(path):
+    from ..imageio import read_ppm
+
+    try:
+        return read_ppm(path)
+    except (ValueError, OSError) as e:
+        raise UserError(f"{path}: not a readable PPM: {e}") from None
+
+
+def _run_tracer(native, scene, args, index, count):
+    print(f"[{index}/{count}] {scene}: running {native}", file=sys.stderr, flush=True)
+    run_ = native_runner.run_native(native, scene, timeout_s=args.timeout)
+    return run_.image if run_.ok else run_.failure
+
+
+def diagnose_images(scenes, given, *, tracer=None, threads=None):
+    """[Diagnosis or None] per scene; ``given`` holds per scene the student's image, or the
+    reason there is none (a string: the tracer crashed, ...), which gets None."""
+    from .search import diagnose_suite
+    from .variants import VariantRenderer
+
+    cases = [(scene, image, VariantRenderer(scene, threads=threads))
+             for scene, image in zip(scenes, given) if not isinstance(image, str)]
+    found = iter(diagnose_suite(cases, tracer=tracer))
+    return [None if isinstance(image, str) else next(found) for image in given]
+
+
+# ---- stdout ------------------------------------------------------------------------------
+
+def print_catalogue():
+    from .catalogue import CATALOGUE
+
+    width = max(len(m) for m in CATALOGUE)
+    head = f"{'id':<{width}}  {'engine':<10}  summary / rule / fix"
+    lines = [head, "-" * len(head)]
+    indent = " " * (width + 14)
+    for m in CATALOGUE.values():
+        wrapped = []
+        for label, text in (("", m.summary), ("rule: ", m.rule), ("fix: ", m.fix)):
+            wrapped.extend(textwrap.wrap(label + text, 100 - len(indent)) or [""])
+        lines.append(f"{m.id:<{width}}  {m.engine:<10}  {wrapped[0]}")
+        lines.extend(indent + w for w in wrapped[1:])
+    lines.append(f"{len(CATALOGUE)} mistakes; engine: integrator = a switch of ceng2mi's "
+                 f"integrator, native = a native variant, input = the tracer on a rewritten "
+                 f"scene")
+    print("\n".join(lines))
+
+
+def format_diagnosis(d, scene, image=None):
+    """The lines of one scene's diagnosis (as compare prints it under a failing scene)."""
+    if d is None:
+        return [f"{scene}", f"  no diagnosis: the tracer {image}"]
+    out = [f"{scene}: {d.differing} of {d.pixels} pixels differ: {d.verdict}"]
+    if d.note:
+        out.append(f"  {d.note}")
+    if d.findings:
+        width = max(len("unexplained"), *(len(f.id) for f in d.findings))
+        out.append(f"  {'mistake':<{width}}  {'pixels':>8}  {'share':>7}")
+        for f in d.findings:
+            also = d.alternatives.get(f.id)
+            tail = f"  (or: {', '.join(also)}: this scene cannot tell them apart)" if also else ""
+            out.append(f"  {f.id:<{width}}  {f.pixels:>8}  {100 * f.share:>6.1f}%{tail}")
+        share = d.unexplained / d.differing if d.differing else 0.0
+        out.append(f"  {'unexplained':<{width}}  {d.unexplained:>8}  {100 * share:>6.1f}%")
+    elif d.differing:
+        out.append(f"  no catalogued mistake explains them ({d.unexplained} pixels unexplained)")
+    for f in d.inputs:
+        out.append(f"  input: {f.id}: with {f.rewrite} the tracer {f.outcome}")
+    for t in d.terms:
+        out.append(f"  term fit: {t.text}")
+    return out
+
+
+def format_summary(diagnoses):
+    from .catalogue import CATALOGUE
+
+    named = {}
+    for d in diagnoses:
+        for mistake in d.mistakes if d else ():
+            named.setdefault(mistake, []).append(Path(d.scene).name)
+    lines = ["", "summary"]
+    if not named:
+        unexplained = [Path(d.scene).name for d in diagnoses if d and d.verdict != "no mistake found"]
+        lines.append("unexplained differences in " + ", ".join(unexplained) if unexplained
+                     else "no mistake found")
+        return lines
+    for mistake, where in named.items():
+        m = CATALOGUE.get(mistake)
+        lines.append(f"{mistake} ({len(where)} scene{'s' * (len(where) > 1)}: {', '.join(where)})")
+        if m:
+            lines.append(f"  {m.summary}")
+            lines.append(f"  fix: {m.fix}")
+    return lines
+
+
+def suite_json(diagnoses, given):
+    scenes = []
+    for d, image in zip(diagnoses, given):
+        scenes.append(d.to_json() if d else {"scene": None, "verdict": "no image",
+                                             "failure": image})
+    named = sorted({m for d in diagnoses if d for m in d.mistakes})
+    return {"mistakes": named, "scenes": scenes}
+
+
+# ---- report folder -----------------------------------------------------------------------
+
+def _make_report_dir(folder):
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UserError(f"--report {folder}: cannot create the folder: {e.strerror}") from None
+
+
+def write_report(folder, diagnoses, given):
+    from ..compare.image_diff import write_panels
+    from ..imageio import atomic_write
+
+    stems = [Path(d.scene).stem if d else f"scene-{i}" for i, d in enumerate(diagnoses, 1)]
+    for d, stem in zip(diagnoses, stems):
+        if d is None:
+            continue
+        files = []
+        for f in d.findings:
+            name = f"{stem}-{f.id}.png"
+            write_panels(folder / name, [
+                ("your image", d.student),
+                ("expected", d.correct),
+                (f"expected with {f.id}", d.variant_images[f.id]),
+                (f"pixels {f.id} explains ({f.pixels})", d.explained_masks[f.id]),
+            ], title=f"{Path(d.scene).name}: {f.id} explains {100 * f.share:.1f}% of the "
+                     f"{d.differing} differing pixels")
+            files.append(name)
+        if not d.findings and d.differing:
+            name = f"{stem}-unexplained.png"
+            panels = [("your image", d.student), ("expected", d.correct)]
+            if d.student_differs is not None:
+                panels.append(("pixels that differ", d.student_differs))
+            write_panels(folder / name, panels,
+                         title=f"{Path(d.scene).name}: {d.unexplained} pixels unexplained")
+            files.append(name)
+        d.report_files = files
+    data = suite_json(diagnoses, given)
+    for row, d in zip(data["scenes"], diagnoses):
+        if d is not None:
+            row["files"] = d.report_files
+    text = json.dumps(data, indent=2) + "\n"
+    atomic_write(folder / "diagnosis.json", lambda tmp: Path(tmp).write_text(text))

@@ -1,0 +1,375 @@
+"""The search: the smallest set of catalogued mistakes whose rendering reproduces a student's image.
+
+A pixel is *explained* by a set of mistakes when the correct scene rendered with those mistakes
+gives exactly the student's pixel (all three channels equal), and the correct image does not.
+The score of a set is the number of pixels, over all scenes searched together, where its
+rendering equals the student's image; the search maximises it with as few mistakes as it can:
+greedy forward selection (each step adds the mistake that gains most), with a pair check where
+no single mistake gains enough (mistakes that only show together, such as a missing ambient and
+1/d on the same pixels), then backward elimination and one-for-one swaps. Searching a probe suite
+at once lets the scenes tell apart mistakes that one scene alone cannot.
+
+A finding is only named when it is worth trusting: it must explain at least MIN_PIXELS pixels
+and MIN_SHARE of what was left to explain when it was added, most of the pixels it changes must
+be the student's (MIN_PRECISION), and over those pixels it must be much closer to the student's
+image than the image without it (MAX_ERROR_RATIO). Everything else is "unexplained".
+"""
+
+import sys
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+MIN_PIXELS = 5
+MIN_SHARE = 0.02  # of the pixels left unexplained before the mistake was added (per scene)
+MIN_PRECISION = 0.5  # of the pixels a mistake changes (with the others present), share it gets right
+MAX_ERROR_RATIO = 0.5  # mean |with - student| / mean |without - student| over those pixels
+PAIR_CANDIDATES = 6  # the pair check tries pairs of the best this many candidates
+# Left over after the search, at most this share of a scene's pixels still counts as "no
+# mistake found": float32 (ceng2mi) against double (a native tracer) moves a handful of values
+# that sit on an integer (measured 0.0013 % of scenes/demo.txt's pixels).
+NOISE_SHARE = 0.0005
+
+
+class Finding(NamedTuple):
+    id: str
+    pixels: int  # differing pixels this mistake explains (the set without it does not)
+    share: float  # pixels / differing pixels of the scene
+
+
+@dataclass
+class InputFinding:
+    id: str
+    rewrite: str  # what was changed in the scene ("CRLF line endings", ...)
+    outcome: str  # what the tracer did ("crashed: ...", "1234 pixels differ", ...)
+
+
+@dataclass
+class Diagnosis:
+    scene: str
+    pixels: int  # in the image
+    differing: int  # pixels where the student's image is not the correct one
+    findings: list = field(default_factory=list)  # [Finding], largest share first
+    unexplained: int = 0  # differing pixels no finding explains
+    alternatives: dict = field(default_factory=dict)  # id -> ids that fit exactly as well here
+    inputs: list = field(default_factory=list)  # [InputFinding]
+    terms: list = field(default_factory=list)  # [terms.TermNote], where pixels stay unexplained
+    note: str = ""  # why nothing could be searched (image size differs, ...)
+    # Pictures for the report (not in JSON): the correct and the student's image, per finding
+    # the correct scene rendered with that mistake alone and the mask of pixels it explains.
+    correct: np.ndarray = field(default=None, repr=False)
+    student: np.ndarray = field(default=None, repr=False)
+    variant_images: dict = field(default_factory=dict, repr=False)
+    explained_masks: dict = field(default_factory=dict, repr=False)
+    report_files: list = field(default_factory=list, repr=False)
+
+    @property
+    def student_differs(self):
+        """HxW bool: where the student's image is not the correct one (None: sizes differ)."""
+        if self.student is None or self.student.shape != self.correct.shape:
+            return None
+        return ~_matches(self.correct, self.student)
+
+    @property
+    def mistakes(self):
+        """Every mistake named for this scene, image-side and input-side."""
+        return [f.id for f in self.findings] + [f.id for f in self.inputs]
+
+    @property
+    def verdict(self):
+        if self.note:
+            return "unexplained"
+        noise = self.unexplained <= NOISE_SHARE * self.pixels
+        if not self.mistakes:
+            return "no mistake found" if noise else "unexplained"
+        return "explained" if noise else "partly explained"
+
+    def to_json(self):
+        return {
+            "scene": self.scene,
+            "verdict": self.verdict,
+            "pixels": self.pixels,
+            "differing": self.differing,
+            "mistakes": [{"id": f.id, "pixels_explained": f.pixels, "share": f.share,
+                          "alternatives": list(self.alternatives.get(f.id, ()))}
+                         for f in self.findings],
+            "input_mistakes": [{"id": f.id, "rewrite": f.rewrite, "outcome": f.outcome}
+                               for f in self.inputs],
+            "unexplained": self.unexplained,
+            "unexplained_share": self.unexplained / self.differing if self.differing else 0.0,
+            "terms": [t.to_json() for t in self.terms],
+            "note": self.note,
+        }
+
+
+def image_candidates():
+    """The catalogue's mistakes that show in an image (integrator or native variants), in
+    catalogue order; input-side ones are found by inputs.py."""
+    from .catalogue import CATALOGUE
+
+    return [m.id for m in CATALOGUE.values() if m.engine != "input"]
+
+
+def diagnose(scene_path, student_image, *, renderer=None, tracer=None, candidates=None):
+    """Diagnose one scene (see diagnose_suite)."""
+    return diagnose_suite([(scene_path, student_image, renderer)], tracer=tracer,
+                          candidates=candidates)[0]
+
+
+def diagnose_suite(cases, *, tracer=None, candidates=None, progress=None):
+    """[Diagnosis] for [(scene_path, student_image, renderer or None)], searched together.
+
+    renderer: a variants.VariantRenderer of the scene (made when None); tracer: a callable
+    running the student's tracer on a scene file and returning a native_runner.NativeRun, for
+    the input-side checks (None skips them); candidates: mistake ids to search (default: every
+    image-side mistake of the catalogue); progress: a callable taking one line (default:
+    stderr when there is more than one scene)."""
+    if progress is None:
+        progress = _stderr_progress if len(cases) > 1 else (lambda line: None)
+    candidates = list(image_candidates() if candidates is None else candidates)
+    scenes = []
+    for scene_path, student, renderer in cases:
+        if renderer is None:
+            from .variants import VariantRenderer
+
+            renderer = VariantRenderer(scene_path)
+        scenes.append(_Scene(str(scene_path), np.asarray(student), renderer))
+    progress(f"diagnose: searching {len(candidates)} mistakes over {len(scenes)} scene(s)")
+    chosen = _Search(scenes, candidates, progress).run()
+    diagnoses = [_diagnosis(s, chosen, candidates) for s in scenes]
+    if tracer is not None:
+        from .inputs import check_inputs
+
+        for s, d in zip(scenes, diagnoses):
+            progress(f"diagnose: {s.path}: the tracer on rewritten scenes")
+            d.inputs = check_inputs(s.path, tracer, s.student)
+    for s, d in zip(scenes, diagnoses):
+        if not d.note and d.unexplained > max(MIN_PIXELS, NOISE_SHARE * d.pixels):
+            from .terms import fit_terms
+
+            progress(f"diagnose: {s.path}: term-by-term fit")
+            d.terms = fit_terms(s.path, s.student, explained=s.explained_mask(chosen))
+    return diagnoses
+
+
+def _stderr_progress(line):
+    print(line, file=sys.stderr, flush=True)
+
+
+def _matches(image, student):
+    return (image == student).all(axis=2)
+
+
+class _Scene:
+    """One scene of the search: the student's image, the renderer, match masks per set."""
+
+    def __init__(self, path, student, renderer):
+        self.path, self.student, self.renderer = path, student, renderer
+        self.correct = renderer.render(frozenset())
+        self.comparable = self.correct.shape == self.student.shape
+        self.pixels = self.correct.shape[0] * self.correct.shape[1]
+        self.differs = ~_matches(self.correct, student) if self.comparable else None
+        self.differing = int(self.differs.sum()) if self.comparable else self.pixels
+        self._match = {}
+        self._touched = {}
+
+    def image(self, mistakes):
+        return self.renderer.render(frozenset(mistakes))
+
+    def match(self, mistakes):
+        """HxW bool: where the scene rendered with ``mistakes`` is the student's image."""
+        key = frozenset(mistakes)
+        if key not in self._match:
+            self._match[key] = _matches(self.image(key), self.student)
+        return self._match[key]
+
+    def touched(self, mistake):
+        """HxW bool: the pixels one mistake changes alone."""
+        if mistake not in self._touched:
+            self._touched[mistake] = ~_matches(self.image({mistake}), self.correct)
+        return self._touched[mistake]
+
+    def explained_mask(self, mistakes):
+        return self.match(mistakes) & self.differs
+
+    def unexplained(self, mistakes):
+        return int((self.differs & ~self.match(mistakes)).sum())
+
+
+class _Search:
+    def __init__(self, scenes, candidates, progress):
+        self.scenes = [s for s in scenes if s.comparable]
+        self.progress = progress
+        # A mistake that changes none of the differing pixels on its own is not tried (the
+        # pixels it changes, where there are any, are ones the student got right).
+        self.relevant = [m for m in candidates
+                         if any((s.touched(m) & s.differs).any() for s in self._differing())]
+
+    def _differing(self):
+        return [s for s in self.scenes if s.differing]
+
+    def score(self, mistakes):
+        """Pixels, over all scenes, where the rendering with ``mistakes`` is the student's."""
+        total = 0
+        for s in self.scenes:
+            if s.differing == 0 and not any(s.touched(m).any() for m in mistakes):
+                total += s.pixels  # nothing to explain and nothing changed
+            else:
+                total += int(s.match(mistakes).sum())
+        return total
+
+    def significant(self, before, after):
+        """Does going from set ``before`` to ``after`` explain a significant share somewhere,
+        without losing more pixels than it gains overall?"""
+        if self.score(after) <= self.score(before):
+            return False
+        for s in self._differing():
+            gained = int(s.match(after).sum()) - int(s.match(before).sum())
+            if gained >= max(MIN_PIXELS, MIN_SHARE * s.unexplained(before)):
+                return True
+        return False
+
+    def run(self):
+        if not self.relevant:
+            return frozenset()
+        chosen = frozenset()
+        while True:
+            grown = self._forward(chosen) or self._pair(chosen)
+            if grown is None:
+                break
+            chosen = grown
+            chosen = self._backward(chosen)
+            chosen = self._swap(chosen)
+        return self._trusted(chosen)
+
+    def _forward(self, chosen):
+        best, best_score = None, self.score(chosen)
+        for m in self.relevant:
+            if m in chosen:
+                continue
+            sc = self.score(chosen | {m})
+            if sc > best_score:
+                best, best_score = m, sc
+        if best is None or not self.significant(chosen, chosen | {best}):
+            return None
+        self.progress(f"diagnose: + {best}")
+        return chosen | {best}
+
+    def _pair(self, chosen):
+        """Two mistakes that explain the pixels together where neither does alone."""
+        def overlap(m):
+            return sum(int((s.touched(m) & s.differs & ~s.match(chosen)).sum())
+                       for s in self._differing())
+
+        ranked = sorted((m for m in self.relevant if m not in chosen), key=overlap, reverse=True)
+        top = [m for m in ranked[:PAIR_CANDIDATES] if overlap(m)]
+        best, best_score = None, self.score(chosen)
+        for i, a in enumerate(top):
+            for b in top[i + 1:]:
+                sc = self.score(chosen | {a, b})
+                if sc > best_score:
+                    best, best_score = (a, b), sc
+        if best is None:
+            return None
+        grown = chosen | set(best)
+        # Both halves must matter: otherwise the forward step would have found the pair.
+        if not (self.significant(chosen, grown) and
+                all(self.significant(grown - {m}, grown) for m in best)):
+            return None
+        self.progress(f"diagnose: + {best[0]} and {best[1]} (together)")
+        return grown
+
+    def _backward(self, chosen):
+        for m in sorted(chosen):
+            if len(chosen) > 1 and not self.significant(chosen - {m}, chosen):
+                self.progress(f"diagnose: - {m} (the others explain as much)")
+                chosen = chosen - {m}
+        return chosen
+
+    def _swap(self, chosen):
+        """One mistake for another that changes the same pixels and fits better."""
+        improved = True
+        while improved:
+            improved = False
+            base = self.score(chosen)
+            for m in sorted(chosen):
+                rest = chosen - {m}
+                for c in self.relevant:
+                    if c in chosen or not self._competes(c, m):
+                        continue
+                    if self.score(rest | {c}) > base:
+                        self.progress(f"diagnose: {m} -> {c} (fits better)")
+                        chosen, improved = rest | {c}, True
+                        break
+                if improved:
+                    break
+        return chosen
+
+    def _competes(self, c, m):
+        return any((s.touched(c) & s.touched(m)).any() for s in self._differing())
+
+    def _trusted(self, chosen):
+        """Drop, one at a time, the weakest mistake that fails a trust check."""
+        while chosen:
+            failing = [m for m in chosen if not self._trustworthy(chosen, m)]
+            if not failing:
+                break
+            weakest = min(failing, key=lambda m: self.score(chosen) - self.score(chosen - {m}))
+            self.progress(f"diagnose: - {weakest} (not trusted: fits too few of its pixels)")
+            chosen = chosen - {weakest}
+        return chosen
+
+    def _trustworthy(self, chosen, m):
+        if not self.significant(chosen - {m}, chosen):
+            return False
+        changed = right = 0
+        err_with = err_without = 0.0
+        for s in self._differing():
+            with_m = s.image(chosen).astype(np.int16)
+            without = s.image(chosen - {m}).astype(np.int16)
+            student = s.student.astype(np.int16)
+            where = (with_m != without).any(axis=2)
+            changed += int(where.sum())
+            right += int((s.match(chosen) & where).sum())
+            err_with += float(np.abs(with_m - student)[where].sum())
+            err_without += float(np.abs(without - student)[where].sum())
+        if changed == 0 or right < MIN_PRECISION * changed:
+            return False
+        return err_with <= MAX_ERROR_RATIO * err_without
+
+
+def _diagnosis(scene, chosen, candidates):
+    d = Diagnosis(scene.path, scene.pixels, scene.differing, correct=scene.correct,
+                  student=scene.student)
+    if not scene.comparable:
+        h, w = scene.student.shape[:2]
+        d.note = (f"the image is {w} x {h}, the scene's is "
+                  f"{scene.correct.shape[1]} x {scene.correct.shape[0]}")
+        d.unexplained = scene.pixels
+        return d
+    if scene.differing == 0:
+        return d
+    explained = scene.explained_mask(chosen)
+    for m in chosen:
+        own = explained & ~scene.match(chosen - {m})
+        pixels = int(own.sum())
+        if pixels >= MIN_PIXELS:
+            d.findings.append(Finding(m, pixels, pixels / scene.differing))
+            d.variant_images[m] = scene.image({m})
+            d.explained_masks[m] = own
+            twins = _twins(scene, chosen, m, candidates)
+            if twins:
+                d.alternatives[m] = twins
+    d.findings.sort(key=lambda f: (-f.pixels, f.id))
+    named = frozenset(f.id for f in d.findings)
+    d.unexplained = scene.differing - int(scene.explained_mask(named).sum())
+    return d
+
+
+def _twins(scene, chosen, m, candidates):
+    """Mistakes whose renderings on this scene are identical to m's (alone): this scene
+    cannot tell them apart (the probe suite can)."""
+    mine = scene.image({m})
+    return tuple(c for c in candidates if c != m and c not in chosen and c in scene._touched
+                 and np.array_equal(scene.image({c}), mine))
