@@ -124,10 +124,9 @@ def _run_tracer(native, scene, args, index, count):
 def diagnose_images(scenes, given, *, tracer=None, threads=None):
     """[Diagnosis or None] per scene; ``given`` holds per scene the student's image, or the
     reason there is none (a string: the tracer crashed, ...), which gets None."""
-    from .search import diagnose_suite
-    from .variants import VariantRenderer
+    from .search import default_renderer, diagnose_suite
 
-    cases = [(scene, image, VariantRenderer(scene, threads=threads))
+    cases = [(scene, image, default_renderer(scene, threads=threads))
              for scene, image in zip(scenes, given) if not isinstance(image, str)]
     found = iter(diagnose_suite(cases, tracer=tracer))
     return [None if isinstance(image, str) else next(found) for image in given]

@@ -16,6 +16,7 @@ image than the image without it (MAX_ERROR_RATIO). Everything else is "unexplain
 """
 
 import sys
+from pathlib import Path
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -131,9 +132,7 @@ def diagnose_suite(cases, *, tracer=None, candidates=None, progress=None):
     scenes = []
     for scene_path, student, renderer in cases:
         if renderer is None:
-            from .variants import VariantRenderer
-
-            renderer = VariantRenderer(scene_path)
+            renderer = default_renderer(scene_path)
         scenes.append(_Scene(str(scene_path), np.asarray(student), renderer))
     progress(f"diagnose: searching {len(candidates)} mistakes over {len(scenes)} scene(s)")
     chosen = _Search(scenes, candidates, progress).run()
@@ -153,8 +152,24 @@ def diagnose_suite(cases, *, tracer=None, candidates=None, progress=None):
     return diagnoses
 
 
+def default_renderer(scene_path, threads=None):
+    """A VariantRenderer that builds native variants in this source tree (its Makefile)."""
+    from .variants import VariantRenderer
+
+    root = Path(__file__).resolve().parents[3]
+    return VariantRenderer(scene_path, threads=threads,
+                           native_root=root if (root / "Makefile").is_file() else None)
+
+
 def _stderr_progress(line):
     print(line, file=sys.stderr, flush=True)
+
+
+def _integrator(mistake):
+    from .catalogue import CATALOGUE
+
+    m = CATALOGUE.get(mistake)
+    return m is None or m.engine == "integrator"
 
 
 def _matches(image, student):
@@ -173,15 +188,37 @@ class _Scene:
         self.differing = int(self.differs.sum()) if self.comparable else self.pixels
         self._match = {}
         self._touched = {}
+        self._composed = {}
 
     def image(self, mistakes):
+        """The scene rendered with ``mistakes``. A set that mixes native-only mistakes with
+        others is composed from its parts (a native build per set costs ~10 s): the
+        integrator part rendered, plus each native mistake's own change of the correct image;
+        exact where the parts change different pixels, a guess where they overlap."""
+        mistakes = frozenset(mistakes)
+        native = sorted(m for m in mistakes if not _integrator(m))
+        if len(mistakes) <= 1 or not native:
+            return self._render(mistakes)
+        if mistakes not in self._composed:
+            image = self._render(mistakes - set(native)).astype(np.int16)
+            for m in native:
+                image += self._render({m}).astype(np.int16) - self.correct
+            self._composed[mistakes] = np.clip(image, 0, 255).astype(np.uint8)
+        return self._composed[mistakes]
+
+    def _render(self, mistakes):
         return self.renderer.render(frozenset(mistakes))
 
     def match(self, mistakes):
         """HxW bool: where the scene rendered with ``mistakes`` is the student's image."""
         key = frozenset(mistakes)
         if key not in self._match:
-            self._match[key] = _matches(self.image(key), self.student)
+            if not any(self.touched(m).any() for m in key):
+                # None of them changes this scene alone: taken as the correct image (renders
+                # saved; two mistakes that show only together on a scene are not expected).
+                self._match[key] = ~self.differs
+            else:
+                self._match[key] = _matches(self.image(key), self.student)
         return self._match[key]
 
     def touched(self, mistake):
@@ -240,30 +277,48 @@ class _Search:
                 break
             chosen = grown
             chosen = self._backward(chosen)
-            chosen = self._swap(chosen)
+            if self._left_over(chosen):
+                chosen = self._swap(chosen)
         return self._trusted(chosen)
 
     def _forward(self, chosen):
-        best, best_score = None, self.score(chosen)
-        for m in self.relevant:
-            if m in chosen:
-                continue
+        """The mistake that gains most, tried in order of how many still unexplained pixels it
+        changes alone (an estimate of its gain: once the best gain found beats the estimate
+        of the rest, they are not rendered). Where that finds nothing and pixels are left,
+        every candidate is tried (a mistake that moves pixels, as a flipped image does, makes
+        the others change pixels elsewhere than alone)."""
+        best = self._best_addition(chosen, pruned=True)
+        if best is None and self._left_over(chosen):
+            best = self._best_addition(chosen, pruned=False)
+        if best is None:
+            return None
+        self.progress(f"diagnose: + {best}")
+        return chosen | {best}
+
+    def _best_addition(self, chosen, pruned):
+        base = self.score(chosen)
+        best, best_score = None, base
+        for reach, m in sorted(((self._reach(m, chosen), m) for m in self.relevant
+                                if m not in chosen), key=lambda x: -x[0]):
+            if pruned and (reach == 0 or reach <= best_score - base):
+                break
             sc = self.score(chosen | {m})
             if sc > best_score:
                 best, best_score = m, sc
         if best is None or not self.significant(chosen, chosen | {best}):
             return None
-        self.progress(f"diagnose: + {best}")
-        return chosen | {best}
+        return best
+
+    def _reach(self, m, chosen):
+        """Pixels still unexplained with ``chosen`` that ``m`` changes on its own."""
+        return sum(int((s.touched(m) & s.differs & ~s.match(chosen)).sum())
+                   for s in self._differing())
 
     def _pair(self, chosen):
         """Two mistakes that explain the pixels together where neither does alone."""
-        def overlap(m):
-            return sum(int((s.touched(m) & s.differs & ~s.match(chosen)).sum())
-                       for s in self._differing())
-
-        ranked = sorted((m for m in self.relevant if m not in chosen), key=overlap, reverse=True)
-        top = [m for m in ranked[:PAIR_CANDIDATES] if overlap(m)]
+        reach = {m: self._reach(m, chosen) for m in self.relevant if m not in chosen}
+        ranked = sorted(reach, key=lambda m: -reach[m])
+        top = [m for m in ranked[:PAIR_CANDIDATES] if reach[m]]
         best, best_score = None, self.score(chosen)
         for i, a in enumerate(top):
             for b in top[i + 1:]:
@@ -279,6 +334,10 @@ class _Search:
             return None
         self.progress(f"diagnose: + {best[0]} and {best[1]} (together)")
         return grown
+
+    def _left_over(self, chosen):
+        """Does some scene keep enough unexplained pixels for a finding?"""
+        return any(s.unexplained(chosen) >= MIN_PIXELS for s in self._differing())
 
     def _backward(self, chosen):
         for m in sorted(chosen):
