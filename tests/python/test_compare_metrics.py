@@ -55,10 +55,12 @@ def test_report_images(tmp_path, pair):
     assert files == {"side_by_side": "x-side-by-side.png", "heatmap": "x-heatmap.png",
                      "mask": "x-mask.png"}
     side = (matplotlib.image.imread(tmp_path / files["side_by_side"])[:, :, :3] * 255).round()
-    assert side.shape == (2, 2 + image_diff.GAP + 2, 3)
+    band = image_diff.LABEL_HEIGHT  # the label above each image
+    assert side.shape == (band + 2, 2 + image_diff.GAP + 2, 3)
+    side = side[band:]
     assert np.array_equal(side[:, :2], ref) and np.array_equal(side[:, -2:], other)
     assert np.all(side[:, 2:2 + image_diff.GAP] == image_diff.GAP_GREY)
-    mask = matplotlib.image.imread(tmp_path / files["mask"])[:, :, :3]
+    mask = matplotlib.image.imread(tmp_path / files["mask"])[band:, :, :3]
     # Only the pixel off by 3 is white.
     assert np.array_equal(mask[:, :, 0] == 1.0, [[False, False], [True, False]])
     heat = (matplotlib.image.imread(tmp_path / files["heatmap"])[:, :, :3] * 255).round()
@@ -73,3 +75,16 @@ def test_side_by_side_of_different_sizes_pads_with_grey():
     out = image_diff.side_by_side(left, right)
     assert out.shape == (4, 3 + image_diff.GAP + 1, 3)
     assert np.all(out[2:, :3] == image_diff.GAP_GREY) and np.all(out[:, -1:] == 9)
+
+
+def test_labelled_row_names_each_image_above_its_pixels():
+    left = np.full((30, 200, 3), 255, np.uint8)
+    right = np.zeros((30, 200, 3), np.uint8)
+    row = image_diff.labelled_row([("ceng2mi (expected)", left), ("native", right)])
+    band = image_diff.LABEL_HEIGHT
+    assert row.shape == (band + 30, 200 + image_diff.GAP + 200, 3)
+    assert np.array_equal(row[band:, :200], left) and np.array_equal(row[band:, -200:], right)
+    # Text is drawn in each band: dark pixels on the light grey, at the left of each label.
+    for x0 in (0, 200 + image_diff.GAP):
+        text = row[:band, x0:x0 + 100]
+        assert (text < 100).any() and (text == image_diff.LABEL_BAND).mean() > 0.5

@@ -9,6 +9,7 @@ import subprocess
 import numpy as np
 import pytest
 
+from ceng2mi.compare import image_diff
 from compare_scenes import VARIANT_SCENES, write_scene
 
 VARIANTS = list(VARIANT_SCENES)
@@ -81,7 +82,8 @@ def test_broken_variant_fails(ceng2mi_cmd, broken_variants, scenes, tmp_path, va
     assert d["mae"] == pytest.approx(np.abs(signed).mean())
     assert d["psnr_db"] == pytest.approx(10 * math.log10(255 ** 2 / np.mean(signed ** 2)))
     mask = (per_pixel > 1)
-    assert np.array_equal(_read_png(report / data["files"]["mask"])[:, :, 0] > 0.5, mask)
+    mask_png = _read_png(report / data["files"]["mask"])[image_diff.LABEL_HEIGHT:]
+    assert np.array_equal(mask_png[:, :, 0] > 0.5, mask)
 
     # And they show the rule the variant breaks.
     if variant == "round-not-truncate":

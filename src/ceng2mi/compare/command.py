@@ -55,6 +55,9 @@ def add_arguments(parser):
                              "(default %(default)s, as RULES.md)")
     parser.add_argument("--threads", type=int, metavar="N",
                         help="threads for ceng2mi's render (default: all cores)")
+    parser.add_argument("--no-diagnose", action="store_false", dest="diagnose",
+                        help="do not diagnose the scenes that fail (ceng2mi diagnose: the "
+                             "catalogued mistakes that explain the pixels)")
 
 
 @dataclass
@@ -91,6 +94,8 @@ def run(args):
             print(f"{scene}: {warning}", file=sys.stderr)
         result = compare_scene(scene, args, native, model, given)
         print_scene(result, args)
+        if args.diagnose and not result.passed and result.stats is not None and model:
+            print_diagnosis(scene, result.theirs, native, args)
         if report_dir:
             write_report(report_dir, stems[index - 1], result, args, native)
         results.append(result)
@@ -247,6 +252,23 @@ def print_scene(result, args):
         out.append(f"  (the native tracer wrote {run_.output_name}, not output.ppm)")
     out.append(f"  {'PASS' if result.passed else 'FAIL'}: {result.reason}")
     print("\n".join(out), flush=True)
+
+
+def print_diagnosis(scene, theirs, native, args):
+    """Under a failing scene: which catalogued mistakes explain its pixels (ceng2mi diagnose)."""
+    from ..diagnose.command import format_diagnosis, headline
+    from ..diagnose.search import default_renderer, diagnose
+
+    tracer = None
+    if native is not None:
+        def tracer(path):
+            return native_runner.run_native(native, path, timeout_s=args.timeout)
+    print(f"{scene}: diagnosing (ceng2mi diagnose)", file=sys.stderr, flush=True)
+    d = diagnose(scene, theirs, renderer=default_renderer(scene, threads=args.threads),
+                 tracer=tracer)
+    lines = format_diagnosis(d, scene)[1:]
+    print("\n".join([f"  diagnosis: {headline(d)}"] + ["  " + line for line in lines]),
+          flush=True)
 
 
 def print_summary(results):

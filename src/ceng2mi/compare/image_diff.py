@@ -95,6 +95,62 @@ def side_by_side(left, right):
     return out
 
 
+LABEL_HEIGHT = 16  # pixels of the text band above each labelled image
+LABEL_BAND = 235  # its grey
+
+
+def label_band(text, width, height=LABEL_HEIGHT):
+    """(height, width, 3) uint8: ``text`` in black on light grey, left-aligned (drawn by
+    matplotlib's Agg renderer; cut at the right edge where it does not fit)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    dpi = 100
+    fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi,
+                 facecolor=(LABEL_BAND / 255,) * 3)
+    fig.text(2 / width, 0.5, text, fontsize=height * 0.5, va="center", ha="left",
+             family="DejaVu Sans")
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    band = np.asarray(canvas.buffer_rgba())[:, :, :3]
+    return np.ascontiguousarray(band[:height, :width])
+
+
+def as_rgb(image):
+    """A mask (HxW bool: white where True) or an HxWx3 uint8 image, as HxWx3 uint8."""
+    image = np.asarray(image)
+    if image.ndim == 2:
+        return np.repeat((image.astype(bool) * 255).astype(np.uint8)[:, :, None], 3, axis=2)
+    return image
+
+
+def labelled_row(panels, scale=1):
+    """The images of ``[(label, image)]`` side by side (GAP grey pixels apart, each scaled
+    up ``scale`` times without resampling), each under a band naming it. The image pixels
+    start at row LABEL_HEIGHT."""
+    blocks = []
+    for label, image in panels:
+        image = as_rgb(image)
+        if scale > 1:
+            image = image.repeat(scale, axis=0).repeat(scale, axis=1)
+        blocks.append(np.vstack([label_band(label, image.shape[1]), image]))
+    out = blocks[0]
+    for block in blocks[1:]:
+        out = side_by_side(out, block)
+    return out
+
+
+def write_panels(path, panels, title=None, min_width=240):
+    """PNG of ``[(label, image)]`` in a row, each labelled, small images scaled up to about
+    ``min_width`` pixels (whole multiples: single pixels stay visible), ``title`` above."""
+    width = max(as_rgb(image).shape[1] for _, image in panels)
+    scale = max(1, -(-min_width // width))
+    row = labelled_row(panels, scale)
+    if title:
+        row = np.vstack([label_band(title, row.shape[1]), row])
+    write_png(path, row)
+
+
 def mask_off_by_more(ref, other):
     """White where a pixel is off by more than 1, black elsewhere (HxWx3 uint8)."""
     off = pixel_diff(ref, other) > 1
@@ -125,14 +181,18 @@ def write_heatmap(path, ref, other, title):
                                                   bbox_inches="tight"))
 
 
-def write_report_images(folder, stem, ref, other, title):
+def write_report_images(folder, stem, ref, other, title, ref_label="ceng2mi",
+                        other_label="native"):
     """Write STEM-side-by-side.png (ref left, other right), and when the sizes match
-    STEM-heatmap.png and STEM-mask.png. Returns {kind: file name} of what was written."""
+    STEM-heatmap.png and STEM-mask.png, each image under a band naming it (the pixels start
+    at row LABEL_HEIGHT). Returns {kind: file name} of what was written."""
     written = {"side_by_side": f"{stem}-side-by-side.png"}
-    write_png(folder / written["side_by_side"], side_by_side(ref, other))
+    write_png(folder / written["side_by_side"],
+              labelled_row([(f"{ref_label} (expected)", ref), (f"{other_label}", other)]))
     if ref.shape == other.shape:
         written["heatmap"] = f"{stem}-heatmap.png"
         write_heatmap(folder / written["heatmap"], ref, other, title)
         written["mask"] = f"{stem}-mask.png"
-        write_png(folder / written["mask"], mask_off_by_more(ref, other))
+        write_png(folder / written["mask"],
+                  labelled_row([(f"white: {other_label} off by > 1", mask_off_by_more(ref, other))]))
     return written

@@ -153,11 +153,15 @@ def print_catalogue():
     print("\n".join(lines))
 
 
+def headline(d):
+    return f"{d.differing} of {d.pixels} pixels differ: {d.verdict}"
+
+
 def format_diagnosis(d, scene, image=None):
     """The lines of one scene's diagnosis (as compare prints it under a failing scene)."""
     if d is None:
         return [f"{scene}", f"  no diagnosis: the tracer {image}"]
-    out = [f"{scene}: {d.differing} of {d.pixels} pixels differ: {d.verdict}"]
+    out = [f"{scene}: {headline(d)}"]
     if d.note:
         out.append(f"  {d.note}")
     if d.findings:

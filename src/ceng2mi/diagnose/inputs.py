@@ -12,7 +12,8 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..scene.parser import DEFAULTS, parse_file, parse_text
+from ..scene.blocks import DEFAULTS
+from ..scene.parser import parse_file, parse_text
 from .search import InputFinding
 
 PRIMITIVES = ("#Sphere", "#Triangle", "#Mesh")

@@ -240,8 +240,20 @@ class _Search:
         self.progress = progress
         # A mistake that changes none of the differing pixels on its own is not tried (the
         # pixels it changes, where there are any, are ones the student got right).
-        self.relevant = [m for m in candidates
-                         if any((s.touched(m) & s.differs).any() for s in self._differing())]
+        self.relevant = [m for m in candidates if self._renders(m) and
+                         any((s.touched(m) & s.differs).any() for s in self._differing())]
+
+    def _renders(self, m):
+        """Can the renderers render m? (A native variant may not be buildable here.)"""
+        from ..scene.errors import UserError
+
+        try:
+            for s in self._differing():
+                s.touched(m)
+        except UserError as e:
+            self.progress(f"diagnose: {m} left out: {e}")
+            return False
+        return True
 
     def _differing(self):
         return [s for s in self.scenes if s.differing]
