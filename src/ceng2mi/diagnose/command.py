@@ -59,20 +59,22 @@ def run(args):
     if report_dir:
         _make_report_dir(report_dir)
     native = None
+    bases = [None] * len(scenes)
     if args.image:
         given = [_read_image(args.image)]
     else:
         from ..compare.command import find_native
 
         native = find_native(args.native)
-        given = [_run_tracer(native, scene, args, i, len(scenes))
-                 for i, scene in enumerate(scenes, 1)]
+        runs = [_run_tracer(native, scene, args, i, len(scenes))
+                for i, scene in enumerate(scenes, 1)]
+        given, bases = [image for image, _ in runs], [base for _, base in runs]
     tracer = None
     if native is not None and not args.no_inputs:
         def tracer(path):
             return native_runner.run_native(native, path, timeout_s=args.timeout)
 
-    diagnoses = diagnose_images(scenes, given, tracer=tracer, threads=args.threads)
+    diagnoses = diagnose_images(scenes, given, bases, tracer=tracer, threads=args.threads)
     if args.json:
         print(json.dumps(suite_json(diagnoses, given), indent=2))
     else:
@@ -116,18 +118,26 @@ def _read_image(path):
 
 
 def _run_tracer(native, scene, args, index, count):
+    """(image, base) of the tracer on the scene, or (why there is none, None)."""
+    from .inputs import student_image
+
     print(f"[{index}/{count}] {scene}: running {native}", file=sys.stderr, flush=True)
-    run_ = native_runner.run_native(native, scene, timeout_s=args.timeout)
-    return run_.image if run_.ok else run_.failure
+    run_, base = student_image(
+        lambda path: native_runner.run_native(native, path, timeout_s=args.timeout), scene)
+    if base is not None:
+        print(f"{scene}: the tracer gave no image of the scene as written; its image of the "
+              f"scene in the sample files' layout is diagnosed", file=sys.stderr)
+    return (run_.image, base) if run_.ok else (run_.failure, None)
 
 
-def diagnose_images(scenes, given, *, tracer=None, threads=None):
+def diagnose_images(scenes, given, bases, *, tracer=None, threads=None):
     """[Diagnosis or None] per scene; ``given`` holds per scene the student's image, or the
-    reason there is none (a string: the tracer crashed, ...), which gets None."""
+    reason there is none (a string: the tracer crashed, ...), which gets None; ``bases``: the
+    text each image was made from where it is not the file (inputs.student_image)."""
     from .search import default_renderer, diagnose_suite
 
-    cases = [(scene, image, default_renderer(scene, threads=threads))
-             for scene, image in zip(scenes, given) if not isinstance(image, str)]
+    cases = [(scene, image, default_renderer(scene, threads=threads), base)
+             for scene, image, base in zip(scenes, given, bases) if not isinstance(image, str)]
     found = iter(diagnose_suite(cases, tracer=tracer))
     return [None if isinstance(image, str) else next(found) for image in given]
 

@@ -19,6 +19,9 @@ from .search import InputFinding
 PRIMITIVES = ("#Sphere", "#Triangle", "#Mesh")
 # Blocks whose first line is an id; the primitives' second line names a material.
 WITH_ID = ("#Material", "#PointLight") + PRIMITIVES
+# The tags in the order of the assignment's sample files.
+SAMPLE_ORDER = ("#BackgroundColor", "#MaxRecursionDepth", "#ShadowRayEpsilon", "#Camera",
+                "#Material", "#AmbientLight", "#PointLight", "#VertexList") + PRIMITIVES
 # Ids rewritten as 2*id + 5: neither starting at 1 nor dense.
 RENUMBER = (2, 5)
 
@@ -31,8 +34,12 @@ class Block:
 
 def read_blocks(path):
     """The scene as its tags, each with the token lines under it (blank lines dropped)."""
+    return _blocks_of(Path(path).read_bytes().decode("utf-8", "replace"))
+
+
+def _blocks_of(text):
     blocks = []
-    for raw in Path(path).read_bytes().decode("utf-8", "replace").split("\n"):
+    for raw in text.split("\n"):
         tokens = raw.replace("\t", " ").replace("\r", " ").split()
         if not tokens:
             continue
@@ -91,10 +98,41 @@ def _singleton_left_out(blocks, model):
     return None, None
 
 
-def rewrites(path):
-    """[(mistake id, what was changed, text)] of the rewrites that mean the scene unchanged."""
-    blocks = read_blocks(path)
-    model = parse_file(path)
+def sample_order(blocks):
+    """The blocks in the order of the assignment's sample files (stable within a tag)."""
+    return sorted(blocks, key=lambda b: SAMPLE_ORDER.index(b.tag)
+                  if b.tag in SAMPLE_ORDER else len(SAMPLE_ORDER))
+
+
+def canonical_text(path):
+    """The scene as the sample files write it: their tag order, one blank line between tags,
+    LF, spaces, a final newline. The same scene, except that equally near hits on a sphere
+    and a triangle may go the other way (the primitives' file order across kinds changes)."""
+    return write_blocks(sample_order(read_blocks(path)))
+
+
+def student_image(tracer, scene_path):
+    """(NativeRun, base): the tracer's run on the scene, or where that gives no image, on its
+    canonical_text (a tracer that needs the sample files' layout still gets its images
+    diagnosed); base is the text the input-side rewrites start from (None: the file)."""
+    run = tracer(scene_path)
+    if run.ok:
+        return run, None
+    text = canonical_text(scene_path)
+    with tempfile.TemporaryDirectory(prefix="ceng2mi-inputs-") as folder:
+        path = Path(folder) / "input.txt"
+        path.write_bytes(text.encode())
+        again = tracer(path)
+    return (again, text) if again.ok else (run, None)
+
+
+def rewrites(path, text=None):
+    """[(mistake id, what was changed, text)] of the rewrites that mean the scene unchanged
+    (of ``text`` when given, a spelling of the scene at ``path``)."""
+    if text is None:
+        blocks, model = read_blocks(path), parse_file(path)
+    else:
+        blocks, model = _blocks_of(text), parse_text(text, path=str(path))
     candidates = [
         ("crlf-unsupported", "CRLF line endings", write_blocks(blocks, newline="\r\n")),
         ("needs-final-newline", "no newline at the end of the file",
@@ -137,12 +175,13 @@ def scene_meaning(model):
     ))
 
 
-def check_inputs(scene_path, tracer, baseline):
-    """[InputFinding] for the rewrites of ``scene_path`` on which ``tracer`` (a callable: scene
-    file -> native_runner.NativeRun) does not give ``baseline``, its image of the original."""
+def check_inputs(scene_path, tracer, baseline, base=None):
+    """[InputFinding] for the rewrites of ``scene_path`` (or of its spelling ``base``) on
+    which ``tracer`` (a callable: scene file -> native_runner.NativeRun) does not give
+    ``baseline``, its image of the original (of ``base``)."""
     findings, named = [], set()
     with tempfile.TemporaryDirectory(prefix="ceng2mi-inputs-") as folder:
-        for mistake, what, text in rewrites(scene_path):
+        for mistake, what, text in rewrites(scene_path, base):
             if mistake in named:
                 continue
             path = Path(folder) / "input.txt"

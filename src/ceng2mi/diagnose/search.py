@@ -119,7 +119,9 @@ def diagnose(scene_path, student_image, *, renderer=None, tracer=None, candidate
 
 
 def diagnose_suite(cases, *, tracer=None, candidates=None, progress=None):
-    """[Diagnosis] for [(scene_path, student_image, renderer or None)], searched together.
+    """[Diagnosis] for [(scene_path, student_image, renderer or None[, base])], searched
+    together (base: the text the student's image was made from when it is not the file, see
+    inputs.student_image).
 
     renderer: a variants.VariantRenderer of the scene (made when None); tracer: a callable
     running the student's tracer on a scene file and returning a native_runner.NativeRun, for
@@ -130,19 +132,21 @@ def diagnose_suite(cases, *, tracer=None, candidates=None, progress=None):
         progress = _stderr_progress if len(cases) > 1 else (lambda line: None)
     candidates = list(image_candidates() if candidates is None else candidates)
     scenes = []
-    for scene_path, student, renderer in cases:
+    bases = []
+    for scene_path, student, renderer, *base in cases:
         if renderer is None:
             renderer = default_renderer(scene_path)
         scenes.append(_Scene(str(scene_path), np.asarray(student), renderer))
+        bases.append(base[0] if base else None)
     progress(f"diagnose: searching {len(candidates)} mistakes over {len(scenes)} scene(s)")
     chosen = _Search(scenes, candidates, progress).run()
     diagnoses = [_diagnosis(s, chosen, candidates) for s in scenes]
     if tracer is not None:
         from .inputs import check_inputs
 
-        for s, d in zip(scenes, diagnoses):
+        for s, d, base in zip(scenes, diagnoses, bases):
             progress(f"diagnose: {s.path}: the tracer on rewritten scenes")
-            d.inputs = check_inputs(s.path, tracer, s.student)
+            d.inputs = check_inputs(s.path, tracer, s.student, base)
     for s, d in zip(scenes, diagnoses):
         if not d.note and d.unexplained > max(MIN_PIXELS, NOISE_SHARE * d.pixels):
             from .terms import fit_terms
@@ -273,11 +277,14 @@ class _Search:
         without losing more pixels than it gains overall?"""
         if self.score(after) <= self.score(before):
             return False
+        total = left = 0
         for s in self._differing():
             gained = int(s.match(after).sum()) - int(s.match(before).sum())
             if gained >= max(MIN_PIXELS, MIN_SHARE * s.unexplained(before)):
                 return True
-        return False
+            total, left = total + gained, left + s.unexplained(before)
+        # A few pixels on each of several scenes (float instead of double) count together.
+        return total >= max(MIN_PIXELS, MIN_SHARE * left)
 
     def run(self):
         if not self.relevant:
@@ -425,7 +432,7 @@ def _diagnosis(scene, chosen, candidates):
     for m in chosen:
         own = explained & ~scene.match(chosen - {m})
         pixels = int(own.sum())
-        if pixels >= MIN_PIXELS:
+        if pixels:  # (the search trusted it over all scenes)
             d.findings.append(Finding(m, pixels, pixels / scene.differing))
             d.variant_images[m] = scene.image({m})
             d.explained_masks[m] = own
