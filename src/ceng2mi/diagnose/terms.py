@@ -17,6 +17,11 @@ import numpy as np
 WEIGHT_TOLERANCE = 0.1  # |weight - 1| above this is reported
 MIN_TERM_SHARE = 0.05  # a term must carry this share of the object's colour to be fitted
 MIN_OBJECT_PIXELS = 20
+SIGMAS = 4  # a weight is off when it is this many standard errors from 1
+# ... and when that moves the object's pixels by this many 8-bit steps on average: nearly
+# proportional terms trade small weights (the correct tracer on the shading probe: a constant
+# ambient of 6 fitted 1.20 on the floor beside its diffuse terms, 1.2 steps).
+MIN_EFFECT = 3.0
 
 
 @dataclass
@@ -139,8 +144,16 @@ def _fit_object(name, terms, student, where):
     weights, _, rank, _ = np.linalg.lstsq(a, b, rcond=None)
     if rank < len(labels):
         return []  # terms proportional to each other here: their weights are not separable
-    return [TermNote(name, label, float(w)) for label, w in zip(labels, weights)
-            if abs(w - 1) > WEIGHT_TOLERANCE]
+    # Standard errors: terms that are nearly proportional over the object (a constant ambient
+    # and a slowly varying diffuse on a floor) trade weight freely; only a deviation well
+    # beyond its error is reported. The residual is at least the truncation's (variance 1/12).
+    residual = b - a @ weights
+    variance = max(float(residual @ residual) / max(1, len(b) - len(labels)), 1 / 12)
+    errors = np.sqrt(variance * np.diag(np.linalg.inv(a.T @ a)))
+    size = {label: float(np.abs(column).mean()) for label, column in zip(labels, columns)}
+    return [TermNote(name, label, float(w)) for label, w, e in zip(labels, weights, errors)
+            if abs(w - 1) > max(WEIGHT_TOLERANCE, SIGMAS * e)
+            and abs(w - 1) * size[label] >= MIN_EFFECT]
 
 
 def _merge(notes, objects):
