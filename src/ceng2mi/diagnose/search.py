@@ -193,6 +193,13 @@ class _Scene:
         self._match = {}
         self._touched = {}
         self._composed = {}
+        self.exact = False  # mixed sets: composed while searching, rendered for the verdict
+
+    def render_exactly(self):
+        """From now on render sets that mix native-only mistakes with others as a whole."""
+        self.exact = True
+        for key in [k for k in self._match if len(k) > 1 and not all(map(_integrator, k))]:
+            del self._match[key]
 
     def image(self, mistakes):
         """The scene rendered with ``mistakes``. A set that mixes native-only mistakes with
@@ -203,6 +210,13 @@ class _Scene:
         native = sorted(m for m in mistakes if not _integrator(m))
         if len(mistakes) <= 1 or not native:
             return self._render(mistakes)
+        if self.exact:
+            from ..scene.errors import UserError
+
+            try:
+                return self._render(mistakes)
+            except UserError:
+                pass  # a set native/ refuses to build (two switches that exclude each other)
         if mistakes not in self._composed:
             image = self._render(mistakes - set(native)).astype(np.int16)
             for m in native:
@@ -215,15 +229,18 @@ class _Scene:
 
     def match(self, mistakes):
         """HxW bool: where the scene rendered with ``mistakes`` is the student's image."""
-        key = frozenset(mistakes)
+        # A mistake that changes nothing on this scene alone is taken to change nothing with
+        # the others either (a render, and a kernel compile, saved per set; the probe suite
+        # shows each mistake on a scene of its own).
+        key = self.effective(mistakes)
         if key not in self._match:
-            if not any(self.touched(m).any() for m in key):
-                # None of them changes this scene alone: taken as the correct image (renders
-                # saved; two mistakes that show only together on a scene are not expected).
-                self._match[key] = ~self.differs
-            else:
-                self._match[key] = _matches(self.image(key), self.student)
+            self._match[key] = (_matches(self.image(key), self.student) if key
+                                else ~self.differs)
         return self._match[key]
+
+    def effective(self, mistakes):
+        """The mistakes of the set that change this scene on their own."""
+        return frozenset(m for m in mistakes if self.touched(m).any())
 
     def touched(self, mistake):
         """HxW bool: the pixels one mistake changes alone."""
@@ -298,6 +315,10 @@ class _Search:
             chosen = self._backward(chosen)
             if self._left_over(chosen):
                 chosen = self._swap(chosen)
+        if not all(map(_integrator, chosen)) and len(chosen) > 1:
+            self.progress("diagnose: rendering the set found with native variants")
+            for s in self.scenes:
+                s.render_exactly()
         return self._trusted(chosen)
 
     def _forward(self, chosen):
@@ -404,8 +425,8 @@ class _Search:
         changed = right = 0
         err_with = err_without = 0.0
         for s in self._differing():
-            with_m = s.image(chosen).astype(np.int16)
-            without = s.image(chosen - {m}).astype(np.int16)
+            with_m = s.image(s.effective(chosen)).astype(np.int16)
+            without = s.image(s.effective(chosen - {m})).astype(np.int16)
             student = s.student.astype(np.int16)
             where = (with_m != without).any(axis=2)
             changed += int(where.sum())
