@@ -5,6 +5,7 @@
 // resolved after the whole file is read, because tags may come in any order.
 #include "parser.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <charconv>
 #include <string_view>
@@ -176,8 +177,10 @@ class Parser {
 
 void Parser::start_tag(TagKind kind, uint32_t line) {
     finish_tag();
-#ifdef MISTAKE_TAGS_IN_ORDER  // kTags is in the sample files' order; this parser reads it top-down
-    if (kind < tag_)
+#ifdef MISTAKE_TAGS_IN_ORDER
+    // This parser reads the blocks top-down in the sample files' order (kTags' order), then any
+    // mix of objects (#Sphere, #Triangle, #Mesh).
+    if (tag_ >= 0 && std::min<int>(kind, kSphere) < std::min<int>(tag_, kSphere))
         fail(line, std::string(kTags[kind].name) + " after " + tag_name() + ": tags must come in the sample files' order");
 #endif
     if (kTags[kind].singleton) {
@@ -487,10 +490,9 @@ void Parser::resolve(Scene& scene) {
                 scene.prim_meta.push_back(m->second | kSphereFlag);
                 scene.sphere_count++;
             } else {
-                const Vec3& v0 = vertices_[face.v[0] - 1];
-                g.a = v0;
-                g.b = vertices_[face.v[1] - 1] - v0;
-                g.c = vertices_[face.v[2] - 1] - v0;
+                g.a = vertices_[face.v[0] - 1];
+                g.b = vertices_[face.v[1] - 1];
+                g.c = vertices_[face.v[2] - 1];
                 scene.prim_meta.push_back(m->second);
                 scene.triangle_count++;
             }

@@ -56,9 +56,9 @@ struct Tracer {
         const Material& mat = scene.materials[meta & ~kSphereFlag];
         const Vec3 p = o + d * hit.t;
 #ifdef MISTAKE_SPHERE_NORMAL_UNNORMALIZED  // used everywhere the normal is: shading and mirrors
-        Vec3 n = (meta & kSphereFlag) ? p - g.a : normalize(cross(g.b, g.c));
+        Vec3 n = (meta & kSphereFlag) ? p - g.a : normalize(cross(g.b - g.a, g.c - g.a));
 #else
-        Vec3 n = (meta & kSphereFlag) ? (p - g.a) / g.b.x : normalize(cross(g.b, g.c));
+        Vec3 n = (meta & kSphereFlag) ? (p - g.a) / g.b.x : normalize(cross(g.b - g.a, g.c - g.a));
 #endif
 #ifdef MISTAKE_TWO_SIDED_LIGHTING  // a triangle seen from behind gets the normal facing the ray
         if (!(meta & kSphereFlag) && dot(n, d) > 0) n = -n;
