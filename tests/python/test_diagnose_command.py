@@ -9,6 +9,7 @@ import pytest
 from ceng2mi.compare.image_diff import LABEL_HEIGHT
 from ceng2mi.compare.native_runner import run_native
 from ceng2mi.diagnose.catalogue import CATALOGUE
+from ceng2mi.diagnose.probes import probe_scenes
 from ceng2mi.imageio import write_ppm
 from render_helpers import REPO
 
@@ -73,7 +74,8 @@ def test_probe_suite_table_for_a_tracer(ceng2mi_cmd, ambient_missing):
     summary = proc.stdout[proc.stdout.index("\nsummary"):]
     assert summary.splitlines()[2].startswith("ambient-missing (")
     assert CATALOGUE["ambient-missing"].fix in summary
-    assert "[5/5]" in proc.stderr  # progress
+    probes = len(probe_scenes())
+    assert f"[{probes}/{probes}]" in proc.stderr  # progress
 
 
 def test_correct_tracer_exits_0(ceng2mi_cmd, raytracer):
