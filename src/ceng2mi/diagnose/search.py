@@ -27,6 +27,7 @@ MIN_SHARE = 0.02  # of the pixels left unexplained before the mistake was added 
 MIN_PRECISION = 0.5  # of the pixels a mistake changes (with the others present), share it gets right
 MAX_ERROR_RATIO = 0.5  # mean |with - student| / mean |without - student| over those pixels
 PAIR_CANDIDATES = 6  # the pair check tries pairs of the best this many candidates
+NATIVE_SETS = 8  # at most this many sets mixing native-only mistakes built per search
 # Left over after the search, at most this share of a scene's pixels still counts as "no
 # mistake found": float32 (ceng2mi) against double (a native tracer) moves a handful of values
 # that sit on an integer (measured 0.0013 % of scenes/demo.txt's pixels).
@@ -193,11 +194,13 @@ class _Scene:
         self._match = {}
         self._touched = {}
         self._composed = {}
-        self.exact = False  # mixed sets: composed while searching, rendered for the verdict
+        self.exact = False  # mixed sets: composed, or rendered whole (render_exactly)
+        self.native_sets = None
 
-    def render_exactly(self):
-        """From now on render sets that mix native-only mistakes with others as a whole."""
-        self.exact = True
+    def render_exactly(self, native_sets):
+        """From now on render sets that mix native-only mistakes with others as a whole, as
+        far as ``native_sets`` (a _NativeBudget shared by the scenes) allows."""
+        self.exact, self.native_sets = True, native_sets
         for key in [k for k in self._match if len(k) > 1 and not all(map(_integrator, k))]:
             del self._match[key]
 
@@ -210,7 +213,7 @@ class _Scene:
         native = sorted(m for m in mistakes if not _integrator(m))
         if len(mistakes) <= 1 or not native:
             return self._render(mistakes)
-        if self.exact:
+        if self.exact and self.native_sets.allows(mistakes):
             from ..scene.errors import UserError
 
             try:
@@ -253,6 +256,20 @@ class _Scene:
 
     def unexplained(self, mistakes):
         return int((self.differs & ~self.match(mistakes)).sum())
+
+
+class _NativeBudget:
+    """How many mixed sets may still be rendered as native variants (each a build of a few
+    seconds the first time; the builds stay in build/mistakes/)."""
+
+    def __init__(self, count):
+        self.left, self.sets = count, set()
+
+    def allows(self, mistakes):
+        if mistakes not in self.sets and self.left > 0:
+            self.sets.add(mistakes)
+            self.left -= 1
+        return mistakes in self.sets
 
 
 class _Search:
@@ -306,22 +323,29 @@ class _Search:
     def run(self):
         if not self.relevant:
             return frozenset()
-        chosen = frozenset()
-        while True:
-            grown = self._forward(chosen) or self._pair(chosen)
-            if grown is None:
-                break
-            chosen = grown
-            chosen = self._backward(chosen)
-            if self._left_over(chosen):
-                chosen = self._swap(chosen)
-        if not all(map(_integrator, chosen)) and len(chosen) > 1:
-            self.progress("diagnose: rendering the set found with native variants")
+        chosen = self._grow(frozenset())
+        native = [m for m in self.relevant if not _integrator(m)]
+        if (len(chosen) > 1 and not all(map(_integrator, chosen))) or \
+                (chosen and native and self._left_over(chosen)):
+            # Composed images are a guess where a native-only mistake and another change the
+            # same pixels: search on from here with real native variants (a build per set).
+            self.progress("diagnose: rendering sets with native-only mistakes as native variants")
+            budget = _NativeBudget(NATIVE_SETS)
             for s in self.scenes:
-                s.render_exactly()
+                s.render_exactly(budget)
+            chosen = self._grow(self._backward(chosen), exact=True)
         return self._trusted(chosen)
 
-    def _forward(self, chosen):
+    def _grow(self, chosen, exact=False):
+        while True:
+            grown = self._forward(chosen, exact) or self._pair(chosen)
+            if grown is None:
+                return chosen
+            chosen = self._backward(grown)
+            if self._left_over(chosen) and not exact:  # (swaps would build many variants)
+                chosen = self._swap(chosen)
+
+    def _forward(self, chosen, exact=False):
         """The mistake that gains most, tried in order of how many still unexplained pixels it
         changes alone (an estimate of its gain: once the best gain found beats the estimate
         of the rest, they are not rendered). Where that finds nothing and pixels are left,
@@ -329,17 +353,20 @@ class _Search:
         the others change pixels elsewhere than alone)."""
         best = self._best_addition(chosen, pruned=True)
         if best is None and self._left_over(chosen):
-            best = self._best_addition(chosen, pruned=False)
+            # Rendering exactly, only the native-only mistakes (a few builds) are all tried.
+            best = self._best_addition(chosen, pruned=False,
+                                       only=(lambda m: not _integrator(m)) if exact else None)
         if best is None:
             return None
         self.progress(f"diagnose: + {best}")
         return chosen | {best}
 
-    def _best_addition(self, chosen, pruned):
+    def _best_addition(self, chosen, pruned, only=None):
         base = self.score(chosen)
         best, best_score = None, base
         for reach, m in sorted(((self._reach(m, chosen), m) for m in self.relevant
-                                if m not in chosen), key=lambda x: -x[0]):
+                                if m not in chosen and (only is None or only(m))),
+                               key=lambda x: -x[0]):
             if pruned and (reach == 0 or reach <= best_score - base):
                 break
             sc = self.score(chosen | {m})
