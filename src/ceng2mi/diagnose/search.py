@@ -28,6 +28,7 @@ MIN_PRECISION = 0.5  # of the pixels a mistake changes (with the others present)
 MAX_ERROR_RATIO = 0.5  # mean |with - student| / mean |without - student| over those pixels
 PAIR_CANDIDATES = 6  # the pair check tries pairs of the best this many candidates
 NATIVE_SETS = 8  # at most this many sets mixing native-only mistakes built per search
+EXACT_TRIES = 3  # candidates rendered whole per step once native variants are built
 # Left over after the search, at most this share of a scene's pixels still counts as "no
 # mistake found": float32 (ceng2mi) against double (a native tracer) moves a handful of values
 # that sit on an integer (measured 0.0013 % of scenes/demo.txt's pixels).
@@ -177,6 +178,11 @@ def _integrator(mistake):
     return m is None or m.engine == "integrator"
 
 
+def _mixed(mistakes):
+    """Does the set mix a native-only mistake with others (composed unless rendered whole)?"""
+    return len(mistakes) > 1 and not all(map(_integrator, mistakes))
+
+
 def _matches(image, student):
     return (image == student).all(axis=2)
 
@@ -201,8 +207,6 @@ class _Scene:
         """From now on render sets that mix native-only mistakes with others as a whole, as
         far as ``native_sets`` (a _NativeBudget shared by the scenes) allows."""
         self.exact, self.native_sets = True, native_sets
-        for key in [k for k in self._match if len(k) > 1 and not all(map(_integrator, k))]:
-            del self._match[key]
 
     def image(self, mistakes):
         """The scene rendered with ``mistakes``. A set that mixes native-only mistakes with
@@ -213,7 +217,7 @@ class _Scene:
         native = sorted(m for m in mistakes if not _integrator(m))
         if len(mistakes) <= 1 or not native:
             return self._render(mistakes)
-        if self.exact and self.native_sets.allows(mistakes):
+        if self.exact and self.native_sets and self.native_sets.allows(mistakes):
             from ..scene.errors import UserError
 
             try:
@@ -236,10 +240,11 @@ class _Scene:
         # the others either (a render, and a kernel compile, saved per set; the probe suite
         # shows each mistake on a scene of its own).
         key = self.effective(mistakes)
-        if key not in self._match:
-            self._match[key] = (_matches(self.image(key), self.student) if key
-                                else ~self.differs)
-        return self._match[key]
+        cached = (key, self.exact and _mixed(key))
+        if cached not in self._match:
+            self._match[cached] = (_matches(self.image(key), self.student) if key
+                                   else ~self.differs)
+        return self._match[cached]
 
     def effective(self, mistakes):
         """The mistakes of the set that change this scene on their own."""
@@ -362,12 +367,39 @@ class _Search:
         return chosen | {best}
 
     def _best_addition(self, chosen, pruned, only=None):
+        if self.scenes and self.scenes[0].exact:
+            return self._best_exact_addition(chosen, only)
         base = self.score(chosen)
         best, best_score = None, base
         for reach, m in sorted(((self._reach(m, chosen), m) for m in self.relevant
                                 if m not in chosen and (only is None or only(m))),
                                key=lambda x: -x[0]):
             if pruned and (reach == 0 or reach <= best_score - base):
+                break
+            sc = self.score(chosen | {m})
+            if sc > best_score:
+                best, best_score = m, sc
+        if best is None or not self.significant(chosen, chosen | {best}):
+            return None
+        return best
+
+    def _best_exact_addition(self, chosen, only):
+        """Rendering native variants: the EXACT_TRIES candidates that gain most composed are
+        rendered whole (a build each), the best of them taken."""
+        for s in self.scenes:
+            s.exact = False
+        try:
+            base = self.score(chosen)
+            guesses = sorted(((self.score(chosen | {m}) - base, m) for m in self.relevant
+                              if m not in chosen and (only is None or only(m))),
+                             key=lambda x: -x[0])
+        finally:
+            for s in self.scenes:
+                s.exact = True
+        base = self.score(chosen)
+        best, best_score = None, base
+        for guess, m in guesses[:EXACT_TRIES]:
+            if guess <= 0 and not _mixed(chosen | {m}):
                 break
             sc = self.score(chosen | {m})
             if sc > best_score:
