@@ -247,8 +247,13 @@ class _Scene:
         return self._match[cached]
 
     def effective(self, mistakes):
-        """The mistakes of the set that change this scene on their own."""
-        return frozenset(m for m in mistakes if self.touched(m).any())
+        """The mistakes of the set that change this scene on their own; rendering native
+        variants, the whole set where one of them does (float instead of double moves the
+        cracks another mistake opens, on a scene it leaves alone by itself)."""
+        touching = frozenset(m for m in mistakes if self.touched(m).any())
+        if self.exact and touching and _mixed(frozenset(mistakes)):
+            return frozenset(mistakes)
+        return touching
 
     def touched(self, mistake):
         """HxW bool: the pixels one mistake changes alone."""
@@ -398,7 +403,8 @@ class _Search:
                 s.exact = True
         base = self.score(chosen)
         best, best_score = None, base
-        for guess, m in guesses[:EXACT_TRIES]:
+        # (every native-only candidate when only those are asked for: there are a few)
+        for guess, m in guesses[:EXACT_TRIES if only is None else len(guesses)]:
             if guess <= 0 and not _mixed(chosen | {m}):
                 break
             sc = self.score(chosen | {m})
