@@ -248,10 +248,12 @@ class _Scene:
 
     def effective(self, mistakes):
         """The mistakes of the set that change this scene on their own; rendering native
-        variants, the whole set where one of them does (float instead of double moves the
-        cracks another mistake opens, on a scene it leaves alone by itself)."""
+        variants, the whole set where a native-only one of them does (float instead of double
+        moves the cracks not-watertight opens, on a scene float alone leaves alone)."""
         touching = frozenset(m for m in mistakes if self.touched(m).any())
-        if self.exact and touching and _mixed(frozenset(mistakes)):
+        # (only where a native-only one touches: elsewhere a native render of the whole set
+        # would "explain" the few pixels where the integrator and the native tracer part ways)
+        if self.exact and _mixed(frozenset(mistakes)) and not all(map(_integrator, touching)):
             return frozenset(mistakes)
         return touching
 
