@@ -247,15 +247,8 @@ class _Scene:
         return self._match[cached]
 
     def effective(self, mistakes):
-        """The mistakes of the set that change this scene on their own; rendering native
-        variants, the whole set where a native-only one of them does (float instead of double
-        moves the cracks not-watertight opens, on a scene float alone leaves alone)."""
-        touching = frozenset(m for m in mistakes if self.touched(m).any())
-        # (only where a native-only one touches: elsewhere a native render of the whole set
-        # would "explain" the few pixels where the integrator and the native tracer part ways)
-        if self.exact and _mixed(frozenset(mistakes)) and not all(map(_integrator, touching)):
-            return frozenset(mistakes)
-        return touching
+        """The mistakes of the set that change this scene on their own."""
+        return frozenset(m for m in mistakes if self.touched(m).any())
 
     def touched(self, mistake):
         """HxW bool: the pixels one mistake changes alone."""
