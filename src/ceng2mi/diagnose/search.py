@@ -232,7 +232,28 @@ class _Scene:
         return self._composed[mistakes]
 
     def _render(self, mistakes):
-        return self.renderer.render(frozenset(mistakes))
+        image = self.renderer.render(frozenset(mistakes))
+        if all(map(_integrator, mistakes)):
+            return image
+        # A native variant's changes, measured against the native correct image, applied to
+        # the correct image: otherwise any native variant would "explain" the pixels where
+        # the integrator and a native tracer part ways (a correct tracer on scenes/demo.txt:
+        # 14 pixels, enough to name not-watertight, which changes nothing there).
+        native = self._native_correct()
+        if native is None or native.shape != image.shape:
+            return image
+        return np.where((image != native).any(axis=2)[:, :, None], image, self.correct)
+
+    def _native_correct(self):
+        if not hasattr(self, "_native"):
+            self._native = None
+            root = getattr(self.renderer, "native_root", None)
+            if root is not None and (Path(root) / "Raytracer").is_file():
+                from ..compare.native_runner import run_native
+
+                run = run_native(Path(root) / "Raytracer", self.path)
+                self._native = run.image if run.ok else None
+        return self._native
 
     def match(self, mistakes):
         """HxW bool: where the scene rendered with ``mistakes`` is the student's image."""
