@@ -256,7 +256,7 @@ def print_scene(result, args):
 
 def print_diagnosis(scene, theirs, native, args):
     """Under a failing scene: which catalogued mistakes explain its pixels (ceng2mi diagnose)."""
-    from ..diagnose.command import format_diagnosis, headline
+    from ..diagnose.text import format_diagnosis, headline
     from ..diagnose.search import default_renderer, diagnose
 
     tracer = None

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from ..compare import native_runner
 from ..scene.errors import UserError
+from .text import format_diagnosis
 
 PROBES = Path(__file__).resolve().parents[3] / "scenes" / "probes"
 
@@ -161,35 +162,6 @@ def print_catalogue():
                  f"integrator, native = a native variant, input = the tracer on a rewritten "
                  f"scene")
     print("\n".join(lines))
-
-
-def headline(d):
-    return f"{d.differing} of {d.pixels} pixels differ: {d.verdict}"
-
-
-def format_diagnosis(d, scene, image=None):
-    """The lines of one scene's diagnosis (as compare prints it under a failing scene)."""
-    if d is None:
-        return [f"{scene}", f"  no diagnosis: the tracer {image}"]
-    out = [f"{scene}: {headline(d)}"]
-    if d.note:
-        out.append(f"  {d.note}")
-    if d.findings:
-        width = max(len("unexplained"), *(len(f.id) for f in d.findings))
-        out.append(f"  {'mistake':<{width}}  {'pixels':>8}  {'share':>7}")
-        for f in d.findings:
-            also = d.alternatives.get(f.id)
-            tail = f"  (or: {', '.join(also)}: this scene cannot tell them apart)" if also else ""
-            out.append(f"  {f.id:<{width}}  {f.pixels:>8}  {100 * f.share:>6.1f}%{tail}")
-        share = d.unexplained / d.differing if d.differing else 0.0
-        out.append(f"  {'unexplained':<{width}}  {d.unexplained:>8}  {100 * share:>6.1f}%")
-    elif d.differing:
-        out.append(f"  no catalogued mistake explains them ({d.unexplained} pixels unexplained)")
-    for f in d.inputs:
-        out.append(f"  input: {f.id}: with {f.rewrite} the tracer {f.outcome}")
-    for t in d.terms:
-        out.append(f"  term fit: {t.text}")
-    return out
 
 
 def format_summary(diagnoses):

@@ -14,7 +14,6 @@ from pathlib import Path
 
 from ..scene.blocks import DEFAULTS
 from ..scene.parser import parse_file, parse_text
-from .search import InputFinding
 
 PRIMITIVES = ("#Sphere", "#Triangle", "#Mesh")
 # Blocks whose first line is an id; the primitives' second line names a material.
@@ -24,6 +23,13 @@ SAMPLE_ORDER = ("#BackgroundColor", "#MaxRecursionDepth", "#ShadowRayEpsilon", "
                 "#Material", "#AmbientLight", "#PointLight", "#VertexList") + PRIMITIVES
 # Ids rewritten as 2*id + 5: neither starting at 1 nor dense.
 RENUMBER = (2, 5)
+
+
+@dataclass
+class InputFinding:
+    id: str
+    rewrite: str  # what was changed in the scene ("CRLF line endings", ...)
+    outcome: str  # what the tracer did ("crashed: ...", "1234 pixels differ", ...)
 
 
 @dataclass

@@ -42,13 +42,6 @@ class Finding(NamedTuple):
 
 
 @dataclass
-class InputFinding:
-    id: str
-    rewrite: str  # what was changed in the scene ("CRLF line endings", ...)
-    outcome: str  # what the tracer did ("crashed: ...", "1234 pixels differ", ...)
-
-
-@dataclass
 class Diagnosis:
     scene: str
     pixels: int  # in the image
@@ -56,7 +49,7 @@ class Diagnosis:
     findings: list = field(default_factory=list)  # [Finding], largest share first
     unexplained: int = 0  # differing pixels no finding explains
     alternatives: dict = field(default_factory=dict)  # id -> ids that fit exactly as well here
-    inputs: list = field(default_factory=list)  # [InputFinding]
+    inputs: list = field(default_factory=list)  # [inputs.InputFinding]
     terms: list = field(default_factory=list)  # [terms.TermNote], where pixels stay unexplained
     note: str = ""  # why nothing could be searched (image size differs, ...)
     # Pictures for the report (not in JSON): the correct and the student's image, per finding
