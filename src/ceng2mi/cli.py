@@ -1,4 +1,4 @@
-"""The ``ceng2mi`` command: subcommands render, export, compare, bench.
+"""The ``ceng2mi`` command: subcommands render, export, compare, bench, grade.
 
 Each subcommand lives in its own module with ``add_arguments(parser)`` and ``run(args)``;
 errors the user can fix (``UserError``) become one line on stderr and exit status 2.
@@ -18,6 +18,7 @@ SUBCOMMANDS = {
     "export": ("ceng2mi.export", "write the scene as Mitsuba 3 XML (+ PLY meshes)"),
     "compare": ("ceng2mi.compare", "compare a native tracer's images with ceng2mi's"),
     "bench": ("ceng2mi.bench", "speed against accuracy, stability and scaling charts"),
+    "grade": ("ceng2mi.grade.command", "grade a class of submissions into a gradebook"),
 }
 
 

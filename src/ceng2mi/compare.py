@@ -172,22 +172,26 @@ def compare_scene(scene, args, native, model=None, given=None):
             return result
         theirs = run_.image
     result.theirs = theirs
+    result.passed, result.reason, result.stats = judge(ours, theirs, args.tolerance,
+                                                       args.tolerance_off_by_1)
+    return result
+
+
+def judge(ours, theirs, tolerance=DEFAULT_TOLERANCE_PCT, tolerance_off_by_1=DEFAULT_OFF_BY_1_PCT):
+    """The pass rule: (passed, one-line reason, DiffStats or None when the sizes differ)."""
     if ours.shape != theirs.shape:
-        result.reason = (f"image sizes differ: ceng2mi {image_diff.size_text(ours)}, "
-                         f"native {image_diff.size_text(theirs)}")
-        return result
-    stats = result.stats = image_diff.diff_stats(ours, theirs)
+        return False, (f"image sizes differ: ceng2mi {image_diff.size_text(ours)}, "
+                       f"native {image_diff.size_text(theirs)}"), None
+    stats = image_diff.diff_stats(ours, theirs)
     more, one = stats.pct(stats.off_by_more), stats.pct(stats.off_by_1)
     failures = []
-    if more > args.tolerance:
-        failures.append(f"{more:.4g}% of pixels off by more than 1 (tolerance {args.tolerance:g}%)")
-    if one > args.tolerance_off_by_1:
-        failures.append(f"{one:.4g}% of pixels off by 1 "
-                        f"(tolerance {args.tolerance_off_by_1:g}%)")
-    result.passed = not failures
-    result.reason = ("; ".join(failures) if failures else
-                     f"{more:.4g}% off by more than 1, {one:.4g}% off by 1: within tolerance")
-    return result
+    if more > tolerance:
+        failures.append(f"{more:.4g}% of pixels off by more than 1 (tolerance {tolerance:g}%)")
+    if one > tolerance_off_by_1:
+        failures.append(f"{one:.4g}% of pixels off by 1 (tolerance {tolerance_off_by_1:g}%)")
+    reason = ("; ".join(failures) if failures else
+              f"{more:.4g}% off by more than 1, {one:.4g}% off by 1: within tolerance")
+    return not failures, reason, stats
 
 
 def render_ceng2mi(scene, args, model=None):

@@ -1,0 +1,156 @@
+"""The gradebook: grades.csv, index.html, a page per student, their pictures and logs.
+
+Everything comes from the database and the images the jobs left on disk, in a fixed order
+(students by name, scenes in the command line's), with no clock in it: a grade resumed after a
+kill writes the same files as one that ran straight through. The pages are static files with
+relative links, opened from disk with no server.
+"""
+
+import csv
+import io
+from collections import Counter
+from pathlib import Path
+
+from jinja2 import Environment, PackageLoader, select_autoescape
+
+from .. import image_diff
+from ..imageio import atomic_write, read_ppm, write_png
+
+CSV_COLUMNS = ("student", "scenes_passed", "scenes_total", "score_pct", "status")
+# What a run's status says in a cell, and the CSS class that colours it.
+VERDICTS = {"pass": ("PASS", "pass"), "fail": ("FAIL", "fail"), "timed out": ("TIMEOUT", "bad"),
+            "crashed": ("CRASH", "bad"), "no image": ("NO IMAGE", "bad"),
+            "not built": ("NOT BUILT", "bad"), "worker lost": ("LOST", "bad")}
+
+
+def write_gradebook(out, scenes, students, builds, runs, expected):
+    """Write the gradebook into ``out``.
+
+    scenes: [(stem, scene file name)] in order; students: names; builds: {student: row};
+    runs: {(student, stem): row}; expected: {stem: ceng2mi's PPM path}.
+    """
+    out = Path(out)
+    for sub in ("students", "logs", "img/expected"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    expected_images = {stem: read_ppm(path) for stem, path in expected.items()}
+    for stem, image in expected_images.items():
+        _png(out / "img" / "expected" / f"{stem}.png", image)
+    rows = [_student_row(out, name, scenes, builds.get(name), runs, expected_images)
+            for name in sorted(students)]
+    env = Environment(loader=PackageLoader("ceng2mi.grade", "templates"),
+                      autoescape=select_autoescape(default=True), trim_blocks=True,
+                      lstrip_blocks=True)
+    scene_list = [{"stem": stem, "name": name} for stem, name in scenes]
+    for row in rows:
+        _write_text(out / "logs" / f"{row['name']}-build.txt", row["log"])
+        html = env.get_template("student.html").render(student=row, scenes=scene_list)
+        _write_text(out / "students" / f"{row['name']}.html", html)
+    summary = mistake_summary(rows)
+    html = env.get_template("index.html").render(students=rows, scenes=scene_list,
+                                                 summary=summary)
+    _write_text(out / "index.html", html)
+    _write_text(out / "grades.csv", grades_csv(rows))
+    return rows
+
+
+def _student_row(out, name, scenes, build, runs, expected_images):
+    build = build or {"status": "not graded", "reason": "", "log": ""}
+    cells = []
+    for stem, scene_name in scenes:
+        run = runs.get((name, stem)) or {"status": "not run", "reason": "", "stats": None,
+                                         "diagnosis": None, "run": None, "image": None}
+        label, css = VERDICTS.get(run["status"], (run["status"].upper(), "bad"))
+        cell = {"stem": stem, "scene": scene_name, "status": run["status"], "label": label,
+                "css": css, "reason": run["reason"], "stats": run["stats"],
+                "diagnosis": run["diagnosis"], "findings": _findings(run["diagnosis"]),
+                "run": run["run"] or {}, "images": {}}
+        if run.get("image") and Path(run["image"]).is_file():
+            theirs = read_ppm(run["image"])
+            cell["images"] = _write_images(out, name, stem, theirs, expected_images[stem],
+                                           scene_name)
+            # Small test scenes are shown enlarged, pixel for pixel (CSS pixelated).
+            cell["zoom"] = max(1, 320 // theirs.shape[1])
+            cell["width"] = theirs.shape[1]
+        cells.append(cell)
+    passed = sum(c["status"] == "pass" for c in cells)
+    return {"name": name, "build_status": build["status"], "build_reason": build["reason"],
+            "log": build["log"] or "(make printed nothing)\n", "cells": cells,
+            "passed": passed, "total": len(cells),
+            "score": round(100.0 * passed / len(cells), 1) if cells else 0.0}
+
+
+def _write_images(out, name, stem, theirs, ours, scene_name):
+    """The student's image (the thumbnail), and compare's side by side, heat map and mask;
+    paths relative to the gradebook folder."""
+    folder = out / "img" / name
+    folder.mkdir(parents=True, exist_ok=True)
+    images = {"thumb": f"img/{name}/{stem}.png"}
+    _png(out / images["thumb"], theirs)
+    # compare's report pictures; a finished run's image never changes, so existing ones stay.
+    kinds = ("side_by_side", "heatmap", "mask") if ours.shape == theirs.shape else (
+        "side_by_side",)
+    names = {k: f"{stem}-{k.replace('_', '-')}.png" for k in kinds}
+    if not all((folder / n).is_file() for n in names.values()):
+        names = image_diff.write_report_images(folder, stem, ours, theirs,
+                                               f"{name}, {scene_name}: |student - ceng2mi|")
+    images.update({k: f"img/{name}/{n}" for k, n in names.items()})
+    return images
+
+
+def _png(path, image):
+    if not path.is_file():
+        write_png(path, image)
+
+
+def _findings(diagnosis):
+    """[(mistake id, share)] from a Diagnosis JSON, whatever list shape it uses."""
+    if not diagnosis or "findings" not in diagnosis:
+        return []
+    out = []
+    for f in diagnosis["findings"]:
+        if isinstance(f, dict):
+            mistake = f.get("mistake") or f.get("id") or f.get("mistakes")
+            share = f.get("share")
+        else:
+            mistake, share = f[0], (f[2] if len(f) > 2 else None)
+        if isinstance(mistake, (list, tuple)):
+            mistake = "+".join(mistake)
+        out.append((str(mistake), share))
+    return out
+
+
+def mistake_summary(rows):
+    """The commonest problems across the class: [(problem, students, runs)], most students
+    first: diagnosed mistakes, and what kept a run from being compared at all."""
+    students, runs = Counter(), Counter()
+    for row in rows:
+        seen = set()
+        if row["build_status"] not in ("built", "not graded"):
+            seen.add(row["build_status"])
+        for cell in row["cells"]:
+            problems = [m for m, _ in cell["findings"]]
+            if cell["status"] == "not built":
+                problems.append(row["build_status"])
+            elif cell["status"] not in ("pass", "fail", "not run"):
+                problems.append(cell["status"])
+            elif cell["status"] == "fail" and not problems:
+                problems.append("fails, not diagnosed")
+            for p in problems:
+                runs[p] += 1
+                seen.add(p)
+        students.update(seen)
+    return sorted(((p, students[p], runs[p]) for p in students), key=lambda t: (-t[1], t[0]))
+
+
+def grades_csv(rows):
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(CSV_COLUMNS)
+    for r in rows:
+        writer.writerow((r["name"], r["passed"], r["total"], f"{r['score']:.1f}",
+                         r["build_status"]))
+    return buffer.getvalue()
+
+
+def _write_text(path, text):
+    atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
