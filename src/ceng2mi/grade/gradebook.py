@@ -64,8 +64,9 @@ def _student_row(out, name, scenes, build, runs, expected_images):
                 "css": css, "reason": run["reason"], "stats": run["stats"],
                 "diagnosis": run["diagnosis"], "findings": _findings(run["diagnosis"]),
                 "run": run["run"] or {}, "images": {}}
-        if run.get("image") and Path(run["image"]).is_file():
-            theirs = read_ppm(run["image"])
+        image = out / "work" / name / run["image"] if run.get("image") else None
+        if image and image.is_file():
+            theirs = read_ppm(image)
             cell["images"] = _write_images(out, name, stem, theirs, expected_images[stem],
                                            scene_name)
             # Small test scenes are shown enlarged, pixel for pixel (CSS pixelated).

@@ -118,7 +118,7 @@ def run_job(build, scene, stem, expected, work, *, timeout_s, memory_bytes, sand
     image_path = folder / "runs" / f"{stem}.ppm"
     image_path.parent.mkdir(parents=True, exist_ok=True)
     write_ppm(image_path, run.image)
-    result["image"] = str(image_path)
+    result["image"] = str(image_path.relative_to(folder))  # the gradebook may move
     passed, reason, stats = judge(read_ppm(expected), run.image, tolerance, tolerance_off_by_1)
     result.update(status="pass" if passed else "fail", reason=reason,
                   stats=stats.to_dict() if stats else None)

@@ -32,7 +32,7 @@ CREATE TABLE IF NOT EXISTS runs (
     stats TEXT,                  -- JSON: image_diff.DiffStats.to_dict()
     diagnosis TEXT,              -- JSON: Diagnosis.to_json(), or {"unavailable": why}
     run TEXT,                    -- JSON: native_runner.NativeRun.to_dict() (no image)
-    image TEXT,                  -- the student's image (PPM) on the shared filesystem
+    image TEXT,                  -- the student's image (PPM), relative to work/STUDENT/
     wall_s REAL,
     started REAL,
     finished REAL,

@@ -1,0 +1,124 @@
+"""A small class of generated submissions for the grade tests, and the helpers to grade it.
+
+Correct submissions are a copy of our native/ sources with a Makefile that builds Raytracer;
+the ones with rule mistakes build the same sources with the native switches; the others wrap
+the shell fakes of tests/fake_tracers/ in a Makefile. The grader runs make itself each time.
+"""
+
+import shutil
+import subprocess
+import tarfile
+import zipfile
+from pathlib import Path
+
+from compare_scenes import LIT_SPHERE, MIRROR_SPHERE
+
+REPO = Path(__file__).resolve().parents[2]
+FAKES = REPO / "tests" / "fake_tracers"
+
+# -O1 keeps the builds quick; -ffp-contract=off as the project's Makefile, so that a correct
+# submission's pixels are those of ./Raytracer.
+FLAGS = "-std=c++17 -O1 -ffp-contract=off -pthread"
+SCENES = {"sphere": LIT_SPHERE, "mirror": MIRROR_SPHERE}
+
+# student -> (kind, extra compiler flags or fake script); what each one should get
+CLASS = {
+    "correct-folder": ("sources", ""),
+    "correct-zip": ("sources", ""),
+    "correct-tgz": ("sources", ""),
+    "rounds": ("sources", "-DBREAK_ROUNDING"),
+    "rounds-black-miss": ("sources", "-DBREAK_ROUNDING -DBREAK_BLACK_MISS"),
+    "no-build": ("broken", ""),
+    "hangs": ("fake", "hang.sh"),
+    "crashes": ("fake", "segfault.sh"),
+    "other-name": ("other-name", ""),
+}
+EXPECTED_SCORES = {"correct-folder": 2, "correct-zip": 2, "correct-tgz": 2, "rounds": 0,
+                   "rounds-black-miss": 0, "no-build": 0, "hangs": 0, "crashes": 0,
+                   "other-name": 2}
+
+
+def write_scenes(folder):
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for stem, text in SCENES.items():
+        (folder / f"{stem}.txt").write_text(text)
+        paths.append(folder / f"{stem}.txt")
+    return paths
+
+
+def copy_sources(dest):
+    dest.mkdir(parents=True)
+    for f in sorted((REPO / "native").glob("*.[ch]*")):
+        shutil.copy(f, dest / f.name)
+
+
+def write_submission(folder, student, kind, extra):
+    src = folder / f".{student}-src"
+    if kind in ("sources", "broken", "other-name"):
+        copy_sources(src)
+    else:
+        src.mkdir(parents=True)
+    if kind == "sources":
+        make = f"Raytracer: *.cpp *.h\n\tg++ {FLAGS} {extra} -o Raytracer *.cpp\n"
+    elif kind == "broken":
+        (src / "render.cpp").write_text((src / "render.cpp").read_text() + "\nint oops(\n")
+        make = f"Raytracer: *.cpp *.h\n\tg++ {FLAGS} -o Raytracer *.cpp\n"
+    elif kind == "fake":
+        shutil.copy(FAKES / extra, src / extra)
+        make = f"Raytracer: {extra}\n\tcp {extra} Raytracer\n\tchmod +x Raytracer\n"
+    else:  # other-name: the real tracer behind fake_tracers/other_name.sh
+        shutil.copy(FAKES / "other_name.sh", src / "other_name.sh")
+        (src / "wrapper.sh").write_text(
+            '#!/bin/sh\nhere=$(dirname "$0")\n'
+            'REAL_RAYTRACER="$here/rt-real" exec "$here/other_name.sh" "$@"\n')
+        make = (f"Raytracer: *.cpp *.h wrapper.sh\n\tg++ {FLAGS} -o rt-real *.cpp\n"
+                f"\tcp wrapper.sh Raytracer\n\tchmod +x Raytracer other_name.sh\n")
+    (src / "Makefile").write_text(make)
+    if student.endswith("-zip"):
+        with zipfile.ZipFile(folder / f"{student}.zip", "w") as z:
+            for f in sorted(src.iterdir()):
+                z.write(f, f"{student}/{f.name}")  # zipped as a folder, as students do
+        shutil.rmtree(src)
+    elif student.endswith("-tgz"):
+        with tarfile.open(folder / f"{student}.tar.gz", "w:gz") as t:
+            for f in sorted(src.iterdir()):
+                t.add(f, f.name)
+        shutil.rmtree(src)
+    else:
+        src.rename(folder / student)
+
+
+def write_class(folder, students=CLASS):
+    folder.mkdir(parents=True)
+    for student, (kind, extra) in students.items():
+        write_submission(folder, student, kind, extra)
+    return folder
+
+
+def grade_argv(cmd, submissions, scenes, out, *extra):
+    # --no-sandbox until the sandbox lands on this branch; --timeout 5 ends the hang quickly.
+    return [*cmd, "grade", str(submissions), "--scenes", *map(str, scenes), "-o", str(out),
+            "--no-sandbox", "--timeout", "5", "--threads", "1", *map(str, extra)]
+
+
+def grade(cmd, submissions, scenes, out, *extra, timeout=900):
+    proc = subprocess.run(grade_argv(cmd, submissions, scenes, out, *extra),
+                          capture_output=True, text=True, timeout=timeout)
+    return proc
+
+
+def gradebook_files(out):
+    """{relative path: bytes} of what the gradebook holds for people (not the database, the
+    expected renders or the work folder)."""
+    out = Path(out)
+    skip = ("work", "expected")
+    return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*"))
+            if p.is_file() and p.name != "results.sqlite"
+            and p.relative_to(out).parts[0] not in skip}
+
+
+def attempts(out):
+    """{job: times it ran to completion}, from the jobs' own logs."""
+    logs = sorted(Path(out, "work").glob("*/attempts/*.log"))
+    return {f"{p.parents[1].name}/{p.stem}": len(p.read_text().splitlines()) for p in logs}

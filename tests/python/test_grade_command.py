@@ -1,0 +1,142 @@
+"""`ceng2mi grade` end to end on a generated class: real builds with make, real runs, a real
+Dask LocalCluster, the SQLite database and the gradebook's files."""
+
+import csv
+import json
+import shutil
+import sqlite3
+import subprocess
+
+import numpy as np
+import pytest
+
+import grade_class
+from grade_class import EXPECTED_SCORES, SCENES, attempts, grade, gradebook_files
+
+from ceng2mi.imageio import read_ppm
+
+
+def _runs(out):
+    with sqlite3.connect(out / "results.sqlite") as db:
+        rows = db.execute("SELECT submission, scene, status, reason, stats, diagnosis, run "
+                          "FROM runs").fetchall()
+    return {(r[0], r[1]): {"status": r[2], "reason": r[3], "stats": json.loads(r[4] or "null"),
+                           "diagnosis": json.loads(r[5] or "null"),
+                           "run": json.loads(r[6] or "null")} for r in rows}
+
+
+def _builds(out):
+    with sqlite3.connect(out / "results.sqlite") as db:
+        rows = db.execute("SELECT submission, status, reason, log FROM builds").fetchall()
+    return {r[0]: {"status": r[1], "reason": r[2], "log": r[3]} for r in rows}
+
+
+def test_grades_csv_scores_every_student(graded_class):
+    _, _, out, proc = graded_class
+    with open(out / "grades.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["student"] for r in rows] == sorted(EXPECTED_SCORES)
+    for r in rows:
+        passed = EXPECTED_SCORES[r["student"]]
+        assert (int(r["scenes_passed"]), int(r["scenes_total"])) == (passed, 2), r
+        assert float(r["score_pct"]) == 100.0 * passed / 2
+        assert r["status"] == ("build failed" if r["student"] == "no-build" else "built")
+    assert "9 submissions, 8 built" in proc.stdout
+    assert "grading" in proc.stderr  # the progress bar
+
+
+def test_each_failure_is_reported_with_its_reason(graded_class):
+    _, _, out, _ = graded_class
+    runs, builds = _runs(out), _builds(out)
+    assert len(runs) == 9 * 2 and len(builds) == 9
+    assert builds["no-build"]["status"] == "build failed"
+    assert "error" in builds["no-build"]["log"]  # g++'s message is kept for the student
+    for stem in SCENES:
+        assert runs["no-build", stem]["status"] == "not built"
+        assert runs["hangs", stem]["status"] == "timed out"
+        assert "timed out after 5 s" in runs["hangs", stem]["reason"]
+        assert runs["crashes", stem]["status"] == "crashed"
+        assert "SIGSEGV" in runs["crashes", stem]["reason"]
+        other = runs["other-name", stem]
+        assert other["status"] == "pass" and other["run"]["output_file"] == "output0.ppm"
+    # Rounding: about half the channels of the lit sphere one step up, nothing off by more.
+    sphere = runs["rounds", "sphere"]
+    assert sphere["status"] == "fail" and "off by 1" in sphere["reason"]
+    assert sphere["stats"]["off_by_more"] == 0 and sphere["stats"]["off_by_1"] > 0
+    # Black on a reflected miss: the mirror sphere loses 100 50 25 on every pixel it covers.
+    mirror = runs["rounds-black-miss", "mirror"]
+    assert mirror["status"] == "fail" and mirror["stats"]["max_diff"] >= 100
+
+
+def test_correct_submissions_match_the_project_raytracer(graded_class, raytracer, tmp_path):
+    """A correct submission's image is ./Raytracer's (the other engine), pixel for pixel."""
+    _, scenes, out, _ = graded_class
+    for scene in scenes:
+        (tmp_path / "input.txt").write_bytes(scene.read_bytes())
+        subprocess.run([str(raytracer), "input.txt"], cwd=tmp_path, check=True,
+                       capture_output=True)
+        reference = read_ppm(tmp_path / "output.ppm")
+        for student in ("correct-folder", "correct-zip", "correct-tgz"):
+            theirs = read_ppm(out / "work" / student / "runs" / f"{scene.stem}.ppm")
+            assert np.array_equal(theirs, reference), (student, scene.stem)
+        assert _runs(out)["correct-zip", scene.stem]["status"] == "pass"
+
+
+def test_failures_are_diagnosed_or_say_why_not(graded_class):
+    _, _, out, _ = graded_class
+    try:
+        import ceng2mi.diagnose.search  # noqa: F401
+        available = True
+    except ImportError:
+        available = False
+    diagnosis = _runs(out)["rounds", "sphere"]["diagnosis"]
+    if available:
+        assert diagnosis.get("findings"), diagnosis
+    else:
+        assert diagnosis["unavailable"].startswith("diagnosis unavailable")
+    page = (out / "students" / "rounds.html").read_text()
+    assert "Diagnosis" in page
+
+
+def test_every_job_ran_once(graded_class):
+    _, _, out, _ = graded_class
+    counts = attempts(out)
+    assert len(counts) == 9 + 9 * 2
+    assert set(counts.values()) == {1}
+
+
+def test_a_second_grade_runs_nothing_and_writes_the_same(graded_class, ceng2mi_cmd, tmp_path):
+    submissions, scenes, out, _ = graded_class
+    copy = tmp_path / "gradebook"
+    shutil.copytree(out, copy, symlinks=True)
+    before = gradebook_files(copy)
+    proc = grade(ceng2mi_cmd, submissions, scenes, copy)
+    assert proc.returncode == 0, proc.stderr
+    assert attempts(copy) == attempts(out)
+    assert gradebook_files(copy) == before
+
+
+def test_bad_usage_is_one_line_exit_2(ceng2mi_cmd, tmp_path, graded_class):
+    submissions, scenes, _, _ = graded_class
+    bad = tmp_path / "bad.txt"
+    bad.write_text("#Camera\n0 0 0\n")
+    out = tmp_path / "gb"
+    for argv, message in (
+            ([tmp_path / "nothing", "--scenes", scenes[0]], "not a folder of submissions"),
+            ([submissions, "--scenes", bad], "bad.txt:"),
+            ([submissions, "--scenes", scenes[0], "--memory", "lots"], "--memory lots"),
+            ([submissions, "--scenes", scenes[0], "--timeout", "0"], "--timeout")):
+        proc = subprocess.run([*ceng2mi_cmd, "grade", *map(str, argv), "-o", str(out),
+                               "--no-sandbox"], capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 2, proc.stderr
+        assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+        assert "Traceback" not in proc.stderr
+        assert not out.exists()
+
+
+def test_a_gradebook_refuses_other_scenes(ceng2mi_cmd, graded_class, tmp_path):
+    submissions, scenes, out, _ = graded_class
+    copy = tmp_path / "gradebook"
+    shutil.copytree(out, copy, symlinks=True)
+    proc = grade(ceng2mi_cmd, submissions, scenes[:1], copy)
+    assert proc.returncode == 2 and "started with other scenes" in proc.stderr
