@@ -12,7 +12,7 @@ import os
 import sys
 from pathlib import Path
 
-from ..errors import UserError
+from ..scene.errors import UserError
 from . import jobs
 from .gradebook import write_gradebook
 from .store import Store
@@ -22,8 +22,8 @@ DEFAULT_MEMORY = "4G"
 
 
 def add_arguments(parser):
-    from ..compare import DEFAULT_OFF_BY_1_PCT, DEFAULT_TOLERANCE_PCT
-    from .. import native_runner
+    from ..compare import native_runner
+    from ..compare.command import DEFAULT_OFF_BY_1_PCT, DEFAULT_TOLERANCE_PCT
 
     parser.add_argument("submissions", metavar="SUBMISSIONS",
                         help="folder with one folder, .zip, .tar or .tar.gz per student")
@@ -137,7 +137,7 @@ def find_submissions(folder):
 
 
 def _scene_stems(scene_files):
-    from ..compare import _report_stems, parse_scenes
+    from ..compare.command import _report_stems, parse_scenes
 
     parse_scenes(scene_files)  # an invalid scene: FILE:LINE: message, before anything runs
     return list(zip(_report_stems(scene_files), [str(Path(s).resolve()) for s in scene_files]))
@@ -177,7 +177,7 @@ def render_expected(folder, scenes, args):
     expected/, so a resumed grade does not render again)."""
     from argparse import Namespace
 
-    from ..compare import render_ceng2mi
+    from ..compare.command import render_ceng2mi
     from ..imageio import write_ppm
 
     folder.mkdir(exist_ok=True)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from jinja2 import Environment, PackageLoader, select_autoescape
 
-from .. import image_diff
+from ..compare import image_diff
 from ..imageio import atomic_write, read_ppm, write_png
 
 CSV_COLUMNS = ("student", "scenes_passed", "scenes_total", "score_pct", "status")

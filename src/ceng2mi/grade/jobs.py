@@ -19,8 +19,8 @@ import time
 import zipfile
 from pathlib import Path
 
-from .. import native_runner
-from ..compare import judge
+from ..compare import native_runner
+from ..compare.command import judge
 from ..imageio import atomic_write, read_ppm, write_ppm
 
 LOG_CHARS = 64 * 1024  # the end of make's output kept in the database
