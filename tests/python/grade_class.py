@@ -1,8 +1,9 @@
 """A small class of generated submissions for the grade tests, and the helpers to grade it.
 
 Correct submissions are a copy of our native/ sources with a Makefile that builds Raytracer;
-the ones with rule mistakes build the same sources with the native switches; the others wrap
-the shell fakes of tests/fake_tracers/ in a Makefile. The grader runs make itself each time.
+the ones with rule mistakes build the same sources with the native switches; the hang and the
+crash wrap the shell fakes of tests/fake_tracers/ in a Makefile, the other name is our tracer
+behind another main(). The grader runs make itself, in the sandbox, each time.
 """
 
 import shutil
@@ -38,6 +39,38 @@ EXPECTED_SCORES = {"correct-folder": 2, "correct-zip": 2, "correct-tgz": 2, "rou
                    "other-name": 2}
 
 
+# A submission's Raytracer is one program: the sandbox shows it nothing else of its folder. So
+# a tracer that behaves differently is ours with another main() in front of the real one.
+OTHER_NAME_MAIN = """#include <string>
+#include <vector>
+int real_main(int argc, char** argv);
+int main(int argc, char** argv) {  // writes its image as output0.ppm
+    std::vector<char*> args(argv, argv + argc);
+    static std::string o = "-o", name = "output0.ppm";
+    args.insert(args.begin() + 1, {o.data(), name.data()});
+    return real_main(static_cast<int>(args.size()), args.data());
+}
+"""
+SLOW_MAIN = """#include <chrono>
+#include <thread>
+int real_main(int argc, char** argv);
+int main(int argc, char** argv) {  // a correct tracer that first sleeps 6 s
+    std::this_thread::sleep_for(std::chrono::seconds(6));
+    return real_main(argc, argv);
+}
+"""
+
+
+def wrapped_makefile(src, main_source):
+    """Our sources, their main() renamed real_main, behind ``main_source``'s main()."""
+    (src / "wrapper").mkdir()
+    (src / "wrapper" / "main.cpp").write_text(main_source)
+    return (f"Raytracer: *.cpp *.h wrapper/main.cpp\n"
+            f"\tg++ {FLAGS} -Dmain=real_main -c main.cpp -o real_main.o\n"
+            f"\tg++ {FLAGS} -o Raytracer real_main.o $(filter-out main.cpp,$(wildcard *.cpp)) "
+            f"wrapper/main.cpp\n")
+
+
 def write_scenes(folder):
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -67,13 +100,8 @@ def write_submission(folder, student, kind, extra):
     elif kind == "fake":
         shutil.copy(FAKES / extra, src / extra)
         make = f"Raytracer: {extra}\n\tcp {extra} Raytracer\n\tchmod +x Raytracer\n"
-    else:  # other-name: the real tracer behind fake_tracers/other_name.sh
-        shutil.copy(FAKES / "other_name.sh", src / "other_name.sh")
-        (src / "wrapper.sh").write_text(
-            '#!/bin/sh\nhere=$(dirname "$0")\n'
-            'REAL_RAYTRACER="$here/rt-real" exec "$here/other_name.sh" "$@"\n')
-        make = (f"Raytracer: *.cpp *.h wrapper.sh\n\tg++ {FLAGS} -o rt-real *.cpp\n"
-                f"\tcp wrapper.sh Raytracer\n\tchmod +x Raytracer other_name.sh\n")
+    else:  # other-name: our tracer behind a main() that adds -o output0.ppm
+        make = wrapped_makefile(src, OTHER_NAME_MAIN)
     (src / "Makefile").write_text(make)
     if student.endswith("-zip"):
         with zipfile.ZipFile(folder / f"{student}.zip", "w") as z:
@@ -97,9 +125,9 @@ def write_class(folder, students=CLASS):
 
 
 def grade_argv(cmd, submissions, scenes, out, *extra):
-    # --no-sandbox until the sandbox lands on this branch; --timeout 5 ends the hang quickly.
+    # --timeout 5 ends the hang quickly.
     return [*cmd, "grade", str(submissions), "--scenes", *map(str, scenes), "-o", str(out),
-            "--no-sandbox", "--timeout", "5", "--threads", "1", *map(str, extra)]
+            "--timeout", "5", "--threads", "1", *map(str, extra)]
 
 
 def grade(cmd, submissions, scenes, out, *extra, timeout=900):

@@ -75,17 +75,11 @@ def _cmdline(p):
         return []
 
 
-SLOW_WRAPPER = '#!/bin/sh\nsleep 6\nexec "$(dirname "$0")/rt-real" "$@"\n'
-
-
 def _slow_submission(folder):
     """A correct tracer that first sleeps 6 s: long enough to kill its worker mid-job."""
     src = folder / "slow"
     grade_class.copy_sources(src)
-    (src / "wrapper.sh").write_text(SLOW_WRAPPER)
-    (src / "Makefile").write_text(
-        f"Raytracer: *.cpp *.h wrapper.sh\n\tg++ {grade_class.FLAGS} -o rt-real *.cpp\n"
-        f"\tcp wrapper.sh Raytracer\n\tchmod +x Raytracer\n")
+    (src / "Makefile").write_text(grade_class.wrapped_makefile(src, grade_class.SLOW_MAIN))
 
 
 @pytest.fixture
@@ -132,20 +126,18 @@ def test_worker_killed_mid_job_has_its_job_run_again(dask_cluster, ceng2mi_cmd, 
     victim = []
 
     def slow_job_running():
-        # The worker process is the parent of the slow tracer's shell (run_native starts it).
-        for p in psutil.Process(worker_cmd.pid).children(recursive=True):
-            if p.name() == "sleep" and p.parent() and "slow" in " ".join(
-                    _cmdline(p.parent())):
-                victim.append(p.parent().parent())
-                return True
+        # The worker processes are the worker command's children; the one running the slow
+        # job has the slow tracer (inside its sandbox) among its descendants.
+        for worker in psutil.Process(worker_cmd.pid).children():
+            for p in worker.children(recursive=True):
+                if any("slow" in arg and arg.endswith("Raytracer") for arg in _cmdline(p)):
+                    victim.append(worker)
+                    return True
         return False
 
     try:
         _wait_for(slow_job_running, 300, "the slow job to start")
-        worker = victim[0]
-        assert "dask" in " ".join(worker.cmdline()) or "multiprocessing" in " ".join(
-            worker.cmdline())
-        worker.kill()
+        victim[0].kill()
         stdout, stderr = proc.communicate(timeout=600)
     finally:
         if proc.poll() is None:

@@ -64,8 +64,7 @@ def run(args):
     _check_usage(args)
     submissions = find_submissions(Path(args.submissions))
     scenes = _scene_stems(args.scenes)
-    if not args.no_sandbox:
-        _check_sandbox()
+    _check_sandbox(not args.no_sandbox)
     out = Path(args.output)
     _make_folder(out)
     work = out / "work"
@@ -143,14 +142,10 @@ def _scene_stems(scene_files):
     return list(zip(_report_stems(scene_files), [str(Path(s).resolve()) for s in scene_files]))
 
 
-def _check_sandbox():
-    try:
-        from .sandbox import Limits, Sandbox
-    except ImportError:
-        raise UserError("no sandbox for the submissions' code (ceng2mi.grade.sandbox is not "
-                        "installed); --no-sandbox runs it unconfined, only for code you "
-                        "trust") from None
-    Sandbox(Limits())  # raises UserError, with why, where bubblewrap cannot run
+def _check_sandbox(enabled):
+    from .sandbox import Limits, Sandbox
+
+    Sandbox(Limits(), enabled=enabled)  # UserError, saying why, where bubblewrap cannot run
 
 
 def _make_folder(out):

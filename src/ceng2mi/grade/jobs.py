@@ -11,20 +11,21 @@ end and the database commit, never runs the student's code to completion twice.
 import json
 import os
 import shutil
-import signal
 import socket
-import subprocess
-import tarfile
 import time
-import zipfile
 from pathlib import Path
 
 from ..compare import native_runner
 from ..compare.command import judge
 from ..imageio import atomic_write, read_ppm, write_ppm
+from .build import build_submission
+from .sandbox import Limits, Sandbox
+from .unpack import SubmissionError, unpack_submission
 
-LOG_CHARS = 64 * 1024  # the end of make's output kept in the database
-ARCHIVE_SUFFIXES = (".zip", ".tar.gz", ".tgz", ".tar")
+# A course's submission is sources and a Makefile: a few MB. Far more is an archive bomb.
+UNPACK_MAX_BYTES = 512 << 20
+UNPACK_MAX_FILES = 10000
+ARCHIVE_SUFFIXES = (".zip", ".tar.gz", ".tgz", ".tar.bz2", ".tar.xz", ".tar")
 DIAGNOSIS_UNAVAILABLE = "diagnosis unavailable"
 
 
@@ -48,7 +49,8 @@ def run_key(student, stem):
 # ---- the build job ------------------------------------------------------------------------
 
 def build_job(student, source, work, *, timeout_s, memory_bytes, sandboxed):
-    """Unpack ``source`` into ``work/STUDENT/src``, run ``make`` there, find ``Raytracer``."""
+    """Unpack ``source`` into ``work/STUDENT/src``, run ``make`` there in the sandbox, find
+    ``Raytracer``."""
     folder = Path(work) / student
     key = build_key(student)
     done = _done_result(folder, key)
@@ -61,34 +63,20 @@ def build_job(student, source, work, *, timeout_s, memory_bytes, sandboxed):
     result = {"submission": student, "status": "built", "reason": "", "log": "", "exe": None,
               "started": started}
     try:
-        top = unpack(source, src)
+        top = unpack_submission(source, src, max_bytes=UNPACK_MAX_BYTES,
+                                max_files=UNPACK_MAX_FILES)
     except SubmissionError as e:
-        result.update(status="unpack failed", reason=str(e))
+        result.update(status="unpack failed", reason=e.reason)
         return _finish(folder, key, result)
-    outcome = (_sandbox(sandboxed, timeout_s, memory_bytes) or _Plain(timeout_s)).run(["make"],
-                                                                                      top)
-    log = (outcome.stdout + outcome.stderr).decode("utf-8", errors="replace")
-    (folder / "build.log").write_text(log)
-    result["log"] = log[-LOG_CHARS:]
-    exe = find_raytracer(top)
-    if outcome.limit:
-        result.update(status="build failed", reason=f"make stopped: {outcome.limit}")
-    elif outcome.returncode != 0:
-        result.update(status="build failed", reason=f"make failed: exit status "
-                                                    f"{outcome.returncode}")
-    elif exe is None:
-        result.update(status="no Raytracer", reason="make succeeded but built no Raytracer")
+    build = build_submission(top, _sandbox(sandboxed, timeout_s, memory_bytes),
+                             timeout_s=timeout_s)
+    result.update(log=build.log, make_s=build.wall_s)
+    if build.ok:
+        result.update(exe=str(build.exe), reason=f"built {build.exe.relative_to(src)}")
     else:
-        result.update(exe=str(exe), reason=f"built {exe.relative_to(src)}")
+        made = build.returncode == 0 and build.limit is None
+        result.update(status="no Raytracer" if made else "build failed", reason=build.failure)
     return _finish(folder, key, result)
-
-
-def find_raytracer(top):
-    """``top/Raytracer``, else the shallowest executable file named Raytracer below it."""
-    top = Path(top)
-    found = [p for p in sorted(top.rglob("Raytracer"), key=lambda p: (len(p.parts), str(p)))
-             if p.is_file() and not p.is_symlink() and os.access(p, os.X_OK)]
-    return found[0] if found else None
 
 
 # ---- the run job ----------------------------------------------------------------------------
@@ -128,8 +116,6 @@ def run_job(build, scene, stem, expected, work, *, timeout_s, memory_bytes, sand
 
 
 def _run_native(exe, scene, timeout_s, sandbox):
-    if sandbox is None:
-        return native_runner.run_native(exe, scene, timeout_s=timeout_s)
     return native_runner.run_native(exe, scene, timeout_s=timeout_s, sandbox=sandbox)
 
 
@@ -195,67 +181,9 @@ def done_results(work):
             continue  # not possible with atomic writes; a hand-edited file is ignored
 
 
-# ---- unpacking and running (plain, until the sandbox branch lands) ---------------------------
-
-class SubmissionError(Exception):
-    """A submission that cannot be unpacked; the message is the reason."""
-
-
-def unpack(source, dest):
-    """Unpack a folder or archive into ``dest``; the folder make runs in (a single top folder
-    of an archive is entered, as a student zipping their folder expects)."""
-    source, dest = Path(source), Path(dest)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        if source.is_dir():
-            shutil.copytree(source, dest, symlinks=True)
-        elif source.name.lower().endswith(".zip"):
-            with zipfile.ZipFile(source) as z:
-                for info in z.infolist():
-                    target = (dest / info.filename).resolve()
-                    if not target.is_relative_to(dest.resolve()):
-                        raise SubmissionError(f"{info.filename}: a path outside the folder")
-                z.extractall(dest)
-        else:
-            with tarfile.open(source) as t:
-                t.extractall(dest, filter="data")
-    except (OSError, zipfile.BadZipFile, tarfile.TarError) as e:
-        raise SubmissionError(f"cannot unpack {source.name}: {e}") from None
-    entries = [p for p in dest.iterdir() if p.name != "__MACOSX"]
-    if len(entries) == 1 and entries[0].is_dir() and not (dest / "Makefile").exists():
-        return entries[0]
-    return dest
-
-
-class _Outcome:
-    def __init__(self, returncode, stdout, stderr, limit):
-        self.returncode, self.stdout, self.stderr, self.limit = returncode, stdout, stderr, limit
-
-
-class _Plain:
-    """Runs a command unconfined (--no-sandbox), its whole process group ended at the limit."""
-
-    def __init__(self, wall_s):
-        self.wall_s = wall_s
-
-    def run(self, argv, workdir):
-        proc = subprocess.Popen(argv, cwd=workdir, stdin=subprocess.DEVNULL,
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                start_new_session=True)
-        limit = None
-        try:
-            out, _ = proc.communicate(timeout=self.wall_s)
-        except subprocess.TimeoutExpired:
-            limit = f"wall time limit of {self.wall_s:g} s"
-            os.killpg(proc.pid, signal.SIGKILL)
-            out, _ = proc.communicate()
-        return _Outcome(proc.returncode, out, b"", limit)
-
+# ---- the sandbox -----------------------------------------------------------------------------
 
 def _sandbox(sandboxed, wall_s, memory_bytes):
-    """The sandbox for one build or run, None when the user trusts the code (--no-sandbox)."""
-    if not sandboxed:
-        return None
-    from .sandbox import Limits, Sandbox
-
-    return Sandbox(Limits(wall_s=wall_s, memory_bytes=memory_bytes))
+    """One build's or run's sandbox; with --no-sandbox (``sandboxed`` false) the same limits
+    and the kill of the whole process tree, without bubblewrap."""
+    return Sandbox(Limits(wall_s=wall_s, memory_bytes=memory_bytes), enabled=sandboxed)
