@@ -7,7 +7,7 @@ HDRS     := $(wildcard native/*.h)
 VENV     := .venv
 PY       := $(VENV)/bin/python
 
-.PHONY: all demo test test-python test-native-sanitizers bench-native bench venv llvm clean broken-variants
+.PHONY: all demo test test-python test-native-sanitizers bench-native bench venv llvm chromium clean broken-variants bench-grade
 
 all: Raytracer
 
@@ -41,11 +41,14 @@ venv: $(VENV)/.installed
 llvm:
 	@scripts/ensure-libllvm.sh
 
+chromium:
+	@scripts/ensure-chromium.sh
+
 # Render a bundled scene with both engines and show how they compare.
 demo: Raytracer venv llvm
 	scripts/demo.sh
 
-test: Raytracer build/Raytracer-asan broken-variants venv llvm
+test: Raytracer build/Raytracer-asan broken-variants venv llvm chromium
 	$(PY) -m pytest -q tests
 
 bench-native: Raytracer venv

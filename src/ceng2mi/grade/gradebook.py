@@ -35,6 +35,7 @@ def write_gradebook(out, scenes, students, builds, runs, expected):
     expected_images = {stem: read_ppm(path) for stem, path in expected.items()}
     for stem, image in expected_images.items():
         _png(out / "img" / "expected" / f"{stem}.png", image)
+        _png(out / "img" / "expected" / f"{stem}-thumb.png", thumbnail(image))
     rows = [_student_row(out, name, scenes, builds.get(name), runs, expected_images)
             for name in sorted(students)]
     env = Environment(loader=PackageLoader("ceng2mi.grade", "templates"),
@@ -67,8 +68,9 @@ def _student_row(out, name, scenes, build, runs, expected_images):
         image = out / "work" / name / run["image"] if run.get("image") else None
         if image and image.is_file():
             theirs = read_ppm(image)
-            cell["images"] = _write_images(out, name, stem, theirs, expected_images[stem],
-                                           scene_name)
+            cell["images"] = run_images(out, name, stem, theirs, expected_images[stem],
+                                        heatmap_title(name, scene_name),
+                                        run["status"] != "pass")
             # Small test scenes are shown enlarged, pixel for pixel (CSS pixelated).
             cell["zoom"] = max(1, 320 // theirs.shape[1])
             cell["width"] = theirs.shape[1]
@@ -80,22 +82,36 @@ def _student_row(out, name, scenes, build, runs, expected_images):
             "score": round(100.0 * passed / len(cells), 1) if cells else 0.0}
 
 
-def _write_images(out, name, stem, theirs, ours, scene_name):
-    """The student's image (the thumbnail), and compare's side by side, heat map and mask;
-    paths relative to the gradebook folder."""
-    folder = out / "img" / name
-    folder.mkdir(parents=True, exist_ok=True)
-    images = {"thumb": f"img/{name}/{stem}.png"}
-    _png(out / images["thumb"], theirs)
-    # compare's report pictures; a finished run's image never changes, so existing ones stay.
-    kinds = ("side_by_side", "heatmap", "mask") if ours.shape == theirs.shape else (
-        "side_by_side",)
-    names = {k: f"{stem}-{k.replace('_', '-')}.png" for k in kinds}
-    if not all((folder / n).is_file() for n in names.values()):
-        names = image_diff.write_report_images(folder, stem, ours, theirs,
-                                               f"{name}, {scene_name}: |student - ceng2mi|")
-    images.update({k: f"img/{name}/{n}" for k, n in names.items()})
+THUMB_WIDTH = 96  # pixels: the index shows a whole class of them
+
+
+def run_images(out, student, stem, theirs, ours, title, failed):
+    """The pictures of one run, written where missing (a run job writes them on its worker;
+    a finished run's image never changes): the student's image and its thumbnail, and for a
+    failed run of the right size compare's heat map and mask. {kind: path relative to out}."""
+    images = {"thumb": f"img/{student}/{stem}-thumb.png", "image": f"img/{student}/{stem}.png"}
+    if failed and ours.shape == theirs.shape:
+        images.update(heatmap=f"img/{student}/{stem}-heatmap.png",
+                      mask=f"img/{student}/{stem}-mask.png")
+    (out / "img" / student).mkdir(parents=True, exist_ok=True)
+    _png(out / images["image"], theirs)
+    _png(out / images["thumb"], thumbnail(theirs))
+    if "heatmap" in images and not (out / images["heatmap"]).is_file():
+        image_diff.write_heatmap(out / images["heatmap"], ours, theirs, title)
+    if "mask" in images:
+        _png(out / images["mask"], image_diff.mask_off_by_more(ours, theirs))
     return images
+
+
+def heatmap_title(student, scene_name):
+    return f"{student}, {scene_name}: |student - ceng2mi|"
+
+
+def thumbnail(image):
+    """Every k-th pixel, k the smallest step that fits THUMB_WIDTH (nearest neighbour: the
+    thumbnail shows pixels the tracer wrote, not blends of them)."""
+    step = max(1, -(-image.shape[1] // THUMB_WIDTH))
+    return image[::step, ::step]
 
 
 def _png(path, image):

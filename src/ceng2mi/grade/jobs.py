@@ -18,6 +18,7 @@ from pathlib import Path
 from ..compare import native_runner
 from ..compare.command import judge
 from ..imageio import atomic_write, read_ppm, write_ppm
+from . import gradebook
 from .build import build_submission
 from .sandbox import Limits, Sandbox
 from .unpack import SubmissionError, unpack_submission
@@ -99,7 +100,6 @@ def run_job(build, scene, stem, expected, work, *, timeout_s, memory_bytes, sand
     sandbox = _sandbox(sandboxed, timeout_s, memory_bytes)
     run = _run_native(build["exe"], scene, timeout_s, sandbox)
     result["run"] = run.to_dict()
-    result["tracer_s"] = run.wall_s
     if not run.ok:
         result.update(status=_failure_status(run), reason=run.failure)
         return _finish(folder, key, result)
@@ -107,9 +107,13 @@ def run_job(build, scene, stem, expected, work, *, timeout_s, memory_bytes, sand
     image_path.parent.mkdir(parents=True, exist_ok=True)
     write_ppm(image_path, run.image)
     result["image"] = str(image_path.relative_to(folder))  # the gradebook may move
-    passed, reason, stats = judge(read_ppm(expected), run.image, tolerance, tolerance_off_by_1)
+    ours = read_ppm(expected)
+    passed, reason, stats = judge(ours, run.image, tolerance, tolerance_off_by_1)
     result.update(status="pass" if passed else "fail", reason=reason,
                   stats=stats.to_dict() if stats else None)
+    # The gradebook's pictures of this run, made here on the worker, not all at the end.
+    gradebook.run_images(Path(work).parent, student, stem, run.image, ours,
+                         gradebook.heatmap_title(student, Path(scene).name), not passed)
     if not passed and stats is not None:
         result["diagnosis"] = _diagnose(scene, run.image, build["exe"], timeout_s, sandbox)
     return _finish(folder, key, result)

@@ -20,7 +20,8 @@ CREATE TABLE IF NOT EXISTS builds (
     reason TEXT NOT NULL,
     log TEXT NOT NULL,           -- the end of make's output
     exe TEXT,                    -- the Raytracer it built, a path on the shared filesystem
-    wall_s REAL,
+    make_s REAL,                 -- make's own wall time (in the sandbox)
+    wall_s REAL,                 -- the whole job's: unpack, make, bookkeeping
     started REAL,
     finished REAL
 );
@@ -33,14 +34,15 @@ CREATE TABLE IF NOT EXISTS runs (
     diagnosis TEXT,              -- JSON: Diagnosis.to_json(), or {"unavailable": why}
     run TEXT,                    -- JSON: native_runner.NativeRun.to_dict() (no image)
     image TEXT,                  -- the student's image (PPM), relative to work/STUDENT/
-    wall_s REAL,
+    wall_s REAL,                 -- the whole job's: run, compare, diagnose
     started REAL,
     finished REAL,
     PRIMARY KEY (submission, scene)
 );
 """
 
-BUILD_COLUMNS = ("submission", "status", "reason", "log", "exe", "wall_s", "started", "finished")
+BUILD_COLUMNS = ("submission", "status", "reason", "log", "exe", "make_s", "wall_s", "started",
+                 "finished")
 RUN_COLUMNS = ("submission", "scene", "status", "reason", "stats", "diagnosis", "run", "image",
                "wall_s", "started", "finished")
 JSON_COLUMNS = ("stats", "diagnosis", "run")
