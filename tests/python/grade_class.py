@@ -14,6 +14,8 @@ from pathlib import Path
 
 from compare_scenes import LIT_SPHERE, MIRROR_SPHERE
 
+from ceng2mi.grade.bench import copy_native_sources
+
 REPO = Path(__file__).resolve().parents[2]
 FAKES = REPO / "tests" / "fake_tracers"
 
@@ -22,13 +24,18 @@ FAKES = REPO / "tests" / "fake_tracers"
 FLAGS = "-std=c++17 -O1 -ffp-contract=off -pthread"
 SCENES = {"sphere": LIT_SPHERE, "mirror": MIRROR_SPHERE}
 
+# The mistake switches by both names: the catalogue's (issue 12) and the BREAK_* ones they
+# replace, so the class is the same whichever the native sources know.
+ROUNDS = "-DMISTAKE_ROUND_NOT_TRUNCATE -DBREAK_ROUNDING"
+BLACK_MISS = "-DMISTAKE_REFLECTION_MISS_BLACK -DBREAK_BLACK_MISS"
+
 # student -> (kind, extra compiler flags or fake script); what each one should get
 CLASS = {
     "correct-folder": ("sources", ""),
     "correct-zip": ("sources", ""),
     "correct-tgz": ("sources", ""),
-    "rounds": ("sources", "-DBREAK_ROUNDING"),
-    "rounds-black-miss": ("sources", "-DBREAK_ROUNDING -DBREAK_BLACK_MISS"),
+    "rounds": ("sources", ROUNDS),
+    "rounds-black-miss": ("sources", f"{ROUNDS} {BLACK_MISS}"),
     "no-build": ("broken", ""),
     "hangs": ("fake", "hang.sh"),
     "crashes": ("fake", "segfault.sh"),
@@ -81,9 +88,7 @@ def write_scenes(folder):
 
 
 def copy_sources(dest):
-    dest.mkdir(parents=True)
-    for f in sorted((REPO / "native").glob("*.[ch]*")):
-        shutil.copy(f, dest / f.name)
+    copy_native_sources(dest)
 
 
 def write_submission(folder, student, kind, extra):

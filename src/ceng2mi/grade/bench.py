@@ -25,15 +25,22 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[3]
 STUDENT_FLAGS = "-std=c++17 -O2 -pthread"
 # name suffix -> extra flags: 1 in 20 rounds, 1 in 20 gives black on a reflected miss
-MISTAKES = {"rounds": "-DBREAK_ROUNDING", "black-miss": "-DBREAK_BLACK_MISS"}
+# (by the catalogue's switch names and the BREAK_* ones they replace)
+MISTAKES = {"rounds": "-DMISTAKE_ROUND_NOT_TRUNCATE -DBREAK_ROUNDING",
+            "black-miss": "-DMISTAKE_REFLECTION_MISS_BLACK -DBREAK_BLACK_MISS"}
+
+
+def copy_native_sources(dest):
+    """Our native/ sources (a correct student's code) into the new folder ``dest``."""
+    dest.mkdir(parents=True)
+    for f in sorted((REPO / "native").glob("*.[ch]*")):
+        shutil.copy(f, dest / f.name)
 
 
 def write_submission(folder, student, *, flags=STUDENT_FLAGS, defines=""):
     """A submission: our native/ sources and a Makefile building Raytracer with ``flags``."""
     src = folder / student
-    src.mkdir(parents=True)
-    for f in sorted((REPO / "native").glob("*.[ch]*")):
-        shutil.copy(f, src / f.name)
+    copy_native_sources(src)
     (src / "Makefile").write_text(f"Raytracer: *.cpp *.h\n\tg++ {flags} {defines} "
                                   f"-o Raytracer *.cpp\n")
     return src

@@ -120,20 +120,12 @@ def _png(path, image):
 
 
 def _findings(diagnosis):
-    """[(mistake id, share)] from a Diagnosis JSON, whatever list shape it uses."""
-    if not diagnosis or "findings" not in diagnosis:
+    """[(mistake id, share of the differing pixels or None)] from a Diagnosis JSON: the image
+    mistakes, then the input-side ones."""
+    if not diagnosis or "unavailable" in diagnosis:
         return []
-    out = []
-    for f in diagnosis["findings"]:
-        if isinstance(f, dict):
-            mistake = f.get("mistake") or f.get("id") or f.get("mistakes")
-            share = f.get("share")
-        else:
-            mistake, share = f[0], (f[2] if len(f) > 2 else None)
-        if isinstance(mistake, (list, tuple)):
-            mistake = "+".join(mistake)
-        out.append((str(mistake), share))
-    return out
+    found = [(m["id"], m.get("share")) for m in diagnosis.get("mistakes", ())]
+    return found + [(m["id"], None) for m in diagnosis.get("input_mistakes", ())]
 
 
 def mistake_summary(rows):

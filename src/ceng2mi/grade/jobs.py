@@ -131,18 +131,24 @@ def _failure_status(run):
     return "no image"
 
 
+_renderers = {}  # scene -> VariantRenderer: a worker keeps its renders for the next student
+
+
 def _diagnose(scene, image, exe, timeout_s, sandbox):
     """diagnose()'s findings as JSON, or why there are none: never a guess of ours."""
     try:
         from ..diagnose.search import diagnose
+        from ..diagnose.variants import VariantRenderer
     except ImportError as e:
         return {"unavailable": f"{DIAGNOSIS_UNAVAILABLE} ({e})"}
 
     def tracer(rewritten_scene):  # the input-side checks run the student's tracer again
-        return _run_native(exe, rewritten_scene, timeout_s, sandbox).image
+        return _run_native(exe, rewritten_scene, timeout_s, sandbox)
 
     try:
-        return diagnose(scene, image, tracer=tracer).to_json()
+        if scene not in _renderers:
+            _renderers[scene] = VariantRenderer(scene, threads=1)
+        return diagnose(scene, image, renderer=_renderers[scene], tracer=tracer).to_json()
     except Exception as e:  # a bug in diagnose must not lose the run's verdict
         return {"unavailable": f"{DIAGNOSIS_UNAVAILABLE}: diagnose failed: "
                                f"{type(e).__name__}: {e}"}
