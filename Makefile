@@ -60,5 +60,10 @@ bench: Raytracer venv llvm
 	$(PY) -m ceng2mi.scene.procedural generate scenes/generated/bunny-5k.txt --bunny --width 512 --height 512 --lights 1
 	$(VENV)/bin/ceng2mi bench scenes/demo.txt scenes/generated/bunny-5k.txt --stability --scaling -o $(BENCH_OUT)
 
+# `make bench-grade`: ceng2mi grade on 40 generated submissions x 3 course-sized scenes, 1 and 2
+# workers, into docs/bench/grade/ (about 13 minutes on 2 cores).
+bench-grade: Raytracer venv llvm
+	$(PY) -m ceng2mi.grade.bench -o $(BENCH_OUT)/grade
+
 clean:
 	rm -rf Raytracer build out
