@@ -42,13 +42,15 @@ def write_gradebook(out, scenes, students, builds, runs, expected):
                       autoescape=select_autoescape(default=True), trim_blocks=True,
                       lstrip_blocks=True)
     scene_list = [{"stem": stem, "name": name} for stem, name in scenes]
+    catalogue = _catalogue()
     for row in rows:
         _write_text(out / "logs" / f"{row['name']}-build.txt", row["log"])
-        html = env.get_template("student.html").render(student=row, scenes=scene_list)
+        html = env.get_template("student.html").render(student=row, scenes=scene_list,
+                                                       catalogue=catalogue)
         _write_text(out / "students" / f"{row['name']}.html", html)
     summary = mistake_summary(rows)
     html = env.get_template("index.html").render(students=rows, scenes=scene_list,
-                                                 summary=summary)
+                                                 summary=summary, catalogue=catalogue)
     _write_text(out / "index.html", html)
     _write_text(out / "grades.csv", grades_csv(rows))
     return rows
@@ -126,6 +128,16 @@ def _findings(diagnosis):
         return []
     found = [(m["id"], m.get("share")) for m in diagnosis.get("mistakes", ())]
     return found + [(m["id"], None) for m in diagnosis.get("input_mistakes", ())]
+
+
+def _catalogue():
+    """{mistake id: Mistake} from the diagnose catalogue, for what each id means and its fix;
+    {} where it is not installed (the pages then show the ids alone)."""
+    try:
+        from ..diagnose.catalogue import CATALOGUE
+    except ImportError:
+        return {}
+    return CATALOGUE
 
 
 def mistake_summary(rows):
