@@ -258,6 +258,7 @@ class _client:
         self.cluster = None
 
     def __enter__(self):
+        import dask
         from dask.distributed import Client, LocalCluster
 
         if self.args.scheduler:
@@ -266,6 +267,9 @@ class _client:
             except OSError as e:
                 raise UserError(f"--scheduler {self.args.scheduler}: cannot connect: {e}")
             return self.client
+        # A lost worker's jobs run again only while allowed-failures >= 1 (Dask's default 3).
+        if dask.config.get("distributed.scheduler.allowed-failures") < 1:
+            dask.config.set({"distributed.scheduler.allowed-failures": 1})
         self.cluster = LocalCluster(n_workers=self.args.workers or os.cpu_count() or 1,
                                     threads_per_worker=1, processes=True,
                                     dashboard_address=None, memory_limit=0,

@@ -66,6 +66,10 @@ def _student_row(out, name, scenes, build, runs, expected_images):
         cell = {"stem": stem, "scene": scene_name, "status": run["status"], "label": label,
                 "css": css, "reason": run["reason"], "stats": run["stats"],
                 "diagnosis": run["diagnosis"], "findings": _findings(run["diagnosis"]),
+                # The data as diagnose gave it, less the scene's path (the page names the scene;
+                # the path would make one class graded in two folders differ).
+                "diagnosis_data": {k: v for k, v in (run["diagnosis"] or {}).items()
+                                   if k != "scene"},
                 "run": run["run"] or {}, "images": {}}
         image = out / "work" / name / run["image"] if run.get("image") else None
         if image and image.is_file():
