@@ -7,7 +7,7 @@ HDRS     := $(wildcard native/*.h)
 VENV     := .venv
 PY       := $(VENV)/bin/python
 
-.PHONY: all demo test test-python test-native-sanitizers bench-native bench venv llvm chromium clean broken-variants bench-grade
+.PHONY: all demo test test-python test-native-sanitizers bench-native bench venv llvm sandbox chromium clean broken-variants bench-grade
 
 all: Raytracer
 
@@ -41,6 +41,10 @@ venv: $(VENV)/.installed
 llvm:
 	@scripts/ensure-libllvm.sh
 
+# The sandbox of `ceng2mi grade` (and its tests): bubblewrap.
+sandbox:
+	@scripts/ensure-bubblewrap.sh
+
 chromium:
 	@scripts/ensure-chromium.sh
 
@@ -48,7 +52,7 @@ chromium:
 demo: Raytracer venv llvm
 	scripts/demo.sh
 
-test: Raytracer build/Raytracer-asan broken-variants venv llvm chromium
+test: Raytracer build/Raytracer-asan broken-variants venv llvm sandbox chromium
 	$(PY) -m pytest -q tests
 
 bench-native: Raytracer venv

@@ -86,8 +86,8 @@ def read_ppm(path):
     """Read a P3 or P6 PPM (any maxval, '#' comments) into an HxWx3 uint8 array (0..255).
 
     A value outside 0..maxval raises PixelRangeError (P3 can hold any integer; P6 with a
-    maxval below 255 or 65535 can hold bytes above it). ``path`` may also be the file's bytes
-    (read back safely from a sandboxed run)."""
+    maxval below 255 or 65535 can hold bytes above it). ``path`` may also be the file's
+    bytes (read back safely from a sandboxed run)."""
     data = bytes(path) if isinstance(path, (bytes, bytearray)) else Path(path).read_bytes()
     tokens = _ppm_tokens(data)
     try:

@@ -12,12 +12,15 @@ who trust the code: the limits and the kill of the whole process group stay.
 """
 
 import os
+import platform
+import re
+import select
 import shlex
 import shutil
 import signal
+import struct
 import subprocess
 import tempfile
-import threading
 import time
 import uuid
 from dataclasses import dataclass
@@ -34,6 +37,35 @@ SYSTEM_LINKS = ("/bin", "/sbin", "/lib", "/lib32", "/lib64", "/libx32")
 # What the loader, g++ and make need of /etc; nothing else of it (no passwd, hosts, ssh, ...).
 ETC_PATHS = ("/etc/ld.so.cache", "/etc/ld.so.conf", "/etc/ld.so.conf.d", "/etc/alternatives")
 SANDBOX_PATH = "/usr/local/bin:/usr/bin:/bin"
+DISK_CHECK_S = 0.25  # how often a run's disk is checked for free space
+_SIGNAL_NUMBERS = {int(s) for s in signal.valid_signals()}
+
+
+def _seccomp_no_user_namespaces():
+    """A classic-BPF seccomp filter (as Flatpak's): unshare/clone with CLONE_NEWUSER fail with
+    EPERM, clone3 with ENOSYS (its flags are out of the filter's reach; glibc falls back to
+    clone), x32 system calls with EPERM. A new user namespace would give the program every
+    capability inside it: kernel attack surface it has no use for."""
+    ld, jeq, jge, jset, ret = 0x20, 0x15, 0x35, 0x45, 0x06
+    allow, eperm, enosys = 0x7FFF0000, 0x00050000 | 1, 0x00050000 | 38
+    program = [
+        (ld, 0, 0, 4),                  # 0: arch
+        (jeq, 0, 7, 0xC000003E),        # 1: x86_64, else allow (9): other arches unfiltered
+        (ld, 0, 0, 0),                  # 2: system call number
+        (jge, 6, 0, 0x40000000),        # 3: x32 -> EPERM (10)
+        (jeq, 6, 0, 435),               # 4: clone3 -> ENOSYS (11)
+        (jeq, 1, 0, 272),               # 5: unshare -> check flags (7)
+        (jeq, 0, 2, 56),                # 6: clone -> check flags (7), else allow (9)
+        (ld, 0, 0, 16),                 # 7: flags (args[0], low 32 bits)
+        (jset, 1, 0, 0x10000000),       # 8: CLONE_NEWUSER -> EPERM (10)
+        (ret, 0, 0, allow),             # 9
+        (ret, 0, 0, eperm),             # 10
+        (ret, 0, 0, enosys),            # 11
+    ]
+    return b"".join(struct.pack("<HBBI", *insn) for insn in program)
+
+
+SECCOMP_FILTER = _seccomp_no_user_namespaces() if platform.machine() == "x86_64" else None
 
 
 @dataclass
@@ -45,6 +77,7 @@ class Limits:
     memory_bytes: int = 4 * GiB
     processes: int = 512  # threads count too
     file_bytes: int = 1 * GiB  # per file written
+    disk_free_bytes: int = 1 * GiB  # stop a run that leaves less free on its folder's disk
 
 
 @dataclass
@@ -56,8 +89,9 @@ class RunResult:
     cpu_s: float
     stdout: bytes  # the last KEEP_OUTPUT bytes
     stderr: bytes
-    limit: str = None  # "wall time", "cpu time", "memory", "file size", "processes" or None
-    max_rss_bytes: int = 0
+    limit: str = None  # "wall time", "cpu time", "memory", "file size", "processes",
+    #                    "disk space" or None
+    max_rss_bytes: int = 0  # peak memory: the memory cgroup's, else the largest process's
 
     @property
     def signal(self):
@@ -114,16 +148,18 @@ class Sandbox:
             workdir.chmod(workdir.stat().st_mode | 0o111)
         cgroup = _Cgroup.create(self.limits) if self.use_cgroups else None
         try:
-            with tempfile.TemporaryDirectory(prefix="ceng2mi-sandbox-") as logs:
-                # The logs live outside the scratch folder, as regular files: RLIMIT_FSIZE
-                # caps what a chatty program can write to them.
-                out_path, err_path = Path(logs) / "stdout", Path(logs) / "stderr"
-                with open(out_path, "wb") as out, open(err_path, "wb") as err:
-                    result = self._run(self._command(argv, workdir, readonly, cgroup),
-                                       workdir, cgroup, out, out if stderr_to_stdout else err,
-                                       self.limits.wall_s if wall_s is None else wall_s)
-                result.stdout = _tail_bytes(out_path)
-                result.stderr = b"" if stderr_to_stdout else _tail_bytes(err_path)
+            # The logs live outside the scratch folder, as (unnamed) regular files:
+            # RLIMIT_FSIZE caps what a chatty program can write to them.
+            with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+                result = self._run(argv, workdir, readonly, cgroup, out,
+                                   out if stderr_to_stdout else err,
+                                   self.limits.wall_s if wall_s is None else wall_s)
+                result.stdout = _tail_bytes(out)
+                result.stderr = b"" if stderr_to_stdout else _tail_bytes(err)
+            if cgroup:
+                # The whole tree's figures (rusage misses what bwrap's pid 1 reaped).
+                result.cpu_s = cgroup.cpu_s() if cgroup.cpu_s() is not None else result.cpu_s
+                result.max_rss_bytes = cgroup.peak_memory() or result.max_rss_bytes
             result.limit = _limit_hit(result, self.limits, cgroup)
             return result
         finally:
@@ -135,50 +171,83 @@ class Sandbox:
         most the file-size limit (SubmissionError otherwise)."""
         return read_output(root, relative, max_bytes=self.limits.file_bytes or 16 * GiB)
 
-    def _run(self, cmd, workdir, cgroup, out, err, wall_s):
+    def _run(self, argv, workdir, readonly, cgroup, out, err, wall_s):
         env = ({"PATH": SANDBOX_PATH, "HOME": "/tmp", "TMPDIR": "/tmp", "LANG": "C.UTF-8"}
                if self.enabled else
                {"PATH": os.environ.get("PATH", SANDBOX_PATH), "HOME": str(workdir),
                 "LANG": "C.UTF-8"})
         start = time.perf_counter()
-        proc = subprocess.Popen(cmd, cwd=workdir, env=env, stdin=subprocess.DEVNULL,
-                                stdout=out, stderr=err, start_new_session=True)
-        lock, state = threading.Lock(), {"exited": False, "timed_out": False}
-
-        def wall_limit():
-            with lock:
-                if not state["exited"]:
-                    state["timed_out"] = True
-                    _kill_all(proc.pid, cgroup)
-
-        timer = threading.Timer(wall_s, wall_limit) if wall_s else None
-        if timer:
-            timer.daemon = True
-            timer.start()
+        info_r, info_w = os.pipe()  # bwrap writes its pid 1's host pid there, at the start
+        os.set_blocking(info_r, False)
+        seccomp = None
+        if self.enabled and SECCOMP_FILTER:
+            seccomp = os.memfd_create("ceng2mi-seccomp")
+            os.write(seccomp, SECCOMP_FILTER)
+            os.lseek(seccomp, 0, os.SEEK_SET)
+        cmd = self._command(argv, workdir, readonly, cgroup, info_w, seccomp)
         try:
-            # Wait without reaping first, so the timer never signals a reused process id.
-            os.waitid(os.P_PID, proc.pid, os.WEXITED | os.WNOWAIT)
-            with lock:
-                state["exited"] = True
+            proc = subprocess.Popen(cmd, cwd=workdir, env=env, stdin=subprocess.DEVNULL,
+                                    stdout=out, stderr=err, start_new_session=True,
+                                    pass_fds=[fd for fd in (info_w, seccomp) if fd is not None]
+                                    if self.enabled else ())
         finally:
-            if timer:
-                timer.cancel()
+            os.close(info_w)
+            if seccomp is not None:
+                os.close(seccomp)
+        stopped = None
+        try:
+            # A pidfd turns readable when the process ends, and names that process only:
+            # no thread, and no signal ever reaches a reused process id.
+            pidfd = os.pidfd_open(proc.pid)
+            try:
+                stopped = self._watch(pidfd, workdir, start, wall_s)
+            finally:
+                os.close(pidfd)
+        finally:
             # Whatever it left behind (a background job, a daemon that left the group) ends
-            # with it; on Ctrl-C this ends the run itself.
+            # with it; on timeout or Ctrl-C this ends the run itself.
             _kill_all(proc.pid, cgroup)
             _, status, usage = os.wait4(proc.pid, 0)
             proc.returncode = os.waitstatus_to_exitcode(status)
+            with os.fdopen(info_r, "rb") as info:
+                try:
+                    _wait_namespace_gone(info.read() or b"")
+                except BlockingIOError:
+                    pass
         code = proc.returncode
-        if self.enabled and code > 128 and not state["timed_out"]:
-            code = 128 - code  # bwrap reports a command killed by signal N as 128 + N
+        if self.enabled and not stopped and code - 128 in _SIGNAL_NUMBERS:
+            # bwrap reports a command killed by signal N as 128 + N (main's `return -1`,
+            # 255, is no signal and stays).
+            code = 128 - code
         return RunResult(returncode=code, wall_s=time.perf_counter() - start,
                          cpu_s=usage.ru_utime + usage.ru_stime, stdout=b"", stderr=b"",
-                         limit="wall time" if state["timed_out"] else None,
+                         limit=stopped,
                          max_rss_bytes=usage.ru_maxrss * 1024)
 
-    def _command(self, argv, workdir, readonly, cgroup):
+    def _watch(self, pidfd, workdir, start, wall_s):
+        """Wait for the process to end; None, or the limit that stops it first: "wall time",
+        or "disk space" (many files, each under the size limit, can still fill a disk)."""
+        deadline = start + wall_s if wall_s else None
+        while True:
+            step = DISK_CHECK_S if self.limits.disk_free_bytes else None
+            if deadline is not None:
+                left = max(0.0, deadline - time.perf_counter())
+                step = left if step is None else min(step, left)
+            if _wait_readable(pidfd, step):
+                return None
+            if deadline is not None and time.perf_counter() >= deadline:
+                return "wall time"
+            if (self.limits.disk_free_bytes
+                    and shutil.disk_usage(workdir).free < self.limits.disk_free_bytes):
+                return "disk space"
+
+    def _command(self, argv, workdir, readonly, cgroup, info_fd, seccomp_fd):
         limits = self.limits
-        cmd = [self._tools["prlimit"], "--core=0"]
+        # Killed with the grader (a Dask worker killed mid-job): bwrap then takes its pid
+        # namespace with it.
+        setpriv = self._tools["setpriv"]
+        cmd = [setpriv, "--pdeathsig", "KILL", "--"] if setpriv else []
+        cmd += [self._tools["prlimit"], "--core=0"]
         if limits.cpu_s:
             # SIGXCPU at the limit, SIGKILL a second later for a program that ignores it.
             soft = max(1, int(limits.cpu_s + 0.999))
@@ -191,7 +260,10 @@ class Sandbox:
             cmd.append(f"--nproc={limits.processes}")
         cmd.append("--")
         if self.enabled:
-            cmd += [self._tools["bwrap"], *self._bwrap_args(workdir, readonly), "--"]
+            cmd += [self._tools["bwrap"], "--info-fd", str(info_fd)]
+            if seccomp_fd is not None:
+                cmd += ["--add-seccomp-fd", str(seccomp_fd)]
+            cmd += [*self._bwrap_args(workdir, readonly), "--"]
             if self._as_root:
                 cmd += [self._tools["setpriv"], f"--reuid={NOBODY}", f"--regid={NOBODY}",
                         "--clear-groups", "--inh-caps=-all", "--bounding-set=-all", "--"]
@@ -221,8 +293,11 @@ class Sandbox:
         args += ["--perms", "0755", "--dir", "/etc"]
         for path in ETC_PATHS:
             args += ["--ro-bind-try", path, path]
-        args += ["--proc", "/proc", "--dev", "/dev", "--perms", "1777", "--tmpfs", "/tmp",
-                 "--bind", str(workdir), SANDBOX_DIR]
+        args += ["--proc", "/proc", "--dev", "/dev", "--perms", "1777"]
+        if self.limits.memory_bytes:
+            # tmpfs lives in memory: at most the memory limit (the cgroup charges it too).
+            args += ["--size", str(self.limits.memory_bytes)]
+        args += ["--tmpfs", "/tmp", "--bind", str(workdir), SANDBOX_DIR]
         made = {"/", "/tmp", SANDBOX_DIR}
         for path in readonly:
             path = Path(path).resolve()
@@ -235,10 +310,12 @@ class Sandbox:
 
 
 class _Cgroup:
-    """One run's cgroups (v1 memory and pids), nested in the grader's own."""
+    """One run's cgroups (v1 memory, pids and, where mounted, cpuacct), nested in the grader's
+    own."""
 
     ROOT = Path("/sys/fs/cgroup")
-    CONTROLLERS = ("memory", "pids")
+    CONTROLLERS = ("memory", "pids", "cpuacct")
+    OPTIONAL = ("cpuacct",)
     _works = None
 
     def __init__(self, dirs):
@@ -247,11 +324,29 @@ class _Cgroup:
     @classmethod
     def available(cls):
         if cls._works is None:
+            cls.remove_orphans()
             cgroup = cls.create(Limits())
             cls._works = cgroup is not None
             if cgroup:
                 cgroup.remove()
         return cls._works
+
+    @classmethod
+    def remove_orphans(cls):
+        """End what runs in, and remove, the cgroups of graders that died mid-run (a killed
+        Dask worker): their names carry the creator's process id."""
+        own = _own_cgroups()
+        for controller in cls.CONTROLLERS:
+            parent = cls.ROOT / controller / own.get(controller, "/").lstrip("/")
+            for path in parent.glob("ceng2mi-*-*"):
+                try:
+                    os.kill(int(path.name.split("-")[1]), 0)
+                    continue  # its grader is alive
+                except ProcessLookupError:
+                    pass
+                except (ValueError, PermissionError):
+                    continue
+                cls({controller: path}).remove()
 
     @classmethod
     def create(cls, limits):
@@ -262,6 +357,8 @@ class _Cgroup:
             for controller in cls.CONTROLLERS:
                 parent = cls.ROOT / controller / own.get(controller, "/").lstrip("/")
                 if not (parent / "cgroup.procs").exists():
+                    if controller in cls.OPTIONAL:
+                        continue
                     return None
                 path = parent / name
                 path.mkdir()
@@ -304,6 +401,20 @@ class _Cgroup:
                 except ProcessLookupError:
                     pass
             time.sleep(0.002)
+
+    def peak_memory(self):
+        """Peak memory of the whole tree in bytes (page cache included), or 0."""
+        try:
+            return int((self.dirs["memory"] / "memory.max_usage_in_bytes").read_text())
+        except (KeyError, OSError, ValueError):
+            return 0
+
+    def cpu_s(self):
+        """CPU time of the whole tree (rusage misses what bwrap's pid 1 reaped), or None."""
+        try:
+            return int((self.dirs["cpuacct"] / "cpuacct.usage").read_text()) / 1e9
+        except (KeyError, OSError, ValueError):
+            return None
 
     def counter(self, controller, filename, key):
         try:
@@ -359,6 +470,29 @@ def _kill_all(pgid, cgroup):
         cgroup.kill()
 
 
+def _wait_namespace_gone(info):
+    """Wait until bwrap's pid 1 has ended: the kernel ends every process of a pid namespace
+    before its pid 1, so then the whole tree is gone (a killed bwrap returns before that)."""
+    match = re.search(rb'"child-pid"\s*:\s*(\d+)', info)
+    if not match:
+        return
+    try:
+        pidfd = os.pidfd_open(int(match.group(1)))
+    except ProcessLookupError:
+        return
+    try:
+        _wait_readable(pidfd, 10.0)
+    finally:
+        os.close(pidfd)
+
+
+def _wait_readable(fd, timeout_s):
+    """True when ``fd`` turned readable within ``timeout_s`` (None: no limit)."""
+    poller = select.poll()
+    poller.register(fd, select.POLLIN)
+    return bool(poller.poll(None if timeout_s is None else timeout_s * 1000))
+
+
 def _limit_hit(result, limits, cgroup):
     """The limit that ended the run, or None."""
     sig = -result.returncode if result.returncode is not None and result.returncode < 0 else 0
@@ -370,8 +504,10 @@ def _limit_hit(result, limits, cgroup):
     if result.limit == "wall time":
         # A fork bomb spins at the process limit until the wall limit ends it.
         return "processes" if processes_hit else "wall time"
+    if result.limit:
+        return result.limit
     if sig == signal.SIGXCPU or (limits.cpu_s and sig == signal.SIGKILL
-                                 and result.cpu_s >= limits.cpu_s):
+                                 and result.cpu_s >= 0.9 * limits.cpu_s):
         return "cpu time"
     if sig == signal.SIGXFSZ:
         return "file size"
@@ -380,11 +516,10 @@ def _limit_hit(result, limits, cgroup):
     return None
 
 
-def _tail_bytes(path, keep=KEEP_OUTPUT):
-    with open(path, "rb") as f:
-        f.seek(0, os.SEEK_END)
-        f.seek(max(0, f.tell() - keep))
-        return f.read()
+def _tail_bytes(f, keep=KEEP_OUTPUT):
+    f.seek(0, os.SEEK_END)
+    f.seek(max(0, f.tell() - keep))
+    return f.read()
 
 
 def _chown_tree(root, uid):
@@ -400,19 +535,19 @@ _BWRAP_CHECKED = {}
 
 def _bwrap_problem(sandbox):
     """Why bwrap cannot run here (one line), or None; tried once per process."""
-    key = sandbox._as_root
+    bwrap = sandbox._tools["bwrap"]
+    if not bwrap:
+        return "bubblewrap (bwrap) is not installed"
+    if sandbox._as_root and not sandbox._tools["setpriv"]:
+        return "setpriv (util-linux) is not installed"
+    key = (bwrap, sandbox._as_root)
     if key not in _BWRAP_CHECKED:
-        if not sandbox._tools["bwrap"]:
-            _BWRAP_CHECKED[key] = "bubblewrap (bwrap) is not installed"
-        elif sandbox._as_root and not sandbox._tools["setpriv"]:
-            _BWRAP_CHECKED[key] = "setpriv (util-linux) is not installed"
+        with tempfile.TemporaryDirectory(prefix="ceng2mi-sandbox-check-") as scratch:
+            result = sandbox.run(["/bin/true"], scratch, wall_s=30.0)
+        if result.returncode == 0:
+            _BWRAP_CHECKED[key] = None
         else:
-            with tempfile.TemporaryDirectory(prefix="ceng2mi-sandbox-check-") as scratch:
-                result = sandbox.run(["/bin/true"], scratch, wall_s=30.0)
-            if result.returncode == 0:
-                _BWRAP_CHECKED[key] = None
-            else:
-                lines = (result.stderr or result.stdout).decode(errors="replace").splitlines()
-                _BWRAP_CHECKED[key] = ("bwrap fails: "
-                                       + (lines[-1].strip() if lines else result.describe()))
+            lines = (result.stderr or result.stdout).decode(errors="replace").splitlines()
+            _BWRAP_CHECKED[key] = ("bwrap fails: "
+                                   + (lines[-1].strip() if lines else result.describe()))
     return _BWRAP_CHECKED[key]
