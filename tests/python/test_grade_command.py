@@ -156,3 +156,26 @@ def test_the_wheel_carries_the_templates(tmp_path, repo_root):
     for template in ("base.html", "index.html", "student.html"):
         assert f"ceng2mi/grade/templates/{template}" in names
     assert "ceng2mi/grade/command.py" in names and "ceng2mi/grade/sandbox.py" in names
+
+
+def test_names_that_could_collide(ceng2mi_cmd, tmp_path):
+    """A student named like the expected images' folder, a scene named like the build job,
+    a scene with dots in its name, and a file that is no submission."""
+    submissions = tmp_path / "submissions"
+    grade_class.write_class(submissions, {"expected": ("sources", "")})
+    (submissions / "README.txt").write_text("not a submission\n")
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    for name in ("build.txt", "sphere.v2.txt"):
+        (scenes / name).write_text(SCENES["sphere"])
+    out = tmp_path / "gradebook"
+    proc = grade(ceng2mi_cmd, submissions, sorted(scenes.iterdir()), out)
+    assert proc.returncode == 0, proc.stderr
+    assert "skipping" in proc.stderr and "README.txt" in proc.stderr
+    assert (out / "grades.csv").read_text().splitlines()[1] == "expected,2,2,100.0,built"
+    assert attempts(out) == {"expected/build": 1, "expected/run-build": 1,
+                             "expected/run-sphere.v2": 1}
+    assert set(_runs(out)) == {("expected", "build"), ("expected", "sphere.v2")}
+    # ceng2mi's images and the student's are different files
+    assert (out / "img" / "expected" / "build.png").read_bytes() == \
+        (out / "img" / "students" / "expected" / "build.png").read_bytes()

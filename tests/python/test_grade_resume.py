@@ -147,5 +147,5 @@ def test_worker_killed_mid_job_has_its_job_run_again(dask_cluster, ceng2mi_cmd, 
     with open(out / "grades.csv") as f:
         assert f.read().splitlines()[1:] == ["correct,1,1,100.0,built", "slow,1,1,100.0,built"]
     counts = attempts(out)
-    assert counts == {"correct/build": 1, "correct/sphere": 1, "slow/build": 1,
-                      "slow/sphere": 1}
+    assert counts == {"correct/build": 1, "correct/run-sphere": 1, "slow/build": 1,
+                      "slow/run-sphere": 1}

@@ -124,6 +124,8 @@ def find_submissions(folder):
         if entry.name.startswith("."):
             continue
         if not (entry.is_dir() or entry.name.lower().endswith(jobs.ARCHIVE_SUFFIXES)):
+            print(f"ceng2mi: skipping {entry}: not a folder, .zip or .tar(.gz)",
+                  file=sys.stderr)
             continue
         name = jobs.student_name(entry)
         if name in found:

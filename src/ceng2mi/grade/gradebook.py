@@ -95,11 +95,11 @@ def run_images(out, student, stem, theirs, ours, title, failed):
     """The pictures of one run, written where missing (a run job writes them on its worker;
     a finished run's image never changes): the student's image and its thumbnail, and for a
     failed run of the right size compare's heat map and mask. {kind: path relative to out}."""
-    images = {"thumb": f"img/{student}/{stem}-thumb.png", "image": f"img/{student}/{stem}.png"}
+    base = f"img/students/{student}/{stem}"  # not img/expected/: a student may be "expected"
+    images = {"thumb": f"{base}-thumb.png", "image": f"{base}.png"}
     if failed and ours.shape == theirs.shape:
-        images.update(heatmap=f"img/{student}/{stem}-heatmap.png",
-                      mask=f"img/{student}/{stem}-mask.png")
-    (out / "img" / student).mkdir(parents=True, exist_ok=True)
+        images.update(heatmap=f"{base}-heatmap.png", mask=f"{base}-mask.png")
+    (out / "img" / "students" / student).mkdir(parents=True, exist_ok=True)
     _png(out / images["image"], theirs)
     _png(out / images["thumb"], thumbnail(theirs))
     if "heatmap" in images and not (out / images["heatmap"]).is_file():

@@ -2,8 +2,8 @@
 
 They run on the workers and take and return only plain values: paths on the filesystem every
 worker sees (the gradebook's work folder), numbers and JSON-ready dicts. Each job ends by
-writing its result to ``work/STUDENT/done/KEY.json`` (atomically) and appending a line to
-``work/STUDENT/attempts/KEY.log``; a job whose result file exists returns it without running
+writing its result to ``work/STUDENT/done/JOB.json`` (atomically) and appending a line to
+``work/STUDENT/attempts/JOB.log`` (JOB: ``build`` or ``run-SCENE``); a job whose result file exists returns it without running
 again, so a job re-run after its worker died, or after the grader was killed between the job's
 end and the database commit, never runs the student's code to completion twice.
 """
@@ -156,12 +156,15 @@ def _diagnose(scene, image, exe, timeout_s, sandbox):
 
 # ---- results: written once, read back instead of running again -----------------------------
 
-def _done_path(folder, key):
-    return folder / "done" / (key.split("/", 2)[-1] if key.startswith("run/") else "build")
+def _job_name(key):
+    """build/STUDENT -> "build", run/STUDENT/SCENE -> "run-SCENE": a scene named build.txt
+    cannot take the build's file."""
+    kind, rest = key.split("/", 1)
+    return "build" if kind == "build" else "run-" + rest.split("/", 1)[1]
 
 
 def _done_result(folder, key):
-    path = _done_path(folder, key).with_suffix(".json")
+    path = folder / "done" / f"{_job_name(key)}.json"
     if path.is_file():
         return json.loads(path.read_text())
     return None
@@ -170,12 +173,12 @@ def _done_result(folder, key):
 def _finish(folder, key, result):
     result["finished"] = time.time()
     result["wall_s"] = result["finished"] - result["started"]
-    done = _done_path(folder, key).with_suffix(".json")
+    done = folder / "done" / f"{_job_name(key)}.json"
     done.parent.mkdir(parents=True, exist_ok=True)
     text = json.dumps(result, sort_keys=True)
     atomic_write(done, lambda tmp: Path(tmp).write_text(text))
     # One line per completed run of the job, for an audit that nothing ran twice.
-    attempts = folder / "attempts" / (done.stem + ".log")
+    attempts = folder / "attempts" / f"{_job_name(key)}.log"
     attempts.parent.mkdir(parents=True, exist_ok=True)
     with open(attempts, "a") as f:
         f.write(f"{socket.gethostname()} {os.getpid()}\n")
