@@ -177,5 +177,5 @@ def test_names_that_could_collide(ceng2mi_cmd, tmp_path):
                              "expected/run-sphere.v2": 1}
     assert set(_runs(out)) == {("expected", "build"), ("expected", "sphere.v2")}
     # ceng2mi's images and the student's are different files
-    assert (out / "img" / "expected" / "build.png").read_bytes() == \
-        (out / "img" / "students" / "expected" / "build.png").read_bytes()
+    assert (out / "img" / "expected" / "build-thumb.png").read_bytes() == \
+        (out / "img" / "students" / "expected" / "build-thumb.png").read_bytes()

@@ -93,15 +93,20 @@ THUMB_WIDTH = 96  # pixels: the index shows a whole class of them
 
 def run_images(out, student, stem, theirs, ours, title, failed):
     """The pictures of one run, written where missing (a run job writes them on its worker;
-    a finished run's image never changes): the student's image and its thumbnail, and for a
-    failed run of the right size compare's heat map and mask. {kind: path relative to out}."""
+    a finished run's image never changes): the thumbnail, and for a failed run the student's
+    image and, at the right size, compare's heat map and mask. A passing image is within
+    tolerance of ceng2mi's, which the page shows instead: its PNG was 0.2 s of an 800x800
+    run. {kind: path relative to out}."""
     base = f"img/students/{student}/{stem}"  # not img/expected/: a student may be "expected"
-    images = {"thumb": f"{base}-thumb.png", "image": f"{base}.png"}
+    images = {"thumb": f"{base}-thumb.png"}
+    if failed:
+        images["image"] = f"{base}.png"
     if failed and ours.shape == theirs.shape:
         images.update(heatmap=f"{base}-heatmap.png", mask=f"{base}-mask.png")
     (out / "img" / "students" / student).mkdir(parents=True, exist_ok=True)
-    _png(out / images["image"], theirs)
     _png(out / images["thumb"], thumbnail(theirs))
+    if failed:
+        _png(out / images["image"], theirs)
     if "heatmap" in images and not (out / images["heatmap"]).is_file():
         image_diff.write_heatmap(out / images["heatmap"], ours, theirs, title)
     if "mask" in images:
