@@ -162,3 +162,37 @@ def scene_dict(scene, reflection_miss="background", recenter=True, geometry64=No
             geometry64[name] = ("mesh", a, moved[local_faces[:, 1]] - a,
                                 moved[local_faces[:, 2]] - a)
     return result
+
+
+def watertight_geometry(scene):
+    """The primitives in the native tracer's (file) order, with the Mitsuba shape and primitive
+    each one became: ceng2mi_plugins.watertight.Geometry (the integrator's native edge
+    decisions). No copy of the geometry: the model's own arrays, looked up when needed."""
+    from ceng2mi_plugins.watertight import Geometry
+
+    objects = sorted([(s.line, "sphere", s) for s in scene.spheres]
+                     + [(t.line, "triangle", t) for t in scene.triangles]
+                     + [(m.line, "mesh", m) for m in scene.meshes], key=lambda x: x[0])
+    entries, first, start = [], {}, 0
+    for _, kind, obj in objects:
+        first[id(obj)] = start
+        if kind == "sphere":
+            entries.append(("sphere", int(obj.center), float(obj.radius)))
+            start += 1
+        elif kind == "triangle":
+            entries.append(("triangle", tuple(int(v) for v in obj.vertices)))
+            start += 1
+        else:
+            entries.append(("mesh", obj.faces))
+            start += len(obj.faces)
+    by_shape = {f"sphere_{s.id}": (np.array([0]), np.array([first[id(s)]])) for s in scene.spheres}
+    # a material's mesh: its triangles, then its mesh faces (faces_by_material's order), as runs
+    materials = {t.material for t in scene.triangles} | {m.material for m in scene.meshes if len(m.faces)}
+    for mid in materials:
+        runs = [(first[id(t)], 1) for t in scene.triangles if t.material == mid]
+        runs += [(first[id(m)], len(m.faces)) for m in scene.meshes if m.material == mid and len(m.faces)]
+        sizes = np.array([n for _, n in runs], dtype=np.int64)
+        local = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        by_shape[f"mesh_material_{mid}"] = (local, np.array([f for f, _ in runs], dtype=np.int64))
+    return Geometry(np.asarray(scene.vertices, dtype=np.float64), entries, by_shape, scene.camera,
+                    _floats(scene.camera.position))

@@ -1,0 +1,382 @@
+"""The native tracer's edge decisions for primary rays, after the float32 pass.
+
+Embree (float32) and the native tracer's watertight double-precision test (native/bvh.h) decide
+a ray that passes within float32 rounding of an edge differently: through a shared edge the
+other triangle, at a silhouette the surface behind, and (non-robust Embree) sometimes neither.
+Where that matters the image shows it as a boundary between shapes (one Mitsuba shape per
+material, one per sphere), so after the float32 pass ``refine`` takes every pixel whose
+primary hit is another shape than one of its 4 neighbours', collects the primitives it and its
+4 neighbours hit (the kernel's own primary hits; where the ray passes within rounding of an
+edge, also the triangles sharing a vertex with it, and what lies behind that edge), decides
+among those exactly as native does (the native ray, built in double in the file's own
+coordinates, the sheared edge test with exact signs, Moller-Trumbore's t, the smaller positive
+sphere root, ties to the first primitive in the file) and, where that is not Embree's pick,
+traces the pixel again along the same direction from just before the native hit point, nudged
+into the chosen primitive (or gives it the background).
+Shadow and mirror rays stay float32 (robust Embree: no cracks, but knife edges by rounding).
+
+``Geometry`` (built by ceng2mi.render.engine from the scene model) holds what this needs: the
+primitives in double in file order, which Mitsuba shape and primitive each one is, the camera.
+"""
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+# How far before the native hit point the re-traced ray starts, and how far it is moved into
+# the chosen primitive, relative to the hit point's distance (far above float32's 6e-8,
+# far below anything a pixel shows).
+START_BEFORE = 1e-3
+NUDGE_INTO = 1e-5
+ROUNDS = 4
+
+
+class Geometry:
+    """The scene's primitives in double precision, in file order, looked up only where the
+    refinement needs them (a 1M-triangle scene keeps no copy): ``vertices`` ((N, 3) float64, the
+    file's), ``objects`` (file order: ``("sphere", centre, radius)``, ``("triangle", (3,)
+    vertex indices)`` or ``("mesh", (F, 3) vertex indices)``, indices 0-based, or 1-based with
+    ``one_based``), ``by_shape`` (Mitsuba shape id -> (first primitive index of each run, file
+    index it starts at): a shape's primitives are runs of consecutive file indices), the camera
+    (a ceng2mi.scene.model.Camera) and the translation's shift."""
+
+    def __init__(self, vertices, objects, by_shape, camera, shift, one_based=True):
+        self.vertices, self.objects, self.by_shape = vertices, objects, by_shape
+        self.camera, self.base = camera, 1 if one_based else 0
+        self.shift = np.asarray(shift, dtype=np.float64)
+        sizes = [1 if kind != "mesh" else len(data[0]) for kind, *data in objects]
+        self.starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        # per object: 0 a triangle, 1 a sphere, 2 a mesh; a single primitive's corners, radius
+        self.kinds = np.array([{"triangle": 0, "sphere": 1, "mesh": 2}[o[0]] for o in objects] or [0])
+        self.single = np.zeros((len(objects) or 1, 3), dtype=np.int64)
+        self.radius = np.zeros(len(objects) or 1)
+        for k, (what, *data) in enumerate(objects):
+            if what == "sphere":
+                self.single[k], self.radius[k] = data[0] - self.base, data[1]
+            elif what == "triangle":
+                self.single[k] = np.asarray(data[0]) - self.base
+
+    def file_index(self, shape_id, prim):
+        """The file index of primitives ``prim`` of Mitsuba shape ``shape_id``."""
+        local, first = self.by_shape[shape_id]
+        run = np.searchsorted(local, prim, "right") - 1
+        return first[run] + (prim - local[run])
+
+    def corners(self, prims):
+        """(kind: 0 triangle, 1 sphere; (K, 3) 0-based vertex indices, a sphere's centre 3
+        times; the object of each) of file indices ``prims``."""
+        obj = np.searchsorted(self.starts, prims, "right") - 1
+        kind = (self.kinds[obj] == 1).astype(np.int64)
+        corners = self.single[obj]
+        meshes = self.kinds[obj] == 2
+        for k in np.unique(obj[meshes]).tolist():
+            sel = obj == k
+            corners[sel] = np.asarray(self.objects[k][1][prims[sel] - self.starts[k]]) - self.base
+        return kind, corners, obj
+
+    def prims(self, prims):
+        """(kind, a, b, c) of file indices ``prims``: a triangle's vertices, a sphere's centre
+        in ``a`` and radius in ``b[:, 0]``."""
+        kind, corners, obj = self.corners(prims)
+        a, b, c = (self.vertices[corners[:, k]] for k in range(3))
+        sph = kind == 1
+        b[sph] = 0.0
+        b[sph, 0] = self.radius[obj[sph]]
+        return kind, a, b, c
+
+    def touching(self, verts):
+        """The triangles (file indices) with a vertex among ``verts`` (0-based)."""
+        mark = np.zeros(len(self.vertices) + 1, dtype=bool)  # by file index (base included)
+        mark[np.unique(verts) + self.base] = True
+        singles = np.flatnonzero(self.kinds == 0)
+        found = [self.starts[singles[mark[self.single[singles] + self.base].any(axis=1)]]]
+        for k in np.flatnonzero(self.kinds == 2).tolist():
+            faces = self.objects[k][1]
+            hit = mark[faces[:, 0]] | mark[faces[:, 1]] | mark[faces[:, 2]]
+            found.append(self.starts[k] + np.flatnonzero(hit))
+        return np.concatenate(found)
+
+
+def _dot(x, y):
+    return x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]
+
+
+def _cross(x, y):
+    return np.stack([x[..., 1] * y[..., 2] - x[..., 2] * y[..., 1],
+                     x[..., 2] * y[..., 0] - x[..., 0] * y[..., 2],
+                     x[..., 0] * y[..., 1] - x[..., 1] * y[..., 0]], axis=-1)
+
+
+def _normalize(x):
+    return x / np.sqrt(_dot(x, x))[..., None]
+
+
+def native_rays(camera, pixels):
+    """(origin, direction) of the native tracer's primary rays for flat pixel indices, in its
+    order of operations (RULES.md's camera), in the file's coordinates."""
+    e = np.asarray(camera.position, dtype=np.float64)
+    w = -_normalize(np.asarray(camera.gaze, dtype=np.float64))
+    u = _normalize(_cross(np.asarray(camera.up, dtype=np.float64), w))
+    v = _cross(w, u)
+    m = e - w * float(camera.near_distance)
+    left, right, bottom, top = (float(x) for x in camera.near_plane)
+    q = m + u * left + v * top
+    j, i = np.divmod(pixels, camera.width)
+    su = (i + 0.5) * (right - left) / camera.width
+    sv = (j + 0.5) * (top - bottom) / camera.height
+    s = (q + u * su[:, None]) - v * sv[:, None]
+    return np.tile(e, (len(pixels), 1)), _normalize(s - e)
+
+
+def _exact_edge_sign(p, q, o, d):
+    """The exact sign of d.((p - o) x (q - o)) (every double is an integer times 2^-1074)."""
+    def big(x):
+        n, den = float(x).as_integer_ratio()
+        return n << (1075 - den.bit_length())
+    p, q, o, d = ([big(c) for c in v] for v in (p, q, o, d))
+    a = [p[k] - o[k] for k in range(3)]
+    b = [q[k] - o[k] for k in range(3)]
+    value = (d[0] * (a[1] * b[2] - a[2] * b[1]) + d[1] * (a[2] * b[0] - a[0] * b[2])
+             + d[2] * (a[0] * b[1] - a[1] * b[0]))
+    return (value > 0) - (value < 0)
+
+
+def triangle_t(o, d, a, b, c, plane=False):
+    """native/bvh.h's intersect_triangle for pairs of rays and triangles ((N, 3) each): t, or
+    -1 where missed (``plane``: also the t of the triangle's plane where the ray passes within
+    rounding of one of its edges, else -1)."""
+    ad = np.abs(d)
+    kz = np.where(ad[:, 0] >= ad[:, 1], np.where(ad[:, 0] >= ad[:, 2], 0, 2),
+                  np.where(ad[:, 1] >= ad[:, 2], 1, 2))
+    kx, ky = (kz + 1) % 3, (kz + 2) % 3
+    rows = np.arange(len(d))
+    swap = d[rows, kz] < 0
+    kx, ky = np.where(swap, ky, kx), np.where(swap, kx, ky)
+    sx, sy = d[rows, kx] / d[rows, kz], d[rows, ky] / d[rows, kz]
+
+    def project(v):
+        az, ax, ay = v[rows, kz] - o[rows, kz], v[rows, kx] - o[rows, kx], v[rows, ky] - o[rows, ky]
+        mx, my = sx * az, sy * az
+        return ax - mx, ay - my, np.abs(ax) + np.abs(mx), np.abs(ay) + np.abs(my)
+
+    verts = (a, b, c)
+    proj = [project(v) for v in verts]
+    signs, close = [], []
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        p, q = proj[i], proj[j]
+        e = q[0] * p[1] - q[1] * p[0]
+        bound = 2e-15 * (q[2] * p[3] + q[3] * p[2])
+        signs.append(np.where(e > bound, 1, np.where(e < -bound, -1, 0)))
+        close.append(np.abs(e) <= 1e6 * bound)
+    # within 1e6 roundings of an edge itself (not of its line beyond the triangle): close to
+    # that edge's line, and on the inner side of the other two
+    near = np.zeros(len(d), dtype=bool)
+    for k in range(3):
+        u, v = signs[(k + 1) % 3], signs[(k + 2) % 3]
+        near |= close[k] & (u * v >= 0)
+    sure = np.stack(signs)
+    undecided = ~((sure > 0).any(axis=0) & (sure < 0).any(axis=0))
+    for k, (i, j) in enumerate(((0, 1), (1, 2), (2, 0))):
+        for r in np.flatnonzero((signs[k] == 0) & undecided):
+            signs[k][r] = _exact_edge_sign(verts[j][r], verts[i][r], o[r], d[r])
+    sw, su, sv = signs
+    inside = ((sw >= 0) & (su >= 0) & (sv >= 0)) | ((sw <= 0) & (su <= 0) & (sv <= 0))
+    inside &= (sw != 0) | (su != 0) | (sv != 0)
+    e1, e2 = b - a, c - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        det = _dot(e1, _cross(d, e2))
+        t = _dot(e2, _cross(o - a, e1)) / det
+    if plane:
+        return np.where(inside & (det != 0) & (t > 0), t, -1.0), np.where((det != 0) & near, t, -1.0)
+    return np.where(inside & (det != 0) & (t > 0), t, -1.0)
+
+
+def sphere_t(o, d, centre, radius):
+    """native/bvh.h's intersect_sphere for pairs of rays and spheres: t, or -1."""
+    oc = o - centre
+    qa, qb = _dot(d, d), _dot(d, oc)
+    qc = _dot(oc, oc) - radius * radius
+    disc = qb * qb - qa * qc
+    ok = disc >= 0
+    sq = np.sqrt(np.where(ok, disc, 0.0))
+    t1, t2 = (-qb - sq) / qa, (-qb + sq) / qa
+    t = np.where(t1 > 0, t1, t2)
+    return np.where(ok & (t > 0), t, -1.0)
+
+
+def _file_index(geometry, scene, shape_ids, prim):
+    """The file index of each hit (shape registry index, primitive index), -1 for a miss."""
+    out = np.full(len(shape_ids), -1, dtype=np.int64)
+    for shape in scene.shapes():
+        if shape.id() not in geometry.by_shape:
+            continue
+        sel = shape_ids == dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0]
+        if sel.any():
+            out[sel] = geometry.file_index(shape.id(), prim[sel])
+    return out
+
+
+def boundary_pixels(shape_ids, width, height):
+    """Flat indices of the pixels whose primary hit is another shape than a 4-neighbour's
+    (``shape_ids``: numpy, one per pixel)."""
+    ids = shape_ids.reshape(height, width)
+    edge = np.zeros(ids.shape, dtype=bool)
+    dx, dy = ids[:, 1:] != ids[:, :-1], ids[1:, :] != ids[:-1, :]
+    edge[:, 1:] |= dx
+    edge[:, :-1] |= dx
+    edge[1:, :] |= dy
+    edge[:-1, :] |= dy
+    return np.flatnonzero(edge.ravel())
+
+
+def _decide(geometry, pixels, pair_pixel, pair_prim):
+    """Native's nearest primitive per pixel among its candidate pairs (pixel slot, file
+    index): (chosen or -1, its t, the pairs of triangles whose edge the ray passes within
+    rounding of, in front of the answer or the answer itself)."""
+    chosen = np.full(len(pixels), -1, dtype=np.int64)
+    best_t = np.full(len(pixels), np.inf)
+    if not len(pair_prim):
+        return chosen, best_t, (pair_pixel, pair_prim, np.zeros(0))
+    o, d = native_rays(geometry.camera, pixels[pair_pixel])
+    kind, a, b, c = geometry.prims(pair_prim)
+    t = np.full(len(pair_prim), -1.0)
+    plane = np.full(len(pair_prim), -1.0)
+    tri, sph = kind == 0, kind == 1
+    if tri.any():
+        t[tri], plane[tri] = triangle_t(o[tri], d[tri], a[tri], b[tri], c[tri], plane=True)
+    if sph.any():
+        t[sph] = sphere_t(o[sph], d[sph], a[sph], b[sph, 0])
+    # nearest t; equally near: the first primitive in the file (the smallest index)
+    t = np.where(t > 0, t, np.inf)
+    order = np.lexsort((pair_prim, t, pair_pixel))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = pair_pixel[order][1:] != pair_pixel[order][:-1]
+    win = order[first]
+    hit = np.isfinite(t[win])
+    chosen[pair_pixel[win[hit]]] = pair_prim[win[hit]]
+    best_t[pair_pixel[win[hit]]] = t[win[hit]]
+    front = tri & (plane > 0) & (plane <= best_t[pair_pixel])
+    return chosen, best_t, (pair_pixel[front], pair_prim[front], plane[front])
+
+
+def _pairs(slots, prims):
+    """Unique (slot, primitive) pairs of two flat arrays, misses (-1) dropped."""
+    keep = prims >= 0
+    span = int(prims.max()) + 1 if keep.any() else 1
+    key = np.unique(slots[keep].astype(np.int64) * span + prims[keep])
+    return key // span, key % span
+
+
+def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
+    """Native's answer (file index or -1, t) for the primary rays of ``pixels``."""
+    j, i = np.divmod(pixels, width)
+    offsets = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
+    around = np.stack([np.clip(j + dj, 0, height - 1) * width + np.clip(i + di, 0, width - 1)
+                       for di, dj in offsets], axis=1)  # (K, 5): the pixel, then its neighbours
+    hits = hits_at(around.ravel()).reshape(around.shape)  # what their rays hit
+    own = hits[:, 0]
+    slots = np.repeat(np.arange(len(pixels)), hits.shape[1])
+    pairs = _pairs(slots, hits.ravel())
+    chosen, best_t, (front_slot, front_prim, front_plane) = _decide(geometry, pixels, *pairs)
+    # Where the ray passes within rounding of an edge of the answer or of a triangle in front
+    # of it, the primitive on the other side of that edge may be one no neighbour hit (many
+    # triangles at a vertex): try again with those sharing a vertex with it.
+    again = np.unique(front_slot)
+    if len(again):
+        slot_list, prim_list = [pairs[0][np.isin(pairs[0], again)]], [pairs[1][np.isin(pairs[0], again)]]
+        _, front_corners, _ = geometry.corners(front_prim)
+        near = geometry.touching(front_corners.ravel())  # one pass over the meshes for all
+        _, near_corners, _ = geometry.corners(near)
+        for k in again.tolist():
+            mine = front_corners[front_slot == k].ravel()
+            found = near[np.isin(near_corners, mine).any(axis=1)]
+            slot_list.append(np.full(len(found), k))
+            prim_list.append(found)
+        c2, t2, _ = _decide(geometry, pixels, *_pairs(np.concatenate(slot_list), np.concatenate(prim_list)))
+        chosen[again], best_t[again] = c2[again], t2[again]
+        slot_list, prim_list = slot_list + [again], prim_list + [chosen[again]]
+        # still nothing, though the ray passed an edge: what lies behind that edge's plane
+        lost = again[chosen[again] < 0]
+        if len(lost):
+            o, d = native_rays(geometry.camera, pixels[lost])
+            beyond = np.array([front_plane[front_slot == k].max() for k in lost.tolist()])
+            start = o + d * (beyond * (1 + 1e-3))[:, None] - geometry.shift
+            si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start.T.astype(np.float32)),
+                                              mi.Vector3f(d.T.astype(np.float32))),
+                                     ray_flags=mi.RayFlags.Minimal, coherent=False)
+            behind = _file_index(geometry, scene,
+                                 np.asarray(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64),
+                                 np.asarray(si.prim_index, dtype=np.int64))
+            c3, t3, _ = _decide(geometry, pixels, *_pairs(np.concatenate(slot_list + [lost]),
+                                                          np.concatenate(prim_list + [behind])))
+            chosen[lost], best_t[lost] = c3[lost], t3[lost]
+    # native may miss only where a neighbour missed too (else keep Embree's pick)
+    may_miss = (hits < 0).any(axis=1)
+    chosen = np.where((chosen < 0) & ~may_miss, own, chosen)
+    return chosen, best_t
+
+
+def refine(integrator, scene, image, shape_ids, prim_ids, width, height):
+    """``image`` (mi.TensorXf, H x W x 3, changed in place and returned) with the boundary
+    pixels decided as native does; ``shape_ids``, ``prim_ids``: the kernel's primary hit per
+    pixel (shape registry index, primitive index; mi.UInt32). A pixel whose decision changes
+    makes its neighbours boundary pixels too (up to ROUNDS times)."""
+    geometry = integrator.watertight
+    shape_ids, prim_ids = np.asarray(shape_ids), np.asarray(prim_ids)  # one copy each, 4 B/pixel
+    pixels = boundary_pixels(shape_ids, width, height)
+    if not len(pixels):
+        return image
+    known = np.full(width * height, -2, dtype=np.int64)  # file index per pixel; -2: not looked up
+
+    def hits_at(px):
+        need = np.unique(px[known[px] == -2])
+        if len(need):
+            known[need] = _file_index(geometry, scene, shape_ids[need].astype(np.int64),
+                                      prim_ids[need].astype(np.int64))
+        return known[px]
+
+    done = np.zeros(width * height, dtype=bool)
+    all_pixels, all_chosen, all_t, all_own = [], [], [], []
+    for _ in range(ROUNDS):
+        own = hits_at(pixels).copy()
+        chosen, best_t = _decide_pixels(geometry, scene, pixels, hits_at, width, height)
+        done[pixels] = True
+        all_pixels.append(pixels), all_chosen.append(chosen), all_t.append(best_t), all_own.append(own)
+        known[pixels] = chosen  # neighbours decided later see native's answers
+        moved = pixels[chosen != own]
+        j, i = np.divmod(moved, width)
+        nxt = np.concatenate([np.clip(j + dj, 0, height - 1) * width + np.clip(i + di, 0, width - 1)
+                              for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1))]) if len(moved) else moved
+        pixels = np.unique(nxt[~done[nxt]]) if len(nxt) else nxt
+        if not len(pixels):
+            break
+    pixels, chosen = np.concatenate(all_pixels), np.concatenate(all_chosen)
+    best_t, own = np.concatenate(all_t), np.concatenate(all_own)
+    changed = np.flatnonzero(chosen != own)
+    if not len(changed):
+        return image
+    miss = changed[chosen[changed] < 0]
+    if len(miss):
+        _write(image, pixels[miss], np.tile(np.asarray(integrator.background, dtype=np.float32), (len(miss), 1)))
+    redo = changed[chosen[changed] >= 0]
+    if len(redo):
+        kind, a, b, c = geometry.prims(chosen[redo])
+        o, d = native_rays(geometry.camera, pixels[redo])
+        p = o + d * best_t[redo][:, None]
+        inner = np.where((kind == 0)[:, None], (a + b + c) / 3.0, a)
+        dist = np.sqrt(_dot(p - o, p - o))[:, None]
+        towards = inner - p
+        towards -= d * _dot(towards, d)[:, None]  # across the ray only
+        length = np.sqrt(_dot(towards, towards))[:, None]
+        towards = np.where(length > 0, towards / np.where(length > 0, length, 1.0), 0.0)
+        start = p + towards * (NUDGE_INTO * dist) - d * (START_BEFORE * dist) - geometry.shift
+        t = integrator.t
+        colour = integrator.trace(scene, t.Point(start.T), t.Vector(d.T))
+        _write(image, pixels[redo], np.array(mi.Color3f(colour), dtype=np.float32).T)
+    return image
+
+
+def _write(image, pixels, rgb):
+    """image (mi.TensorXf, H x W x 3)[pixels] = rgb ((N, 3) numpy)."""
+    at = (pixels[:, None] * 3 + np.arange(3)).ravel().astype(np.uint32)
+    dr.scatter(image.array, mi.Float(rgb.astype(np.float32).ravel()), mi.UInt32(at))
