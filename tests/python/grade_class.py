@@ -24,10 +24,9 @@ FAKES = REPO / "tests" / "fake_tracers"
 FLAGS = "-std=c++17 -O1 -ffp-contract=off -pthread"
 SCENES = {"sphere": LIT_SPHERE, "mirror": MIRROR_SPHERE}
 
-# The mistake switches by both names: the catalogue's (issue 12) and the BREAK_* ones they
-# replace, so the class is the same whichever the native sources know.
-ROUNDS = "-DMISTAKE_ROUND_NOT_TRUNCATE -DBREAK_ROUNDING"
-BLACK_MISS = "-DMISTAKE_REFLECTION_MISS_BLACK -DBREAK_BLACK_MISS"
+# The native mistake switches of the catalogue (issue 12).
+ROUNDS = "-DMISTAKE_ROUND_NOT_TRUNCATE"
+BLACK_MISS = "-DMISTAKE_REFLECTION_MISS_BLACK"
 
 # student -> (kind, extra compiler flags or fake script); what each one should get
 CLASS = {

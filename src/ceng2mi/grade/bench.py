@@ -25,9 +25,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[3]
 STUDENT_FLAGS = "-std=c++17 -O2 -pthread"
 # name suffix -> extra flags: 1 in 20 rounds, 1 in 20 gives black on a reflected miss
-# (by the catalogue's switch names and the BREAK_* ones they replace)
-MISTAKES = {"rounds": "-DMISTAKE_ROUND_NOT_TRUNCATE -DBREAK_ROUNDING",
-            "black-miss": "-DMISTAKE_REFLECTION_MISS_BLACK -DBREAK_BLACK_MISS"}
+MISTAKES = {"rounds": "-DMISTAKE_ROUND_NOT_TRUNCATE",
+            "black-miss": "-DMISTAKE_REFLECTION_MISS_BLACK"}
 
 
 def copy_native_sources(dest):

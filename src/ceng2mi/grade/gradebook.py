@@ -32,6 +32,11 @@ def write_gradebook(out, scenes, students, builds, runs, expected):
     out = Path(out)
     for sub in ("students", "logs", "img/expected"):
         (out / sub).mkdir(parents=True, exist_ok=True)
+    # A job killed with its worker mid-picture leaves atomic_write's hidden temporary file;
+    # the job ran again and wrote the picture itself.
+    for leftover in (out / "img").rglob(".*"):
+        if leftover.is_file():
+            leftover.unlink()
     expected_images = {stem: read_ppm(path) for stem, path in expected.items()}
     for stem, image in expected_images.items():
         _png(out / "img" / "expected" / f"{stem}.png", image)
