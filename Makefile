@@ -7,7 +7,7 @@ HDRS     := $(wildcard native/*.h)
 VENV     := .venv
 PY       := $(VENV)/bin/python
 
-.PHONY: all demo test test-python test-native-sanitizers bench-native bench venv llvm sandbox clean mistake-variants
+.PHONY: all demo test test-python test-native-sanitizers bench-native bench venv llvm sandbox chromium clean mistake-variants bench-grade
 
 all: Raytracer
 
@@ -41,11 +41,14 @@ llvm:
 sandbox:
 	@scripts/ensure-bubblewrap.sh
 
+chromium:
+	@scripts/ensure-chromium.sh
+
 # Render a bundled scene with both engines and show how they compare.
 demo: Raytracer venv llvm
 	scripts/demo.sh
 
-test: Raytracer build/Raytracer-asan mistake-variants venv llvm sandbox
+test: Raytracer build/Raytracer-asan mistake-variants venv llvm sandbox chromium
 	$(PY) -m pytest -q tests
 
 bench-native: Raytracer venv
@@ -56,6 +59,11 @@ BENCH_OUT ?= docs/bench
 bench: Raytracer venv llvm
 	$(PY) -m ceng2mi.scene.procedural generate scenes/generated/bunny-5k.txt --bunny --width 512 --height 512 --lights 1
 	$(VENV)/bin/ceng2mi bench scenes/demo.txt scenes/generated/bunny-5k.txt --stability --scaling -o $(BENCH_OUT)
+
+# `make bench-grade`: ceng2mi grade on 40 generated submissions x 3 course-sized scenes, 1 and 2
+# workers, into docs/bench/grade/ (about 13 minutes on 2 cores).
+bench-grade: Raytracer venv llvm
+	$(PY) -m ceng2mi.grade.bench -o $(BENCH_OUT)/grade
 
 clean:
 	rm -rf Raytracer build out

@@ -1,4 +1,4 @@
-"""The ``ceng2mi`` command: subcommands render, export, compare, bench, diagnose.
+"""The ``ceng2mi`` command: subcommands render, export, compare, bench, diagnose, grade.
 
 Each subcommand lives in its own module with ``add_arguments(parser)`` and ``run(args)``;
 errors the user can fix (``UserError``) become one line on stderr and exit status 2.
@@ -20,6 +20,7 @@ SUBCOMMANDS = {
     "bench": ("ceng2mi.bench.command", "speed against accuracy, stability and scaling charts"),
     "diagnose": ("ceng2mi.diagnose.command", "which rules a tracer breaks: the mistakes that "
                                              "explain its images"),
+    "grade": ("ceng2mi.grade.command", "grade a class of submissions into a gradebook"),
 }
 
 
@@ -27,7 +28,8 @@ def build_parser():
     parser = argparse.ArgumentParser(
         prog="ceng2mi",
         description="The ray-tracing homework's scene format on Mitsuba 3: render, export, "
-                    "compare with a native tracer, benchmark.")
+                    "compare with a native tracer, diagnose its mistakes, grade a class, "
+                    "benchmark.")
     parser.add_argument("--version", action="version", version=f"ceng2mi {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module_name, help_text) in SUBCOMMANDS.items():
