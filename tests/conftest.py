@@ -1,6 +1,5 @@
 """Fixtures shared by the native and the Python tests."""
 
-import os
 import subprocess
 import sys
 from pathlib import Path

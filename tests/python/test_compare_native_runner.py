@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ceng2mi.imageio import read_ppm
 from ceng2mi.compare.native_runner import run_native
 
 FAKES = Path(__file__).resolve().parent.parent / "fake_tracers"

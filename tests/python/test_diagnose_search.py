@@ -9,9 +9,7 @@ import random
 import re
 import subprocess
 import sys
-from pathlib import Path
 
-import numpy as np
 import pytest
 
 from ceng2mi.compare.native_runner import run_native

@@ -8,7 +8,6 @@ import sqlite3
 import subprocess
 
 import numpy as np
-import pytest
 
 import grade_class
 from grade_class import EXPECTED_SCORES, SCENES, attempts, grade, gradebook_files

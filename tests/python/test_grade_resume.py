@@ -2,7 +2,6 @@
 worker killed mid-job, still give the gradebook of an uninterrupted run, each job run once."""
 
 import json
-import os
 import signal
 import sqlite3
 import subprocess

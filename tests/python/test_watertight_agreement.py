@@ -11,7 +11,6 @@ measured number of knife-edge pixels (the target is 0: an open item, docs/render
 
 import functools
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
