@@ -7,6 +7,7 @@ materials apart: Mitsuba merges identical BSDF dicts, the id makes each one dist
 integrator find its row in the material table.
 """
 
+import drjit as dr
 import mitsuba as mi
 
 VARIANT = mi.variant()
@@ -35,7 +36,9 @@ class HomeworkMaterial(mi.BSDF):
         self.m_flags = mi.BSDFFlags.Empty
 
     def sample(self, ctx, si, sample1, sample2, active=True):
-        return mi.BSDFSample3f(), mi.Color3f(0.0)
+        # Initialised values: a vcall over every BSDF alive (a path tracer's, with a ceng2mi
+        # scene still held) calls this one too, and an empty struct there is an error.
+        return dr.zeros(mi.BSDFSample3f), mi.Color3f(0.0)
 
     def eval(self, ctx, si, wo, active=True):
         return mi.Color3f(0.0)

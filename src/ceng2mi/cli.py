@@ -24,7 +24,12 @@ SUBCOMMANDS = {
 }
 
 
-def build_parser():
+def build_parser(argv=None):
+    """The parser, with the arguments of the subcommand ``argv`` names (the first word that is
+    not an option: the top level has no options that take a value). Only that subcommand's
+    module is imported: ``ceng2mi render`` does not pay for grade's Dask and Jinja2."""
+    argv = sys.argv[1:] if argv is None else argv
+    chosen = next((a for a in argv if not a.startswith("-")), None)
     parser = argparse.ArgumentParser(
         prog="ceng2mi",
         description="The ray-tracing homework's scene format on Mitsuba 3: render, export, "
@@ -33,19 +38,20 @@ def build_parser():
     parser.add_argument("--version", action="version", version=f"ceng2mi {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module_name, help_text) in SUBCOMMANDS.items():
-        module = importlib.import_module(module_name)
         p = sub.add_parser(name, help=help_text, description=help_text)
-        module.add_arguments(p)
-        p.set_defaults(run=module.run)
+        if name == chosen:
+            module = importlib.import_module(module_name)
+            module.add_arguments(p)
+            p.set_defaults(run=module.run)
     return parser
 
 
 def main(argv=None):
-    # Before numpy is first imported (build_parser imports the subcommands): numpy's OpenBLAS
+    # Before numpy is first imported (build_parser imports the subcommand): numpy's OpenBLAS
     # starts a thread per core that spins for a while, 50-60 ms of CPU for nothing, as
     # ceng2mi does no linear algebra worth threads. A value the user set wins.
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    args = build_parser().parse_args(argv)
+    args = build_parser(argv).parse_args(argv)
     try:
         status = args.run(args) or 0
     except UserError as e:

@@ -69,3 +69,15 @@ def test_import_without_a_variant_says_so(tmp_path):
     proc = subprocess.run([sys.executable, "-c", "import ceng2mi_plugins"], capture_output=True,
                           text=True, cwd=tmp_path)
     assert proc.returncode != 0 and "set a Mitsuba variant" in proc.stderr
+
+
+def test_a_stock_path_tracer_renders_while_a_ceng2mi_scene_is_alive(mi):
+    # Dr.Jit's BSDF calls reach every BSDF instance alive, ours included (diagnose keeps its
+    # scenes loaded): ours must answer with initialised values. Black, since ours is unused.
+    from ceng2mi.render import load_scene
+    from render_helpers import REPO
+
+    held = load_scene(str(REPO / "scenes" / "one-sphere.txt"))
+    cornell = mi.load_dict(mi.cornell_box())
+    image = mi.render(cornell, spp=1).numpy()
+    assert held is not None and image.shape == (256, 256, 3) and image.max() > 0
