@@ -131,6 +131,9 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         # The native tracer's edge decisions for primary rays (watertight.refine): a
         # watertight.Geometry, set by ceng2mi.render for .txt scenes; None: Embree's alone.
         self.watertight = None
+        # watertight.refine's re-traced pixels: per light, native's shadow answer at the
+        # primary hit (mi.Bool), used in place of the shadow ray's; None: the shadow rays'.
+        self.force_shadows = None
 
     # -- set-up -------------------------------------------------------------------------------
     def _materials(self, scene):
@@ -335,8 +338,9 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         scale = dr.select(tri, scale_tri, dr.select(sph, scale_sph, 0.0))
         return p, self._normal_mistakes(si, d, n, hit), scale
 
-    def _shade(self, scene, d, p, n, scale, mat, active):
-        """RULES.md's colour at a hit, without the mirror term."""
+    def _shade(self, scene, d, p, n, scale, mat, active, shadows=None):
+        """RULES.md's colour at a hit, without the mirror term. ``shadows``: a list that gets
+        each light's shadow result (primary hits: watertight.refine's shadow edges)."""
         t = self.t
         ka, kd, ks, phong, _ = mat
         wo = -d
@@ -347,7 +351,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         ambient, blocked_any = colour, mi.Bool(False)  # (one-shadow-all-lights)
         if "ambient-per-light" in m:
             colour = colour * len(t.lights)
-        for light_pos, intensity in t.lights:  # unrolled: one shadow ray per light
+        for k, (light_pos, intensity) in enumerate(t.lights):  # unrolled: one shadow ray per light
             to_light = light_pos - p
             dist2 = dr.squared_norm(to_light)
             dist = dr.sqrt(dist2)
@@ -361,6 +365,10 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             if "backface-culling" in m:
                 origin, maxt = self._cull(scene, origin, l, maxt, active)
             blocked = scene.ray_test(self._ray(origin, l, mi.Float(maxt)), active)
+            if shadows is not None:
+                if self.force_shadows is not None:
+                    blocked = self.force_shadows[k]
+                shadows.append(active & blocked)
             lit = active & ~blocked
             blocked_any |= active & blocked
             if self.cast_only:
@@ -461,11 +469,13 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                                  dr.full(mi.Bool, True, dr.width(d)))
         si = scene.ray_intersect(self._ray(o, d, mi.Float(maxt)), ray_flags=mi.RayFlags.Minimal,
                                  coherent=True)
-        self.primary_hit = (si.shape, si.prim_index)  # for watertight.refine
+        # for watertight.refine: the primary hit and its shadow results
+        self.primary_hit, self.primary_shadows = (si.shape, si.prim_index), []
         hit = si.is_valid()
         mat = self._material(si, hit)
         p, n, scale = self._surface(o, d, si, hit)
-        colour = dr.select(hit, self._shade(scene, d, p, n, scale, mat, hit), t.background)
+        colour = dr.select(hit, self._shade(scene, d, p, n, scale, mat, hit, self.primary_shadows),
+                           t.background)
         if t.mirrors and self._depth() > 0:
             km = mat[4]
             active = hit & dr.any(km != 0)
@@ -539,8 +549,10 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
 
                     shapes = dr.reinterpret_array(mi.UInt32, self.primary_hit[0])
                     prims = self.primary_hit[1]
-                    dr.eval(image, shapes, prims)
-                    image = watertight.refine(self, scene, image, shapes, prims, width, height)
+                    shadows = self.primary_shadows
+                    dr.eval(image, shapes, prims, *shadows)
+                    image = watertight.refine(self, scene, image, shapes, prims, width, height,
+                                              shadows)
                 if evaluate:
                     dr.eval(image)
                 return image

@@ -38,10 +38,14 @@ class Geometry:
     vertex indices)`` or ``("mesh", (F, 3) vertex indices)``, indices 0-based, or 1-based with
     ``one_based``), ``by_shape`` (Mitsuba shape id -> (first primitive index of each run, file
     index it starts at): a shape's primitives are runs of consecutive file indices), the camera
-    (a ceng2mi.scene.model.Camera) and the translation's shift."""
+    (a ceng2mi.scene.model.Camera), the translation's shift, the point lights' positions
+    ((L, 3) float64, the file's) and the shadow epsilon (for the shadow rays)."""
 
-    def __init__(self, vertices, objects, by_shape, camera, shift, one_based=True):
+    def __init__(self, vertices, objects, by_shape, camera, shift, one_based=True,
+                 lights=(), epsilon=1e-3):
         self.vertices, self.objects, self.by_shape = vertices, objects, by_shape
+        self.lights = np.asarray(lights, dtype=np.float64).reshape(-1, 3)
+        self.epsilon = float(epsilon)
         self.camera, self.base = camera, 1 if one_based else 0
         self.shift = np.asarray(shift, dtype=np.float64)
         sizes = [1 if kind != "mesh" else len(data[0]) for kind, *data in objects]
@@ -182,13 +186,18 @@ def triangle_t(o, d, a, b, c, plane=False):
     sw, su, sv = signs
     inside = ((sw >= 0) & (su >= 0) & (sv >= 0)) | ((sw <= 0) & (su <= 0) & (sv <= 0))
     inside &= (sw != 0) | (su != 0) | (sv != 0)
-    e1, e2 = b - a, c - a
-    with np.errstate(divide="ignore", invalid="ignore"):
-        det = _dot(e1, _cross(d, e2))
-        t = _dot(e2, _cross(o - a, e1)) / det
+    det, t = _moller_trumbore(o, d, a, b, c)
     if plane:
         return np.where(inside & (det != 0) & (t > 0), t, -1.0), np.where((det != 0) & near, t, -1.0)
     return np.where(inside & (det != 0) & (t > 0), t, -1.0)
+
+
+def _moller_trumbore(o, d, a, b, c):
+    """(det, t) of Moller-Trumbore on the file-order vertices: native's t of a triangle hit."""
+    e1, e2 = b - a, c - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        det = _dot(e1, _cross(d, e2))
+        return det, _dot(e2, _cross(o - a, e1)) / det
 
 
 def sphere_t(o, d, centre, radius):
@@ -216,9 +225,9 @@ def _file_index(geometry, scene, shape_ids, prim):
     return out
 
 
-def boundary_pixels(shape_ids, width, height):
+def boundary_pixels(shape_ids, width, height, diagonal=False):
     """Flat indices of the pixels whose primary hit is another shape than a 4-neighbour's
-    (``shape_ids``: numpy, one per pixel)."""
+    (``shape_ids``: numpy, one per pixel; ``diagonal``: or than a diagonal neighbour's)."""
     ids = shape_ids.reshape(height, width)
     edge = np.zeros(ids.shape, dtype=bool)
     dx, dy = ids[:, 1:] != ids[:, :-1], ids[1:, :] != ids[:-1, :]
@@ -226,18 +235,25 @@ def boundary_pixels(shape_ids, width, height):
     edge[:, :-1] |= dx
     edge[1:, :] |= dy
     edge[:-1, :] |= dy
+    if diagonal:
+        d1, d2 = ids[1:, 1:] != ids[:-1, :-1], ids[1:, :-1] != ids[:-1, 1:]
+        edge[1:, 1:] |= d1
+        edge[:-1, :-1] |= d1
+        edge[1:, :-1] |= d2
+        edge[:-1, 1:] |= d2
     return np.flatnonzero(edge.ravel())
 
 
-def _decide(geometry, pixels, pair_pixel, pair_prim):
-    """Native's nearest primitive per pixel among its candidate pairs (pixel slot, file
-    index): (chosen or -1, its t, the pairs of triangles whose edge the ray passes within
-    rounding of, in front of the answer or the answer itself)."""
-    chosen = np.full(len(pixels), -1, dtype=np.int64)
-    best_t = np.full(len(pixels), np.inf)
+def _decide(geometry, rays, pair_pixel, pair_prim):
+    """Native's nearest primitive per ray (``rays``: origins, directions, (K, 3) each) among
+    its candidate pairs (ray slot, file index): (chosen or -1, its t, the pairs of triangles
+    whose edge the ray passes within rounding of, in front of the answer or the answer
+    itself)."""
+    chosen = np.full(len(rays[0]), -1, dtype=np.int64)
+    best_t = np.full(len(rays[0]), np.inf)
     if not len(pair_prim):
         return chosen, best_t, (pair_pixel, pair_prim, np.zeros(0))
-    o, d = native_rays(geometry.camera, pixels[pair_pixel])
+    o, d = rays[0][pair_pixel], rays[1][pair_pixel]
     kind, a, b, c = geometry.prims(pair_prim)
     t = np.full(len(pair_prim), -1.0)
     plane = np.full(len(pair_prim), -1.0)
@@ -267,17 +283,33 @@ def _pairs(slots, prims):
     return key // span, key % span
 
 
-def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
-    """Native's answer (file index or -1, t) for the primary rays of ``pixels``."""
+def _around(pixels, width, height, diagonal=False):
+    """(K, 5) flat indices: each pixel, then its 4 neighbours (clamped at the image's border);
+    ``diagonal``: (K, 9), the 4 diagonal neighbours too."""
     j, i = np.divmod(pixels, width)
     offsets = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
-    around = np.stack([np.clip(j + dj, 0, height - 1) * width + np.clip(i + di, 0, width - 1)
-                       for di, dj in offsets], axis=1)  # (K, 5): the pixel, then its neighbours
+    if diagonal:
+        offsets += ((1, 1), (1, -1), (-1, 1), (-1, -1))
+    return np.stack([np.clip(j + dj, 0, height - 1) * width + np.clip(i + di, 0, width - 1)
+                     for di, dj in offsets], axis=1)
+
+
+def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
+    """Native's answer (file index or -1, t) for the primary rays of ``pixels``."""
+    around = _around(pixels, width, height)
     hits = hits_at(around.ravel()).reshape(around.shape)  # what their rays hit
+    chosen, best_t, _ = _decide_rays(geometry, scene, native_rays(geometry.camera, pixels), hits)
+    return chosen, best_t
+
+
+def _decide_rays(geometry, scene, rays, hits):
+    """Native's answer (file index or -1, t, whether Embree's own pick was kept) for ``rays``
+    (origins, directions in the file's coordinates), whose candidates are ``hits`` ((K, 5) file
+    indices or -1: what the ray itself, then what its neighbours' rays hit)."""
     own = hits[:, 0]
-    slots = np.repeat(np.arange(len(pixels)), hits.shape[1])
+    slots = np.repeat(np.arange(len(own)), hits.shape[1])
     pairs = _pairs(slots, hits.ravel())
-    chosen, best_t, (front_slot, front_prim, front_plane) = _decide(geometry, pixels, *pairs)
+    chosen, best_t, (front_slot, front_prim, front_plane) = _decide(geometry, rays, *pairs)
     # Where the ray passes within rounding of an edge of the answer or of a triangle in front
     # of it, the primitive on the other side of that edge may be one no neighbour hit (many
     # triangles at a vertex): try again with those sharing a vertex with it.
@@ -292,13 +324,13 @@ def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
             found = near[np.isin(near_corners, mine).any(axis=1)]
             slot_list.append(np.full(len(found), k))
             prim_list.append(found)
-        c2, t2, _ = _decide(geometry, pixels, *_pairs(np.concatenate(slot_list), np.concatenate(prim_list)))
+        c2, t2, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list), np.concatenate(prim_list)))
         chosen[again], best_t[again] = c2[again], t2[again]
         slot_list, prim_list = slot_list + [again], prim_list + [chosen[again]]
         # still nothing, though the ray passed an edge: what lies behind that edge's plane
         lost = again[chosen[again] < 0]
         if len(lost):
-            o, d = native_rays(geometry.camera, pixels[lost])
+            o, d = rays[0][lost], rays[1][lost]
             beyond = np.array([front_plane[front_slot == k].max() for k in lost.tolist()])
             start = o + d * (beyond * (1 + 1e-3))[:, None] - geometry.shift
             si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start.T.astype(np.float32)),
@@ -307,25 +339,25 @@ def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
             behind = _file_index(geometry, scene,
                                  np.asarray(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64),
                                  np.asarray(si.prim_index, dtype=np.int64))
-            c3, t3, _ = _decide(geometry, pixels, *_pairs(np.concatenate(slot_list + [lost]),
+            c3, t3, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list + [lost]),
                                                           np.concatenate(prim_list + [behind])))
             chosen[lost], best_t[lost] = c3[lost], t3[lost]
     # native may miss only where a neighbour missed too (else keep Embree's pick)
-    may_miss = (hits < 0).any(axis=1)
-    chosen = np.where((chosen < 0) & ~may_miss, own, chosen)
-    return chosen, best_t
+    kept = (chosen < 0) & ~(hits < 0).any(axis=1)
+    return np.where(kept, own, chosen), best_t, kept
 
 
-def refine(integrator, scene, image, shape_ids, prim_ids, width, height):
+def refine(integrator, scene, image, shape_ids, prim_ids, width, height, shadows=()):
     """``image`` (mi.TensorXf, H x W x 3, changed in place and returned) with the boundary
     pixels decided as native does; ``shape_ids``, ``prim_ids``: the kernel's primary hit per
-    pixel (shape registry index, primitive index; mi.UInt32). A pixel whose decision changes
-    makes its neighbours boundary pixels too (up to ROUNDS times)."""
+    pixel (shape registry index, primitive index; mi.UInt32); ``shadows``: per light, whether
+    the kernel found each pixel's shadow ray blocked (mi.Bool; a miss: False). A pixel whose
+    decision changes makes its neighbours boundary pixels too (up to ROUNDS times); then the
+    shadow rays of the pixels whose shadow differs from a neighbour's are decided as native
+    does, and every pixel whose answer changed is traced again."""
     geometry = integrator.watertight
     shape_ids, prim_ids = np.asarray(shape_ids), np.asarray(prim_ids)  # one copy each, 4 B/pixel
-    pixels = boundary_pixels(shape_ids, width, height)
-    if not len(pixels):
-        return image
+    blocked = [np.asarray(b, dtype=bool) for b in shadows] if len(geometry.lights) else []
     known = np.full(width * height, -2, dtype=np.int64)  # file index per pixel; -2: not looked up
 
     def hits_at(px):
@@ -335,45 +367,111 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height):
                                       prim_ids[need].astype(np.int64))
         return known[px]
 
+    pixels, chosen, best_t, own = _refine_primary(geometry, scene, hits_at, known, shape_ids, width, height)
+    changed = chosen != own
+    miss = pixels[changed & (chosen < 0)]
+    if len(miss):
+        _write(image, miss, np.tile(np.asarray(integrator.background, dtype=np.float32), (len(miss), 1)))
+    redo = changed & (chosen >= 0)
+    redo_px, redo_prim, redo_t, force = pixels[redo], chosen[redo], best_t[redo], None
+    if blocked:
+        # the moved pixels' kernel shadows belong to another hit: always decided and traced
+        sp, sprim, st, decided = _decide_shadows(geometry, scene, blocked, hits_at, redo_px,
+                                                 width, height)
+        again = np.isin(sp, redo_px)
+        for light, was in zip(decided, blocked):
+            again |= light != was[sp]
+        redo_px, redo_prim, redo_t = sp[again], sprim[again], st[again]
+        force = decided[:, again]
+    if len(redo_px):
+        _retrace(integrator, scene, image, redo_px, redo_prim, redo_t, force)
+    return image
+
+
+def _refine_primary(geometry, scene, hits_at, known, shape_ids, width, height):
+    """(pixels, native's file index or -1, its t, Embree's file index) of the primary rays
+    decided again: the shape boundary pixels, then the neighbours of those that changed."""
+    pixels = boundary_pixels(shape_ids, width, height)
     done = np.zeros(width * height, dtype=bool)
-    all_pixels, all_chosen, all_t, all_own = [], [], [], []
-    for _ in range(ROUNDS):
+    all_pixels, all_chosen, all_t, all_own = [pixels[:0]], [pixels[:0]], [np.zeros(0)], [pixels[:0]]
+    for _ in range(ROUNDS if len(pixels) else 0):
         own = hits_at(pixels).copy()
         chosen, best_t = _decide_pixels(geometry, scene, pixels, hits_at, width, height)
         done[pixels] = True
         all_pixels.append(pixels), all_chosen.append(chosen), all_t.append(best_t), all_own.append(own)
         known[pixels] = chosen  # neighbours decided later see native's answers
         moved = pixels[chosen != own]
-        j, i = np.divmod(moved, width)
-        nxt = np.concatenate([np.clip(j + dj, 0, height - 1) * width + np.clip(i + di, 0, width - 1)
-                              for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1))]) if len(moved) else moved
-        pixels = np.unique(nxt[~done[nxt]]) if len(nxt) else nxt
+        nxt = _around(moved, width, height)[:, 1:].ravel()
+        pixels = np.unique(nxt[~done[nxt]])
         if not len(pixels):
             break
-    pixels, chosen = np.concatenate(all_pixels), np.concatenate(all_chosen)
-    best_t, own = np.concatenate(all_t), np.concatenate(all_own)
-    changed = np.flatnonzero(chosen != own)
-    if not len(changed):
-        return image
-    miss = changed[chosen[changed] < 0]
-    if len(miss):
-        _write(image, pixels[miss], np.tile(np.asarray(integrator.background, dtype=np.float32), (len(miss), 1)))
-    redo = changed[chosen[changed] >= 0]
-    if len(redo):
-        kind, a, b, c = geometry.prims(chosen[redo])
-        o, d = native_rays(geometry.camera, pixels[redo])
-        p = o + d * best_t[redo][:, None]
-        inner = np.where((kind == 0)[:, None], (a + b + c) / 3.0, a)
-        dist = np.sqrt(_dot(p - o, p - o))[:, None]
-        towards = inner - p
-        towards -= d * _dot(towards, d)[:, None]  # across the ray only
-        length = np.sqrt(_dot(towards, towards))[:, None]
-        towards = np.where(length > 0, towards / np.where(length > 0, length, 1.0), 0.0)
-        start = p + towards * (NUDGE_INTO * dist) - d * (START_BEFORE * dist) - geometry.shift
-        t = integrator.t
+    return tuple(np.concatenate(x) for x in (all_pixels, all_chosen, all_t, all_own))
+
+
+def _decide_shadows(geometry, scene, blocked, hits_at, extra, width, height):
+    """Native's shadow rays for the pixels whose shadow (per light, ``blocked``: flat bool per
+    pixel) differs from a 4-neighbour's, and for ``extra``: (pixels, their primary hit's file
+    index, its native t, (L, K) whether each light's shadow ray is blocked). The ray is
+    native's: p = o + t*d from native's primary ray and t, origin p + l*eps, blocked by a hit
+    at 0 < t < |L - p|; its candidates are what Embree's shadow rays of the pixel and its 4
+    neighbours hit first (cast again with ray_intersect), decided as the primary rays are."""
+    edges = [boundary_pixels(b.view(np.uint8), width, height, diagonal=True) for b in blocked]
+    pixels = np.unique(np.concatenate(edges + [extra]))
+    pixels = pixels[hits_at(pixels) >= 0]
+    decided = np.zeros((len(blocked), len(pixels)), dtype=bool)
+    if not len(pixels):
+        return pixels, pixels, np.zeros(0), decided
+    around = _around(pixels, width, height, diagonal=True)  # (a shadow's corner: a diagonal)
+    ring = np.unique(around.ravel())
+    ring = ring[hits_at(ring) >= 0]
+    ring_prim = hits_at(ring)
+    o, d = native_rays(geometry.camera, ring)
+    kind, a, b, c = geometry.prims(ring_prim)
+    t = np.where(kind == 0, _moller_trumbore(o, d, a, b, c)[1], sphere_t(o, d, a, b[:, 0]))
+    p = o + d * t[:, None]
+    slot = np.minimum(np.searchsorted(ring, around), len(ring) - 1)
+    present = ring[slot] == around
+    row = slot[:, 0]
+    for k, light in enumerate(geometry.lights):
+        to_light = light - p
+        dist = np.sqrt(_dot(to_light, to_light))
+        l = to_light / dist[:, None]
+        origin = p + l * geometry.epsilon
+        start = (origin - geometry.shift).T.astype(np.float32)
+        si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(l.T.astype(np.float32)),
+                                          mi.Float(dist.astype(np.float32)), 0.0, mi.Color0f()),
+                                 ray_flags=mi.RayFlags.Minimal, coherent=False)
+        ids = np.asarray(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64)
+        occluder = _file_index(geometry, scene, ids, np.asarray(si.prim_index, dtype=np.int64))
+        occluder[~np.asarray(si.is_valid(), dtype=bool)] = -1
+        hits = np.where(present, occluder[slot], -1)
+        chosen, nearest, kept = _decide_rays(geometry, scene, (origin[row], l[row]), hits)
+        decided[k] = kept | ((chosen >= 0) & (nearest < dist[row]))
+    return pixels, ring_prim[row], t[row], decided
+
+
+def _retrace(integrator, scene, image, pixels, prims, t_hit, force):
+    """Trace ``pixels`` again from just before native's hit (file index ``prims`` at ``t_hit``
+    on native's primary ray), nudged into that primitive; ``force``: None, or (L, K) the
+    shadow of each light at that hit (native's answers)."""
+    geometry = integrator.watertight
+    kind, a, b, c = geometry.prims(prims)
+    o, d = native_rays(geometry.camera, pixels)
+    p = o + d * t_hit[:, None]
+    inner = np.where((kind == 0)[:, None], (a + b + c) / 3.0, a)
+    dist = np.sqrt(_dot(p - o, p - o))[:, None]
+    towards = inner - p
+    towards -= d * _dot(towards, d)[:, None]  # across the ray only
+    length = np.sqrt(_dot(towards, towards))[:, None]
+    towards = np.where(length > 0, towards / np.where(length > 0, length, 1.0), 0.0)
+    start = p + towards * (NUDGE_INTO * dist) - d * (START_BEFORE * dist) - geometry.shift
+    t = integrator.t
+    integrator.force_shadows = None if force is None else [mi.Bool(f) for f in force]
+    try:
         colour = integrator.trace(scene, t.Point(start.T), t.Vector(d.T))
-        _write(image, pixels[redo], np.array(mi.Color3f(colour), dtype=np.float32).T)
-    return image
+    finally:
+        integrator.force_shadows = None
+    _write(image, pixels, np.array(mi.Color3f(colour), dtype=np.float32).T)
 
 
 def _write(image, pixels, rgb):

@@ -195,4 +195,5 @@ def watertight_geometry(scene):
         local = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
         by_shape[f"mesh_material_{mid}"] = (local, np.array([f for f, _ in runs], dtype=np.int64))
     return Geometry(np.asarray(scene.vertices, dtype=np.float64), entries, by_shape, scene.camera,
-                    _floats(scene.camera.position))
+                    _floats(scene.camera.position),
+                    lights=[_floats(l.position) for l in scene.lights], epsilon=scene.shadow_epsilon)
