@@ -134,6 +134,11 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         # watertight.refine's re-traced pixels: per light, native's shadow answer at the
         # primary hit (mi.Bool), used in place of the shadow ray's; None: the shadow rays'.
         self.force_shadows = None
+        # The same for the first mirror bounce: (use, origin, direction, to_miss) per re-traced
+        # pixel, native's reflected ray; None: the reflected rays' own. ``first_bounce``: the
+        # kernel keeps the first bounce's hit (watertight.refine: while refining only).
+        self.force_reflection = None
+        self.first_bounce = False
 
     # -- set-up -------------------------------------------------------------------------------
     def _materials(self, scene):
@@ -429,14 +434,17 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             return p + n * self._offset(p, n, scale, n), r
         return p + r * self._offset(p, n, scale, r), r
 
-    def _bounce(self, scene, o, d, active):
-        """One reflected ray: (contribution, km, next origin, next direction, hit)."""
+    def _bounce(self, scene, o, d, active, record=None):
+        """One reflected ray: (contribution, km, next origin, next direction, hit); ``record``:
+        a list that gets (active, shape, primitive) of the hit."""
         maxt = dr.inf
         if "backface-culling" in self.mistakes:
             o, maxt = self._cull(scene, o, d, self.t.Float(dr.inf), active)
         si = scene.ray_intersect(self._ray(o, d, mi.Float(maxt)), ray_flags=mi.RayFlags.Minimal,
                                  coherent=False, active=active)
         hit = active & si.is_valid()
+        if record is not None:
+            record.extend((active, si.shape, si.prim_index))
         mat = self._material(si, hit)
         if "ambient-missing-in-reflections" in self.mistakes:
             mat = (self.t.Color(0.0),) + mat[1:]
@@ -450,8 +458,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         return contribution, mat[4], o, d, hit
 
     @dr.syntax
-    def _mirror_loop(self, scene, o, d, colour, throughput, active):
-        depth = mi.UInt32(1)
+    def _mirror_loop(self, scene, o, d, colour, throughput, active, depth=1):
+        depth = mi.UInt32(depth)
         while active:
             contribution, km, o, d, hit = self._bounce(scene, o, d, active)
             colour += throughput * contribution
@@ -482,10 +490,29 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             o2, d2 = self._reflect(d, p, n, scale)
             if "clamp-per-bounce" in self.mistakes:
                 return self._clamped_bounces(scene, o2, d2, colour, t.Color(km), active)
+            if self.first_bounce:
+                return self._refined_bounces(scene, o2, d2, colour, t.Color(km), active)
             colour = self._mirror_loop(scene, o2, d2, colour, t.Color(km), active)
         if "clamp-per-bounce" in self.mistakes:
             colour = dr.clip(colour, 0.0, 255.0)
         return colour
+
+    def _refined_bounces(self, scene, o, d, colour, throughput, active):
+        """The mirror loop with its first bounce unrolled, for watertight.refine: the first
+        reflected hit is kept (``first_hit``), and a re-traced pixel's first reflected ray can
+        be native's (``force_reflection``)."""
+        if self.force_reflection is not None:
+            use, fo, fd, to_miss = self.force_reflection
+            o, d = dr.select(use, self.t.Point(fo), o), dr.select(use, self.t.Vector(fd), d)
+            miss = self.t.background if self.reflection_miss == "background" else self.t.Color(0.0)
+            colour = dr.select(active & to_miss, colour + throughput * miss, colour)
+            active = active & ~to_miss
+        self.first_hit = []
+        contribution, km, o, d, hit = self._bounce(scene, o, d, active, self.first_hit)
+        colour += throughput * contribution
+        throughput *= km
+        active = hit & dr.any(km != 0) & (2 <= self.t.max_depth)
+        return self._mirror_loop(scene, o, d, colour, throughput, active, depth=2)
 
     def _clamped_bounces(self, scene, o, d, colour, km, active):
         """clamp-per-bounce: every ray's colour clamped to 0..255 before the mirror above it
@@ -536,6 +563,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         self.t = self._tables(scene)
         try:
             if self.t.jit:
+                self.first_bounce = self.watertight is not None and not self.mistakes
+                self.first_hit = []
                 colour = self.trace(scene, *self._primary_rays(sensor, width, height))
                 if "round-not-truncate" in self.mistakes:  # floor(c + 0.5) once truncated
                     colour = colour + 0.5
@@ -550,15 +579,19 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                     shapes = dr.reinterpret_array(mi.UInt32, self.primary_hit[0])
                     prims = self.primary_hit[1]
                     shadows = self.primary_shadows
-                    dr.eval(image, shapes, prims, *shadows)
+                    bounce = getattr(self, "first_hit", [])
+                    if bounce:
+                        bounce = [bounce[0], dr.reinterpret_array(mi.UInt32, bounce[1]), bounce[2]]
+                    dr.eval(image, shapes, prims, *shadows, *bounce)
                     image = watertight.refine(self, scene, image, shapes, prims, width, height,
-                                              shadows)
+                                              shadows, bounce)
                 if evaluate:
                     dr.eval(image)
                 return image
             return self._render_scalar(scene, sensor, width, height)
         finally:
             del self.t
+            self.first_bounce, self.first_hit = False, []
 
     def _render_scalar(self, scene, sensor, width, height):
         import numpy as np

@@ -294,6 +294,13 @@ def _around(pixels, width, height, diagonal=False):
                      for di, dj in offsets], axis=1)
 
 
+def _border(width, height):
+    """Flat indices of the image's outermost pixels."""
+    rows = np.arange(height) * width
+    return np.unique(np.concatenate([np.arange(width), rows, rows + width - 1,
+                                     (height - 1) * width + np.arange(width)]))
+
+
 def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
     """Native's answer (file index or -1, t) for the primary rays of ``pixels``."""
     around = _around(pixels, width, height)
@@ -347,7 +354,8 @@ def _decide_rays(geometry, scene, rays, hits):
     return np.where(kept, own, chosen), best_t, kept
 
 
-def refine(integrator, scene, image, shape_ids, prim_ids, width, height, shadows=()):
+def refine(integrator, scene, image, shape_ids, prim_ids, width, height, shadows=(),
+           bounce=()):
     """``image`` (mi.TensorXf, H x W x 3, changed in place and returned) with the boundary
     pixels decided as native does; ``shape_ids``, ``prim_ids``: the kernel's primary hit per
     pixel (shape registry index, primitive index; mi.UInt32); ``shadows``: per light, whether
@@ -367,15 +375,22 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height, shadows
                                       prim_ids[need].astype(np.int64))
         return known[px]
 
-    pixels, chosen, best_t, own = _refine_primary(geometry, scene, hits_at, known, shape_ids, width, height)
+    pixels, chosen, best_t, own = _refine_primary(geometry, scene, hits_at, known, shape_ids,
+                                                   width, height)
     changed = chosen != own
     miss = pixels[changed & (chosen < 0)]
     if len(miss):
         _write(image, miss, np.tile(np.asarray(integrator.background, dtype=np.float32), (len(miss), 1)))
     redo = changed & (chosen >= 0)
-    redo_px, redo_prim, redo_t, force = pixels[redo], chosen[redo], best_t[redo], None
+    redo_px, redo_prim, redo_t = pixels[redo], chosen[redo], best_t[redo]
+    mirrored = None
+    if len(bounce):
+        mirrored = _decide_reflections(geometry, scene, bounce, hits_at, width, height)
+        redo_px, redo_prim, redo_t = (np.concatenate(x) for x in zip(
+            (redo_px, redo_prim, redo_t), mirrored[:3]))
+    force = None
     if blocked:
-        # the moved pixels' kernel shadows belong to another hit: always decided and traced
+        # the re-traced pixels' kernel shadows may belong to another hit: always decided
         sp, sprim, st, decided = _decide_shadows(geometry, scene, blocked, hits_at, redo_px,
                                                  width, height)
         again = np.isin(sp, redo_px)
@@ -383,8 +398,12 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height, shadows
             again |= light != was[sp]
         redo_px, redo_prim, redo_t = sp[again], sprim[again], st[again]
         force = decided[:, again]
+    redo_px, first = np.unique(redo_px, return_index=True)
+    redo_prim, redo_t = redo_prim[first], redo_t[first]
+    if force is not None:
+        force = force[:, first]
     if len(redo_px):
-        _retrace(integrator, scene, image, redo_px, redo_prim, redo_t, force)
+        _retrace(integrator, scene, image, redo_px, redo_prim, redo_t, force, mirrored)
     return image
 
 
@@ -444,19 +463,58 @@ def _decide_shadows(geometry, scene, blocked, hits_at, extra, width, height):
         ids = np.asarray(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64)
         occluder = _file_index(geometry, scene, ids, np.asarray(si.prim_index, dtype=np.int64))
         occluder[~np.asarray(si.is_valid(), dtype=bool)] = -1
-        hits = np.where(present, occluder[slot], -1)
+        hits = np.where(present, occluder[slot], occluder[row][:, None])  # (no hit: no say)
         chosen, nearest, kept = _decide_rays(geometry, scene, (origin[row], l[row]), hits)
         decided[k] = kept | ((chosen >= 0) & (nearest < dist[row]))
     return pixels, ring_prim[row], t[row], decided
 
 
-def _retrace(integrator, scene, image, pixels, prims, t_hit, force):
-    """Trace ``pixels`` again from just before native's hit (file index ``prims`` at ``t_hit``
-    on native's primary ray), nudged into that primitive; ``force``: None, or (L, K) the
-    shadow of each light at that hit (native's answers)."""
-    geometry = integrator.watertight
+def _decide_reflections(geometry, scene, bounce, hits_at, width, height):
+    """Native's first mirror bounce for the mirror pixels whose reflected hit is another shape
+    than an 8-neighbour's (``bounce``: the kernel's (active, shape registry index, primitive)
+    of it): (pixels whose answer is not Embree's, their primary hit's file index, its native
+    t, native's reflected hit or -1, its t, native's reflected ray: origin, direction). The
+    ray is native's: n at p = o + t*d, r = d - 2 (d.n) n, origin p + r*eps; its candidates are
+    what the pixel's and its 8 neighbours' reflected rays hit."""
+    active, shapes, prims = (np.asarray(x) for x in bounce)
+    active = active.astype(bool)
+    ids = np.where(active, shapes, np.uint32(0xFFFFFFFF))
+    # and the image's border: the neighbour that would tell lies outside the image
+    pixels = np.union1d(boundary_pixels(ids, width, height, diagonal=True), _border(width, height))
+    pixels = pixels[active[pixels]]
+    pixels = pixels[hits_at(pixels) >= 0]
+    none = pixels[:0]
+    if not len(pixels):
+        return none, none, np.zeros(0), none, np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+    around = _around(pixels, width, height, diagonal=True)
+    ring = np.unique(around.ravel())
+    ring = ring[active[ring] & (hits_at(ring) >= 0)]
+    ring_prim = hits_at(ring)
+    reflected = _file_index(geometry, scene, shapes[ring].astype(np.int64), prims[ring].astype(np.int64))
+    o, d = native_rays(geometry.camera, ring)
+    kind, a, b, c = geometry.prims(ring_prim)
+    tri = kind == 0
+    t = np.where(tri, _moller_trumbore(o, d, a, b, c)[1], sphere_t(o, d, a, b[:, 0]))
+    p = o + d * t[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        n = np.where(tri[:, None], _normalize(_cross(b - a, c - a)), (p - a) / b[:, :1])
+    r = d - n * (2 * _dot(d, n))[:, None]
+    origin = p + r * geometry.epsilon
+    slot = np.minimum(np.searchsorted(ring, around), len(ring) - 1)
+    present = ring[slot] == around
+    row = slot[:, 0]
+    hits = np.where(present, reflected[slot], reflected[row][:, None])  # (no mirror: no say)
+    chosen, nearest, _ = _decide_rays(geometry, scene, (origin[row], r[row]), hits)
+    moved = chosen != hits[:, 0]
+    row = row[moved]
+    return (pixels[moved], ring_prim[row], t[row], chosen[moved], nearest[moved], origin[row], r[row])
+
+
+def _nudged(geometry, o, d, prims, t_hit):
+    """Where to cast ``prims`` (file indices) again along o + t*d (the file's coordinates) so
+    that float32 hits them near t = ``t_hit``: just before, moved across the ray into them (in
+    the scene's coordinates)."""
     kind, a, b, c = geometry.prims(prims)
-    o, d = native_rays(geometry.camera, pixels)
     p = o + d * t_hit[:, None]
     inner = np.where((kind == 0)[:, None], (a + b + c) / 3.0, a)
     dist = np.sqrt(_dot(p - o, p - o))[:, None]
@@ -464,13 +522,34 @@ def _retrace(integrator, scene, image, pixels, prims, t_hit, force):
     towards -= d * _dot(towards, d)[:, None]  # across the ray only
     length = np.sqrt(_dot(towards, towards))[:, None]
     towards = np.where(length > 0, towards / np.where(length > 0, length, 1.0), 0.0)
-    start = p + towards * (NUDGE_INTO * dist) - d * (START_BEFORE * dist) - geometry.shift
+    return p + towards * (NUDGE_INTO * dist) - d * (START_BEFORE * dist) - geometry.shift
+
+
+def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored):
+    """Trace ``pixels`` again from just before native's hit (file index ``prims`` at ``t_hit``
+    on native's primary ray), nudged into that primitive; ``force``: None, or (L, K) the
+    shadow of each light at that hit (native's answers); ``mirrored``: None, or
+    _decide_reflections' answer, whose pixels' first reflected rays are native's."""
+    geometry = integrator.watertight
+    o, d = native_rays(geometry.camera, pixels)
+    start = _nudged(geometry, o, d, prims, t_hit)
     t = integrator.t
     integrator.force_shadows = None if force is None else [mi.Bool(f) for f in force]
+    if mirrored is not None:
+        px, _, _, chosen, t_refl, origin, r = mirrored
+        at = np.searchsorted(pixels, px)  # (every one of them is re-traced)
+        use, to_miss = np.zeros(len(pixels), dtype=bool), np.zeros(len(pixels), dtype=bool)
+        fo, fd = np.zeros((len(pixels), 3)), np.zeros((len(pixels), 3))
+        use[at], to_miss[at] = True, chosen < 0
+        fd[at] = r
+        fo[at] = origin - geometry.shift
+        hit = chosen >= 0
+        fo[at[hit]] = _nudged(geometry, origin[hit], r[hit], chosen[hit], t_refl[hit])
+        integrator.force_reflection = (mi.Bool(use), t.Point(fo.T), t.Vector(fd.T), mi.Bool(to_miss))
     try:
         colour = integrator.trace(scene, t.Point(start.T), t.Vector(d.T))
     finally:
-        integrator.force_shadows = None
+        integrator.force_shadows = integrator.force_reflection = None
     _write(image, pixels, np.array(mi.Color3f(colour), dtype=np.float32).T)
 
 
