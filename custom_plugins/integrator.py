@@ -90,6 +90,10 @@ def check_mistakes(ids):
     return found
 
 
+# watertight.refine decides a pixel's shadow ray again only where its light adds at least this
+# much (0..255 scale): a smaller term, lit or not, moves the 8-bit value by at most 1 level.
+SHADOW_MATTERS = 0.5
+
 # backface-culling: how far past a back face a ray is cast again (relative to the distance
 # travelled, plus an absolute floor in scene units), and at most how many back faces in a row.
 CULL_STEP = 2.0 ** -20
@@ -370,10 +374,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             if "backface-culling" in m:
                 origin, maxt = self._cull(scene, origin, l, maxt, active)
             blocked = scene.ray_test(self._ray(origin, l, mi.Float(maxt)), active)
-            if shadows is not None:
-                if self.force_shadows is not None:
-                    blocked = self.force_shadows[k]
-                shadows.append(active & blocked)
+            if shadows is not None and self.force_shadows is not None:
+                blocked = self.force_shadows[k]
             lit = active & ~blocked
             blocked_any |= active & blocked
             if self.cast_only:
@@ -398,6 +400,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             if "clamp-per-light" in m:
                 term = dr.minimum(term, 255.0)
             colour = dr.select(lit, colour + term, colour)
+            if shadows is not None:  # blocked, and whether the light adds half a level or more
+                shadows.extend((active & blocked, active & (dr.max(term) >= SHADOW_MATTERS)))
         if "one-shadow-all-lights" in m:
             colour = dr.select(blocked_any, ambient, colour)
         return colour

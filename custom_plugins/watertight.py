@@ -365,7 +365,9 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height, shadows
     does, and every pixel whose answer changed is traced again."""
     geometry = integrator.watertight
     shape_ids, prim_ids = np.asarray(shape_ids), np.asarray(prim_ids)  # one copy each, 4 B/pixel
-    blocked = [np.asarray(b, dtype=bool) for b in shadows] if len(geometry.lights) else []
+    # per light: (blocked, whether it matters) from the kernel, numpy bool per pixel
+    shadows = [np.asarray(b, dtype=bool) for b in shadows] if len(geometry.lights) else []
+    blocked, matters = shadows[0::2], shadows[1::2]
     known = np.full(width * height, -2, dtype=np.int64)  # file index per pixel; -2: not looked up
 
     def hits_at(px):
@@ -391,8 +393,8 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height, shadows
     force = None
     if blocked:
         # the re-traced pixels' kernel shadows may belong to another hit: always decided
-        sp, sprim, st, decided = _decide_shadows(geometry, scene, blocked, hits_at, redo_px,
-                                                 width, height)
+        sp, sprim, st, decided = _decide_shadows(geometry, scene, blocked, matters, hits_at,
+                                                 redo_px, width, height)
         again = np.isin(sp, redo_px)
         for light, was in zip(decided, blocked):
             again |= light != was[sp]
@@ -427,14 +429,18 @@ def _refine_primary(geometry, scene, hits_at, known, shape_ids, width, height):
     return tuple(np.concatenate(x) for x in (all_pixels, all_chosen, all_t, all_own))
 
 
-def _decide_shadows(geometry, scene, blocked, hits_at, extra, width, height):
+def _decide_shadows(geometry, scene, blocked, matters, hits_at, extra, width, height):
     """Native's shadow rays for the pixels whose shadow (per light, ``blocked``: flat bool per
-    pixel) differs from a 4-neighbour's, and for ``extra``: (pixels, their primary hit's file
+    pixel) differs from an 8-neighbour's where the light's term ``matters``, and for
+    ``extra``: (pixels, their primary hit's file
     index, its native t, (L, K) whether each light's shadow ray is blocked). The ray is
     native's: p = o + t*d from native's primary ray and t, origin p + l*eps, blocked by a hit
     at 0 < t < |L - p|; its candidates are what Embree's shadow rays of the pixel and its 4
     neighbours hit first (cast again with ray_intersect), decided as the primary rays are."""
-    edges = [boundary_pixels(b.view(np.uint8), width, height, diagonal=True) for b in blocked]
+    edges = []
+    for b, m in zip(blocked, matters):
+        edge = boundary_pixels(b.view(np.uint8), width, height, diagonal=True)
+        edges.append(edge[m[edge]])
     pixels = np.unique(np.concatenate(edges + [extra]))
     pixels = pixels[hits_at(pixels) >= 0]
     decided = np.zeros((len(blocked), len(pixels)), dtype=bool)
@@ -444,28 +450,50 @@ def _decide_shadows(geometry, scene, blocked, hits_at, extra, width, height):
     ring = np.unique(around.ravel())
     ring = ring[hits_at(ring) >= 0]
     ring_prim = hits_at(ring)
-    o, d = native_rays(geometry.camera, ring)
-    kind, a, b, c = geometry.prims(ring_prim)
-    t = np.where(kind == 0, _moller_trumbore(o, d, a, b, c)[1], sphere_t(o, d, a, b[:, 0]))
-    p = o + d * t[:, None]
     slot = np.minimum(np.searchsorted(ring, around), len(ring) - 1)
     present = ring[slot] == around
     row = slot[:, 0]
+    # native's hit points where a shadow ray is cast: the pixels and their blocked neighbours
+    need = np.zeros(len(ring), dtype=bool)
+    need[row] = True
+    for b in blocked:
+        need |= b[ring]
+    need = np.flatnonzero(need)
+    o, d = native_rays(geometry.camera, ring[need])
+    kind, a, b, c = geometry.prims(ring_prim[need])
+    t = np.zeros(len(ring))
+    t[need] = np.where(kind == 0, _moller_trumbore(o, d, a, b, c)[1], sphere_t(o, d, a, b[:, 0]))
+    p = np.zeros((len(ring), 3))
+    p[need] = o + d * t[need, None]
     for k, light in enumerate(geometry.lights):
-        to_light = light - p
-        dist = np.sqrt(_dot(to_light, to_light))
-        l = to_light / dist[:, None]
+        # this light's edge pixels (and ``extra``) are decided, the rest keep the kernel's
+        # answer; only their own and their blocked neighbours' rays can name an occluder
+        mine = np.isin(pixels, np.concatenate([edges[k], extra]))
+        decided[k] = blocked[k][pixels]
+        if not mine.any():
+            continue
+        cast = blocked[k][ring]
+        cast[row[mine]] = True
+        cast = np.flatnonzero(cast)
+        to_light = light - p[cast]
+        dist = np.full(len(ring), np.inf)
+        dist[cast] = np.sqrt(_dot(to_light, to_light))
+        l = np.zeros((len(ring), 3))
+        l[cast] = to_light / dist[cast, None]
         origin = p + l * geometry.epsilon
-        start = (origin - geometry.shift).T.astype(np.float32)
-        si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(l.T.astype(np.float32)),
-                                          mi.Float(dist.astype(np.float32)), 0.0, mi.Color0f()),
+        start = (origin[cast] - geometry.shift).T.astype(np.float32)
+        si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(l[cast].T.astype(np.float32)),
+                                          mi.Float(dist[cast].astype(np.float32)), 0.0, mi.Color0f()),
                                  ray_flags=mi.RayFlags.Minimal, coherent=False)
         ids = np.asarray(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64)
-        occluder = _file_index(geometry, scene, ids, np.asarray(si.prim_index, dtype=np.int64))
-        occluder[~np.asarray(si.is_valid(), dtype=bool)] = -1
-        hits = np.where(present, occluder[slot], occluder[row][:, None])  # (no hit: no say)
-        chosen, nearest, kept = _decide_rays(geometry, scene, (origin[row], l[row]), hits)
-        decided[k] = kept | ((chosen >= 0) & (nearest < dist[row]))
+        found = _file_index(geometry, scene, ids, np.asarray(si.prim_index, dtype=np.int64))
+        found[~np.asarray(si.is_valid(), dtype=bool)] = -1
+        occluder = np.full(len(ring), -1, dtype=np.int64)
+        occluder[cast] = found
+        r = row[mine]
+        hits = np.where(present[mine], occluder[slot[mine]], occluder[r][:, None])  # (no hit: no say)
+        chosen, nearest, kept = _decide_rays(geometry, scene, (origin[r], l[r]), hits)
+        decided[k, mine] = kept | ((chosen >= 0) & (nearest < dist[r]))
     return pixels, ring_prim[row], t[row], decided
 
 
@@ -480,13 +508,13 @@ def _decide_reflections(geometry, scene, bounce, hits_at, width, height):
     active = active.astype(bool)
     ids = np.where(active, shapes, np.uint32(0xFFFFFFFF))
     # and the image's border: the neighbour that would tell lies outside the image
-    pixels = np.union1d(boundary_pixels(ids, width, height, diagonal=True), _border(width, height))
+    pixels = np.union1d(boundary_pixels(ids, width, height), _border(width, height))
     pixels = pixels[active[pixels]]
     pixels = pixels[hits_at(pixels) >= 0]
     none = pixels[:0]
     if not len(pixels):
         return none, none, np.zeros(0), none, np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
-    around = _around(pixels, width, height, diagonal=True)
+    around = _around(pixels, width, height)
     ring = np.unique(around.ravel())
     ring = ring[active[ring] & (hits_at(ring) >= 0)]
     ring_prim = hits_at(ring)
