@@ -1,4 +1,5 @@
-"""The native tracer's edge decisions for primary rays, after the float32 pass.
+"""The native tracer's edge decisions for primary, shadow and first mirror rays, after the
+float32 pass.
 
 Embree (float32) and the native tracer's watertight double-precision test (native/bvh.h) decide
 a ray that passes within float32 rounding of an edge differently: through a shared edge the
@@ -13,7 +14,14 @@ coordinates, the sheared edge test with exact signs, Moller-Trumbore's t, the sm
 sphere root, ties to the first primitive in the file) and, where that is not Embree's pick,
 traces the pixel again along the same direction from just before the native hit point, nudged
 into the chosen primitive (or gives it the background).
-Shadow and mirror rays stay float32 (robust Embree: no cracks, but knife edges by rounding).
+The same for shadow rays where a light's shadow (the kernel's ``ray_test``) differs between
+8-neighbours and the light adds half a level or more: native's shadow ray (p = o + t*d from
+native's primary ray, origin p + l*eps, blocked by 0 < t < |L - p|) decided among what the
+neighbours' shadow rays hit first (re-cast with ``ray_intersect``); and for the first mirror
+bounce where the reflected hits differ between 4-neighbours (or at the image's border): native's
+reflected ray among the neighbours' reflected hits. A re-traced pixel gets native's shadow
+answers and native's first reflected ray (nudged into the chosen primitive) in its kernel.
+Deeper bounces stay float32 (robust Embree: no cracks, but knife edges by rounding).
 
 ``Geometry`` (built by ceng2mi.render.engine from the scene model) holds what this needs: the
 primitives in double in file order, which Mitsuba shape and primitive each one is, the camera.
@@ -455,7 +463,7 @@ def _decide_shadows(geometry, scene, blocked, matters, hits_at, extra, width, he
     row = slot[:, 0]
     # native's hit points where a shadow ray is cast: the pixels and their blocked neighbours
     need = np.zeros(len(ring), dtype=bool)
-    need[row] = True
+    need[row] = True  # (every decided ray starts there)
     for b in blocked:
         need |= b[ring]
     need = np.flatnonzero(need)
@@ -472,14 +480,16 @@ def _decide_shadows(geometry, scene, blocked, matters, hits_at, extra, width, he
         decided[k] = blocked[k][pixels]
         if not mine.any():
             continue
-        cast = blocked[k][ring]
-        cast[row[mine]] = True
-        cast = np.flatnonzero(cast)
-        to_light = light - p[cast]
+        cast = blocked[k][ring]  # (a ray the kernel found unblocked names no occluder)
+        cast[row[mine & np.isin(pixels, extra)]] = True  # (a moved hit: a new shadow ray)
+        rays = cast.copy()
+        rays[row[mine]] = True
+        cast, rays = np.flatnonzero(cast), np.flatnonzero(rays)
+        to_light = light - p[rays]
         dist = np.full(len(ring), np.inf)
-        dist[cast] = np.sqrt(_dot(to_light, to_light))
+        dist[rays] = np.sqrt(_dot(to_light, to_light))
         l = np.zeros((len(ring), 3))
-        l[cast] = to_light / dist[cast, None]
+        l[rays] = to_light / dist[rays, None]
         origin = p + l * geometry.epsilon
         start = (origin[cast] - geometry.shift).T.astype(np.float32)
         si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(l[cast].T.astype(np.float32)),
@@ -499,11 +509,11 @@ def _decide_shadows(geometry, scene, blocked, matters, hits_at, extra, width, he
 
 def _decide_reflections(geometry, scene, bounce, hits_at, width, height):
     """Native's first mirror bounce for the mirror pixels whose reflected hit is another shape
-    than an 8-neighbour's (``bounce``: the kernel's (active, shape registry index, primitive)
+    than a 4-neighbour's, and those at the image's border (``bounce``: the kernel's (active, shape registry index, primitive)
     of it): (pixels whose answer is not Embree's, their primary hit's file index, its native
     t, native's reflected hit or -1, its t, native's reflected ray: origin, direction). The
     ray is native's: n at p = o + t*d, r = d - 2 (d.n) n, origin p + r*eps; its candidates are
-    what the pixel's and its 8 neighbours' reflected rays hit."""
+    what the pixel's and its 4 neighbours' reflected rays hit."""
     active, shapes, prims = (np.asarray(x) for x in bounce)
     active = active.astype(bool)
     ids = np.where(active, shapes, np.uint32(0xFFFFFFFF))

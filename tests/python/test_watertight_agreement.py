@@ -1,12 +1,11 @@
 """ceng2mi on the watertightness torture scenes (scenes/torture/), against the native tracer and
 the exact oracle (tests/edge_oracle.py).
 
-Primary rays: ceng2mi decides the pixels at shape boundaries as native does
-(custom_plugins/watertight.py), so on the scenes whose edges lie on pixel centres no pixel is
-more than 1 level off. Shadow and mirror rays are cast by robust (watertight) float32 Embree:
-no crack (a mirror showing the background, a lit dot in a shadow), but their knife edges are
-decided by float32 rounding; those scenes are held to "no crack" against the oracle and to the
-measured number of knife-edge pixels (the target is 0: an open item, docs/render.md).
+ceng2mi decides, as native does (custom_plugins/watertight.py), the primary rays of the pixels
+at shape boundaries, the shadow rays at shadow edges and the first mirror bounce where the
+reflected hits differ, so on every torture scene no pixel is more than 1 level off. The
+shadow and mirror scenes are also held to "no crack" against the oracle (a mirror showing the
+background, a lit dot in a shadow).
 """
 
 import functools
@@ -19,10 +18,8 @@ import pytest
 from render_helpers import REPO, bad_pixels, native_image
 
 TORTURE = REPO / "scenes" / "torture"
-PRIMARY = ["floor-grid", "ground-quad", "fan", "closed-box", "knife-edge"]
-# Knife-edge pixels of shadow and mirror rays, measured (2026-12-15): mirror-grid 5628,
-# shadow-occluder 337 of 40,000; the bounds leave room for Embree's float32 choices only.
-SECONDARY_MAX_OFF = {"mirror-grid": 0.16, "shadow-occluder": 0.012}
+TORTURE_SCENES = ["floor-grid", "ground-quad", "fan", "closed-box", "knife-edge",
+                  "shadow-occluder", "mirror-grid"]
 
 
 def ours(scene, **kw):
@@ -42,8 +39,8 @@ def oracle(name):
     return expected_colours(TORTURE / f"{name}.txt")
 
 
-@pytest.mark.parametrize("name", PRIMARY)
-def test_primary_edges_agree_exactly(name, raytracer, tmp_path):
+@pytest.mark.parametrize("name", TORTURE_SCENES)
+def test_edges_agree_exactly(name, raytracer, tmp_path):
     scene = TORTURE / f"{name}.txt"
     bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{name}: {int(bad.sum())} pixels more than 1 level off"
@@ -95,11 +92,25 @@ def test_shadow_shows_no_crack():
     assert not lit, f"{len(lit)} pixels lit through the occluder, first (row, column) {lit[0]}"
 
 
-@pytest.mark.parametrize("name", sorted(SECONDARY_MAX_OFF))
-def test_secondary_knife_edges_stay_within_measured(name, raytracer, tmp_path):
-    scene = TORTURE / f"{name}.txt"
-    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
-    assert bad.mean() <= SECONDARY_MAX_OFF[name], f"{name}: {int(bad.sum())} pixels more than 1 level off"
+def test_without_the_refinement_shadow_and_mirror_edges_disagree(raytracer, tmp_path):
+    """What the shadow and mirror decisions fix: with the primary rays' alone (the kernel's
+    own shadow and reflected rays) their knife edges are float32's."""
+    from ceng2mi.imageio import to_8bit
+    from ceng2mi.render.engine import load_scene, render_loaded
+
+    import ceng2mi_plugins.watertight as watertight
+
+    for name, at_least in (("shadow-occluder", 100), ("mirror-grid", 1000)):
+        scene = TORTURE / f"{name}.txt"
+        mi_scene = load_scene(scene)[0]
+        refine = watertight.refine
+        watertight.refine = lambda *args: refine(*args[:7])  # no shadows, no bounce
+        try:
+            plain = to_8bit(render_loaded(mi_scene)[0])
+        finally:
+            watertight.refine = refine
+        bad = bad_pixels(plain, native_image(raytracer, scene, tmp_path)).sum()
+        assert bad >= at_least, f"{name}: {int(bad)}"
 
 
 def _reference():
