@@ -473,37 +473,51 @@ def _decide_shadows(geometry, scene, blocked, matters, hits_at, extra, width, he
     t[need] = np.where(kind == 0, _moller_trumbore(o, d, a, b, c)[1], sphere_t(o, d, a, b[:, 0]))
     p = np.zeros((len(ring), 3))
     p[need] = o + d * t[need, None]
+    # all lights at once (one re-cast, one decision): per light its rows of the ring
+    L, R = len(geometry.lights), len(ring)
+    dist = np.full((L, R), np.inf)
+    l = np.zeros((L, R, 3))
+    cast_all, mine_all = np.zeros((L, R), dtype=bool), []
     for k, light in enumerate(geometry.lights):
         # this light's edge pixels (and ``extra``) are decided, the rest keep the kernel's
         # answer; only their own and their blocked neighbours' rays can name an occluder
         mine = np.isin(pixels, np.concatenate([edges[k], extra]))
+        mine_all.append(mine)
         decided[k] = blocked[k][pixels]
-        if not mine.any():
-            continue
         cast = blocked[k][ring]  # (a ray the kernel found unblocked names no occluder)
         cast[row[mine & np.isin(pixels, extra)]] = True  # (a moved hit: a new shadow ray)
         rays = cast.copy()
         rays[row[mine]] = True
-        cast, rays = np.flatnonzero(cast), np.flatnonzero(rays)
+        cast_all[k] = cast & mine.any()
+        rays = np.flatnonzero(rays)
         to_light = light - p[rays]
-        dist = np.full(len(ring), np.inf)
-        dist[rays] = np.sqrt(_dot(to_light, to_light))
-        l = np.zeros((len(ring), 3))
-        l[rays] = to_light / dist[rays, None]
-        origin = p + l * geometry.epsilon
-        start = (origin[cast] - geometry.shift).T.astype(np.float32)
-        si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(l[cast].T.astype(np.float32)),
-                                          mi.Float(dist[cast].astype(np.float32)), 0.0, mi.Color0f()),
-                                 ray_flags=mi.RayFlags.Minimal, coherent=False)
-        ids = np.asarray(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64)
-        found = _file_index(geometry, scene, ids, np.asarray(si.prim_index, dtype=np.int64))
-        found[~np.asarray(si.is_valid(), dtype=bool)] = -1
-        occluder = np.full(len(ring), -1, dtype=np.int64)
-        occluder[cast] = found
+        dist[k, rays] = np.sqrt(_dot(to_light, to_light))
+        l[k, rays] = to_light / dist[k, rays, None]
+    if not any(m.any() for m in mine_all):
+        return pixels, ring_prim[row], t[row], decided
+    origin = p[None] + l * geometry.epsilon
+    cast = np.flatnonzero(cast_all.ravel())
+    start = (origin.reshape(-1, 3)[cast] - geometry.shift).T.astype(np.float32)
+    si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(l.reshape(-1, 3)[cast].T.astype(np.float32)),
+                                      mi.Float(dist.ravel()[cast].astype(np.float32)), 0.0, mi.Color0f()),
+                             ray_flags=mi.RayFlags.Minimal, coherent=False)
+    ids = np.asarray(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64)
+    found = _file_index(geometry, scene, ids, np.asarray(si.prim_index, dtype=np.int64))
+    found[~np.asarray(si.is_valid(), dtype=bool)] = -1
+    occluder = np.full(L * R, -1, dtype=np.int64)
+    occluder[cast] = found
+    occluder = occluder.reshape(L, R)
+    ray_o, ray_d, ray_hits, ray_dist = [], [], [], []
+    for k, mine in enumerate(mine_all):
         r = row[mine]
-        hits = np.where(present[mine], occluder[slot[mine]], occluder[r][:, None])  # (no hit: no say)
-        chosen, nearest, kept = _decide_rays(geometry, scene, (origin[r], l[r]), hits)
-        decided[k, mine] = kept | ((chosen >= 0) & (nearest < dist[r]))
+        ray_hits.append(np.where(present[mine], occluder[k][slot[mine]], occluder[k][r][:, None]))  # (no hit: no say)
+        ray_o.append(origin[k][r]), ray_d.append(l[k][r]), ray_dist.append(dist[k][r])
+    chosen, nearest, kept = _decide_rays(geometry, scene, (np.concatenate(ray_o), np.concatenate(ray_d)),
+                                         np.concatenate(ray_hits))
+    answer = kept | ((chosen >= 0) & (nearest < np.concatenate(ray_dist)))
+    at = np.cumsum([0] + [int(m.sum()) for m in mine_all])
+    for k, mine in enumerate(mine_all):
+        decided[k, mine] = answer[at[k]:at[k + 1]]
     return pixels, ring_prim[row], t[row], decided
 
 
