@@ -31,6 +31,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from .integrator import MIN_OFFSET_COSINE, OFFSET_ULPS, PRIMITIVE_ULPS
+
 # How far before the native hit point the re-traced ray starts, and how far it is moved into
 # the chosen primitive, relative to the hit point's distance (far above float32's 6e-8,
 # far below anything a pixel shows).
@@ -473,6 +475,19 @@ def _decide_shadows(geometry, scene, blocked, matters, hits_at, extra, width, he
     t[need] = np.where(kind == 0, _moller_trumbore(o, d, a, b, c)[1], sphere_t(o, d, a, b[:, 0]))
     p = np.zeros((len(ring), 3))
     p[need] = o + d * t[need, None]
+    # The re-cast starts as the kernel's shadow rays do (integrator._offset): at least a few
+    # float32 roundings of p and of the primitive off the surface, else float32 sees the
+    # surface itself first (acne) and names no occluder behind it. Only the candidates come
+    # from it; the decision is native's ray.
+    n = np.zeros((len(ring), 3))
+    size = np.zeros(len(ring))
+    tri = kind == 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        n[need] = np.where(tri[:, None], _normalize(_cross(b - a, c - a)), (p[need] - a) / b[:, :1])
+    largest = lambda v: np.abs(v - geometry.shift).max(axis=1)
+    scale = np.where(tri, np.maximum(np.maximum(largest(a), largest(b)), largest(c)),
+                     largest(a) + b[:, 0])
+    size[need] = np.maximum(OFFSET_ULPS * largest(p[need]), PRIMITIVE_ULPS * scale)
     # all lights at once (one re-cast, one decision): per light its rows of the ring
     L, R = len(geometry.lights), len(ring)
     dist = np.full((L, R), np.inf)
@@ -496,10 +511,15 @@ def _decide_shadows(geometry, scene, blocked, matters, hits_at, extra, width, he
     if not any(m.any() for m in mine_all):
         return pixels, ring_prim[row], t[row], decided
     origin = p[None] + l * geometry.epsilon
+    cosine = np.maximum(np.abs(_dot(n[None], l)), MIN_OFFSET_COSINE)
+    offset = np.maximum(geometry.epsilon, 2.0 ** -24 * size[None] / cosine)
     cast = np.flatnonzero(cast_all.ravel())
-    start = (origin.reshape(-1, 3)[cast] - geometry.shift).T.astype(np.float32)
-    si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(l.reshape(-1, 3)[cast].T.astype(np.float32)),
-                                      mi.Float(dist.ravel()[cast].astype(np.float32)), 0.0, mi.Color0f()),
+    offset = offset.ravel()[cast]
+    ray_l = l.reshape(-1, 3)[cast]
+    start = (p[np.tile(np.arange(R), L)[cast]] + ray_l * offset[:, None] - geometry.shift).T.astype(np.float32)
+    reach = dist.ravel()[cast] - (offset - geometry.epsilon)
+    si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(ray_l.T.astype(np.float32)),
+                                      mi.Float(reach.astype(np.float32)), 0.0, mi.Color0f()),
                              ray_flags=mi.RayFlags.Minimal, coherent=False)
     ids = np.asarray(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64)
     found = _file_index(geometry, scene, ids, np.asarray(si.prim_index, dtype=np.int64))

@@ -23,10 +23,10 @@ PARSER_TEST_HEAD = """#Camera
 10
 0 0 0
 """
-# RULES-level agreement: more than 1 level off in at most 13 pixels per million (measured
-# 2026-12-15 after the watertight work: phong-exponents 1 in 80,000, the bunny 1 in 262,144,
-# the demo 1 in 307,200, every other bundled and generated scene 0; was 0.01 %).
-MAX_BAD_FRACTION = 1.3e-5
+# RULES-level agreement: more than 1 level off in at most 4 pixels per million (measured
+# 2026-12-15 with the shadow and mirror edge decisions: the bunny 1 in 262,144, every other
+# bundled and generated scene 0; was 13 per million, before the watertight work 0.01 %).
+MAX_BAD_FRACTION = 4e-6
 
 
 def native_image(raytracer, scene, out_dir, *extra):
