@@ -90,6 +90,10 @@ def check_mistakes(ids):
     return found
 
 
+# watertight.refine decides a pixel's shadow ray again only where its light adds at least this
+# much (0..255 scale): a smaller term, lit or not, moves the 8-bit value by at most 1 level.
+SHADOW_MATTERS = 0.5
+
 # backface-culling: how far past a back face a ray is cast again (relative to the distance
 # travelled, plus an absolute floor in scene units), and at most how many back faces in a row.
 CULL_STEP = 2.0 ** -20
@@ -131,6 +135,14 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         # The native tracer's edge decisions for primary rays (watertight.refine): a
         # watertight.Geometry, set by ceng2mi.render for .txt scenes; None: Embree's alone.
         self.watertight = None
+        # watertight.refine's re-traced pixels: per light, native's shadow answer at the
+        # primary hit (mi.Bool), used in place of the shadow ray's; None: the shadow rays'.
+        self.force_shadows = None
+        # The same for the first mirror bounce: (use, origin, direction, to_miss) per re-traced
+        # pixel, native's reflected ray; None: the reflected rays' own. ``first_bounce``: the
+        # kernel keeps the first bounce's hit (watertight.refine: while refining only).
+        self.force_reflection = None
+        self.first_bounce = False
 
     # -- set-up -------------------------------------------------------------------------------
     def _materials(self, scene):
@@ -335,8 +347,9 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         scale = dr.select(tri, scale_tri, dr.select(sph, scale_sph, 0.0))
         return p, self._normal_mistakes(si, d, n, hit), scale
 
-    def _shade(self, scene, d, p, n, scale, mat, active):
-        """RULES.md's colour at a hit, without the mirror term."""
+    def _shade(self, scene, d, p, n, scale, mat, active, shadows=None):
+        """RULES.md's colour at a hit, without the mirror term. ``shadows``: a list that gets
+        each light's shadow result (primary hits: watertight.refine's shadow edges)."""
         t = self.t
         ka, kd, ks, phong, _ = mat
         wo = -d
@@ -347,7 +360,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         ambient, blocked_any = colour, mi.Bool(False)  # (one-shadow-all-lights)
         if "ambient-per-light" in m:
             colour = colour * len(t.lights)
-        for light_pos, intensity in t.lights:  # unrolled: one shadow ray per light
+        for k, (light_pos, intensity) in enumerate(t.lights):  # unrolled: one shadow ray per light
             to_light = light_pos - p
             dist2 = dr.squared_norm(to_light)
             dist = dr.sqrt(dist2)
@@ -361,6 +374,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             if "backface-culling" in m:
                 origin, maxt = self._cull(scene, origin, l, maxt, active)
             blocked = scene.ray_test(self._ray(origin, l, mi.Float(maxt)), active)
+            if shadows is not None and self.force_shadows is not None:
+                blocked = self.force_shadows[k]
             lit = active & ~blocked
             blocked_any |= active & blocked
             if self.cast_only:
@@ -385,6 +400,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             if "clamp-per-light" in m:
                 term = dr.minimum(term, 255.0)
             colour = dr.select(lit, colour + term, colour)
+            if shadows is not None:  # blocked, and whether the light adds half a level or more
+                shadows.extend((active & blocked, active & (dr.max(term) >= SHADOW_MATTERS)))
         if "one-shadow-all-lights" in m:
             colour = dr.select(blocked_any, ambient, colour)
         return colour
@@ -421,14 +438,17 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             return p + n * self._offset(p, n, scale, n), r
         return p + r * self._offset(p, n, scale, r), r
 
-    def _bounce(self, scene, o, d, active):
-        """One reflected ray: (contribution, km, next origin, next direction, hit)."""
+    def _bounce(self, scene, o, d, active, record=None):
+        """One reflected ray: (contribution, km, next origin, next direction, hit); ``record``:
+        a list that gets (active, shape, primitive) of the hit."""
         maxt = dr.inf
         if "backface-culling" in self.mistakes:
             o, maxt = self._cull(scene, o, d, self.t.Float(dr.inf), active)
         si = scene.ray_intersect(self._ray(o, d, mi.Float(maxt)), ray_flags=mi.RayFlags.Minimal,
                                  coherent=False, active=active)
         hit = active & si.is_valid()
+        if record is not None:
+            record.extend((active, si.shape, si.prim_index))
         mat = self._material(si, hit)
         if "ambient-missing-in-reflections" in self.mistakes:
             mat = (self.t.Color(0.0),) + mat[1:]
@@ -442,8 +462,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         return contribution, mat[4], o, d, hit
 
     @dr.syntax
-    def _mirror_loop(self, scene, o, d, colour, throughput, active):
-        depth = mi.UInt32(1)
+    def _mirror_loop(self, scene, o, d, colour, throughput, active, depth=1):
+        depth = mi.UInt32(depth)
         while active:
             contribution, km, o, d, hit = self._bounce(scene, o, d, active)
             colour += throughput * contribution
@@ -461,21 +481,42 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                                  dr.full(mi.Bool, True, dr.width(d)))
         si = scene.ray_intersect(self._ray(o, d, mi.Float(maxt)), ray_flags=mi.RayFlags.Minimal,
                                  coherent=True)
-        self.primary_hit = (si.shape, si.prim_index)  # for watertight.refine
+        # for watertight.refine: the primary hit and its shadow results
+        self.primary_hit, self.primary_shadows = (si.shape, si.prim_index), []
         hit = si.is_valid()
         mat = self._material(si, hit)
         p, n, scale = self._surface(o, d, si, hit)
-        colour = dr.select(hit, self._shade(scene, d, p, n, scale, mat, hit), t.background)
+        colour = dr.select(hit, self._shade(scene, d, p, n, scale, mat, hit, self.primary_shadows),
+                           t.background)
         if t.mirrors and self._depth() > 0:
             km = mat[4]
             active = hit & dr.any(km != 0)
             o2, d2 = self._reflect(d, p, n, scale)
             if "clamp-per-bounce" in self.mistakes:
                 return self._clamped_bounces(scene, o2, d2, colour, t.Color(km), active)
+            if self.first_bounce:
+                return self._refined_bounces(scene, o2, d2, colour, t.Color(km), active)
             colour = self._mirror_loop(scene, o2, d2, colour, t.Color(km), active)
         if "clamp-per-bounce" in self.mistakes:
             colour = dr.clip(colour, 0.0, 255.0)
         return colour
+
+    def _refined_bounces(self, scene, o, d, colour, throughput, active):
+        """The mirror loop with its first bounce unrolled, for watertight.refine: the first
+        reflected hit is kept (``first_hit``), and a re-traced pixel's first reflected ray can
+        be native's (``force_reflection``)."""
+        if self.force_reflection is not None:
+            use, fo, fd, to_miss = self.force_reflection
+            o, d = dr.select(use, self.t.Point(fo), o), dr.select(use, self.t.Vector(fd), d)
+            miss = self.t.background if self.reflection_miss == "background" else self.t.Color(0.0)
+            colour = dr.select(active & to_miss, colour + throughput * miss, colour)
+            active = active & ~to_miss
+        self.first_hit = []
+        contribution, km, o, d, hit = self._bounce(scene, o, d, active, self.first_hit)
+        colour += throughput * contribution
+        throughput *= km
+        active = hit & dr.any(km != 0) & (2 <= self.t.max_depth)
+        return self._mirror_loop(scene, o, d, colour, throughput, active, depth=2)
 
     def _clamped_bounces(self, scene, o, d, colour, km, active):
         """clamp-per-bounce: every ray's colour clamped to 0..255 before the mirror above it
@@ -526,6 +567,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         self.t = self._tables(scene)
         try:
             if self.t.jit:
+                self.first_bounce = self.watertight is not None and not self.mistakes
+                self.first_hit = []
                 colour = self.trace(scene, *self._primary_rays(sensor, width, height))
                 if "round-not-truncate" in self.mistakes:  # floor(c + 0.5) once truncated
                     colour = colour + 0.5
@@ -539,14 +582,20 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
 
                     shapes = dr.reinterpret_array(mi.UInt32, self.primary_hit[0])
                     prims = self.primary_hit[1]
-                    dr.eval(image, shapes, prims)
-                    image = watertight.refine(self, scene, image, shapes, prims, width, height)
+                    shadows = self.primary_shadows
+                    bounce = getattr(self, "first_hit", [])
+                    if bounce:
+                        bounce = [bounce[0], dr.reinterpret_array(mi.UInt32, bounce[1]), bounce[2]]
+                    dr.eval(image, shapes, prims, *shadows, *bounce)
+                    image = watertight.refine(self, scene, image, shapes, prims, width, height,
+                                              shadows, bounce)
                 if evaluate:
                     dr.eval(image)
                 return image
             return self._render_scalar(scene, sensor, width, height)
         finally:
             del self.t
+            self.first_bounce, self.first_hit = False, []
 
     def _render_scalar(self, scene, sensor, width, height):
         import numpy as np

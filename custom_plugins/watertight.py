@@ -1,4 +1,5 @@
-"""The native tracer's edge decisions for primary rays, after the float32 pass.
+"""The native tracer's edge decisions for primary, shadow and first mirror rays, after the
+float32 pass.
 
 Embree (float32) and the native tracer's watertight double-precision test (native/bvh.h) decide
 a ray that passes within float32 rounding of an edge differently: through a shared edge the
@@ -13,7 +14,14 @@ coordinates, the sheared edge test with exact signs, Moller-Trumbore's t, the sm
 sphere root, ties to the first primitive in the file) and, where that is not Embree's pick,
 traces the pixel again along the same direction from just before the native hit point, nudged
 into the chosen primitive (or gives it the background).
-Shadow and mirror rays stay float32 (robust Embree: no cracks, but knife edges by rounding).
+The same for shadow rays where a light's shadow (the kernel's ``ray_test``) differs between
+8-neighbours and the light adds half a level or more: native's shadow ray (p = o + t*d from
+native's primary ray, origin p + l*eps, blocked by 0 < t < |L - p|) decided among what the
+neighbours' shadow rays hit first (re-cast with ``ray_intersect``); and for the first mirror
+bounce where the reflected hits differ between 4-neighbours (or at the image's border): native's
+reflected ray among the neighbours' reflected hits. A re-traced pixel gets native's shadow
+answers and native's first reflected ray (nudged into the chosen primitive) in its kernel.
+Deeper bounces stay float32 (robust Embree: no cracks, but knife edges by rounding).
 
 ``Geometry`` (built by ceng2mi.render.engine from the scene model) holds what this needs: the
 primitives in double in file order, which Mitsuba shape and primitive each one is, the camera.
@@ -22,6 +30,8 @@ primitives in double in file order, which Mitsuba shape and primitive each one i
 import drjit as dr
 import mitsuba as mi
 import numpy as np
+
+from .integrator import MIN_OFFSET_COSINE, OFFSET_ULPS, PRIMITIVE_ULPS
 
 # How far before the native hit point the re-traced ray starts, and how far it is moved into
 # the chosen primitive, relative to the hit point's distance (far above float32's 6e-8,
@@ -38,10 +48,14 @@ class Geometry:
     vertex indices)`` or ``("mesh", (F, 3) vertex indices)``, indices 0-based, or 1-based with
     ``one_based``), ``by_shape`` (Mitsuba shape id -> (first primitive index of each run, file
     index it starts at): a shape's primitives are runs of consecutive file indices), the camera
-    (a ceng2mi.scene.model.Camera) and the translation's shift."""
+    (a ceng2mi.scene.model.Camera), the translation's shift, the point lights' positions
+    ((L, 3) float64, the file's) and the shadow epsilon (for the shadow rays)."""
 
-    def __init__(self, vertices, objects, by_shape, camera, shift, one_based=True):
+    def __init__(self, vertices, objects, by_shape, camera, shift, one_based=True,
+                 lights=(), epsilon=1e-3):
         self.vertices, self.objects, self.by_shape = vertices, objects, by_shape
+        self.lights = np.asarray(lights, dtype=np.float64).reshape(-1, 3)
+        self.epsilon = float(epsilon)
         self.camera, self.base = camera, 1 if one_based else 0
         self.shift = np.asarray(shift, dtype=np.float64)
         sizes = [1 if kind != "mesh" else len(data[0]) for kind, *data in objects]
@@ -182,13 +196,18 @@ def triangle_t(o, d, a, b, c, plane=False):
     sw, su, sv = signs
     inside = ((sw >= 0) & (su >= 0) & (sv >= 0)) | ((sw <= 0) & (su <= 0) & (sv <= 0))
     inside &= (sw != 0) | (su != 0) | (sv != 0)
-    e1, e2 = b - a, c - a
-    with np.errstate(divide="ignore", invalid="ignore"):
-        det = _dot(e1, _cross(d, e2))
-        t = _dot(e2, _cross(o - a, e1)) / det
+    det, t = _moller_trumbore(o, d, a, b, c)
     if plane:
         return np.where(inside & (det != 0) & (t > 0), t, -1.0), np.where((det != 0) & near, t, -1.0)
     return np.where(inside & (det != 0) & (t > 0), t, -1.0)
+
+
+def _moller_trumbore(o, d, a, b, c):
+    """(det, t) of Moller-Trumbore on the file-order vertices: native's t of a triangle hit."""
+    e1, e2 = b - a, c - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        det = _dot(e1, _cross(d, e2))
+        return det, _dot(e2, _cross(o - a, e1)) / det
 
 
 def sphere_t(o, d, centre, radius):
@@ -216,9 +235,9 @@ def _file_index(geometry, scene, shape_ids, prim):
     return out
 
 
-def boundary_pixels(shape_ids, width, height):
+def boundary_pixels(shape_ids, width, height, diagonal=False):
     """Flat indices of the pixels whose primary hit is another shape than a 4-neighbour's
-    (``shape_ids``: numpy, one per pixel)."""
+    (``shape_ids``: numpy, one per pixel; ``diagonal``: or than a diagonal neighbour's)."""
     ids = shape_ids.reshape(height, width)
     edge = np.zeros(ids.shape, dtype=bool)
     dx, dy = ids[:, 1:] != ids[:, :-1], ids[1:, :] != ids[:-1, :]
@@ -226,18 +245,25 @@ def boundary_pixels(shape_ids, width, height):
     edge[:, :-1] |= dx
     edge[1:, :] |= dy
     edge[:-1, :] |= dy
+    if diagonal:
+        d1, d2 = ids[1:, 1:] != ids[:-1, :-1], ids[1:, :-1] != ids[:-1, 1:]
+        edge[1:, 1:] |= d1
+        edge[:-1, :-1] |= d1
+        edge[1:, :-1] |= d2
+        edge[:-1, 1:] |= d2
     return np.flatnonzero(edge.ravel())
 
 
-def _decide(geometry, pixels, pair_pixel, pair_prim):
-    """Native's nearest primitive per pixel among its candidate pairs (pixel slot, file
-    index): (chosen or -1, its t, the pairs of triangles whose edge the ray passes within
-    rounding of, in front of the answer or the answer itself)."""
-    chosen = np.full(len(pixels), -1, dtype=np.int64)
-    best_t = np.full(len(pixels), np.inf)
+def _decide(geometry, rays, pair_pixel, pair_prim):
+    """Native's nearest primitive per ray (``rays``: origins, directions, (K, 3) each) among
+    its candidate pairs (ray slot, file index): (chosen or -1, its t, the pairs of triangles
+    whose edge the ray passes within rounding of, in front of the answer or the answer
+    itself)."""
+    chosen = np.full(len(rays[0]), -1, dtype=np.int64)
+    best_t = np.full(len(rays[0]), np.inf)
     if not len(pair_prim):
         return chosen, best_t, (pair_pixel, pair_prim, np.zeros(0))
-    o, d = native_rays(geometry.camera, pixels[pair_pixel])
+    o, d = rays[0][pair_pixel], rays[1][pair_pixel]
     kind, a, b, c = geometry.prims(pair_prim)
     t = np.full(len(pair_prim), -1.0)
     plane = np.full(len(pair_prim), -1.0)
@@ -267,17 +293,40 @@ def _pairs(slots, prims):
     return key // span, key % span
 
 
-def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
-    """Native's answer (file index or -1, t) for the primary rays of ``pixels``."""
+def _around(pixels, width, height, diagonal=False):
+    """(K, 5) flat indices: each pixel, then its 4 neighbours (clamped at the image's border);
+    ``diagonal``: (K, 9), the 4 diagonal neighbours too."""
     j, i = np.divmod(pixels, width)
     offsets = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
-    around = np.stack([np.clip(j + dj, 0, height - 1) * width + np.clip(i + di, 0, width - 1)
-                       for di, dj in offsets], axis=1)  # (K, 5): the pixel, then its neighbours
+    if diagonal:
+        offsets += ((1, 1), (1, -1), (-1, 1), (-1, -1))
+    return np.stack([np.clip(j + dj, 0, height - 1) * width + np.clip(i + di, 0, width - 1)
+                     for di, dj in offsets], axis=1)
+
+
+def _border(width, height):
+    """Flat indices of the image's outermost pixels."""
+    rows = np.arange(height) * width
+    return np.unique(np.concatenate([np.arange(width), rows, rows + width - 1,
+                                     (height - 1) * width + np.arange(width)]))
+
+
+def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
+    """Native's answer (file index or -1, t) for the primary rays of ``pixels``."""
+    around = _around(pixels, width, height)
     hits = hits_at(around.ravel()).reshape(around.shape)  # what their rays hit
+    chosen, best_t, _ = _decide_rays(geometry, scene, native_rays(geometry.camera, pixels), hits)
+    return chosen, best_t
+
+
+def _decide_rays(geometry, scene, rays, hits):
+    """Native's answer (file index or -1, t, whether Embree's own pick was kept) for ``rays``
+    (origins, directions in the file's coordinates), whose candidates are ``hits`` ((K, 5) file
+    indices or -1: what the ray itself, then what its neighbours' rays hit)."""
     own = hits[:, 0]
-    slots = np.repeat(np.arange(len(pixels)), hits.shape[1])
+    slots = np.repeat(np.arange(len(own)), hits.shape[1])
     pairs = _pairs(slots, hits.ravel())
-    chosen, best_t, (front_slot, front_prim, front_plane) = _decide(geometry, pixels, *pairs)
+    chosen, best_t, (front_slot, front_prim, front_plane) = _decide(geometry, rays, *pairs)
     # Where the ray passes within rounding of an edge of the answer or of a triangle in front
     # of it, the primitive on the other side of that edge may be one no neighbour hit (many
     # triangles at a vertex): try again with those sharing a vertex with it.
@@ -292,13 +341,13 @@ def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
             found = near[np.isin(near_corners, mine).any(axis=1)]
             slot_list.append(np.full(len(found), k))
             prim_list.append(found)
-        c2, t2, _ = _decide(geometry, pixels, *_pairs(np.concatenate(slot_list), np.concatenate(prim_list)))
+        c2, t2, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list), np.concatenate(prim_list)))
         chosen[again], best_t[again] = c2[again], t2[again]
         slot_list, prim_list = slot_list + [again], prim_list + [chosen[again]]
         # still nothing, though the ray passed an edge: what lies behind that edge's plane
         lost = again[chosen[again] < 0]
         if len(lost):
-            o, d = native_rays(geometry.camera, pixels[lost])
+            o, d = rays[0][lost], rays[1][lost]
             beyond = np.array([front_plane[front_slot == k].max() for k in lost.tolist()])
             start = o + d * (beyond * (1 + 1e-3))[:, None] - geometry.shift
             si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start.T.astype(np.float32)),
@@ -307,25 +356,28 @@ def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
             behind = _file_index(geometry, scene,
                                  np.asarray(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64),
                                  np.asarray(si.prim_index, dtype=np.int64))
-            c3, t3, _ = _decide(geometry, pixels, *_pairs(np.concatenate(slot_list + [lost]),
+            c3, t3, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list + [lost]),
                                                           np.concatenate(prim_list + [behind])))
             chosen[lost], best_t[lost] = c3[lost], t3[lost]
     # native may miss only where a neighbour missed too (else keep Embree's pick)
-    may_miss = (hits < 0).any(axis=1)
-    chosen = np.where((chosen < 0) & ~may_miss, own, chosen)
-    return chosen, best_t
+    kept = (chosen < 0) & ~(hits < 0).any(axis=1)
+    return np.where(kept, own, chosen), best_t, kept
 
 
-def refine(integrator, scene, image, shape_ids, prim_ids, width, height):
+def refine(integrator, scene, image, shape_ids, prim_ids, width, height, shadows=(),
+           bounce=()):
     """``image`` (mi.TensorXf, H x W x 3, changed in place and returned) with the boundary
     pixels decided as native does; ``shape_ids``, ``prim_ids``: the kernel's primary hit per
-    pixel (shape registry index, primitive index; mi.UInt32). A pixel whose decision changes
-    makes its neighbours boundary pixels too (up to ROUNDS times)."""
+    pixel (shape registry index, primitive index; mi.UInt32); ``shadows``: per light, whether
+    the kernel found each pixel's shadow ray blocked (mi.Bool; a miss: False). A pixel whose
+    decision changes makes its neighbours boundary pixels too (up to ROUNDS times); then the
+    shadow rays of the pixels whose shadow differs from a neighbour's are decided as native
+    does, and every pixel whose answer changed is traced again."""
     geometry = integrator.watertight
     shape_ids, prim_ids = np.asarray(shape_ids), np.asarray(prim_ids)  # one copy each, 4 B/pixel
-    pixels = boundary_pixels(shape_ids, width, height)
-    if not len(pixels):
-        return image
+    # per light: (blocked, whether it matters) from the kernel, numpy bool per pixel
+    shadows = [np.asarray(b, dtype=bool) for b in shadows] if len(geometry.lights) else []
+    blocked, matters = shadows[0::2], shadows[1::2]
     known = np.full(width * height, -2, dtype=np.int64)  # file index per pixel; -2: not looked up
 
     def hits_at(px):
@@ -335,45 +387,242 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height):
                                       prim_ids[need].astype(np.int64))
         return known[px]
 
+    pixels, chosen, best_t, own = _refine_primary(geometry, scene, hits_at, known, shape_ids,
+                                                   width, height)
+    changed = chosen != own
+    miss = pixels[changed & (chosen < 0)]
+    if len(miss):
+        _write(image, miss, np.tile(np.asarray(integrator.background, dtype=np.float32), (len(miss), 1)))
+    redo = changed & (chosen >= 0)
+    redo_px, redo_prim, redo_t = pixels[redo], chosen[redo], best_t[redo]
+    mirrored = None
+    if len(bounce):
+        mirrored = _decide_reflections(geometry, scene, bounce, hits_at, width, height)
+        redo_px, redo_prim, redo_t = (np.concatenate(x) for x in zip(
+            (redo_px, redo_prim, redo_t), mirrored[:3]))
+    force = None
+    if blocked:
+        # the re-traced pixels' kernel shadows may belong to another hit: always decided
+        sp, sprim, st, decided = _decide_shadows(geometry, scene, blocked, matters, hits_at,
+                                                 redo_px, width, height)
+        again = np.isin(sp, redo_px)
+        for light, was in zip(decided, blocked):
+            again |= light != was[sp]
+        redo_px, redo_prim, redo_t = sp[again], sprim[again], st[again]
+        force = decided[:, again]
+    redo_px, first = np.unique(redo_px, return_index=True)
+    redo_prim, redo_t = redo_prim[first], redo_t[first]
+    if force is not None:
+        force = force[:, first]
+    if len(redo_px):
+        _retrace(integrator, scene, image, redo_px, redo_prim, redo_t, force, mirrored)
+    return image
+
+
+def _refine_primary(geometry, scene, hits_at, known, shape_ids, width, height):
+    """(pixels, native's file index or -1, its t, Embree's file index) of the primary rays
+    decided again: the shape boundary pixels, then the neighbours of those that changed."""
+    pixels = boundary_pixels(shape_ids, width, height)
     done = np.zeros(width * height, dtype=bool)
-    all_pixels, all_chosen, all_t, all_own = [], [], [], []
-    for _ in range(ROUNDS):
+    all_pixels, all_chosen, all_t, all_own = [pixels[:0]], [pixels[:0]], [np.zeros(0)], [pixels[:0]]
+    for _ in range(ROUNDS if len(pixels) else 0):
         own = hits_at(pixels).copy()
         chosen, best_t = _decide_pixels(geometry, scene, pixels, hits_at, width, height)
         done[pixels] = True
         all_pixels.append(pixels), all_chosen.append(chosen), all_t.append(best_t), all_own.append(own)
         known[pixels] = chosen  # neighbours decided later see native's answers
         moved = pixels[chosen != own]
-        j, i = np.divmod(moved, width)
-        nxt = np.concatenate([np.clip(j + dj, 0, height - 1) * width + np.clip(i + di, 0, width - 1)
-                              for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1))]) if len(moved) else moved
-        pixels = np.unique(nxt[~done[nxt]]) if len(nxt) else nxt
+        nxt = _around(moved, width, height)[:, 1:].ravel()
+        pixels = np.unique(nxt[~done[nxt]])
         if not len(pixels):
             break
-    pixels, chosen = np.concatenate(all_pixels), np.concatenate(all_chosen)
-    best_t, own = np.concatenate(all_t), np.concatenate(all_own)
-    changed = np.flatnonzero(chosen != own)
-    if not len(changed):
-        return image
-    miss = changed[chosen[changed] < 0]
-    if len(miss):
-        _write(image, pixels[miss], np.tile(np.asarray(integrator.background, dtype=np.float32), (len(miss), 1)))
-    redo = changed[chosen[changed] >= 0]
-    if len(redo):
-        kind, a, b, c = geometry.prims(chosen[redo])
-        o, d = native_rays(geometry.camera, pixels[redo])
-        p = o + d * best_t[redo][:, None]
-        inner = np.where((kind == 0)[:, None], (a + b + c) / 3.0, a)
-        dist = np.sqrt(_dot(p - o, p - o))[:, None]
-        towards = inner - p
-        towards -= d * _dot(towards, d)[:, None]  # across the ray only
-        length = np.sqrt(_dot(towards, towards))[:, None]
-        towards = np.where(length > 0, towards / np.where(length > 0, length, 1.0), 0.0)
-        start = p + towards * (NUDGE_INTO * dist) - d * (START_BEFORE * dist) - geometry.shift
-        t = integrator.t
+    return tuple(np.concatenate(x) for x in (all_pixels, all_chosen, all_t, all_own))
+
+
+def _decide_shadows(geometry, scene, blocked, matters, hits_at, extra, width, height):
+    """Native's shadow rays for the pixels whose shadow (per light, ``blocked``: flat bool per
+    pixel) differs from an 8-neighbour's where the light's term ``matters``, and for
+    ``extra``: (pixels, their primary hit's file
+    index, its native t, (L, K) whether each light's shadow ray is blocked). The ray is
+    native's: p = o + t*d from native's primary ray and t, origin p + l*eps, blocked by a hit
+    at 0 < t < |L - p|; its candidates are what Embree's shadow rays of the pixel and its 4
+    neighbours hit first (cast again with ray_intersect), decided as the primary rays are."""
+    edges = []
+    for b, m in zip(blocked, matters):
+        edge = boundary_pixels(b.view(np.uint8), width, height, diagonal=True)
+        edges.append(edge[m[edge]])
+    pixels = np.unique(np.concatenate(edges + [extra]))
+    pixels = pixels[hits_at(pixels) >= 0]
+    decided = np.zeros((len(blocked), len(pixels)), dtype=bool)
+    if not len(pixels):
+        return pixels, pixels, np.zeros(0), decided
+    around = _around(pixels, width, height, diagonal=True)  # (a shadow's corner: a diagonal)
+    ring = np.unique(around.ravel())
+    ring = ring[hits_at(ring) >= 0]
+    ring_prim = hits_at(ring)
+    slot = np.minimum(np.searchsorted(ring, around), len(ring) - 1)
+    present = ring[slot] == around
+    row = slot[:, 0]
+    # native's hit points where a shadow ray is cast: the pixels and their blocked neighbours
+    need = np.zeros(len(ring), dtype=bool)
+    need[row] = True  # (every decided ray starts there)
+    for b in blocked:
+        need |= b[ring]
+    need = np.flatnonzero(need)
+    o, d = native_rays(geometry.camera, ring[need])
+    kind, a, b, c = geometry.prims(ring_prim[need])
+    t = np.zeros(len(ring))
+    t[need] = np.where(kind == 0, _moller_trumbore(o, d, a, b, c)[1], sphere_t(o, d, a, b[:, 0]))
+    p = np.zeros((len(ring), 3))
+    p[need] = o + d * t[need, None]
+    # The re-cast starts as the kernel's shadow rays do (integrator._offset): at least a few
+    # float32 roundings of p and of the primitive off the surface, else float32 sees the
+    # surface itself first (acne) and names no occluder behind it. Only the candidates come
+    # from it; the decision is native's ray.
+    n = np.zeros((len(ring), 3))
+    size = np.zeros(len(ring))
+    tri = kind == 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        n[need] = np.where(tri[:, None], _normalize(_cross(b - a, c - a)), (p[need] - a) / b[:, :1])
+    largest = lambda v: np.abs(v - geometry.shift).max(axis=1)
+    scale = np.where(tri, np.maximum(np.maximum(largest(a), largest(b)), largest(c)),
+                     largest(a) + b[:, 0])
+    size[need] = np.maximum(OFFSET_ULPS * largest(p[need]), PRIMITIVE_ULPS * scale)
+    # all lights at once (one re-cast, one decision): per light its rows of the ring
+    L, R = len(geometry.lights), len(ring)
+    dist = np.full((L, R), np.inf)
+    l = np.zeros((L, R, 3))
+    cast_all, mine_all = np.zeros((L, R), dtype=bool), []
+    for k, light in enumerate(geometry.lights):
+        # this light's edge pixels (and ``extra``) are decided, the rest keep the kernel's
+        # answer; only their own and their blocked neighbours' rays can name an occluder
+        mine = np.isin(pixels, np.concatenate([edges[k], extra]))
+        mine_all.append(mine)
+        decided[k] = blocked[k][pixels]
+        cast = blocked[k][ring]  # (a ray the kernel found unblocked names no occluder)
+        cast[row[mine & np.isin(pixels, extra)]] = True  # (a moved hit: a new shadow ray)
+        rays = cast.copy()
+        rays[row[mine]] = True
+        cast_all[k] = cast & mine.any()
+        rays = np.flatnonzero(rays)
+        to_light = light - p[rays]
+        dist[k, rays] = np.sqrt(_dot(to_light, to_light))
+        l[k, rays] = to_light / dist[k, rays, None]
+    if not any(m.any() for m in mine_all):
+        return pixels, ring_prim[row], t[row], decided
+    origin = p[None] + l * geometry.epsilon
+    cosine = np.maximum(np.abs(_dot(n[None], l)), MIN_OFFSET_COSINE)
+    offset = np.maximum(geometry.epsilon, 2.0 ** -24 * size[None] / cosine)
+    cast = np.flatnonzero(cast_all.ravel())
+    offset = offset.ravel()[cast]
+    ray_l = l.reshape(-1, 3)[cast]
+    start = (p[np.tile(np.arange(R), L)[cast]] + ray_l * offset[:, None] - geometry.shift).T.astype(np.float32)
+    reach = dist.ravel()[cast] - (offset - geometry.epsilon)
+    si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(ray_l.T.astype(np.float32)),
+                                      mi.Float(reach.astype(np.float32)), 0.0, mi.Color0f()),
+                             ray_flags=mi.RayFlags.Minimal, coherent=False)
+    ids = np.asarray(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64)
+    found = _file_index(geometry, scene, ids, np.asarray(si.prim_index, dtype=np.int64))
+    found[~np.asarray(si.is_valid(), dtype=bool)] = -1
+    occluder = np.full(L * R, -1, dtype=np.int64)
+    occluder[cast] = found
+    occluder = occluder.reshape(L, R)
+    ray_o, ray_d, ray_hits, ray_dist = [], [], [], []
+    for k, mine in enumerate(mine_all):
+        r = row[mine]
+        ray_hits.append(np.where(present[mine], occluder[k][slot[mine]], occluder[k][r][:, None]))  # (no hit: no say)
+        ray_o.append(origin[k][r]), ray_d.append(l[k][r]), ray_dist.append(dist[k][r])
+    chosen, nearest, kept = _decide_rays(geometry, scene, (np.concatenate(ray_o), np.concatenate(ray_d)),
+                                         np.concatenate(ray_hits))
+    answer = kept | ((chosen >= 0) & (nearest < np.concatenate(ray_dist)))
+    at = np.cumsum([0] + [int(m.sum()) for m in mine_all])
+    for k, mine in enumerate(mine_all):
+        decided[k, mine] = answer[at[k]:at[k + 1]]
+    return pixels, ring_prim[row], t[row], decided
+
+
+def _decide_reflections(geometry, scene, bounce, hits_at, width, height):
+    """Native's first mirror bounce for the mirror pixels whose reflected hit is another shape
+    than a 4-neighbour's, and those at the image's border (``bounce``: the kernel's (active, shape registry index, primitive)
+    of it): (pixels whose answer is not Embree's, their primary hit's file index, its native
+    t, native's reflected hit or -1, its t, native's reflected ray: origin, direction). The
+    ray is native's: n at p = o + t*d, r = d - 2 (d.n) n, origin p + r*eps; its candidates are
+    what the pixel's and its 4 neighbours' reflected rays hit."""
+    active, shapes, prims = (np.asarray(x) for x in bounce)
+    active = active.astype(bool)
+    ids = np.where(active, shapes, np.uint32(0xFFFFFFFF))
+    # and the image's border: the neighbour that would tell lies outside the image
+    pixels = np.union1d(boundary_pixels(ids, width, height), _border(width, height))
+    pixels = pixels[active[pixels]]
+    pixels = pixels[hits_at(pixels) >= 0]
+    none = pixels[:0]
+    if not len(pixels):
+        return none, none, np.zeros(0), none, np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+    around = _around(pixels, width, height)
+    ring = np.unique(around.ravel())
+    ring = ring[active[ring] & (hits_at(ring) >= 0)]
+    ring_prim = hits_at(ring)
+    reflected = _file_index(geometry, scene, shapes[ring].astype(np.int64), prims[ring].astype(np.int64))
+    o, d = native_rays(geometry.camera, ring)
+    kind, a, b, c = geometry.prims(ring_prim)
+    tri = kind == 0
+    t = np.where(tri, _moller_trumbore(o, d, a, b, c)[1], sphere_t(o, d, a, b[:, 0]))
+    p = o + d * t[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        n = np.where(tri[:, None], _normalize(_cross(b - a, c - a)), (p - a) / b[:, :1])
+    r = d - n * (2 * _dot(d, n))[:, None]
+    origin = p + r * geometry.epsilon
+    slot = np.minimum(np.searchsorted(ring, around), len(ring) - 1)
+    present = ring[slot] == around
+    row = slot[:, 0]
+    hits = np.where(present, reflected[slot], reflected[row][:, None])  # (no mirror: no say)
+    chosen, nearest, _ = _decide_rays(geometry, scene, (origin[row], r[row]), hits)
+    moved = chosen != hits[:, 0]
+    row = row[moved]
+    return (pixels[moved], ring_prim[row], t[row], chosen[moved], nearest[moved], origin[row], r[row])
+
+
+def _nudged(geometry, o, d, prims, t_hit):
+    """Where to cast ``prims`` (file indices) again along o + t*d (the file's coordinates) so
+    that float32 hits them near t = ``t_hit``: just before, moved across the ray into them (in
+    the scene's coordinates)."""
+    kind, a, b, c = geometry.prims(prims)
+    p = o + d * t_hit[:, None]
+    inner = np.where((kind == 0)[:, None], (a + b + c) / 3.0, a)
+    dist = np.sqrt(_dot(p - o, p - o))[:, None]
+    towards = inner - p
+    towards -= d * _dot(towards, d)[:, None]  # across the ray only
+    length = np.sqrt(_dot(towards, towards))[:, None]
+    towards = np.where(length > 0, towards / np.where(length > 0, length, 1.0), 0.0)
+    return p + towards * (NUDGE_INTO * dist) - d * (START_BEFORE * dist) - geometry.shift
+
+
+def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored):
+    """Trace ``pixels`` again from just before native's hit (file index ``prims`` at ``t_hit``
+    on native's primary ray), nudged into that primitive; ``force``: None, or (L, K) the
+    shadow of each light at that hit (native's answers); ``mirrored``: None, or
+    _decide_reflections' answer, whose pixels' first reflected rays are native's."""
+    geometry = integrator.watertight
+    o, d = native_rays(geometry.camera, pixels)
+    start = _nudged(geometry, o, d, prims, t_hit)
+    t = integrator.t
+    integrator.force_shadows = None if force is None else [mi.Bool(f) for f in force]
+    if mirrored is not None:
+        px, _, _, chosen, t_refl, origin, r = mirrored
+        at = np.searchsorted(pixels, px)  # (every one of them is re-traced)
+        use, to_miss = np.zeros(len(pixels), dtype=bool), np.zeros(len(pixels), dtype=bool)
+        fo, fd = np.zeros((len(pixels), 3)), np.zeros((len(pixels), 3))
+        use[at], to_miss[at] = True, chosen < 0
+        fd[at] = r
+        fo[at] = origin - geometry.shift
+        hit = chosen >= 0
+        fo[at[hit]] = _nudged(geometry, origin[hit], r[hit], chosen[hit], t_refl[hit])
+        integrator.force_reflection = (mi.Bool(use), t.Point(fo.T), t.Vector(fd.T), mi.Bool(to_miss))
+    try:
         colour = integrator.trace(scene, t.Point(start.T), t.Vector(d.T))
-        _write(image, pixels[redo], np.array(mi.Color3f(colour), dtype=np.float32).T)
-    return image
+    finally:
+        integrator.force_shadows = integrator.force_reflection = None
+    _write(image, pixels, np.array(mi.Color3f(colour), dtype=np.float32).T)
 
 
 def _write(image, pixels, rgb):
