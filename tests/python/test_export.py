@@ -220,7 +220,9 @@ def test_round_trip_of_every_bundled_scene(mi, tmp_path, scene):
 
     warnings = []
     files = export_file(scene, tmp_path / "x" / "scene.xml", warn=warnings.append)
-    txt = imageio.to_8bit(render_file(scene, precise=_precise(scene, warnings)).image)
+    # The XML carries neither precise mode nor the double-precision edge decisions.
+    txt = imageio.to_8bit(render_file(scene, precise=_precise(scene, warnings),
+                                      watertight=False).image)
     xml = imageio.to_8bit(render_file(files[-1]).image)
     imageio.write_ppm(tmp_path / "txt.ppm", txt)
     imageio.write_ppm(tmp_path / "xml.ppm", xml)
@@ -481,7 +483,8 @@ def test_valid_corpus_round_trips_and_its_physical_file_loads(mi, tmp_path, scen
     warnings = []
     exact = export_file(scene, tmp_path / "e" / "scene.xml", warn=warnings.append)[-1]
     assert np.array_equal(imageio.to_8bit(render_file(scene,
-                                                      precise=_precise(scene, warnings)).image),
+                                                      precise=_precise(scene, warnings),
+                                                      watertight=False).image),
                           imageio.to_8bit(render_file(exact).image))
     physical = export_file(scene, tmp_path / "p" / "scene.xml", physical=True, spp=1,
                            warn=lambda line: None)[-1]

@@ -97,11 +97,13 @@ def wants_precise(model, precise="auto"):
 
 
 def load_scene(path, variant=DEFAULT_VARIANT, reflection_miss=None, threads=None,
-               cache_dir=None, model=None, precise="auto"):
+               cache_dir=None, model=None, precise="auto", watertight=True):
     """(mi.Scene, scene model or None, warnings, timings) for a .txt or .xml file.
 
     ``precise``: 'auto' (precise mode where float32 would not be exact, see wants_precise),
-    'on' or 'off'; llvm/cuda and .txt input only."""
+    'on' or 'off'; ``watertight``: the native tracer's decisions at edges
+    (ceng2mi_plugins.watertight; off: Embree's alone, as an exported XML renders); llvm/cuda
+    and .txt input only."""
     t0 = time.perf_counter()
     timings, warnings = {}, []
     path = str(path)
@@ -141,7 +143,7 @@ def load_scene(path, variant=DEFAULT_VARIANT, reflection_miss=None, threads=None
         else:
             scene = mi.load_dict(d)
         scene.integrator().precise_geometry = geometry64
-        if not variant.startswith("scalar"):
+        if watertight and not variant.startswith("scalar"):
             from .translate import watertight_geometry
 
             scene.integrator().watertight = watertight_geometry(model)
@@ -161,7 +163,7 @@ def render_loaded(scene):
 
 
 def render_file(path, variant=DEFAULT_VARIANT, threads=None, reflection_miss=None,
-                cache_dir=None, model=None, precise="auto"):
+                cache_dir=None, model=None, precise="auto", watertight=True):
     """Parse/load and render ``path``; see RenderResult. ``model`` skips parsing (tests)."""
     t0 = time.perf_counter()
     float32_warnings = []
@@ -177,7 +179,7 @@ def render_file(path, variant=DEFAULT_VARIANT, threads=None, reflection_miss=Non
         if precise == "auto":
             precise = bool(float32_warnings)
     scene, model, warnings, timings = load_scene(path, variant, reflection_miss, threads,
-                                                 cache_dir, model, precise)
+                                                 cache_dir, model, precise, watertight)
     if not str(path).lower().endswith(".xml"):
         warnings = [f"{path}: {w}" for w in model.warnings]
         timings["parse"] = parse_s if parsed else 0.0
