@@ -386,13 +386,16 @@ def test_run_by_a_plain_user_the_sandbox_still_isolates(hostile):
     try:
         (home / "scratch").mkdir()
         shutil.copy(hostile, home / "Raytracer")
+        # The package where the plain user can read it (a checkout may sit in a 0700 folder).
+        shutil.copytree(REPO / "src", home / "src",
+                        ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
         for path in (home, home / "scratch", home / "Raytracer"):
             os.chown(path, 65534, 65534)
         home.chmod(0o755)
         out = subprocess.run(
             ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", str(python), "-c",
              USER_SCRIPT, str(home / "Raytracer"), str(home / "scratch")],
-            env={"PYTHONPATH": str(REPO / "src"), "PATH": os.environ["PATH"], "HOME": "/tmp"},
+            env={"PYTHONPATH": str(home / "src"), "PATH": os.environ["PATH"], "HOME": "/tmp"},
             capture_output=True, text=True, timeout=120)
         assert out.returncode == 0, out.stderr
         assert out.stdout.splitlines() == [
