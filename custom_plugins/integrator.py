@@ -135,14 +135,15 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         # The native tracer's edge decisions for primary rays (watertight.refine): a
         # watertight.Geometry, set by ceng2mi.render for .txt scenes; None: Embree's alone.
         self.watertight = None
+        # refine decides only the rays near_edges cannot call surely decided; False: every ray
+        # at a boundary (slower, the same image: the tests check it).
+        self.edge_prefilter = True
         # watertight.refine's re-traced pixels: per light, native's shadow answer at the
         # primary hit (mi.Bool), used in place of the shadow ray's; None: the shadow rays'.
         self.force_shadows = None
         # The same for the first mirror bounce: (use, origin, direction, to_miss) per re-traced
-        # pixel, native's reflected ray; None: the reflected rays' own. ``first_bounce``: the
-        # kernel keeps the first bounce's hit (watertight.refine: while refining only).
+        # pixel, native's reflected ray; None: the reflected rays' own.
         self.force_reflection = None
-        self.first_bounce = False
 
     # -- set-up -------------------------------------------------------------------------------
     def _materials(self, scene):
@@ -463,14 +464,22 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
 
     @dr.syntax
     def _mirror_loop(self, scene, o, d, colour, throughput, active, depth=1):
+        """The mirror bounces from bounce ``depth`` on: (colour, what bounce 1 hit: shape
+        registry index, primitive; for watertight.refine)."""
         depth = mi.UInt32(depth)
+        first_shape = dr.zeros(mi.UInt32, dr.width(active))
+        first_prim = dr.zeros(mi.UInt32, dr.width(active))
         while active:
-            contribution, km, o, d, hit = self._bounce(scene, o, d, active)
+            found = []
+            contribution, km, o, d, hit = self._bounce(scene, o, d, active, found)
+            first = active & (depth == 1)
+            first_shape = dr.select(first, dr.reinterpret_array(mi.UInt32, found[1]), first_shape)
+            first_prim = dr.select(first, found[2], first_prim)
             colour += throughput * contribution
             throughput *= km
             depth += 1
             active = hit & dr.any(km != 0) & (depth <= self.t.max_depth)
-        return colour
+        return colour, first_shape, first_prim
 
     def trace(self, scene, o, d):
         """The colour seen along primary rays o + t*d (0..255 scale, unclamped)."""
@@ -494,29 +503,22 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             o2, d2 = self._reflect(d, p, n, scale)
             if "clamp-per-bounce" in self.mistakes:
                 return self._clamped_bounces(scene, o2, d2, colour, t.Color(km), active)
-            if self.first_bounce:
-                return self._refined_bounces(scene, o2, d2, colour, t.Color(km), active)
-            colour = self._mirror_loop(scene, o2, d2, colour, t.Color(km), active)
+            if self.force_reflection is not None:
+                return self._forced_bounces(scene, o2, d2, colour, t.Color(km), active)
+            colour, shapes, prims = self._mirror_loop(scene, o2, d2, colour, t.Color(km), active)
+            self.first_hit = [active, shapes, prims]
         if "clamp-per-bounce" in self.mistakes:
             colour = dr.clip(colour, 0.0, 255.0)
         return colour
 
-    def _refined_bounces(self, scene, o, d, colour, throughput, active):
-        """The mirror loop with its first bounce unrolled, for watertight.refine: the first
-        reflected hit is kept (``first_hit``), and a re-traced pixel's first reflected ray can
-        be native's (``force_reflection``)."""
-        if self.force_reflection is not None:
-            use, fo, fd, to_miss = self.force_reflection
-            o, d = dr.select(use, self.t.Point(fo), o), dr.select(use, self.t.Vector(fd), d)
-            miss = self.t.background if self.reflection_miss == "background" else self.t.Color(0.0)
-            colour = dr.select(active & to_miss, colour + throughput * miss, colour)
-            active = active & ~to_miss
-        self.first_hit = []
-        contribution, km, o, d, hit = self._bounce(scene, o, d, active, self.first_hit)
-        colour += throughput * contribution
-        throughput *= km
-        active = hit & dr.any(km != 0) & (2 <= self.t.max_depth)
-        return self._mirror_loop(scene, o, d, colour, throughput, active, depth=2)
+    def _forced_bounces(self, scene, o, d, colour, throughput, active):
+        """The mirror bounces of watertight.refine's re-traced pixels: the first reflected ray
+        is native's where ``force_reflection`` says so."""
+        use, fo, fd, to_miss = self.force_reflection
+        o, d = dr.select(use, self.t.Point(fo), o), dr.select(use, self.t.Vector(fd), d)
+        miss = self.t.background if self.reflection_miss == "background" else self.t.Color(0.0)
+        colour = dr.select(active & to_miss, colour + throughput * miss, colour)
+        return self._mirror_loop(scene, o, d, colour, throughput, active & ~to_miss)[0]
 
     def _clamped_bounces(self, scene, o, d, colour, km, active):
         """clamp-per-bounce: every ray's colour clamped to 0..255 before the mirror above it
@@ -567,7 +569,6 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         self.t = self._tables(scene)
         try:
             if self.t.jit:
-                self.first_bounce = self.watertight is not None and not self.mistakes
                 self.first_hit = []
                 colour = self.trace(scene, *self._primary_rays(sensor, width, height))
                 if "round-not-truncate" in self.mistakes:  # floor(c + 0.5) once truncated
@@ -583,9 +584,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                     shapes = dr.reinterpret_array(mi.UInt32, self.primary_hit[0])
                     prims = self.primary_hit[1]
                     shadows = self.primary_shadows
-                    bounce = getattr(self, "first_hit", [])
-                    if bounce:
-                        bounce = [bounce[0], dr.reinterpret_array(mi.UInt32, bounce[1]), bounce[2]]
+                    bounce = self.first_hit
                     dr.eval(image, shapes, prims, *shadows, *bounce)
                     image = watertight.refine(self, scene, image, shapes, prims, width, height,
                                               shadows, bounce)
@@ -595,7 +594,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             return self._render_scalar(scene, sensor, width, height)
         finally:
             del self.t
-            self.first_bounce, self.first_hit = False, []
+            self.first_hit = []
 
     def _render_scalar(self, scene, sensor, width, height):
         import numpy as np

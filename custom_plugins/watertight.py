@@ -31,6 +31,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from . import near_edges
 from .integrator import MIN_OFFSET_COSINE, OFFSET_ULPS, PRIMITIVE_ULPS
 
 # How far before the native hit point the re-traced ray starts, and how far it is moved into
@@ -58,6 +59,7 @@ class Geometry:
         self.epsilon = float(epsilon)
         self.camera, self.base = camera, 1 if one_based else 0
         self.shift = np.asarray(shift, dtype=np.float64)
+        self.tables = None  # near_edges.Tables, built at the first refine
         sizes = [1 if kind != "mesh" else len(data[0]) for kind, *data in objects]
         self.starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         # per object: 0 a triangle, 1 a sphere, 2 a mesh; a single primitive's corners, radius
@@ -369,15 +371,20 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height, shadows
     """``image`` (mi.TensorXf, H x W x 3, changed in place and returned) with the boundary
     pixels decided as native does; ``shape_ids``, ``prim_ids``: the kernel's primary hit per
     pixel (shape registry index, primitive index; mi.UInt32); ``shadows``: per light, whether
-    the kernel found each pixel's shadow ray blocked (mi.Bool; a miss: False). A pixel whose
-    decision changes makes its neighbours boundary pixels too (up to ROUNDS times); then the
-    shadow rays of the pixels whose shadow differs from a neighbour's are decided as native
-    does, and every pixel whose answer changed is traced again."""
+    the kernel found each pixel's shadow ray blocked and whether the light matters there
+    (mi.Bool each; a miss: False); ``bounce``: the kernel's first mirror bounce (active, shape,
+    primitive). Only the rays near_edges cannot call surely decided are decided here. A pixel
+    whose decision changes makes its neighbours boundary pixels too (up to ROUNDS times);
+    then the shadow rays of the pixels whose shadow differs from a neighbour's are decided as
+    native does, and every pixel whose answer changed is traced again."""
     geometry = integrator.watertight
+    if not len(geometry.lights):
+        shadows = ()
+    blocked, matters = list(shadows[0::2]), list(shadows[1::2])
+    selected = _selected(geometry, scene, shape_ids, prim_ids, blocked, matters, bounce,
+                         width, height, integrator.edge_prefilter)
     shape_ids, prim_ids = np.asarray(shape_ids), np.asarray(prim_ids)  # one copy each, 4 B/pixel
-    # per light: (blocked, whether it matters) from the kernel, numpy bool per pixel
-    shadows = [np.asarray(b, dtype=bool) for b in shadows] if len(geometry.lights) else []
-    blocked, matters = shadows[0::2], shadows[1::2]
+    blocked = [np.asarray(b, dtype=bool) for b in blocked]
     known = np.full(width * height, -2, dtype=np.int64)  # file index per pixel; -2: not looked up
 
     def hits_at(px):
@@ -387,8 +394,8 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height, shadows
                                       prim_ids[need].astype(np.int64))
         return known[px]
 
-    pixels, chosen, best_t, own = _refine_primary(geometry, scene, hits_at, known, shape_ids,
-                                                   width, height)
+    pixels, chosen, best_t, own = _refine_primary(geometry, scene, hits_at, known,
+                                                   selected["primary"], width, height)
     changed = chosen != own
     miss = pixels[changed & (chosen < 0)]
     if len(miss):
@@ -397,14 +404,15 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height, shadows
     redo_px, redo_prim, redo_t = pixels[redo], chosen[redo], best_t[redo]
     mirrored = None
     if len(bounce):
-        mirrored = _decide_reflections(geometry, scene, bounce, hits_at, width, height)
+        mirrored = _decide_reflections(geometry, scene, selected["reflections"], bounce, hits_at,
+                                       width, height)
         redo_px, redo_prim, redo_t = (np.concatenate(x) for x in zip(
             (redo_px, redo_prim, redo_t), mirrored[:3]))
     force = None
     if blocked:
         # the re-traced pixels' kernel shadows may belong to another hit: always decided
-        sp, sprim, st, decided = _decide_shadows(geometry, scene, blocked, matters, hits_at,
-                                                 redo_px, width, height)
+        sp, sprim, st, decided = _decide_shadows(geometry, scene, blocked, selected["shadows"],
+                                                 hits_at, redo_px, width, height)
         again = np.isin(sp, redo_px)
         for light, was in zip(decided, blocked):
             again |= light != was[sp]
@@ -419,10 +427,44 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height, shadows
     return image
 
 
-def _refine_primary(geometry, scene, hits_at, known, shape_ids, width, height):
+def _selected(geometry, scene, shape_ids, prim_ids, blocked, matters, bounce, width, height,
+              prefilter=True):
+    """The rays to decide (numpy flat pixel indices): ``primary``, ``shadows`` (one array per
+    light) and ``reflections``. ``prefilter``: only those near_edges cannot call surely decided;
+    off: every one at a boundary (the shapes', a shadow's, a reflection's; and the image's
+    border for reflections), as the prefilter starts from."""
+    if not prefilter:
+        shapes = np.asarray(shape_ids)
+        files = np.asarray(shape_ids) != 0
+        edges = []
+        for b, m in zip(blocked, matters):
+            b, m = np.asarray(b, dtype=bool), np.asarray(m, dtype=bool)
+            edge = boundary_pixels(b.view(np.uint8), width, height, diagonal=True)
+            edges.append(edge[m[edge] & files[edge]])
+        mirror_px = np.zeros(0, dtype=np.int64)
+        if len(bounce):
+            active = np.asarray(bounce[0], dtype=bool)
+            ids = np.where(active, np.asarray(bounce[1]), np.uint32(0xFFFFFFFF))
+            mirror_px = np.union1d(boundary_pixels(ids, width, height), _border(width, height))
+            mirror_px = mirror_px[active[mirror_px] & files[mirror_px]]
+        return {"primary": boundary_pixels(shapes, width, height), "shadows": edges,
+                "reflections": mirror_px}
+    if geometry.tables is None:
+        geometry.tables = near_edges.Tables(geometry, scene)
+    tables = geometry.tables
+    files = tables.file_index(shape_ids, prim_ids)
+    dr.eval(files)
+    out = {"primary": near_edges.primary(tables, files, shape_ids, width, height),
+           "shadows": near_edges.shadows(tables, scene, files, blocked, matters, width, height),
+           "reflections": np.zeros(0, dtype=np.int64)}
+    if len(bounce):
+        out["reflections"] = near_edges.reflections(tables, files, *bounce, width, height)
+    return out
+
+
+def _refine_primary(geometry, scene, hits_at, known, pixels, width, height):
     """(pixels, native's file index or -1, its t, Embree's file index) of the primary rays
-    decided again: the shape boundary pixels, then the neighbours of those that changed."""
-    pixels = boundary_pixels(shape_ids, width, height)
+    decided again: ``pixels``, then the neighbours of those that changed."""
     done = np.zeros(width * height, dtype=bool)
     all_pixels, all_chosen, all_t, all_own = [pixels[:0]], [pixels[:0]], [np.zeros(0)], [pixels[:0]]
     for _ in range(ROUNDS if len(pixels) else 0):
@@ -439,18 +481,14 @@ def _refine_primary(geometry, scene, hits_at, known, shape_ids, width, height):
     return tuple(np.concatenate(x) for x in (all_pixels, all_chosen, all_t, all_own))
 
 
-def _decide_shadows(geometry, scene, blocked, matters, hits_at, extra, width, height):
-    """Native's shadow rays for the pixels whose shadow (per light, ``blocked``: flat bool per
-    pixel) differs from an 8-neighbour's where the light's term ``matters``, and for
-    ``extra``: (pixels, their primary hit's file
-    index, its native t, (L, K) whether each light's shadow ray is blocked). The ray is
-    native's: p = o + t*d from native's primary ray and t, origin p + l*eps, blocked by a hit
-    at 0 < t < |L - p|; its candidates are what Embree's shadow rays of the pixel and its 4
-    neighbours hit first (cast again with ray_intersect), decided as the primary rays are."""
-    edges = []
-    for b, m in zip(blocked, matters):
-        edge = boundary_pixels(b.view(np.uint8), width, height, diagonal=True)
-        edges.append(edge[m[edge]])
+def _decide_shadows(geometry, scene, blocked, edges, hits_at, extra, width, height):
+    """Native's shadow rays, per light, for ``edges`` (that light's selected pixels; the
+    kernel's answers: ``blocked``, flat bool per pixel), and for every light for ``extra``:
+    (pixels, their primary hit's file index, its native t, (L, K) whether each light's shadow
+    ray is blocked). The ray is native's: p = o + t*d from native's primary ray and t, origin
+    p + l*eps, blocked by a hit at 0 < t < |L - p|; its candidates are what Embree's shadow
+    rays of the pixel and its 8 neighbours hit first (cast again with ray_intersect), decided
+    as the primary rays are."""
     pixels = np.unique(np.concatenate(edges + [extra]))
     pixels = pixels[hits_at(pixels) >= 0]
     decided = np.zeros((len(blocked), len(pixels)), dtype=bool)
@@ -541,19 +579,14 @@ def _decide_shadows(geometry, scene, blocked, matters, hits_at, extra, width, he
     return pixels, ring_prim[row], t[row], decided
 
 
-def _decide_reflections(geometry, scene, bounce, hits_at, width, height):
-    """Native's first mirror bounce for the mirror pixels whose reflected hit is another shape
-    than a 4-neighbour's, and those at the image's border (``bounce``: the kernel's (active, shape registry index, primitive)
-    of it): (pixels whose answer is not Embree's, their primary hit's file index, its native
+def _decide_reflections(geometry, scene, pixels, bounce, hits_at, width, height):
+    """Native's first mirror bounce for the mirror ``pixels`` (``bounce``: the kernel's
+    (active, shape registry index, primitive) of it): (pixels whose answer is not Embree's, their primary hit's file index, its native
     t, native's reflected hit or -1, its t, native's reflected ray: origin, direction). The
     ray is native's: n at p = o + t*d, r = d - 2 (d.n) n, origin p + r*eps; its candidates are
     what the pixel's and its 4 neighbours' reflected rays hit."""
     active, shapes, prims = (np.asarray(x) for x in bounce)
     active = active.astype(bool)
-    ids = np.where(active, shapes, np.uint32(0xFFFFFFFF))
-    # and the image's border: the neighbour that would tell lies outside the image
-    pixels = np.union1d(boundary_pixels(ids, width, height), _border(width, height))
-    pixels = pixels[active[pixels]]
     pixels = pixels[hits_at(pixels) >= 0]
     none = pixels[:0]
     if not len(pixels):
