@@ -581,13 +581,9 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 if self.watertight is not None and not self.mistakes:
                     from . import watertight
 
-                    shapes = dr.reinterpret_array(mi.UInt32, self.primary_hit[0])
-                    prims = self.primary_hit[1]
-                    shadows = self.primary_shadows
-                    bounce = self.first_hit
-                    dr.eval(image, shapes, prims, *shadows, *bounce)
-                    image = watertight.refine(self, scene, image, shapes, prims, width, height,
-                                              shadows, bounce)
+                    hits = watertight.packed_hits(self, scene, width * height)
+                    dr.eval(image, *hits.arrays())
+                    image = watertight.refine(self, scene, image, hits, width, height)
                 if evaluate:
                     dr.eval(image)
                 return image

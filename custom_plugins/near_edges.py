@@ -24,6 +24,8 @@ import numpy as np
 from .integrator import MIN_OFFSET_COSINE, OFFSET_ULPS, PRIMITIVE_ULPS
 
 NONE = 0xFFFFFFFF  # no primitive: a miss, or no say
+INACTIVE = 0xFFFFF  # Hits' reflected shape of a pixel without a mirror bounce
+SIG_LIGHTS = 24  # lights whose shadow bits ride in the signature (the rest: extra words)
 CLEAR_EDGE = 4e6
 CLEAR_T = 1e-9
 
@@ -51,6 +53,12 @@ class Tables:
         for reg, offset in offsets.items():
             table[reg] = offset
         self.shape_offset = mi.UInt32(table)
+        # a small number per shape (0: a miss) for the packed signature (Hits)
+        regs = [dr.reinterpret_array(mi.UInt32, mi.ShapePtr(x))[0] for x in scene.shapes()]
+        dense = np.zeros(max(regs, default=0) + 1, dtype=np.uint32)
+        dense[regs] = np.arange(1, len(regs) + 1)
+        self.dense = mi.UInt32(dense)
+        self.packable = len(regs) < INACTIVE
         self.file_of = mi.UInt32(np.concatenate(file_of + [[0]]).astype(np.uint32))
         self.lights = [_point(p) for p in geometry.lights]
         self.epsilon = dr.opaque(mi.Float64, geometry.epsilon)
@@ -133,15 +141,16 @@ class Tables:
         fine = ~says | miss | (has_own & hit & (t > t0 + err0 + err))
         return (has_own & ~hit0) | ~fine
 
-    def blocked_unsure(self, o, d, reach, blocked, own, other):
+    def blocked_unsure(self, o, d, reach, blocked, other, own):
         """Per (shadow ray, candidate) pair: whether native's answer (blocked by a hit at
-        0 < t < reach) might not be ``blocked``, float32's: ``own`` (what float32 found first)
-        not surely within reach, or, for a free ray, ``other`` not surely out of reach."""
-        t0, hit0, _, err0 = self.test(o, d, own, own != NONE)
+        0 < t < reach) might not be ``blocked``, float32's, for what this pair knows: the
+        ray's own first hit (``own``: this pair is the ray with itself) not surely within
+        reach, or, for a free ray, ``other`` (NONE: no say) not surely out of reach."""
         says = other != NONE
         t, hit, miss, err = self.test(o, d, other, says)
         free = ~says | miss | (hit & (t > reach + err))
-        return dr.select(blocked, ~(hit0 & (t0 < reach - err0)), ~free)
+        held = hit & (t < reach - err)
+        return dr.select(blocked, own & ~held, ~free)
 
 
 def _point(x):
@@ -233,6 +242,63 @@ def _sphere_margins(o, d, centre, radius):
     return t, hit, miss, err
 
 
+class Hits:
+    """What the render kernel found per pixel, packed for refine (Dr.Jit arrays, evaluated with
+    the image): ``files`` (the primary hit's file index, NONE: a miss), ``reflected`` (the
+    first mirror bounce's, NONE: none or a miss), ``sig`` (UInt64: the primary hit's shape
+    (Tables.dense) in bits 0-19, the first bounce's in 20-39 (INACTIVE: no mirror bounce),
+    the first SIG_LIGHTS lights' shadow bits from 40 on; a pixel at any boundary differs from
+    a neighbour in it), ``more`` (UInt32 words of the other lights' shadow bits) and
+    ``matters`` (UInt32 words: bit k of word k // 32, the light's term adds half a level or
+    more)."""
+
+    def __init__(self, tables, primary, shadows, bounce, count):
+        reg = dr.reinterpret_array(mi.UInt32, primary[0])
+        self.lights = len(shadows) // 2
+        self.files = tables.file_index(reg, primary[1])
+        sig = mi.UInt64(dr.gather(mi.UInt32, tables.dense, reg))
+        if bounce:
+            active, rshape, rprim = bounce
+            rreg = dr.reinterpret_array(mi.UInt32, rshape)
+            self.reflected = dr.select(active, tables.file_index(rreg, rprim), NONE)
+            rdense = dr.select(active, dr.gather(mi.UInt32, tables.dense, rreg), INACTIVE)
+        else:
+            self.reflected = dr.full(mi.UInt32, NONE, count)
+            rdense = mi.UInt32(INACTIVE)
+        sig |= mi.UInt64(rdense) << 20
+        words = (self.lights - SIG_LIGHTS + 31) // 32 if self.lights > SIG_LIGHTS else 0
+        self.more = [dr.zeros(mi.UInt32, count) for _ in range(words)]
+        self.matters = [dr.zeros(mi.UInt32, count) for _ in range((self.lights + 31) // 32)]
+        for k in range(self.lights):
+            blocked, counts = shadows[2 * k], shadows[2 * k + 1]
+            if k < SIG_LIGHTS:
+                sig |= dr.select(blocked, mi.UInt64(1 << (40 + k)), mi.UInt64(0))
+            else:
+                j = k - SIG_LIGHTS
+                self.more[j // 32] |= dr.select(blocked, mi.UInt32(1 << (j % 32)), 0)
+            self.matters[k // 32] |= dr.select(counts, mi.UInt32(1 << (k % 32)), 0)
+        self.sig = sig
+
+    def arrays(self):
+        return [self.files, self.reflected, self.sig] + self.more + self.matters
+
+
+def shape_of(sig):
+    return sig & INACTIVE
+
+
+def reflected_shape_of(sig):
+    return (sig >> 20) & INACTIVE
+
+
+def blocked_bit(sig, more, k):
+    """Whether light k's shadow ray was blocked (Dr.Jit or numpy arrays alike)."""
+    if k < SIG_LIGHTS:
+        return ((sig >> (40 + k)) & 1) != 0
+    j = k - SIG_LIGHTS
+    return ((more[j // 32] >> (j % 32)) & 1) != 0
+
+
 # (column, row) steps to a pixel's candidates: itself, then its 4 (8) neighbours
 AROUND4 = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
 AROUND8 = AROUND4 + ((1, 1), (1, -1), (-1, 1), (-1, -1))
@@ -247,25 +313,28 @@ def _step(pixels, di, dj, width, height):
     return mi.UInt32(r) * width + mi.UInt32(c)
 
 
-def _differs(values, width, height, diagonal=False):
-    """Per pixel: whether its value differs from a 4-neighbour's (``diagonal``: 8)."""
-    every = dr.arange(mi.UInt32, width * height)
+def _differs(values, pixels, width, height, around=AROUND4):
+    """Per pixel of ``pixels``: whether ``values`` (per image pixel, Dr.Jit) differ from a
+    neighbour's (``around``); a list of arrays: in any of them."""
+    values = values if isinstance(values, list) else [values]
     found = mi.Bool(False)
-    for di, dj in (AROUND8 if diagonal else AROUND4)[1:]:
-        found |= dr.gather(type(values), values, _step(every, di, dj, width, height)) != values
+    for di, dj in around[1:]:
+        near = _step(pixels, di, dj, width, height)
+        for v in values:
+            found |= dr.gather(type(v), v, near) != dr.gather(type(v), v, pixels)
     return found
 
 
 def _pairs(pixels, around, width, height):
     """Every (pixel, candidate pixel) pair of ``pixels`` and the pixels ``around`` them:
-    (index of the pixel in ``pixels``, the pixel, the candidate pixel)."""
+    (index of the pixel in ``pixels``, index in ``around``, the pixel, the candidate pixel)."""
     pair = dr.arange(mi.UInt32, dr.width(pixels) * len(around))
     slot = pair // len(around)
     which = pair - slot * len(around)
     pixel = dr.gather(mi.UInt32, pixels, slot)
     di = dr.gather(mi.Int32, mi.Int32([a[0] for a in around]), which)
     dj = dr.gather(mi.Int32, mi.Int32([a[1] for a in around]), which)
-    return slot, pixel, _step(pixel, di, dj, width, height)
+    return slot, which, pixel, _step(pixel, di, dj, width, height)
 
 
 def _unsure_pixels(pixels, slot, unsure):
@@ -278,13 +347,59 @@ def _unsure_pixels(pixels, slot, unsure):
 NO_PIXELS = np.zeros(0, dtype=np.int64)
 
 
-def primary(tables, files, shapes, width, height):
-    """The pixels (numpy flat indices) at a shape boundary whose primary ray is not surely
-    decided as float32 decided it (``files``: per pixel the file index of its hit)."""
-    pixels = dr.compress(_differs(shapes, width, height))
+def select(tables, scene, hits, width, height):
+    """The rays refine must decide (numpy flat pixel indices): ``primary``, ``shadows`` (one
+    array per light) and ``reflections``, the boundary pixels of each kind (as
+    watertight._boundaries finds them) that near_edges cannot call surely decided. The
+    boundaries are looked for among the few pixels whose signature differs from an
+    8-neighbour's (or with a mirror bounce on the image's border)."""
+    every = dr.arange(mi.UInt32, width * height)
+    row = every // width
+    col = every - row * width
+    border = (row == 0) | (row == height - 1) | (col == 0) | (col == width - 1)
+    mirror = reflected_shape_of(hits.sig) != INACTIVE
+    near = dr.compress(_differs([hits.sig] + hits.more, every, width, height, AROUND8)
+                       | (border & mirror))
+    out = {"primary": NO_PIXELS, "shadows": [NO_PIXELS] * hits.lights, "reflections": NO_PIXELS}
+    if not dr.width(near):
+        return out
+    # what differs from the 4 and from the 8 neighbours, bit by bit
+    words = [hits.sig] + hits.more
+    own = [dr.gather(type(w), w, near) for w in words]
+    x8 = [w ^ w for w in own]
+    for k, (di, dj) in enumerate(AROUND8[1:]):
+        nb = _step(near, di, dj, width, height)
+        x8 = [x | (dr.gather(type(w), w, nb) ^ o) for x, w, o in zip(x8, words, own)]
+        if k == 3:
+            x4 = x8
+    lit = dr.gather(mi.UInt32, hits.files, near) != NONE
+
+    def among(mask):
+        return dr.gather(mi.UInt32, near, dr.compress(mask))
+
+    out["primary"] = primary(tables, hits.files, among(shape_of(x4[0]) != 0), width, height)
+    for k, light in enumerate(tables.lights):
+        counts = ((dr.gather(mi.UInt32, hits.matters[k // 32], near) >> (k % 32)) & 1) != 0
+        edge = lit & counts & blocked_bit(x8[0], x8[1:], k)
+        out["shadows"][k] = shadows(tables, scene, hits, k, light, among(edge), width, height)
+    mirrored = lit & (reflected_shape_of(own[0]) != INACTIVE)
+    edge = mirrored & (dr.gather(mi.Bool, border, near) | (reflected_shape_of(x4[0]) != 0))
+    out["reflections"] = reflections(tables, hits, among(edge), width, height)
+    return out
+
+
+def blocked_at(hits, k, pixels):
+    """Whether light k's shadow ray was blocked at ``pixels``."""
+    return blocked_bit(dr.gather(mi.UInt64, hits.sig, pixels),
+                       [dr.gather(mi.UInt32, m, pixels) for m in hits.more], k)
+
+
+def primary(tables, files, pixels, width, height):
+    """The ``pixels`` (at a shape boundary) whose primary ray is not surely decided as float32
+    decided it (numpy flat indices)."""
     if not dr.width(pixels):
         return NO_PIXELS
-    slot, pixel, near = _pairs(pixels, AROUND4, width, height)
+    slot, which, pixel, near = _pairs(pixels, AROUND4, width, height)
     o, d = tables.primary_rays(pixel)
     unsure = tables.nearest_unsure(o, d, dr.gather(mi.UInt32, files, pixel),
                                    dr.gather(mi.UInt32, files, near))
@@ -300,39 +415,26 @@ def native_points(tables, pixels, files):
     return d, p, n, scale
 
 
-def shadows(tables, scene, files, blocked, matters, width, height):
-    """Per light, the pixels (numpy) at a shadow's edge where the light matters whose shadow
+def shadows(tables, scene, hits, k, light, pixels, width, height):
+    """The ``pixels`` (at the edge of the shadow of light ``k``, where it matters) whose shadow
     ray is not surely decided as float32 decided it. The candidates are what the shadow rays
-    of the pixel and its 8 neighbours hit first, cast again from native's origins (as
-    watertight._decide_shadows casts them)."""
-    lit = files != NONE
-    out = []
-    for light, was, counts in zip(tables.lights, blocked, matters):
-        pixels = dr.compress(lit & counts & _differs(was, width, height, diagonal=True))
-        if not dr.width(pixels):
-            out.append(NO_PIXELS)
-            continue
-        slot, pixel, near = _pairs(pixels, AROUND8, width, height)
-        # every blocked ray among them names its occluder
-        ring = dr.zeros(mi.Bool, width * height)
-        dr.scatter(ring, True, near, dr.gather(mi.Bool, was, near))
-        cast = dr.compress(ring)
-        occluder = dr.full(mi.UInt32, NONE, width * height)
-        if dr.width(cast):
-            dr.scatter(occluder, _occluders(tables, scene, light, cast, files), cast)
-        _, p, _, _ = native_points(tables, pixel, files)
-        to_light = light - p
-        dist = dr.norm(to_light)
-        l = to_light / dist
-        unsure = tables.blocked_unsure(p + l * tables.epsilon, l, dist,
-                                       dr.gather(mi.Bool, was, pixel),
-                                       dr.gather(mi.UInt32, occluder, pixel),
-                                       dr.gather(mi.UInt32, occluder, near))
-        out.append(_unsure_pixels(pixels, slot, unsure))
-    return out
+    of the pixel and its 8 neighbours hit first, cast again from native's origins where
+    float32 found them blocked (as watertight._decide_shadows casts them)."""
+    if not dr.width(pixels):
+        return NO_PIXELS
+    slot, which, pixel, near = _pairs(pixels, AROUND8, width, height)
+    was = blocked_at(hits, k, near)
+    occluder = _occluders(tables, scene, light, near, hits.files, was)
+    _, p, _, _ = native_points(tables, pixel, hits.files)
+    to_light = light - p
+    dist = dr.norm(to_light)
+    l = to_light / dist
+    unsure = tables.blocked_unsure(p + l * tables.epsilon, l, dist, blocked_at(hits, k, pixel),
+                                   occluder, which == 0)
+    return _unsure_pixels(pixels, slot, unsure)
 
 
-def _occluders(tables, scene, light, pixels, files):
+def _occluders(tables, scene, light, pixels, files, active):
     """File index of what native's shadow ray toward ``light`` from each pixel's hit meets first,
     found by float32 from a few roundings off the surface (watertight._decide_shadows' re-cast)."""
     _, p, n, scale = native_points(tables, pixels, files)
@@ -346,30 +448,25 @@ def _occluders(tables, scene, light, pixels, files):
     reach = dist - (offset - tables.epsilon)
     si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(l), mi.Float(reach), 0.0,
                                       mi.Color0f()),
-                             ray_flags=mi.RayFlags.Minimal, coherent=False)
-    return dr.select(si.is_valid(), tables.file_index(dr.reinterpret_array(mi.UInt32, si.shape),
-                                                      si.prim_index), NONE)
+                             ray_flags=mi.RayFlags.Minimal, coherent=False, active=active)
+    found = active & si.is_valid()
+    return dr.select(found, tables.file_index(dr.reinterpret_array(mi.UInt32, si.shape),
+                                              si.prim_index), NONE)
 
 
-def reflections(tables, files, active, shapes, prims, width, height):
-    """The mirror pixels whose reflected hit is another shape than a 4-neighbour's, or at the
-    image's border, whose first reflected ray (native's) is not surely decided as float32
-    decided it (``active``, ``shapes``, ``prims``: the kernel's first bounce per pixel)."""
-    every = dr.arange(mi.UInt32, width * height)
-    row = every // width
-    col = every - row * width
-    border = (row == 0) | (row == height - 1) | (col == 0) | (col == width - 1)
-    mirror = active & (files != NONE)
-    ids = dr.select(active, shapes, NONE)
-    pixels = dr.compress(mirror & (border | _differs(ids, width, height)))
+def reflections(tables, hits, pixels, width, height):
+    """The mirror ``pixels`` (whose reflected hit is another shape than a 4-neighbour's, or at
+    the image's border) whose first reflected ray (native's) is not surely decided as float32
+    decided it."""
     if not dr.width(pixels):
         return NO_PIXELS
-    reflected = dr.select(mirror, tables.file_index(shapes, prims), NONE)
-    slot, pixel, near = _pairs(pixels, AROUND4, width, height)
-    d, p, n, _ = native_points(tables, pixel, files)
+    slot, which, pixel, near = _pairs(pixels, AROUND4, width, height)
+    d, p, n, _ = native_points(tables, pixel, hits.files)
     r = d - n * (2 * dr.dot(d, n))
     # a neighbour without a mirror hit has no say
-    other = dr.select(dr.gather(mi.Bool, mirror, near), dr.gather(mi.UInt32, reflected, near), NONE)
-    unsure = tables.nearest_unsure(p + r * tables.epsilon, r, dr.gather(mi.UInt32, reflected, pixel),
-                                   other)
+    says = (reflected_shape_of(dr.gather(mi.UInt64, hits.sig, near)) != INACTIVE) \
+        & (dr.gather(mi.UInt32, hits.files, near) != NONE)
+    other = dr.select(says, dr.gather(mi.UInt32, hits.reflected, near), NONE)
+    unsure = tables.nearest_unsure(p + r * tables.epsilon, r,
+                                   dr.gather(mi.UInt32, hits.reflected, pixel), other)
     return _unsure_pixels(pixels, slot, unsure)

@@ -366,33 +366,60 @@ def _decide_rays(geometry, scene, rays, hits):
     return np.where(kept, own, chosen), best_t, kept
 
 
-def refine(integrator, scene, image, shape_ids, prim_ids, width, height, shadows=(),
-           bounce=()):
-    """``image`` (mi.TensorXf, H x W x 3, changed in place and returned) with the boundary
-    pixels decided as native does; ``shape_ids``, ``prim_ids``: the kernel's primary hit per
-    pixel (shape registry index, primitive index; mi.UInt32); ``shadows``: per light, whether
-    the kernel found each pixel's shadow ray blocked and whether the light matters there
-    (mi.Bool each; a miss: False); ``bounce``: the kernel's first mirror bounce (active, shape,
-    primitive). Only the rays near_edges cannot call surely decided are decided here. A pixel
-    whose decision changes makes its neighbours boundary pixels too (up to ROUNDS times);
-    then the shadow rays of the pixels whose shadow differs from a neighbour's are decided as
-    native does, and every pixel whose answer changed is traced again."""
+def packed_hits(integrator, scene, count):
+    """The kernel's per-pixel answers refine needs (near_edges.Hits, not yet evaluated): from
+    the primary hits, shadow results and first bounce the integrator kept while tracing."""
     geometry = integrator.watertight
-    if not len(geometry.lights):
-        shadows = ()
-    blocked, matters = list(shadows[0::2]), list(shadows[1::2])
-    selected = _selected(geometry, scene, shape_ids, prim_ids, blocked, matters, bounce,
-                         width, height, integrator.edge_prefilter)
-    shape_ids, prim_ids = np.asarray(shape_ids), np.asarray(prim_ids)  # one copy each, 4 B/pixel
-    blocked = [np.asarray(b, dtype=bool) for b in blocked]
-    known = np.full(width * height, -2, dtype=np.int64)  # file index per pixel; -2: not looked up
+    if geometry.tables is None:
+        geometry.tables = near_edges.Tables(geometry, scene)
+    shadows = integrator.primary_shadows if len(geometry.lights) else []
+    return near_edges.Hits(geometry.tables, integrator.primary_hit, shadows,
+                           integrator.first_hit, count)
+
+
+class _HostHits:
+    """numpy copies of a near_edges.Hits for the host decisions: ``files`` (file index per
+    pixel, -1: a miss), ``reflected`` (the first bounce's), ``blocked[k][pixels]`` (light k's
+    shadow ray blocked) and ``mirror(pixels)`` (a first bounce was cast)."""
+
+    def __init__(self, hits):
+        self.files = np.array(hits.files).view(np.int32)  # (a writable copy)
+        self.reflected = np.asarray(hits.reflected).view(np.int32)
+        self.sig = np.asarray(hits.sig)
+        self.more = [np.asarray(m) for m in hits.more]
+        self.matters = [np.asarray(m) for m in hits.matters]
+        self.blocked = [_Blocked(self, k) for k in range(hits.lights)]
+
+    def mirror(self, pixels):
+        return near_edges.reflected_shape_of(self.sig[pixels]) != near_edges.INACTIVE
+
+
+class _Blocked:
+    def __init__(self, host, k):
+        self.host, self.k = host, k
+
+    def __getitem__(self, pixels):
+        host = self.host
+        return near_edges.blocked_bit(host.sig[pixels], [m[pixels] for m in host.more], self.k)
+
+
+def refine(integrator, scene, image, hits, width, height):
+    """``image`` (mi.TensorXf, H x W x 3, changed in place and returned) with the boundary
+    pixels decided as native does; ``hits``: the kernel's answers (packed_hits, evaluated).
+    Only the rays near_edges cannot call surely decided are decided here (all at a boundary
+    without ``integrator.edge_prefilter``). A pixel whose decision changes makes its
+    neighbours boundary pixels too (up to ROUNDS times); then the shadow rays are decided,
+    and every pixel whose answer changed is traced again."""
+    geometry = integrator.watertight
+    if integrator.edge_prefilter:
+        selected = near_edges.select(geometry.tables, scene, hits, width, height)
+    host = _HostHits(hits)
+    if not integrator.edge_prefilter:
+        selected = _boundaries(host, width, height)
+    known = host.files  # neighbours decided later see native's answers
 
     def hits_at(px):
-        need = np.unique(px[known[px] == -2])
-        if len(need):
-            known[need] = _file_index(geometry, scene, shape_ids[need].astype(np.int64),
-                                      prim_ids[need].astype(np.int64))
-        return known[px]
+        return known[px].astype(np.int64)
 
     pixels, chosen, best_t, own = _refine_primary(geometry, scene, hits_at, known,
                                                    selected["primary"], width, height)
@@ -403,12 +430,13 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height, shadows
     redo = changed & (chosen >= 0)
     redo_px, redo_prim, redo_t = pixels[redo], chosen[redo], best_t[redo]
     mirrored = None
-    if len(bounce):
-        mirrored = _decide_reflections(geometry, scene, selected["reflections"], bounce, hits_at,
+    if integrator.first_hit:
+        mirrored = _decide_reflections(geometry, scene, selected["reflections"], host, hits_at,
                                        width, height)
         redo_px, redo_prim, redo_t = (np.concatenate(x) for x in zip(
             (redo_px, redo_prim, redo_t), mirrored[:3]))
     force = None
+    blocked = host.blocked
     if blocked:
         # the re-traced pixels' kernel shadows may belong to another hit: always decided
         sp, sprim, st, decided = _decide_shadows(geometry, scene, blocked, selected["shadows"],
@@ -427,39 +455,23 @@ def refine(integrator, scene, image, shape_ids, prim_ids, width, height, shadows
     return image
 
 
-def _selected(geometry, scene, shape_ids, prim_ids, blocked, matters, bounce, width, height,
-              prefilter=True):
-    """The rays to decide (numpy flat pixel indices): ``primary``, ``shadows`` (one array per
-    light) and ``reflections``. ``prefilter``: only those near_edges cannot call surely decided;
-    off: every one at a boundary (the shapes', a shadow's, a reflection's; and the image's
-    border for reflections), as the prefilter starts from."""
-    if not prefilter:
-        shapes = np.asarray(shape_ids)
-        files = np.asarray(shape_ids) != 0
-        edges = []
-        for b, m in zip(blocked, matters):
-            b, m = np.asarray(b, dtype=bool), np.asarray(m, dtype=bool)
-            edge = boundary_pixels(b.view(np.uint8), width, height, diagonal=True)
-            edges.append(edge[m[edge] & files[edge]])
-        mirror_px = np.zeros(0, dtype=np.int64)
-        if len(bounce):
-            active = np.asarray(bounce[0], dtype=bool)
-            ids = np.where(active, np.asarray(bounce[1]), np.uint32(0xFFFFFFFF))
-            mirror_px = np.union1d(boundary_pixels(ids, width, height), _border(width, height))
-            mirror_px = mirror_px[active[mirror_px] & files[mirror_px]]
-        return {"primary": boundary_pixels(shapes, width, height), "shadows": edges,
-                "reflections": mirror_px}
-    if geometry.tables is None:
-        geometry.tables = near_edges.Tables(geometry, scene)
-    tables = geometry.tables
-    files = tables.file_index(shape_ids, prim_ids)
-    dr.eval(files)
-    out = {"primary": near_edges.primary(tables, files, shape_ids, width, height),
-           "shadows": near_edges.shadows(tables, scene, files, blocked, matters, width, height),
-           "reflections": np.zeros(0, dtype=np.int64)}
-    if len(bounce):
-        out["reflections"] = near_edges.reflections(tables, files, *bounce, width, height)
-    return out
+def _boundaries(host, width, height):
+    """Every ray at a boundary (numpy flat pixel indices): ``primary`` (a shape other than a
+    4-neighbour's), ``shadows`` (per light: a shadow other than an 8-neighbour's, where the
+    light matters) and ``reflections`` (a first bounce's shape other than a 4-neighbour's, or
+    on the image's border); near_edges.select keeps those it cannot call surely decided."""
+    lit = host.files >= 0
+    every = np.arange(width * height)
+    edges = []
+    for k, b in enumerate(host.blocked):
+        edge = boundary_pixels(b[every].view(np.uint8), width, height, diagonal=True)
+        counts = ((host.matters[k // 32][edge] >> (k % 32)) & 1) != 0
+        edges.append(edge[counts & lit[edge]])
+    ids = near_edges.reflected_shape_of(host.sig)
+    mirror = np.union1d(boundary_pixels(ids, width, height), _border(width, height))
+    mirror = mirror[host.mirror(mirror) & lit[mirror]]
+    return {"primary": boundary_pixels(near_edges.shape_of(host.sig), width, height),
+            "shadows": edges, "reflections": mirror}
 
 
 def _refine_primary(geometry, scene, hits_at, known, pixels, width, height):
@@ -579,23 +591,20 @@ def _decide_shadows(geometry, scene, blocked, edges, hits_at, extra, width, heig
     return pixels, ring_prim[row], t[row], decided
 
 
-def _decide_reflections(geometry, scene, pixels, bounce, hits_at, width, height):
-    """Native's first mirror bounce for the mirror ``pixels`` (``bounce``: the kernel's
-    (active, shape registry index, primitive) of it): (pixels whose answer is not Embree's, their primary hit's file index, its native
+def _decide_reflections(geometry, scene, pixels, host, hits_at, width, height):
+    """Native's first mirror bounce for the mirror ``pixels`` (``host``: _HostHits): (pixels whose answer is not Embree's, their primary hit's file index, its native
     t, native's reflected hit or -1, its t, native's reflected ray: origin, direction). The
     ray is native's: n at p = o + t*d, r = d - 2 (d.n) n, origin p + r*eps; its candidates are
     what the pixel's and its 4 neighbours' reflected rays hit."""
-    active, shapes, prims = (np.asarray(x) for x in bounce)
-    active = active.astype(bool)
     pixels = pixels[hits_at(pixels) >= 0]
     none = pixels[:0]
     if not len(pixels):
         return none, none, np.zeros(0), none, np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
     around = _around(pixels, width, height)
     ring = np.unique(around.ravel())
-    ring = ring[active[ring] & (hits_at(ring) >= 0)]
+    ring = ring[host.mirror(ring) & (hits_at(ring) >= 0)]
     ring_prim = hits_at(ring)
-    reflected = _file_index(geometry, scene, shapes[ring].astype(np.int64), prims[ring].astype(np.int64))
+    reflected = host.reflected[ring].astype(np.int64)
     o, d = native_rays(geometry.camera, ring)
     kind, a, b, c = geometry.prims(ring_prim)
     tri = kind == 0
