@@ -415,7 +415,7 @@ def refine(integrator, scene, image, hits, width, height):
         selected = near_edges.select(geometry.tables, scene, hits, width, height)
     host = _HostHits(hits)
     if not integrator.edge_prefilter:
-        selected = _boundaries(host, width, height)
+        selected = _boundaries(host, np.asarray(hits.edge, dtype=bool), width, height)
     known = host.files  # neighbours decided later see native's answers
 
     def hits_at(px):
@@ -455,9 +455,10 @@ def refine(integrator, scene, image, hits, width, height):
     return image
 
 
-def _boundaries(host, width, height):
+def _boundaries(host, edge, width, height):
     """Every ray at a boundary (numpy flat pixel indices): ``primary`` (a shape other than a
-    4-neighbour's), ``shadows`` (per light: a shadow other than an 8-neighbour's, where the
+    4-neighbour's, or another triangle of the same shape where ``edge``: near_edges.Hits.edge),
+    ``shadows`` (per light: a shadow other than an 8-neighbour's, where the
     light matters) and ``reflections`` (a first bounce's shape other than a 4-neighbour's, or
     on the image's border); near_edges.select keeps those it cannot call surely decided."""
     lit = host.files >= 0
@@ -470,8 +471,10 @@ def _boundaries(host, width, height):
     ids = near_edges.reflected_shape_of(host.sig)
     mirror = np.union1d(boundary_pixels(ids, width, height), _border(width, height))
     mirror = mirror[host.mirror(mirror) & lit[mirror]]
-    return {"primary": boundary_pixels(near_edges.shape_of(host.sig), width, height),
-            "shadows": edges, "reflections": mirror}
+    seams = boundary_pixels(host.files, width, height)  # (another triangle of the same shape)
+    primary = np.union1d(boundary_pixels(near_edges.shape_of(host.sig), width, height),
+                         seams[edge[seams]])
+    return {"primary": primary, "shadows": edges, "reflections": mirror}
 
 
 def _refine_primary(geometry, scene, hits_at, known, pixels, width, height):
