@@ -455,9 +455,9 @@ def refine(integrator, scene, image, hits, width, height):
     return image
 
 
-def _boundaries(host, edge, width, height):
+def _boundaries(host, near_own_edge, width, height):
     """Every ray at a boundary (numpy flat pixel indices): ``primary`` (a shape other than a
-    4-neighbour's, or another triangle of the same shape where ``edge``: near_edges.Hits.edge),
+    4-neighbour's, or another triangle of the same shape where ``near_own_edge``: Hits.edge),
     ``shadows`` (per light: a shadow other than an 8-neighbour's, where the
     light matters) and ``reflections`` (a first bounce's shape other than a 4-neighbour's, or
     on the image's border); near_edges.select keeps those it cannot call surely decided."""
@@ -473,7 +473,7 @@ def _boundaries(host, edge, width, height):
     mirror = mirror[host.mirror(mirror) & lit[mirror]]
     seams = boundary_pixels(host.files, width, height)  # (another triangle of the same shape)
     primary = np.union1d(boundary_pixels(near_edges.shape_of(host.sig), width, height),
-                         seams[edge[seams]])
+                         seams[near_own_edge[seams]])
     return {"primary": primary, "shadows": edges, "reflections": mirror}
 
 
