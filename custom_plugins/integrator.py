@@ -136,8 +136,10 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         # watertight.Geometry, set by ceng2mi.render for .txt scenes; None: Embree's alone.
         self.watertight = None
         # refine decides only the rays near_edges cannot call surely decided; False: every ray
-        # at a boundary (slower, the same image: the tests check it).
+        # at a boundary (slower, the same image: the tests check it). ``edge_decisions``: which
+        # rays it decides (the benchmark and tests measure what each kind costs and fixes).
         self.edge_prefilter = True
+        self.edge_decisions = frozenset(("primary", "shadow", "mirror"))
         # watertight.refine's re-traced pixels: per light, native's shadow answer at the
         # primary hit (mi.Bool), used in place of the shadow ray's; None: the shadow rays'.
         self.force_shadows = None

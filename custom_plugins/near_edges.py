@@ -28,7 +28,7 @@ INACTIVE = 0xFFFFF  # Hits' reflected shape of a pixel without a mirror bounce
 SIG_LIGHTS = 24  # lights whose shadow bits ride in the signature (the rest: extra words)
 CLEAR_EDGE = 4e6
 CLEAR_T = 1e-9
-# Hits.edge: how near an edge of the triangle it hit a primary ray must pass to be looked at
+# near_own_edge: how near an edge of the triangle it hit a primary ray must pass to be looked at
 # although no neighbour hits another shape (Embree's float32 ray and vertices are each off by
 # about one rounding of their size).
 EDGE_ROUNDINGS = 64
@@ -124,14 +124,14 @@ class Tables:
                           dr.maximum(size(a), dr.maximum(size(b), size(c))))
         return t, p, n, scale
 
-    def near_own_edge(self, files, count):
-        """Per pixel: whether its primary ray passes within EDGE_ROUNDINGS float32 roundings
-        of an edge of the triangle float32 hit (``files``): there Embree may have taken the
-        triangle across the edge, which inside one shape (a mesh's flat-shaded faces) is no
-        shape boundary."""
-        o, d = self.primary_rays(dr.arange(mi.UInt32, count))
-        hit = files != NONE
-        a, b, c, radius = self.primitive(files, hit)
+    def near_own_edge(self, pixels, own):
+        """Per pixel of ``pixels``: whether its primary ray passes within EDGE_ROUNDINGS
+        float32 roundings of an edge of the triangle float32 hit (``own``, a file index):
+        there Embree may have taken the triangle across the edge, which inside one shape (a
+        mesh's flat-shaded faces) is no shape boundary."""
+        o, d = self.primary_rays(pixels)
+        hit = own != NONE
+        a, b, c, radius = self.primitive(own, hit)
         size = dr.maximum(_largest(o - self.shift), dr.maximum(
             _largest(a - self.shift), dr.maximum(_largest(b - self.shift), _largest(c - self.shift))))
         reach = EDGE_ROUNDINGS * 2.0 ** -24 * size
@@ -300,10 +300,9 @@ class Hits:
                 self.more[j // 32] |= dr.select(blocked, mi.UInt32(1 << (j % 32)), 0)
             self.matters[k // 32] |= dr.select(counts, mi.UInt32(1 << (k % 32)), 0)
         self.sig = sig
-        self.edge = tables.near_own_edge(self.files, count)
 
     def arrays(self):
-        return [self.files, self.reflected, self.sig, self.edge] + self.more + self.matters
+        return [self.files, self.reflected, self.sig] + self.more + self.matters
 
 
 def shape_of(sig):
@@ -382,7 +381,7 @@ def select(tables, scene, hits, width, height):
     border = (row == 0) | (row == height - 1) | (col == 0) | (col == width - 1)
     mirror = reflected_shape_of(hits.sig) != INACTIVE
     near = dr.compress(_differs([hits.sig] + hits.more, every, width, height, AROUND8)
-                       | (border & mirror) | hits.edge)
+                       | (border & mirror) | _differs(hits.files, every, width, height))
     out = {"primary": NO_PIXELS, "shadows": [NO_PIXELS] * hits.lights, "reflections": NO_PIXELS}
     if not dr.width(near):
         return out
@@ -401,7 +400,8 @@ def select(tables, scene, hits, width, height):
         return dr.gather(mi.UInt32, near, dr.compress(mask))
 
     # a shape boundary, or near an edge of the triangle hit with a neighbour on another one
-    seam = dr.gather(mi.Bool, hits.edge, near) & _differs(hits.files, near, width, height)
+    seam = _differs(hits.files, near, width, height) \
+        & tables.near_own_edge(near, dr.gather(mi.UInt32, hits.files, near))
     out["primary"] = primary(tables, hits.files, among((shape_of(x4[0]) != 0) | seam),
                              width, height)
     for k, light in enumerate(tables.lights):

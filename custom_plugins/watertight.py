@@ -415,7 +415,10 @@ def refine(integrator, scene, image, hits, width, height):
         selected = near_edges.select(geometry.tables, scene, hits, width, height)
     host = _HostHits(hits)
     if not integrator.edge_prefilter:
-        selected = _boundaries(host, np.asarray(hits.edge, dtype=bool), width, height)
+        selected = _boundaries(geometry.tables, host, width, height)
+    kinds = integrator.edge_decisions
+    if "primary" not in kinds:
+        selected["primary"] = selected["primary"][:0]
     known = host.files  # neighbours decided later see native's answers
 
     def hits_at(px):
@@ -430,13 +433,13 @@ def refine(integrator, scene, image, hits, width, height):
     redo = changed & (chosen >= 0)
     redo_px, redo_prim, redo_t = pixels[redo], chosen[redo], best_t[redo]
     mirrored = None
-    if integrator.first_hit:
+    if integrator.first_hit and "mirror" in kinds:
         mirrored = _decide_reflections(geometry, scene, selected["reflections"], host, hits_at,
                                        width, height)
         redo_px, redo_prim, redo_t = (np.concatenate(x) for x in zip(
             (redo_px, redo_prim, redo_t), mirrored[:3]))
     force = None
-    blocked = host.blocked
+    blocked = host.blocked if "shadow" in kinds else []
     if blocked:
         # the re-traced pixels' kernel shadows may belong to another hit: always decided
         sp, sprim, st, decided = _decide_shadows(geometry, scene, blocked, selected["shadows"],
@@ -455,9 +458,9 @@ def refine(integrator, scene, image, hits, width, height):
     return image
 
 
-def _boundaries(host, near_own_edge, width, height):
+def _boundaries(tables, host, width, height):
     """Every ray at a boundary (numpy flat pixel indices): ``primary`` (a shape other than a
-    4-neighbour's, or another triangle of the same shape where ``near_own_edge``: Hits.edge),
+    4-neighbour's, or another triangle of the same shape passing near an edge of its own: Tables.near_own_edge),
     ``shadows`` (per light: a shadow other than an 8-neighbour's, where the
     light matters) and ``reflections`` (a first bounce's shape other than a 4-neighbour's, or
     on the image's border); near_edges.select keeps those it cannot call surely decided."""
@@ -473,8 +476,15 @@ def _boundaries(host, near_own_edge, width, height):
     mirror = mirror[host.mirror(mirror) & lit[mirror]]
     seams = boundary_pixels(host.files, width, height)  # (another triangle of the same shape)
     primary = np.union1d(boundary_pixels(near_edges.shape_of(host.sig), width, height),
-                         seams[near_own_edge[seams]])
+                         seams[_near_own_edge(tables, host, seams)])
     return {"primary": primary, "shadows": edges, "reflections": mirror}
+
+
+def _near_own_edge(tables, host, pixels):
+    if not len(pixels):
+        return np.zeros(0, dtype=bool)
+    own = mi.UInt32(host.files[pixels].view(np.uint32))
+    return np.asarray(tables.near_own_edge(mi.UInt32(pixels.astype(np.uint32)), own), dtype=bool)
 
 
 def _refine_primary(geometry, scene, hits_at, known, pixels, width, height):

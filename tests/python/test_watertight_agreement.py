@@ -57,6 +57,33 @@ def test_without_the_refinement_the_edges_disagree(raytracer, tmp_path):
     assert bad_pixels(plain, native_image(raytracer, scene, tmp_path)).sum() > 1000
 
 
+def test_mesh_inner_edges_agree_exactly(raytracer, tmp_path):
+    """Inside one shape (the bunny's mesh: one material) the triangles' flat normals show their
+    shared edges too: pixel (287, 322) passes 4e-8 * t from the edge of triangles 1691 and 635
+    (0-based, file order); native takes 635, Embree 1691 (7 levels brighter). Decided again as
+    a seam (near_edges.Tables.near_own_edge), no pixel of the bunny is more than 1 level off."""
+    from ceng2mi.scene.procedural import write_bunny_scene
+
+    scene = tmp_path / "bunny-5k.txt"
+    write_bunny_scene(scene)
+    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
+
+
+@pytest.mark.parametrize("name", TORTURE_SCENES + ["../demo", "../mirror-many"])
+def test_prefilter_keeps_every_decision(name):
+    """The in-kernel pre-filter (near_edges) only drops rays the host decision would leave as
+    float32 decided them: with it and without it (every boundary ray decided on the host) the
+    images are the same."""
+    from ceng2mi.imageio import to_8bit
+    from ceng2mi.render.engine import load_scene, render_loaded
+
+    mi_scene = load_scene(TORTURE / f"{name}.txt")[0]
+    filtered = to_8bit(render_loaded(mi_scene)[0])
+    mi_scene.integrator().edge_prefilter = False
+    assert np.array_equal(to_8bit(render_loaded(mi_scene)[0]), filtered)
+
+
 def test_mirror_shows_no_crack():
     """Every mirror pixel whose reflected ray the oracle sends into the grid shows the grid,
     never the background (robust Embree: no ray slips through the grid's shared edges)."""
@@ -97,17 +124,11 @@ def test_without_the_refinement_shadow_and_mirror_edges_disagree(raytracer, tmp_
     from ceng2mi.imageio import to_8bit
     from ceng2mi.render.engine import load_scene, render_loaded
 
-    import ceng2mi_plugins.watertight as watertight
-
     for name, at_least in (("shadow-occluder", 100), ("mirror-grid", 1000)):
         scene = TORTURE / f"{name}.txt"
         mi_scene = load_scene(scene)[0]
-        refine = watertight.refine
-        watertight.refine = lambda *args: refine(*args[:7])  # no shadows, no bounce
-        try:
-            plain = to_8bit(render_loaded(mi_scene)[0])
-        finally:
-            watertight.refine = refine
+        mi_scene.integrator().edge_decisions = {"primary"}
+        plain = to_8bit(render_loaded(mi_scene)[0])
         bad = bad_pixels(plain, native_image(raytracer, scene, tmp_path)).sum()
         assert bad >= at_least, f"{name}: {int(bad)}"
 
