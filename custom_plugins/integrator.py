@@ -464,6 +464,10 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         o, d = self._reflect(d, p, n, scale)
         return contribution, mat[4], o, d, hit
 
+    def _shape_index(self, shape):
+        """A hit's shape as its registry index (JIT variants; scalar: 0, nothing refines)."""
+        return dr.reinterpret_array(mi.UInt32, shape) if self.t.jit else mi.UInt32(0)
+
     @dr.syntax
     def _mirror_loop(self, scene, o, d, colour, throughput, active, depth=1):
         """The mirror bounces from bounce ``depth`` on: (colour, what bounce 1 hit: shape
@@ -475,7 +479,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             found = []
             contribution, km, o, d, hit = self._bounce(scene, o, d, active, found)
             first = active & (depth == 1)
-            first_shape = dr.select(first, dr.reinterpret_array(mi.UInt32, found[1]), first_shape)
+            first_shape = dr.select(first, self._shape_index(found[1]), first_shape)
             first_prim = dr.select(first, found[2], first_prim)
             colour += throughput * contribution
             throughput *= km

@@ -124,12 +124,11 @@ class Tables:
                           dr.maximum(size(a), dr.maximum(size(b), size(c))))
         return t, p, n, scale
 
-    def near_own_edge(self, pixels, own):
-        """Per pixel of ``pixels``: whether its primary ray passes within EDGE_ROUNDINGS
-        float32 roundings of an edge of the triangle float32 hit (``own``, a file index):
-        there Embree may have taken the triangle across the edge, which inside one shape (a
-        mesh's flat-shaded faces) is no shape boundary."""
-        o, d = self.primary_rays(pixels)
+    def near_own_edge(self, o, d, own):
+        """Per ray o + t*d: whether it passes within EDGE_ROUNDINGS float32 roundings of an
+        edge of the triangle float32 hit (``own``, a file index): there Embree may have taken
+        the triangle across the edge, which inside one shape (a mesh's flat-shaded faces) is no
+        shape boundary."""
         hit = own != NONE
         a, b, c, radius = self.primitive(own, hit)
         size = dr.maximum(_largest(o - self.shift), dr.maximum(
@@ -285,7 +284,7 @@ class Hits:
             self.reflected = dr.select(active, tables.file_index(rreg, rprim), NONE)
             rdense = dr.select(active, dr.gather(mi.UInt32, tables.dense, rreg), INACTIVE)
         else:
-            self.reflected = dr.full(mi.UInt32, NONE, count)
+            self.reflected = None
             rdense = mi.UInt32(INACTIVE)
         sig |= mi.UInt64(rdense) << 20
         words = (self.lights - SIG_LIGHTS + 31) // 32 if self.lights > SIG_LIGHTS else 0
@@ -302,7 +301,8 @@ class Hits:
         self.sig = sig
 
     def arrays(self):
-        return [self.files, self.reflected, self.sig] + self.more + self.matters
+        return [self.files, self.sig] + self.more + self.matters + (
+            [self.reflected] if self.reflected is not None else [])
 
 
 def shape_of(sig):
@@ -376,12 +376,13 @@ def select(tables, scene, hits, width, height):
     boundaries are looked for among the few pixels whose signature differs from an
     8-neighbour's (or with a mirror bounce on the image's border)."""
     every = dr.arange(mi.UInt32, width * height)
-    row = every // width
-    col = every - row * width
-    border = (row == 0) | (row == height - 1) | (col == 0) | (col == width - 1)
-    mirror = reflected_shape_of(hits.sig) != INACTIVE
-    near = dr.compress(_differs([hits.sig] + hits.more, every, width, height, AROUND8)
-                       | (border & mirror) | _differs(hits.files, every, width, height))
+    boundary = _differs([hits.sig] + hits.more, every, width, height, AROUND8) \
+        | _differs(hits.files, every, width, height)
+    if hits.reflected is not None:
+        mirror = reflected_shape_of(hits.sig) != INACTIVE
+        boundary |= mirror & (_on_border(every, width, height)
+                              | _differs(hits.reflected, every, width, height))
+    near = dr.compress(boundary)
     out = {"primary": NO_PIXELS, "shadows": [NO_PIXELS] * hits.lights, "reflections": NO_PIXELS}
     if not dr.width(near):
         return out
@@ -400,18 +401,38 @@ def select(tables, scene, hits, width, height):
         return dr.gather(mi.UInt32, near, dr.compress(mask))
 
     # a shape boundary, or near an edge of the triangle hit with a neighbour on another one
+    files = dr.gather(mi.UInt32, hits.files, near)
     seam = _differs(hits.files, near, width, height) \
-        & tables.near_own_edge(near, dr.gather(mi.UInt32, hits.files, near))
+        & tables.near_own_edge(*tables.primary_rays(near), files)
     out["primary"] = primary(tables, hits.files, among((shape_of(x4[0]) != 0) | seam),
                              width, height)
     for k, light in enumerate(tables.lights):
         counts = ((dr.gather(mi.UInt32, hits.matters[k // 32], near) >> (k % 32)) & 1) != 0
         edge = lit & counts & blocked_bit(x8[0], x8[1:], k)
         out["shadows"][k] = shadows(tables, scene, hits, k, light, among(edge), width, height)
+    if hits.reflected is None:
+        return out
     mirrored = lit & (reflected_shape_of(own[0]) != INACTIVE)
-    edge = mirrored & (dr.gather(mi.Bool, border, near) | (reflected_shape_of(x4[0]) != 0))
+    o, r = native_reflections(tables, near, hits.files)
+    seam = _differs(hits.reflected, near, width, height) \
+        & tables.near_own_edge(o, r, dr.gather(mi.UInt32, hits.reflected, near))
+    edge = mirrored & (_on_border(near, width, height) | (reflected_shape_of(x4[0]) != 0) | seam)
     out["reflections"] = reflections(tables, hits, among(edge), width, height)
     return out
+
+
+def _on_border(pixels, width, height):
+    row = pixels // width
+    col = pixels - row * width
+    return (row == 0) | (row == height - 1) | (col == 0) | (col == width - 1)
+
+
+def native_reflections(tables, pixels, files):
+    """Native's first reflected ray (origin, direction) at ``pixels``: r = d - 2 (d.n) n,
+    origin p + r*eps."""
+    d, p, n, _ = native_points(tables, pixels, files)
+    r = d - n * (2 * dr.dot(d, n))
+    return p + r * tables.epsilon, r
 
 
 def blocked_at(hits, k, pixels):
@@ -487,12 +508,10 @@ def reflections(tables, hits, pixels, width, height):
     if not dr.width(pixels):
         return NO_PIXELS
     slot, which, pixel, near = _pairs(pixels, AROUND4, width, height)
-    d, p, n, _ = native_points(tables, pixel, hits.files)
-    r = d - n * (2 * dr.dot(d, n))
+    o, r = native_reflections(tables, pixel, hits.files)
     # a neighbour without a mirror hit has no say
     says = (reflected_shape_of(dr.gather(mi.UInt64, hits.sig, near)) != INACTIVE) \
         & (dr.gather(mi.UInt32, hits.files, near) != NONE)
     other = dr.select(says, dr.gather(mi.UInt32, hits.reflected, near), NONE)
-    unsure = tables.nearest_unsure(p + r * tables.epsilon, r,
-                                   dr.gather(mi.UInt32, hits.reflected, pixel), other)
+    unsure = tables.nearest_unsure(o, r, dr.gather(mi.UInt32, hits.reflected, pixel), other)
     return _unsure_pixels(pixels, slot, unsure)

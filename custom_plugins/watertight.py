@@ -384,7 +384,7 @@ class _HostHits:
 
     def __init__(self, hits):
         self.files = np.array(hits.files).view(np.int32)  # (a writable copy)
-        self.reflected = np.asarray(hits.reflected).view(np.int32)
+        self.reflected = None if hits.reflected is None else np.asarray(hits.reflected).view(np.int32)
         self.sig = np.asarray(hits.sig)
         self.more = [np.asarray(m) for m in hits.more]
         self.matters = [np.asarray(m) for m in hits.matters]
@@ -471,20 +471,33 @@ def _boundaries(tables, host, width, height):
         edge = boundary_pixels(b[every].view(np.uint8), width, height, diagonal=True)
         counts = ((host.matters[k // 32][edge] >> (k % 32)) & 1) != 0
         edges.append(edge[counts & lit[edge]])
-    ids = near_edges.reflected_shape_of(host.sig)
-    mirror = np.union1d(boundary_pixels(ids, width, height), _border(width, height))
-    mirror = mirror[host.mirror(mirror) & lit[mirror]]
     seams = boundary_pixels(host.files, width, height)  # (another triangle of the same shape)
     primary = np.union1d(boundary_pixels(near_edges.shape_of(host.sig), width, height),
                          seams[_near_own_edge(tables, host, seams)])
+    mirror = np.zeros(0, dtype=np.int64)
+    if host.reflected is not None:
+        ids = near_edges.reflected_shape_of(host.sig)
+        mirror = np.union1d(boundary_pixels(ids, width, height), _border(width, height))
+        seams = boundary_pixels(host.reflected, width, height)
+        seams = seams[host.mirror(seams) & lit[seams]]
+        mirror = np.union1d(mirror, seams[_near_own_edge(tables, host, seams, reflected=True)])
+        mirror = mirror[host.mirror(mirror) & lit[mirror]]
     return {"primary": primary, "shadows": edges, "reflections": mirror}
 
 
-def _near_own_edge(tables, host, pixels):
+def _near_own_edge(tables, host, pixels, reflected=False):
+    """Tables.near_own_edge of the primary rays of ``pixels`` (numpy), or of their first
+    reflected rays."""
     if not len(pixels):
         return np.zeros(0, dtype=bool)
-    own = mi.UInt32(host.files[pixels].view(np.uint32))
-    return np.asarray(tables.near_own_edge(mi.UInt32(pixels.astype(np.uint32)), own), dtype=bool)
+    at = mi.UInt32(pixels.astype(np.uint32))
+    if reflected:
+        files = mi.UInt32(host.files.view(np.uint32))
+        rays = near_edges.native_reflections(tables, at, files)
+        own = host.reflected[pixels]
+    else:
+        rays, own = tables.primary_rays(at), host.files[pixels]
+    return np.asarray(tables.near_own_edge(*rays, mi.UInt32(own.view(np.uint32))), dtype=bool)
 
 
 def _refine_primary(geometry, scene, hits_at, known, pixels, width, height):
