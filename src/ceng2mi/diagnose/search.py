@@ -383,19 +383,11 @@ class _Search:
     def _best_addition(self, chosen, pruned, only=None):
         if self.scenes and self.scenes[0].exact:
             return self._best_exact_addition(chosen, only)
-        base = self.score(chosen)
-        best, best_score = None, base
-        for reach, m in sorted(((self._reach(m, chosen), m) for m in self.relevant
-                                if m not in chosen and (only is None or only(m))),
-                               key=lambda x: -x[0]):
-            if pruned and (reach == 0 or reach <= best_score - base):
-                break
-            sc = self.score(chosen | {m})
-            if sc > best_score:
-                best, best_score = m, sc
-        if best is None or not self.significant(chosen, chosen | {best}):
-            return None
-        return best
+        ranked = sorted(((self._reach(m, chosen), m) for m in self.relevant
+                         if m not in chosen and (only is None or only(m))),
+                        key=lambda x: -x[0])
+        return self._best_of(chosen, ranked, stop=lambda reach, m, gain: pruned and (
+            reach == 0 or reach <= gain))
 
     def _best_exact_addition(self, chosen, only):
         """Rendering native variants: the EXACT_TRIES candidates that gain most composed are
@@ -410,11 +402,18 @@ class _Search:
         finally:
             for s in self.scenes:
                 s.exact = True
+        # (every native-only candidate when only those are asked for: there are a few)
+        return self._best_of(chosen, guesses[:EXACT_TRIES if only is None else len(guesses)],
+                             stop=lambda guess, m, gain: guess <= 0 and not _mixed(chosen | {m}))
+
+    def _best_of(self, chosen, ranked, stop):
+        """Of ``ranked`` ((estimate, mistake) pairs, best estimate first), the mistake whose
+        addition to ``chosen`` scores highest, or None where none gains significantly; the
+        tries end where ``stop(estimate, mistake, best gain so far)`` says the rest can't win."""
         base = self.score(chosen)
         best, best_score = None, base
-        # (every native-only candidate when only those are asked for: there are a few)
-        for guess, m in guesses[:EXACT_TRIES if only is None else len(guesses)]:
-            if guess <= 0 and not _mixed(chosen | {m}):
+        for estimate, m in ranked:
+            if stop(estimate, m, best_score - base):
                 break
             sc = self.score(chosen | {m})
             if sc > best_score:
