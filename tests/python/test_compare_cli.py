@@ -201,3 +201,12 @@ def test_given_image_that_is_not_a_ppm_exits_2(ceng2mi_cmd, tmp_path, sphere):
     assert rc == 2
     assert err.strip().splitlines()[-1] == (f"ceng2mi: {image}: not a readable PPM: not a "
                                             f"P3/P6 PPM (magic b'P5')")
+
+
+def test_a_report_folder_that_cannot_be_made_is_one_line_exit_2(ceng2mi_cmd, tmp_path, sphere):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    report = blocker / "report"
+    rc, out, err = compare(ceng2mi_cmd, sphere, "--report", report)
+    assert rc == 2
+    assert err.strip() == f"ceng2mi: --report {report}: cannot create the folder: Not a directory"

@@ -91,3 +91,13 @@ def test_compare_prints_the_diagnosis_under_a_failing_scene(ceng2mi_cmd, ambient
     assert "diagnosis:" in after and "ambient-missing" in after
     quiet = run(ceng2mi_cmd, "compare", SHADING, "--native", ambient_missing, "--no-diagnose")
     assert "diagnosis:" not in quiet.stdout
+
+
+def test_a_report_folder_that_cannot_be_made_is_one_line_exit_2(ceng2mi_cmd, tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    report = blocker / "report"
+    proc = run(ceng2mi_cmd, "diagnose", SHADING, "--report", report)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == \
+        f"ceng2mi: --report {report}: cannot create the folder: Not a directory"

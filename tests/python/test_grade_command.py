@@ -178,3 +178,16 @@ def test_names_that_could_collide(ceng2mi_cmd, tmp_path):
     # ceng2mi's images and the student's are different files
     assert (out / "img" / "expected" / "build-thumb.png").read_bytes() == \
         (out / "img" / "students" / "expected" / "build-thumb.png").read_bytes()
+
+
+def test_an_output_folder_that_cannot_be_made_is_one_line_exit_2(ceng2mi_cmd, tmp_path):
+    submissions = tmp_path / "submissions"
+    grade_class.write_class(submissions, {"expected": ("sources", "")})
+    scene = tmp_path / "sphere.txt"
+    scene.write_text(SCENES["sphere"])
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    out = blocker / "gradebook"
+    proc = grade(ceng2mi_cmd, submissions, [scene], out, "--no-sandbox")
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip() == f"ceng2mi: -o {out}: cannot create the folder: Not a directory"

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from . import image_diff
 from . import native_runner
-from ..scene.errors import UserError
+from ..scene.errors import UserError, make_output_folder
 from ..imageio import read_ppm, to_8bit, write_ppm
 
 DEFAULT_TOLERANCE_PCT = 0.05
@@ -82,7 +82,7 @@ def run(args):
     given = _read_given_image(args.image) if args.image else None  # before a render is wasted
     report_dir = Path(args.report) if args.report else None
     if report_dir:
-        _make_report_dir(report_dir)
+        make_output_folder(report_dir, "--report")
     stems = _report_stems(args.scenes)
     results = []
     for index, scene in enumerate(args.scenes, 1):
@@ -305,13 +305,6 @@ def _fmt_psnr(db):
 
 
 # ---- report folder -----------------------------------------------------------------------
-
-def _make_report_dir(folder):
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise UserError(f"--report {folder}: cannot create the folder: {e.strerror}") from None
-
 
 def _report_stems(scenes):
     """File name stems for the report, unique even when scenes share a name (a/input.txt,

@@ -15,7 +15,7 @@ import textwrap
 from pathlib import Path
 
 from ..compare import native_runner
-from ..scene.errors import UserError
+from ..scene.errors import UserError, make_output_folder
 from .text import format_diagnosis
 
 PROBES = Path(__file__).resolve().parents[3] / "scenes" / "probes"
@@ -58,7 +58,7 @@ def run(args):
         parse_file(scene)  # raises SceneError: FILE:LINE: message, exit 2
     report_dir = Path(args.report) if args.report else None
     if report_dir:
-        _make_report_dir(report_dir)
+        make_output_folder(report_dir, "--report")
     native = None
     bases = [None] * len(scenes)
     if args.image:
@@ -196,13 +196,6 @@ def suite_json(diagnoses, given):
 
 
 # ---- report folder -----------------------------------------------------------------------
-
-def _make_report_dir(folder):
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise UserError(f"--report {folder}: cannot create the folder: {e.strerror}") from None
-
 
 def write_report(folder, diagnoses, given):
     from ..compare.image_diff import write_panels

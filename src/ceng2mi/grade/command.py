@@ -12,7 +12,7 @@ import os
 import sys
 from pathlib import Path
 
-from ..scene.errors import UserError
+from ..scene.errors import UserError, make_output_folder
 from . import jobs
 from .gradebook import write_gradebook
 from .store import Store
@@ -66,7 +66,7 @@ def run(args):
     scenes = _scene_stems(args.scenes)
     _check_sandbox(not args.no_sandbox)
     out = Path(args.output)
-    _make_folder(out)
+    make_output_folder(out, "-o")
     work = out / "work"
     work.mkdir(exist_ok=True)
     store = Store(out / "results.sqlite")
@@ -148,13 +148,6 @@ def _check_sandbox(enabled):
     from .sandbox import Limits, Sandbox
 
     Sandbox(Limits(), enabled=enabled)  # UserError, saying why, where bubblewrap cannot run
-
-
-def _make_folder(out):
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise UserError(f"-o {out}: cannot create the folder: {e.strerror}") from None
 
 
 def _check_settings(store, args, scenes):

@@ -18,3 +18,12 @@ class SceneError(UserError):
         self.message = message
         where = f"{self.path}:{line}" if line is not None else self.path
         super().__init__(f"{where}: {message}")
+
+
+def make_output_folder(folder, option):
+    """Create a command's output ``folder`` (a Path) with its parents, or raise a UserError
+    naming the ``option`` it came from and why (``--report out: cannot create the folder: ...``)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UserError(f"{option} {folder}: cannot create the folder: {e.strerror}") from None
