@@ -9,4 +9,10 @@ The flow, one subpackage per stage:
 At the top: ``imageio`` (PPM/EXR/PNG, used by every stage) and the ``cli`` entry point.
 """
 
+from pathlib import Path
+
 __version__ = "0.1.0"
+
+# The source tree this package is in (an editable install), where make builds ./Raytracer and
+# scenes/ and native/ are; the one place that knows how deep the modules sit in it.
+REPO = Path(__file__).resolve().parents[2]

@@ -23,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[3]
+from .. import REPO
 
 
 def _with_resolution(src, dst, width, height):

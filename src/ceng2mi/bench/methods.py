@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import REPO
 from ..imageio import read_ppm, to_8bit
 from ..scene.errors import UserError
 
-REPO = Path(__file__).resolve().parents[3]
 
 
 @dataclass

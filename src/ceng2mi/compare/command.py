@@ -13,6 +13,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .. import REPO
 from . import image_diff
 from . import native_runner
 from ..scene.errors import UserError, make_output_folder
@@ -151,13 +152,12 @@ def find_native(given):
         if not _executable(exe):
             raise UserError(f"--native {given}: not executable (chmod +x?)")
         return exe
-    repo_root = Path(__file__).resolve().parents[3]
-    candidates = [repo_root / "Raytracer", Path.cwd() / "Raytracer"]
+    candidates = [REPO / "Raytracer", Path.cwd() / "Raytracer"]
     for exe in candidates:
         if exe.is_file() and _executable(exe):
             return exe
     raise UserError(f"no native tracer: {candidates[0]} does not exist; run `make` in "
-                    f"{repo_root} to build it, or name one with --native PATH")
+                    f"{REPO} to build it, or name one with --native PATH")
 
 
 def _executable(path):

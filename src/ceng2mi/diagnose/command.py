@@ -14,11 +14,12 @@ import sys
 import textwrap
 from pathlib import Path
 
+from .. import REPO
 from ..compare import native_runner
 from ..scene.errors import UserError, make_output_folder
 from .text import format_diagnosis
 
-PROBES = Path(__file__).resolve().parents[3] / "scenes" / "probes"
+PROBES = REPO / "scenes" / "probes"
 
 
 def add_arguments(parser):

@@ -13,10 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import REPO
 from .catalogue import CATALOGUE
 from .variants import VariantRenderer
 
-PROBES_DIR = Path(__file__).resolve().parents[3] / "scenes" / "probes"
+PROBES_DIR = REPO / "scenes" / "probes"
 
 
 def probe_scenes(folder=PROBES_DIR):

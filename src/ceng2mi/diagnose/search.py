@@ -22,6 +22,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .. import REPO
+
 MIN_PIXELS = 5
 MIN_SHARE = 0.02  # of the pixels left unexplained before the mistake was added (per scene)
 MIN_PRECISION = 0.5  # of the pixels a mistake changes (with the others present), share it gets right
@@ -155,9 +157,8 @@ def default_renderer(scene_path, threads=None):
     """A VariantRenderer that builds native variants in this source tree (its Makefile)."""
     from .variants import VariantRenderer
 
-    root = Path(__file__).resolve().parents[3]
     return VariantRenderer(scene_path, threads=threads,
-                           native_root=root if (root / "Makefile").is_file() else None)
+                           native_root=REPO if (REPO / "Makefile").is_file() else None)
 
 
 def _stderr_progress(line):

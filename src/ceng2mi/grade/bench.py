@@ -22,7 +22,8 @@ import time
 from argparse import Namespace
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[3]
+from .. import REPO
+
 STUDENT_FLAGS = "-std=c++17 -O2 -pthread"
 # name suffix -> extra flags: 1 in 20 rounds, 1 in 20 gives black on a reflected miss
 MISTAKES = {"rounds": "-DMISTAKE_ROUND_NOT_TRUNCATE",

@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import REPO
 from ..imageio import atomic_write
 
-REPO = Path(__file__).resolve().parents[3]
 GENERATED = REPO / "scenes" / "generated"
 
 
