@@ -94,6 +94,23 @@ def check_mistakes(ids):
 # much (0..255 scale): a smaller term, lit or not, moves the 8-bit value by at most 1 level.
 SHADOW_MATTERS = 0.5
 
+NONE = 0xFFFFFFFF  # (near_edges.NONE: no ray cast)
+# refine's shadow record: per 16 lights one UInt32 word, bit k blocked, bit 16 + k matters
+LIGHTS_PER_WORD = 16
+
+
+def _shadow_words(shadows):
+    """_shade's per-light (blocked, matters) pairs as refine's UInt32 words."""
+    words = []
+    for k in range(len(shadows) // 2):
+        if k % LIGHTS_PER_WORD == 0:
+            words.append(mi.UInt32(0))
+        bit = k % LIGHTS_PER_WORD
+        words[-1] |= dr.select(shadows[2 * k], mi.UInt32(1 << bit), 0) \
+            | dr.select(shadows[2 * k + 1], mi.UInt32(1 << (16 + bit)), 0)
+    return words
+
+
 # backface-culling: how far past a back face a ray is cast again (relative to the distance
 # travelled, plus an absolute floor in scene units), and at most how many back faces in a row.
 CULL_STEP = 2.0 ** -20
@@ -162,6 +179,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         materials = self._materials(scene)
         t.mirrors = any(any(c != 0 for c in m.mirror) for m in materials)
         t.jit = dr.is_jit_v(mi.Float)
+        t.hit_id = None  # watertight.refine's record of a hit (set by render while refining)
         t.precise = t.jit and self.precise_geometry is not None
         # The working precision of everything but the Embree/Mitsuba ray casts.
         if t.precise:
@@ -443,7 +461,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
 
     def _bounce(self, scene, o, d, active, record=None):
         """One reflected ray: (contribution, km, next origin, next direction, hit); ``record``:
-        a list that gets (active, shape, primitive) of the hit."""
+        a list that gets the hit (shape, primitive, valid)."""
         maxt = dr.inf
         if "backface-culling" in self.mistakes:
             o, maxt = self._cull(scene, o, d, self.t.Float(dr.inf), active)
@@ -451,7 +469,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                                  coherent=False, active=active)
         hit = active & si.is_valid()
         if record is not None:
-            record.extend((active, si.shape, si.prim_index))
+            record.extend((si.shape, si.prim_index, hit))
         mat = self._material(si, hit)
         if "ambient-missing-in-reflections" in self.mistakes:
             mat = (self.t.Color(0.0),) + mat[1:]
@@ -464,28 +482,25 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         o, d = self._reflect(d, p, n, scale)
         return contribution, mat[4], o, d, hit
 
-    def _shape_index(self, shape):
-        """A hit's shape as its registry index (JIT variants; scalar: 0, nothing refines)."""
-        return dr.reinterpret_array(mi.UInt32, shape) if self.t.jit else mi.UInt32(0)
+    def _hit_id(self, shape, prim, valid):
+        """What refine records of a hit (``t.hit_id``; NONE when nothing refines)."""
+        return self.t.hit_id(shape, prim, valid) if self.t.hit_id else mi.UInt32(NONE)
 
     @dr.syntax
     def _mirror_loop(self, scene, o, d, colour, throughput, active, depth=1):
-        """The mirror bounces from bounce ``depth`` on: (colour, what bounce 1 hit: shape
-        registry index, primitive; for watertight.refine)."""
+        """The mirror bounces from bounce ``depth`` on: (colour, what bounce 1 hit as
+        ``t.hit_id`` records it, for watertight.refine; NONE where no bounce was cast)."""
         depth = mi.UInt32(depth)
-        first_shape = dr.zeros(mi.UInt32, dr.width(active))
-        first_prim = dr.zeros(mi.UInt32, dr.width(active))
+        first_hit = dr.full(mi.UInt32, NONE, dr.width(active))
         while active:
             found = []
             contribution, km, o, d, hit = self._bounce(scene, o, d, active, found)
-            first = active & (depth == 1)
-            first_shape = dr.select(first, self._shape_index(found[1]), first_shape)
-            first_prim = dr.select(first, found[2], first_prim)
+            first_hit = dr.select(active & (depth == 1), self._hit_id(*found), first_hit)
             colour += throughput * contribution
             throughput *= km
             depth += 1
             active = hit & dr.any(km != 0) & (depth <= self.t.max_depth)
-        return colour, first_shape, first_prim
+        return colour, first_hit
 
     def trace(self, scene, o, d):
         """The colour seen along primary rays o + t*d (0..255 scale, unclamped)."""
@@ -496,13 +511,16 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                                  dr.full(mi.Bool, True, dr.width(d)))
         si = scene.ray_intersect(self._ray(o, d, mi.Float(maxt)), ray_flags=mi.RayFlags.Minimal,
                                  coherent=True)
-        # for watertight.refine: the primary hit and its shadow results
-        self.primary_hit, self.primary_shadows = (si.shape, si.prim_index), []
         hit = si.is_valid()
+        # for watertight.refine, packed right away (few values stay live across the later
+        # ray casts): the primary hit, and per light its shadow result and weight
+        self.primary_hit = self._hit_id(si.shape, si.prim_index, hit)
+        shadows = [] if t.hit_id else None
         mat = self._material(si, hit)
         p, n, scale = self._surface(o, d, si, hit)
-        colour = dr.select(hit, self._shade(scene, d, p, n, scale, mat, hit, self.primary_shadows),
+        colour = dr.select(hit, self._shade(scene, d, p, n, scale, mat, hit, shadows),
                            t.background)
+        self.shadow_words = _shadow_words(shadows or [])
         if t.mirrors and self._depth() > 0:
             km = mat[4]
             active = hit & dr.any(km != 0)
@@ -511,8 +529,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 return self._clamped_bounces(scene, o2, d2, colour, t.Color(km), active)
             if self.force_reflection is not None:
                 return self._forced_bounces(scene, o2, d2, colour, t.Color(km), active)
-            colour, shapes, prims = self._mirror_loop(scene, o2, d2, colour, t.Color(km), active)
-            self.first_hit = [active, shapes, prims]
+            colour, self.first_hit = self._mirror_loop(scene, o2, d2, colour, t.Color(km), active)
         if "clamp-per-bounce" in self.mistakes:
             colour = dr.clip(colour, 0.0, 255.0)
         return colour
@@ -575,7 +592,12 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         self.t = self._tables(scene)
         try:
             if self.t.jit:
-                self.first_hit = []
+                self.first_hit = None
+                refining = self.watertight is not None and not self.mistakes
+                if refining:
+                    from . import watertight
+
+                    self.t.hit_id = watertight.tables(self, scene).hit_id
                 colour = self.trace(scene, *self._primary_rays(sensor, width, height))
                 if "round-not-truncate" in self.mistakes:  # floor(c + 0.5) once truncated
                     colour = colour + 0.5
@@ -584,10 +606,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 image = mi.TensorXf(dr.ravel(mi.Color3f(colour)), shape=(height, width, 3))
                 # Variant images (diagnose) keep Embree's edges: their rays are not the
                 # native tracer's, and a mistake changes far more pixels than an edge does.
-                if self.watertight is not None and not self.mistakes:
-                    from . import watertight
-
-                    hits = watertight.packed_hits(self, scene, width * height)
+                if refining:
+                    hits = watertight.packed_hits(self)
                     dr.eval(image, *hits.arrays())
                     image = watertight.refine(self, scene, image, hits, width, height)
                 if evaluate:
@@ -596,7 +616,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             return self._render_scalar(scene, sensor, width, height)
         finally:
             del self.t
-            self.first_hit = []
+            self.first_hit = None
 
     def _render_scalar(self, scene, sensor, width, height):
         import numpy as np

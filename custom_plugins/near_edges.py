@@ -23,9 +23,8 @@ import numpy as np
 
 from .integrator import MIN_OFFSET_COSINE, OFFSET_ULPS, PRIMITIVE_ULPS
 
-NONE = 0xFFFFFFFF  # no primitive: a miss, or no say
-INACTIVE = 0xFFFFF  # Hits' reflected shape of a pixel without a mirror bounce
-SIG_LIGHTS = 24  # lights whose shadow bits ride in the signature (the rest: extra words)
+NONE = 0xFFFFFFFF  # no primitive (a file index) or no say; a recorded id: no ray cast
+MISS = 0xFFFFFFFE  # a recorded id: the ray hit nothing
 CLEAR_EDGE = 4e6
 CLEAR_T = 1e-9
 # near_own_edge: how near an edge of the triangle it hit a primary ray must pass to be looked at
@@ -44,26 +43,30 @@ class Tables:
         self.radius = mi.Float64(np.where(kind == 1, geometry.radius[obj], 0.0))
         self.vertices = mi.Float64(geometry.vertices.ravel())
         self.shift = _point(geometry.shift)
-        # file index of Mitsuba primitive (shape registry index, primitive index)
-        offsets, file_of, at = {}, [], 0
-        for shape in scene.shapes():
+        # Every primitive of the scene's shapes gets an id (its shape's offset + its index):
+        # what the render kernel records per ray (Tables.hit_id); per id its file index and
+        # its shape (1, 2, ...: one per Mitsuba shape).
+        offsets, file_of, shape_of, at = {}, [], [], 0
+        for number, shape in enumerate(scene.shapes(), start=1):
             if shape.id() not in geometry.by_shape:
                 continue
             n = shape.primitive_count()
             offsets[dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0]] = at
             file_of.append(geometry.file_index(shape.id(), np.arange(n, dtype=np.int64)))
+            shape_of.append(np.full(n, number))
             at += n
+        if at >= MISS:
+            raise ValueError("ceng2mi_whitted: too many primitives for the edge decisions")
         table = np.full(max(offsets, default=0) + 1, NONE, dtype=np.uint32)
         for reg, offset in offsets.items():
             table[reg] = offset
         self.shape_offset = mi.UInt32(table)
-        # a small number per shape (0: a miss) for the packed signature (Hits)
-        regs = [dr.reinterpret_array(mi.UInt32, mi.ShapePtr(x))[0] for x in scene.shapes()]
-        dense = np.zeros(max(regs, default=0) + 1, dtype=np.uint32)
-        dense[regs] = np.arange(1, len(regs) + 1)
-        self.dense = mi.UInt32(dense)
-        self.packable = len(regs) < INACTIVE
-        self.file_of = mi.UInt32(np.concatenate(file_of + [[0]]).astype(np.uint32))
+        # (a last entry for MISS and NONE, clamped there: no file index, shape 0)
+        self.file_np = np.concatenate(file_of + [[-1]]).astype(np.int32)
+        self.file_of = mi.UInt32(self.file_np.view(np.uint32))
+        self.shape_np = np.concatenate(shape_of + [[0]]).astype(np.uint32)
+        self.shape_of = mi.UInt32(self.shape_np)
+        self.count = at
         self.lights = [_point(p) for p in geometry.lights]
         self.epsilon = dr.opaque(mi.Float64, geometry.epsilon)
         self._camera(geometry.camera)
@@ -82,12 +85,24 @@ class Tables:
         self.e, self.u, self.v, self.q = (_point(x) for x in (e, u, v, q))
         self.span = (right - left, top - bottom)
 
-    def file_index(self, shapes, prims):
-        """Per ray: the file index of its hit (shape registry index, primitive), NONE for a
-        miss or a shape that is not the scene's."""
-        offset = dr.gather(mi.UInt32, self.shape_offset, shapes, shapes < dr.width(self.shape_offset))
-        known = (shapes != 0) & (shapes < dr.width(self.shape_offset)) & (offset != NONE)
-        return dr.select(known, dr.gather(mi.UInt32, self.file_of, offset + prims, known), NONE)
+    def hit_id(self, shape, prim, valid):
+        """The id the render kernel records of a hit (shape pointer, primitive index, valid):
+        MISS for a miss (or a shape that is not the scene's)."""
+        reg = dr.reinterpret_array(mi.UInt32, shape)
+        inside = valid & (reg < dr.width(self.shape_offset))
+        offset = dr.gather(mi.UInt32, self.shape_offset, reg, inside)
+        return dr.select(inside & (offset != NONE), offset + prim, MISS)
+
+    def _entry(self, ids):
+        return dr.minimum(ids, self.count)
+
+    def file_index(self, ids):
+        """The file index of recorded hits (NONE: a miss, or no bounce)."""
+        return dr.gather(mi.UInt32, self.file_of, self._entry(ids))
+
+    def shape(self, ids):
+        """The shape (1, 2, ...; 0: a miss) of recorded hits."""
+        return dr.gather(mi.UInt32, self.shape_of, self._entry(ids))
 
     def primary_rays(self, pixels):
         """native_rays in Dr.Jit: (origin, direction) of flat pixel indices."""
@@ -264,61 +279,32 @@ def _sphere_margins(o, d, centre, radius):
 
 
 class Hits:
-    """What the render kernel found per pixel, packed for refine (Dr.Jit arrays, evaluated with
-    the image): ``files`` (the primary hit's file index, NONE: a miss), ``reflected`` (the
-    first mirror bounce's, NONE: none or a miss), ``sig`` (UInt64: the primary hit's shape
-    (Tables.dense) in bits 0-19, the first bounce's in 20-39 (INACTIVE: no mirror bounce),
-    the first SIG_LIGHTS lights' shadow bits from 40 on; a pixel at any boundary differs from
-    a neighbour in it), ``more`` (UInt32 words of the other lights' shadow bits) and
-    ``matters`` (UInt32 words: bit k of word k // 32, the light's term adds half a level or
-    more)."""
+    """What the render kernel recorded per pixel for refine (Dr.Jit arrays, evaluated with the
+    image; integrator.HomeworkIntegrator.trace): ``prims`` and ``reflected`` (Tables.hit_id of
+    the primary hit and of the first mirror bounce's, NONE: no bounce cast; None: no mirror in
+    the scene) and ``words`` (per 16 lights, one UInt32: bit k, light k's shadow ray blocked;
+    bit 16 + k, its term adds half a level or more)."""
 
-    def __init__(self, tables, primary, shadows, bounce, count):
-        reg = dr.reinterpret_array(mi.UInt32, primary[0])
-        self.lights = len(shadows) // 2
-        self.files = tables.file_index(reg, primary[1])
-        sig = mi.UInt64(dr.gather(mi.UInt32, tables.dense, reg))
-        if bounce:
-            active, rshape, rprim = bounce
-            rreg = dr.reinterpret_array(mi.UInt32, rshape)
-            self.reflected = dr.select(active, tables.file_index(rreg, rprim), NONE)
-            rdense = dr.select(active, dr.gather(mi.UInt32, tables.dense, rreg), INACTIVE)
-        else:
-            self.reflected = None
-            rdense = mi.UInt32(INACTIVE)
-        sig |= mi.UInt64(rdense) << 20
-        words = (self.lights - SIG_LIGHTS + 31) // 32 if self.lights > SIG_LIGHTS else 0
-        self.more = [dr.zeros(mi.UInt32, count) for _ in range(words)]
-        self.matters = [dr.zeros(mi.UInt32, count) for _ in range((self.lights + 31) // 32)]
-        for k in range(self.lights):
-            blocked, counts = shadows[2 * k], shadows[2 * k + 1]
-            if k < SIG_LIGHTS:
-                sig |= dr.select(blocked, mi.UInt64(1 << (40 + k)), mi.UInt64(0))
-            else:
-                j = k - SIG_LIGHTS
-                self.more[j // 32] |= dr.select(blocked, mi.UInt32(1 << (j % 32)), 0)
-            self.matters[k // 32] |= dr.select(counts, mi.UInt32(1 << (k % 32)), 0)
-        self.sig = sig
+    def __init__(self, prims, reflected, words, lights):
+        self.prims, self.reflected, self.words, self.lights = prims, reflected, words, lights
 
     def arrays(self):
-        return [self.files, self.sig] + self.more + self.matters + (
-            [self.reflected] if self.reflected is not None else [])
+        return [self.prims] + self.words + ([self.reflected] if self.reflected is not None else [])
+
+    def blocked(self, k, pixels):
+        """Whether light k's shadow ray was blocked at ``pixels``."""
+        return _bit(dr.gather(mi.UInt32, self.words[k // 16], pixels), k % 16)
+
+    def matters(self, k, pixels):
+        return _bit(dr.gather(mi.UInt32, self.words[k // 16], pixels), 16 + k % 16)
 
 
-def shape_of(sig):
-    return sig & INACTIVE
+def _bit(word, k):
+    """Bit k of UInt32 words (Dr.Jit or numpy alike)."""
+    return ((word >> k) & 1) != 0
 
 
-def reflected_shape_of(sig):
-    return (sig >> 20) & INACTIVE
-
-
-def blocked_bit(sig, more, k):
-    """Whether light k's shadow ray was blocked (Dr.Jit or numpy arrays alike)."""
-    if k < SIG_LIGHTS:
-        return ((sig >> (40 + k)) & 1) != 0
-    j = k - SIG_LIGHTS
-    return ((more[j // 32] >> (j % 32)) & 1) != 0
+BLOCKED_BITS = 0xFFFF
 
 
 # (column, row) steps to a pixel's candidates: itself, then its 4 (8) neighbours
@@ -372,51 +358,55 @@ NO_PIXELS = np.zeros(0, dtype=np.int64)
 def select(tables, scene, hits, width, height):
     """The rays refine must decide (numpy flat pixel indices): ``primary``, ``shadows`` (one
     array per light) and ``reflections``, the boundary pixels of each kind (as
-    watertight._boundaries finds them) that near_edges cannot call surely decided. The
-    boundaries are looked for among the few pixels whose signature differs from an
-    8-neighbour's (or with a mirror bounce on the image's border)."""
+    watertight._boundaries finds them) that near_edges cannot call surely decided. They are
+    looked for among the pixels whose primary hit, shadows or first reflected hit differ from
+    a neighbour's (or with a mirror bounce on the image's border)."""
     every = dr.arange(mi.UInt32, width * height)
-    boundary = _differs([hits.sig] + hits.more, every, width, height, AROUND8) \
-        | _differs(hits.files, every, width, height)
+    boundary = _differs(hits.prims, every, width, height)
+    for w in hits.words:
+        boundary |= _differs(w & BLOCKED_BITS, every, width, height, AROUND8)
     if hits.reflected is not None:
-        mirror = reflected_shape_of(hits.sig) != INACTIVE
-        boundary |= mirror & (_on_border(every, width, height)
-                              | _differs(hits.reflected, every, width, height))
+        boundary |= (hits.reflected != NONE) & (
+            _on_border(every, width, height) | _differs(hits.reflected, every, width, height))
     near = dr.compress(boundary)
     out = {"primary": NO_PIXELS, "shadows": [NO_PIXELS] * hits.lights, "reflections": NO_PIXELS}
     if not dr.width(near):
         return out
-    # what differs from the 4 and from the 8 neighbours, bit by bit
-    words = [hits.sig] + hits.more
-    own = [dr.gather(type(w), w, near) for w in words]
-    x8 = [w ^ w for w in own]
-    for k, (di, dj) in enumerate(AROUND8[1:]):
-        nb = _step(near, di, dj, width, height)
-        x8 = [x | (dr.gather(type(w), w, nb) ^ o) for x, w, o in zip(x8, words, own)]
-        if k == 3:
-            x4 = x8
-    lit = dr.gather(mi.UInt32, hits.files, near) != NONE
+    prims = dr.gather(mi.UInt32, hits.prims, near)
+    files = tables.file_index(prims)
+    lit = files != NONE
 
     def among(mask):
         return dr.gather(mi.UInt32, near, dr.compress(mask))
 
-    # a shape boundary, or near an edge of the triangle hit with a neighbour on another one
-    files = dr.gather(mi.UInt32, hits.files, near)
-    seam = _differs(hits.files, near, width, height) \
-        & tables.near_own_edge(*tables.primary_rays(near), files)
-    out["primary"] = primary(tables, hits.files, among((shape_of(x4[0]) != 0) | seam),
-                             width, height)
+    # another shape than a 4-neighbour's; or another triangle, near an edge of its own
+    shape = tables.shape(prims)
+    other_shape, other_prim = mi.Bool(False), mi.Bool(False)
+    for di, dj in AROUND4[1:]:
+        nb = dr.gather(mi.UInt32, hits.prims, _step(near, di, dj, width, height))
+        other_shape |= tables.shape(nb) != shape
+        other_prim |= nb != prims
+    seam = other_prim & tables.near_own_edge(*tables.primary_rays(near), files)
+    out["primary"] = primary(tables, hits, among(other_shape | seam), width, height)
     for k, light in enumerate(tables.lights):
-        counts = ((dr.gather(mi.UInt32, hits.matters[k // 32], near) >> (k % 32)) & 1) != 0
-        edge = lit & counts & blocked_bit(x8[0], x8[1:], k)
+        was = hits.blocked(k, near)
+        edge = mi.Bool(False)
+        for di, dj in AROUND8[1:]:
+            edge |= hits.blocked(k, _step(near, di, dj, width, height)) != was
+        edge &= lit & hits.matters(k, near)
         out["shadows"][k] = shadows(tables, scene, hits, k, light, among(edge), width, height)
     if hits.reflected is None:
         return out
-    mirrored = lit & (reflected_shape_of(own[0]) != INACTIVE)
-    o, r = native_reflections(tables, near, hits.files)
-    seam = _differs(hits.reflected, near, width, height) \
-        & tables.near_own_edge(o, r, dr.gather(mi.UInt32, hits.reflected, near))
-    edge = mirrored & (_on_border(near, width, height) | (reflected_shape_of(x4[0]) != 0) | seam)
+    reflected = dr.gather(mi.UInt32, hits.reflected, near)
+    rshape = tables.shape(reflected)
+    other_shape, other_prim = mi.Bool(False), mi.Bool(False)
+    for di, dj in AROUND4[1:]:
+        nb = dr.gather(mi.UInt32, hits.reflected, _step(near, di, dj, width, height))
+        other_shape |= (tables.shape(nb) != rshape) | ((nb == NONE) != (reflected == NONE))
+        other_prim |= nb != reflected
+    o, r = native_reflections(tables, near, files)
+    seam = other_prim & tables.near_own_edge(o, r, tables.file_index(reflected))
+    edge = lit & (reflected != NONE) & (_on_border(near, width, height) | other_shape | seam)
     out["reflections"] = reflections(tables, hits, among(edge), width, height)
     return out
 
@@ -427,39 +417,37 @@ def _on_border(pixels, width, height):
     return (row == 0) | (row == height - 1) | (col == 0) | (col == width - 1)
 
 
-def native_reflections(tables, pixels, files):
-    """Native's first reflected ray (origin, direction) at ``pixels``: r = d - 2 (d.n) n,
-    origin p + r*eps."""
-    d, p, n, _ = native_points(tables, pixels, files)
+def native_points(tables, pixels, own):
+    """Native's primary ray direction, hit point, normal and size (Tables.surface) at
+    ``pixels``, whose primary hit is file index ``own``."""
+    o, d = tables.primary_rays(pixels)
+    _, p, n, scale = tables.surface(o, d, own, own != NONE)
+    return d, p, n, scale
+
+
+def native_reflections(tables, pixels, own):
+    """Native's first reflected ray (origin, direction) at ``pixels`` (primary hit ``own``):
+    r = d - 2 (d.n) n, origin p + r*eps."""
+    d, p, n, _ = native_points(tables, pixels, own)
     r = d - n * (2 * dr.dot(d, n))
     return p + r * tables.epsilon, r
 
 
-def blocked_at(hits, k, pixels):
-    """Whether light k's shadow ray was blocked at ``pixels``."""
-    return blocked_bit(dr.gather(mi.UInt64, hits.sig, pixels),
-                       [dr.gather(mi.UInt32, m, pixels) for m in hits.more], k)
+def _files(tables, ids, pixels):
+    """File indices of the recorded hits ``ids`` (per image pixel) at ``pixels``."""
+    return tables.file_index(dr.gather(mi.UInt32, ids, pixels))
 
 
-def primary(tables, files, pixels, width, height):
-    """The ``pixels`` (at a shape boundary) whose primary ray is not surely decided as float32
-    decided it (numpy flat indices)."""
+def primary(tables, hits, pixels, width, height):
+    """The ``pixels`` (at a shape boundary or a seam) whose primary ray is not surely decided
+    as float32 decided it (numpy flat indices)."""
     if not dr.width(pixels):
         return NO_PIXELS
     slot, which, pixel, near = _pairs(pixels, AROUND4, width, height)
     o, d = tables.primary_rays(pixel)
-    unsure = tables.nearest_unsure(o, d, dr.gather(mi.UInt32, files, pixel),
-                                   dr.gather(mi.UInt32, files, near))
+    unsure = tables.nearest_unsure(o, d, _files(tables, hits.prims, pixel),
+                                   _files(tables, hits.prims, near))
     return _unsure_pixels(pixels, slot, unsure)
-
-
-def native_points(tables, pixels, files):
-    """Native's primary ray direction, hit point, normal and size (Tables.surface) at
-    ``pixels``."""
-    o, d = tables.primary_rays(pixels)
-    own = dr.gather(mi.UInt32, files, pixels)
-    _, p, n, scale = tables.surface(o, d, own, own != NONE)
-    return d, p, n, scale
 
 
 def shadows(tables, scene, hits, k, light, pixels, width, height):
@@ -470,21 +458,22 @@ def shadows(tables, scene, hits, k, light, pixels, width, height):
     if not dr.width(pixels):
         return NO_PIXELS
     slot, which, pixel, near = _pairs(pixels, AROUND8, width, height)
-    was = blocked_at(hits, k, near)
-    occluder = _occluders(tables, scene, light, near, hits.files, was)
-    _, p, _, _ = native_points(tables, pixel, hits.files)
+    occluder = _occluders(tables, scene, light, near, _files(tables, hits.prims, near),
+                          hits.blocked(k, near))
+    _, p, _, _ = native_points(tables, pixel, _files(tables, hits.prims, pixel))
     to_light = light - p
     dist = dr.norm(to_light)
     l = to_light / dist
-    unsure = tables.blocked_unsure(p + l * tables.epsilon, l, dist, blocked_at(hits, k, pixel),
+    unsure = tables.blocked_unsure(p + l * tables.epsilon, l, dist, hits.blocked(k, pixel),
                                    occluder, which == 0)
     return _unsure_pixels(pixels, slot, unsure)
 
 
-def _occluders(tables, scene, light, pixels, files, active):
-    """File index of what native's shadow ray toward ``light`` from each pixel's hit meets first,
-    found by float32 from a few roundings off the surface (watertight._decide_shadows' re-cast)."""
-    _, p, n, scale = native_points(tables, pixels, files)
+def _occluders(tables, scene, light, pixels, own, active):
+    """File index of what native's shadow ray toward ``light`` from each pixel's hit (``own``)
+    meets first, found by float32 from a few roundings off the surface
+    (watertight._decide_shadows' re-cast)."""
+    _, p, n, scale = native_points(tables, pixels, own)
     to_light = light - p
     dist = dr.norm(to_light)
     l = to_light / dist
@@ -496,22 +485,21 @@ def _occluders(tables, scene, light, pixels, files, active):
     si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(l), mi.Float(reach), 0.0,
                                       mi.Color0f()),
                              ray_flags=mi.RayFlags.Minimal, coherent=False, active=active)
-    found = active & si.is_valid()
-    return dr.select(found, tables.file_index(dr.reinterpret_array(mi.UInt32, si.shape),
-                                              si.prim_index), NONE)
+    return dr.select(active, tables.file_index(tables.hit_id(si.shape, si.prim_index,
+                                                             si.is_valid())), NONE)
 
 
 def reflections(tables, hits, pixels, width, height):
-    """The mirror ``pixels`` (whose reflected hit is another shape than a 4-neighbour's, or at
-    the image's border) whose first reflected ray (native's) is not surely decided as float32
-    decided it."""
+    """The mirror ``pixels`` (whose reflected hit is another shape than a 4-neighbour's, a seam,
+    or on the image's border) whose first reflected ray (native's) is not surely decided as
+    float32 decided it."""
     if not dr.width(pixels):
         return NO_PIXELS
     slot, which, pixel, near = _pairs(pixels, AROUND4, width, height)
-    o, r = native_reflections(tables, pixel, hits.files)
+    o, r = native_reflections(tables, pixel, _files(tables, hits.prims, pixel))
     # a neighbour without a mirror hit has no say
-    says = (reflected_shape_of(dr.gather(mi.UInt64, hits.sig, near)) != INACTIVE) \
-        & (dr.gather(mi.UInt32, hits.files, near) != NONE)
-    other = dr.select(says, dr.gather(mi.UInt32, hits.reflected, near), NONE)
-    unsure = tables.nearest_unsure(o, r, dr.gather(mi.UInt32, hits.reflected, pixel), other)
+    says = (dr.gather(mi.UInt32, hits.reflected, near) != NONE) \
+        & (_files(tables, hits.prims, near) != NONE)
+    other = dr.select(says, _files(tables, hits.reflected, near), NONE)
+    unsure = tables.nearest_unsure(o, r, _files(tables, hits.reflected, pixel), other)
     return _unsure_pixels(pixels, slot, unsure)

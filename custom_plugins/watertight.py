@@ -366,32 +366,49 @@ def _decide_rays(geometry, scene, rays, hits):
     return np.where(kept, own, chosen), best_t, kept
 
 
-def packed_hits(integrator, scene, count):
-    """The kernel's per-pixel answers refine needs (near_edges.Hits, not yet evaluated): from
-    the primary hits, shadow results and first bounce the integrator kept while tracing."""
+def tables(integrator, scene):
+    """The scene's near_edges.Tables (built at the first render)."""
     geometry = integrator.watertight
     if geometry.tables is None:
         geometry.tables = near_edges.Tables(geometry, scene)
-    shadows = integrator.primary_shadows if len(geometry.lights) else []
-    return near_edges.Hits(geometry.tables, integrator.primary_hit, shadows,
-                           integrator.first_hit, count)
+    return geometry.tables
+
+
+def packed_hits(integrator):
+    """What the kernel recorded for refine while tracing (near_edges.Hits, not yet evaluated)."""
+    lights = len(integrator.watertight.lights)
+    return near_edges.Hits(integrator.primary_hit, integrator.first_hit,
+                           integrator.shadow_words if lights else [], lights)
 
 
 class _HostHits:
-    """numpy copies of a near_edges.Hits for the host decisions: ``files`` (file index per
-    pixel, -1: a miss), ``reflected`` (the first bounce's), ``blocked[k][pixels]`` (light k's
-    shadow ray blocked) and ``mirror(pixels)`` (a first bounce was cast)."""
+    """numpy copies of a near_edges.Hits for the host decisions: ``file_at(pixels)`` (the
+    primary hit's file index, -1: a miss), ``blocked[k][pixels]`` (light k's shadow ray blocked),
+    ``matters(k, pixels)``, ``mirror(pixels)`` (a first bounce was cast) and
+    ``reflected_file(pixels)`` (its hit's file index, -1: a miss)."""
 
-    def __init__(self, hits):
-        self.files = np.array(hits.files).view(np.int32)  # (a writable copy)
-        self.reflected = None if hits.reflected is None else np.asarray(hits.reflected).view(np.int32)
-        self.sig = np.asarray(hits.sig)
-        self.more = [np.asarray(m) for m in hits.more]
-        self.matters = [np.asarray(m) for m in hits.matters]
+    def __init__(self, tables, hits):
+        self.tables = tables
+        self.prims = np.asarray(hits.prims)
+        self.reflected = None if hits.reflected is None else np.asarray(hits.reflected)
+        self.words = [np.asarray(w) for w in hits.words]
         self.blocked = [_Blocked(self, k) for k in range(hits.lights)]
 
+    def file_at(self, pixels):
+        """The file index of the primary hit at ``pixels`` (-1: a miss)."""
+        return self.tables.file_np[np.minimum(self.prims[pixels], self.tables.count)]
+
+    def matters(self, k, pixels):
+        return near_edges._bit(self.words[k // 16][pixels], 16 + k % 16)
+
     def mirror(self, pixels):
-        return near_edges.reflected_shape_of(self.sig[pixels]) != near_edges.INACTIVE
+        return self.reflected[pixels] != near_edges.NONE
+
+    def reflected_file(self, pixels):
+        return self.tables.file_np[np.minimum(self.reflected[pixels], self.tables.count)]
+
+    def shape(self, ids):
+        return self.tables.shape_np[np.minimum(ids, self.tables.count)]
 
 
 class _Blocked:
@@ -399,8 +416,7 @@ class _Blocked:
         self.host, self.k = host, k
 
     def __getitem__(self, pixels):
-        host = self.host
-        return near_edges.blocked_bit(host.sig[pixels], [m[pixels] for m in host.more], self.k)
+        return near_edges._bit(self.host.words[self.k // 16][pixels], self.k % 16)
 
 
 def refine(integrator, scene, image, hits, width, height):
@@ -413,16 +429,17 @@ def refine(integrator, scene, image, hits, width, height):
     geometry = integrator.watertight
     if integrator.edge_prefilter:
         selected = near_edges.select(geometry.tables, scene, hits, width, height)
-    host = _HostHits(hits)
+    host = _HostHits(geometry.tables, hits)
     if not integrator.edge_prefilter:
-        selected = _boundaries(geometry.tables, host, width, height)
+        selected = _boundaries(host, width, height)
     kinds = integrator.edge_decisions
     if "primary" not in kinds:
         selected["primary"] = selected["primary"][:0]
-    known = host.files  # neighbours decided later see native's answers
+    known = np.full(width * height, -2, dtype=np.int32)  # native's answers, -2: not decided
 
     def hits_at(px):
-        return known[px].astype(np.int64)
+        decided = known[px]
+        return np.where(decided != -2, decided, host.file_at(px)).astype(np.int64)
 
     pixels, chosen, best_t, own = _refine_primary(geometry, scene, hits_at, known,
                                                    selected["primary"], width, height)
@@ -433,7 +450,7 @@ def refine(integrator, scene, image, hits, width, height):
     redo = changed & (chosen >= 0)
     redo_px, redo_prim, redo_t = pixels[redo], chosen[redo], best_t[redo]
     mirrored = None
-    if integrator.first_hit and "mirror" in kinds:
+    if host.reflected is not None and "mirror" in kinds:
         mirrored = _decide_reflections(geometry, scene, selected["reflections"], host, hits_at,
                                        width, height)
         redo_px, redo_prim, redo_t = (np.concatenate(x) for x in zip(
@@ -458,46 +475,45 @@ def refine(integrator, scene, image, hits, width, height):
     return image
 
 
-def _boundaries(tables, host, width, height):
+def _boundaries(host, width, height):
     """Every ray at a boundary (numpy flat pixel indices): ``primary`` (a shape other than a
-    4-neighbour's, or another triangle of the same shape passing near an edge of its own: Tables.near_own_edge),
-    ``shadows`` (per light: a shadow other than an 8-neighbour's, where the
-    light matters) and ``reflections`` (a first bounce's shape other than a 4-neighbour's, or
-    on the image's border); near_edges.select keeps those it cannot call surely decided."""
-    lit = host.files >= 0
+    4-neighbour's, or another triangle passing near an edge of its own: Tables.near_own_edge),
+    ``shadows`` (per light: a shadow other than an 8-neighbour's, where the light matters)
+    and ``reflections`` (the same for the first bounce's hit, or on the image's border);
+    near_edges.select keeps those it cannot call surely decided."""
+    lit = host.file_at(np.arange(width * height)) >= 0
     every = np.arange(width * height)
     edges = []
     for k, b in enumerate(host.blocked):
         edge = boundary_pixels(b[every].view(np.uint8), width, height, diagonal=True)
-        counts = ((host.matters[k // 32][edge] >> (k % 32)) & 1) != 0
-        edges.append(edge[counts & lit[edge]])
-    seams = boundary_pixels(host.files, width, height)  # (another triangle of the same shape)
-    primary = np.union1d(boundary_pixels(near_edges.shape_of(host.sig), width, height),
-                         seams[_near_own_edge(tables, host, seams)])
+        edges.append(edge[host.matters(k, edge) & lit[edge]])
+    seams = boundary_pixels(host.prims, width, height)
+    primary = np.union1d(boundary_pixels(host.shape(host.prims), width, height),
+                         seams[_near_own_edge(host, seams)])
     mirror = np.zeros(0, dtype=np.int64)
     if host.reflected is not None:
-        ids = near_edges.reflected_shape_of(host.sig)
+        ids = np.where(host.mirror(every), host.shape(host.reflected), near_edges.NONE)
         mirror = np.union1d(boundary_pixels(ids, width, height), _border(width, height))
         seams = boundary_pixels(host.reflected, width, height)
         seams = seams[host.mirror(seams) & lit[seams]]
-        mirror = np.union1d(mirror, seams[_near_own_edge(tables, host, seams, reflected=True)])
+        mirror = np.union1d(mirror, seams[_near_own_edge(host, seams, reflected=True)])
         mirror = mirror[host.mirror(mirror) & lit[mirror]]
     return {"primary": primary, "shadows": edges, "reflections": mirror}
 
 
-def _near_own_edge(tables, host, pixels, reflected=False):
+def _near_own_edge(host, pixels, reflected=False):
     """Tables.near_own_edge of the primary rays of ``pixels`` (numpy), or of their first
     reflected rays."""
     if not len(pixels):
         return np.zeros(0, dtype=bool)
-    at = mi.UInt32(pixels.astype(np.uint32))
+    tables, at = host.tables, mi.UInt32(pixels.astype(np.uint32))
+    own = mi.UInt32(host.file_at(pixels).view(np.uint32))
     if reflected:
-        files = mi.UInt32(host.files.view(np.uint32))
-        rays = near_edges.native_reflections(tables, at, files)
-        own = host.reflected[pixels]
+        rays = near_edges.native_reflections(tables, at, own)
+        own = mi.UInt32(host.reflected_file(pixels).view(np.uint32))
     else:
-        rays, own = tables.primary_rays(at), host.files[pixels]
-    return np.asarray(tables.near_own_edge(*rays, mi.UInt32(own.view(np.uint32))), dtype=bool)
+        rays = tables.primary_rays(at)
+    return np.asarray(tables.near_own_edge(*rays, own), dtype=bool)
 
 
 def _refine_primary(geometry, scene, hits_at, known, pixels, width, height):
@@ -630,7 +646,7 @@ def _decide_reflections(geometry, scene, pixels, host, hits_at, width, height):
     ring = np.unique(around.ravel())
     ring = ring[host.mirror(ring) & (hits_at(ring) >= 0)]
     ring_prim = hits_at(ring)
-    reflected = host.reflected[ring].astype(np.int64)
+    reflected = host.reflected_file(ring).astype(np.int64)
     o, d = native_rays(geometry.camera, ring)
     kind, a, b, c = geometry.prims(ring_prim)
     tri = kind == 0
