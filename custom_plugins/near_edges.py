@@ -376,39 +376,62 @@ def select(tables, scene, hits, width, height):
     files = tables.file_index(prims)
     lit = files != NONE
 
-    def among(mask):
-        return dr.gather(mi.UInt32, near, dr.compress(mask))
+    def among(pixels, mask):
+        return dr.gather(mi.UInt32, pixels, dr.compress(mask)) if dr.width(pixels) else pixels
 
     # another shape than a 4-neighbour's; or another triangle, near an edge of its own
-    shape = tables.shape(prims)
-    other_shape, other_prim = mi.Bool(False), mi.Bool(False)
-    for di, dj in AROUND4[1:]:
-        nb = dr.gather(mi.UInt32, hits.prims, _step(near, di, dj, width, height))
-        other_shape |= tables.shape(nb) != shape
-        other_prim |= nb != prims
-    seam = other_prim & tables.near_own_edge(*tables.primary_rays(near), files)
-    out["primary"] = primary(tables, hits, among(other_shape | seam), width, height)
-    for k, light in enumerate(tables.lights):
-        was = hits.blocked(k, near)
-        edge = mi.Bool(False)
+    other_shape, other_prim = _others(tables, hits.prims, near, prims, width, height)
+    seam = among(near, other_prim & ~other_shape)
+    seam = among(seam, tables.near_own_edge(*tables.primary_rays(seam),
+                                            _files(tables, hits.prims, seam)))
+    out["primary"] = primary(tables, hits, _union(among(near, other_shape), seam, width * height),
+                             width, height)
+    # per light: another shadow than an 8-neighbour's, where the light matters
+    for j, w in enumerate(hits.words):
+        own = dr.gather(mi.UInt32, w, near)
+        changed = mi.UInt32(0)
         for di, dj in AROUND8[1:]:
-            edge |= hits.blocked(k, _step(near, di, dj, width, height)) != was
-        edge &= lit & hits.matters(k, near)
-        out["shadows"][k] = shadows(tables, scene, hits, k, light, among(edge), width, height)
+            changed |= dr.gather(mi.UInt32, w, _step(near, di, dj, width, height)) ^ own
+        for k in range(16 * j, min(16 * j + 16, hits.lights)):
+            edge = lit & _bit(changed, k % 16) & _bit(own, 16 + k % 16)
+            out["shadows"][k] = shadows(tables, scene, hits, k, tables.lights[k],
+                                        among(near, edge), width, height)
     if hits.reflected is None:
         return out
+    # mirror pixels: the same for the first reflected hit, and the image's border
     reflected = dr.gather(mi.UInt32, hits.reflected, near)
-    rshape = tables.shape(reflected)
+    mirror = lit & (reflected != NONE)
+    other_shape, other_prim = _others(tables, hits.reflected, near, reflected, width, height)
+    seam = among(near, mirror & other_prim & ~other_shape)
+    o, r = native_reflections(tables, seam, _files(tables, hits.prims, seam))
+    seam = among(seam, tables.near_own_edge(o, r, _files(tables, hits.reflected, seam)))
+    edge = among(near, mirror & (_on_border(near, width, height) | other_shape))
+    out["reflections"] = reflections(tables, hits, _union(edge, seam, width * height),
+                                     width, height)
+    return out
+
+
+def _others(tables, ids, pixels, own, width, height):
+    """Per pixel of ``pixels`` (recorded hits ``own``): whether a 4-neighbour's hit (``ids``,
+    per image pixel) is on another shape (or none where it has one, or the other way round),
+    and whether it is another primitive."""
+    shape = tables.shape(own)
     other_shape, other_prim = mi.Bool(False), mi.Bool(False)
     for di, dj in AROUND4[1:]:
-        nb = dr.gather(mi.UInt32, hits.reflected, _step(near, di, dj, width, height))
-        other_shape |= (tables.shape(nb) != rshape) | ((nb == NONE) != (reflected == NONE))
-        other_prim |= nb != reflected
-    o, r = native_reflections(tables, near, files)
-    seam = other_prim & tables.near_own_edge(o, r, tables.file_index(reflected))
-    edge = lit & (reflected != NONE) & (_on_border(near, width, height) | other_shape | seam)
-    out["reflections"] = reflections(tables, hits, among(edge), width, height)
-    return out
+        nb = dr.gather(mi.UInt32, ids, _step(pixels, di, dj, width, height))
+        other_shape |= (tables.shape(nb) != shape) | ((nb == NONE) != (own == NONE))
+        other_prim |= nb != own
+    return other_shape, other_prim
+
+
+def _union(a, b, size):
+    """Two disjoint sets of pixel indices as one (sorted)."""
+    if not (dr.width(a) and dr.width(b)):
+        return a if dr.width(a) else b
+    mark = dr.zeros(mi.Bool, size)
+    dr.scatter(mark, True, a)
+    dr.scatter(mark, True, b)
+    return dr.compress(mark)
 
 
 def _on_border(pixels, width, height):

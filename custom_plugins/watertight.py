@@ -60,6 +60,7 @@ class Geometry:
         self.camera, self.base = camera, 1 if one_based else 0
         self.shift = np.asarray(shift, dtype=np.float64)
         self.tables = None  # near_edges.Tables, built at the first refine
+        self._incident = None  # _by_vertex's
         sizes = [1 if kind != "mesh" else len(data[0]) for kind, *data in objects]
         self.starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         # per object: 0 a triangle, 1 a sphere, 2 a mesh; a single primitive's corners, radius
@@ -100,17 +101,27 @@ class Geometry:
         b[sph, 0] = self.radius[obj[sph]]
         return kind, a, b, c
 
-    def touching(self, verts):
-        """The triangles (file indices) with a vertex among ``verts`` (0-based)."""
-        mark = np.zeros(len(self.vertices) + 1, dtype=bool)  # by file index (base included)
-        mark[np.unique(verts) + self.base] = True
-        singles = np.flatnonzero(self.kinds == 0)
-        found = [self.starts[singles[mark[self.single[singles] + self.base].any(axis=1)]]]
-        for k in np.flatnonzero(self.kinds == 2).tolist():
-            faces = self.objects[k][1]
-            hit = mark[faces[:, 0]] | mark[faces[:, 1]] | mark[faces[:, 2]]
-            found.append(self.starts[k] + np.flatnonzero(hit))
-        return np.concatenate(found)
+    def sharing(self, slots, prims):
+        """For (slot, triangle) pairs: every (slot, triangle sharing a vertex with it) pair."""
+        faces, start = self._by_vertex()
+        _, corners, _ = self.corners(prims)
+        v = corners.ravel()
+        count = start[v + 1] - start[v]
+        first = np.repeat(start[v], count)
+        within = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+        return np.repeat(np.repeat(slots, 3), count), faces[first + within]
+
+    def _by_vertex(self):
+        """(triangles, start): the triangles (file indices) at vertex v are
+        triangles[start[v]:start[v + 1]] (built once, at the first use)."""
+        if self._incident is None:
+            kind, corners, _ = self.corners(np.arange(self.starts[-1], dtype=np.int64))
+            tri = np.flatnonzero(kind == 0)
+            v = corners[tri].ravel()
+            order = np.argsort(v, kind="stable")
+            start = np.searchsorted(v[order], np.arange(len(self.vertices) + 1))
+            self._incident = (np.repeat(tri, 3)[order], start)
+        return self._incident
 
 
 def _dot(x, y):
@@ -334,15 +345,9 @@ def _decide_rays(geometry, scene, rays, hits):
     # triangles at a vertex): try again with those sharing a vertex with it.
     again = np.unique(front_slot)
     if len(again):
-        slot_list, prim_list = [pairs[0][np.isin(pairs[0], again)]], [pairs[1][np.isin(pairs[0], again)]]
-        _, front_corners, _ = geometry.corners(front_prim)
-        near = geometry.touching(front_corners.ravel())  # one pass over the meshes for all
-        _, near_corners, _ = geometry.corners(near)
-        for k in again.tolist():
-            mine = front_corners[front_slot == k].ravel()
-            found = near[np.isin(near_corners, mine).any(axis=1)]
-            slot_list.append(np.full(len(found), k))
-            prim_list.append(found)
+        mine = np.isin(pairs[0], again)
+        slots, prims = geometry.sharing(front_slot, front_prim)
+        slot_list, prim_list = [pairs[0][mine], slots], [pairs[1][mine], prims]
         c2, t2, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list), np.concatenate(prim_list)))
         chosen[again], best_t[again] = c2[again], t2[again]
         slot_list, prim_list = slot_list + [again], prim_list + [chosen[again]]
