@@ -481,18 +481,21 @@ def shadows(tables, scene, hits, k, light, pixels, width, height):
     if not dr.width(pixels):
         return NO_PIXELS
     slot, which, pixel, near = _pairs(pixels, AROUND8, width, height)
-    occluder = _occluders(tables, scene, light, near, _files(tables, hits.prims, near),
-                          hits.blocked(k, near))
+    # the pairs that can tell: a blocked ray with itself, a free one with a blocked neighbour
+    blocked = hits.blocked(k, pixel)
+    keep = dr.compress(dr.select(blocked, which == 0, hits.blocked(k, near)))
+    slot, which, pixel, near, blocked = (dr.gather(type(v), v, keep)
+                                         for v in (slot, which, pixel, near, blocked))
+    occluder = _occluders(tables, scene, light, near, _files(tables, hits.prims, near))
     _, p, _, _ = native_points(tables, pixel, _files(tables, hits.prims, pixel))
     to_light = light - p
     dist = dr.norm(to_light)
     l = to_light / dist
-    unsure = tables.blocked_unsure(p + l * tables.epsilon, l, dist, hits.blocked(k, pixel),
-                                   occluder, which == 0)
+    unsure = tables.blocked_unsure(p + l * tables.epsilon, l, dist, blocked, occluder, which == 0)
     return _unsure_pixels(pixels, slot, unsure)
 
 
-def _occluders(tables, scene, light, pixels, own, active):
+def _occluders(tables, scene, light, pixels, own):
     """File index of what native's shadow ray toward ``light`` from each pixel's hit (``own``)
     meets first, found by float32 from a few roundings off the surface
     (watertight._decide_shadows' re-cast)."""
@@ -507,9 +510,8 @@ def _occluders(tables, scene, light, pixels, own, active):
     reach = dist - (offset - tables.epsilon)
     si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(l), mi.Float(reach), 0.0,
                                       mi.Color0f()),
-                             ray_flags=mi.RayFlags.Minimal, coherent=False, active=active)
-    return dr.select(active, tables.file_index(tables.hit_id(si.shape, si.prim_index,
-                                                             si.is_valid())), NONE)
+                             ray_flags=mi.RayFlags.Minimal, coherent=False)
+    return tables.file_index(tables.hit_id(si.shape, si.prim_index, si.is_valid()))
 
 
 def reflections(tables, hits, pixels, width, height):
