@@ -349,7 +349,10 @@ def _unsure_pixels(pixels, slot, unsure):
     """The ``pixels`` with an unsure pair (numpy flat indices)."""
     mark = dr.zeros(mi.Bool, dr.width(pixels))
     dr.scatter(mark, True, slot, unsure)
-    return np.asarray(dr.gather(mi.UInt32, pixels, dr.compress(mark)), dtype=np.int64)
+    unsure = dr.compress(mark)
+    if not dr.width(unsure):
+        return NO_PIXELS
+    return np.asarray(dr.gather(mi.UInt32, pixels, unsure), dtype=np.int64)
 
 
 NO_PIXELS = np.zeros(0, dtype=np.int64)
@@ -382,8 +385,9 @@ def select(tables, scene, hits, width, height):
     # another shape than a 4-neighbour's; or another triangle, near an edge of its own
     other_shape, other_prim = _others(tables, hits.prims, near, prims, width, height)
     seam = among(near, other_prim & ~other_shape)
-    seam = among(seam, tables.near_own_edge(*tables.primary_rays(seam),
-                                            _files(tables, hits.prims, seam)))
+    if dr.width(seam):
+        seam = among(seam, tables.near_own_edge(*tables.primary_rays(seam),
+                                                _files(tables, hits.prims, seam)))
     out["primary"] = primary(tables, hits, _union(among(near, other_shape), seam, width * height),
                              width, height)
     # per light: another shadow than an 8-neighbour's, where the light matters
@@ -403,8 +407,9 @@ def select(tables, scene, hits, width, height):
     mirror = lit & (reflected != NONE)
     other_shape, other_prim = _others(tables, hits.reflected, near, reflected, width, height)
     seam = among(near, mirror & other_prim & ~other_shape)
-    o, r = native_reflections(tables, seam, _files(tables, hits.prims, seam))
-    seam = among(seam, tables.near_own_edge(o, r, _files(tables, hits.reflected, seam)))
+    if dr.width(seam):
+        o, r = native_reflections(tables, seam, _files(tables, hits.prims, seam))
+        seam = among(seam, tables.near_own_edge(o, r, _files(tables, hits.reflected, seam)))
     edge = among(near, mirror & (_on_border(near, width, height) | other_shape))
     out["reflections"] = reflections(tables, hits, _union(edge, seam, width * height),
                                      width, height)
@@ -484,6 +489,8 @@ def shadows(tables, scene, hits, k, light, pixels, width, height):
     # the pairs that can tell: a blocked ray with itself, a free one with a blocked neighbour
     blocked = hits.blocked(k, pixel)
     keep = dr.compress(dr.select(blocked, which == 0, hits.blocked(k, near)))
+    if not dr.width(keep):
+        return NO_PIXELS
     slot, which, pixel, near, blocked = (dr.gather(type(v), v, keep)
                                          for v in (slot, which, pixel, near, blocked))
     occluder = _occluders(tables, scene, light, near, _files(tables, hits.prims, near))
