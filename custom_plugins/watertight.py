@@ -3,25 +3,35 @@ float32 pass.
 
 Embree (float32) and the native tracer's watertight double-precision test (native/bvh.h) decide
 a ray that passes within float32 rounding of an edge differently: through a shared edge the
-other triangle, at a silhouette the surface behind, and (non-robust Embree) sometimes neither.
-Where that matters the image shows it as a boundary between shapes (one Mitsuba shape per
-material, one per sphere), so after the float32 pass ``refine`` takes every pixel whose
-primary hit is another shape than one of its 4 neighbours', collects the primitives it and its
-4 neighbours hit (the kernel's own primary hits; where the ray passes within rounding of an
-edge, also the triangles sharing a vertex with it, and what lies behind that edge), decides
-among those exactly as native does (the native ray, built in double in the file's own
-coordinates, the sheared edge test with exact signs, Moller-Trumbore's t, the smaller positive
-sphere root, ties to the first primitive in the file) and, where that is not Embree's pick,
-traces the pixel again along the same direction from just before the native hit point, nudged
-into the chosen primitive (or gives it the background).
-The same for shadow rays where a light's shadow (the kernel's ``ray_test``) differs between
-8-neighbours and the light adds half a level or more: native's shadow ray (p = o + t*d from
-native's primary ray, origin p + l*eps, blocked by 0 < t < |L - p|) decided among what the
-neighbours' shadow rays hit first (re-cast with ``ray_intersect``); and for the first mirror
-bounce where the reflected hits differ between 4-neighbours (or at the image's border): native's
-reflected ray among the neighbours' reflected hits. A re-traced pixel gets native's shadow
-answers and native's first reflected ray (nudged into the chosen primitive) in its kernel.
-Deeper bounces stay float32 (robust Embree: no cracks, but knife edges by rounding).
+other triangle, at a silhouette the surface behind. Where that matters the image shows it as a
+boundary: between shapes (one Mitsuba shape per material, one per sphere), or between two
+flat-shaded triangles of one shape (a seam). While tracing, the kernel records per pixel what
+its primary ray and first mirror bounce hit and, per light, whether the shadow ray was blocked
+and whether the light adds half a level or more there (near_edges.Hits). Then:
+
+1. near_edges.select (Dr.Jit, all threads) finds the boundary rays: a pixel whose primary hit
+   is another shape than a 4-neighbour's (or another triangle, where the ray passes within a
+   few float32 roundings of an edge of its own), whose shadow differs from an 8-neighbour's
+   where the light matters, whose first reflected hit differs likewise (or on the image's
+   border). It tests each against the primitives it and its neighbours hit with native's own
+   test and a margin, and keeps only the rays it cannot call surely decided: on demo, 2 of
+   about 15,000.
+2. refine decides those on the host exactly as native does: the native ray, built in double in
+   the file's own coordinates; the sheared edge test with exact signs; Moller-Trumbore's t; the
+   smaller positive sphere root; ties to the first primitive in the file. The candidates are
+   the primitives the ray and its neighbours hit; where the ray passes within rounding of an
+   edge, also the triangles sharing a vertex with it, and what lies behind that edge. A pixel
+   whose answer changes makes its neighbours boundary pixels too (up to ROUNDS times).
+   Shadow rays are native's: p = o + t*d from native's primary ray, origin p + l*eps, blocked
+   by 0 < t < |L - p|; their candidates are what the neighbours' shadow rays hit first
+   (re-cast). The first mirror bounce is native's reflected ray among the neighbours'
+   reflected hits.
+3. Every pixel whose answer changed is traced again along the same direction, from just before
+   native's hit point, nudged into the chosen primitive (or given the background). It gets
+   native's shadow answers and native's first reflected ray.
+
+Deeper bounces, and the shadow rays of reflected hits, stay float32's (robust Embree: no cracks,
+but knife edges by rounding).
 
 ``Geometry`` (built by ceng2mi.render.engine from the scene model) holds what this needs: the
 primitives in double in file order, which Mitsuba shape and primitive each one is, the camera.

@@ -23,10 +23,9 @@ PARSER_TEST_HEAD = """#Camera
 10
 0 0 0
 """
-# RULES-level agreement: more than 1 level off in at most 4 pixels per million (measured
-# 2026-12-15 with the shadow and mirror edge decisions: the bunny 1 in 262,144, every other
-# bundled and generated scene 0; was 13 per million, before the watertight work 0.01 %).
-MAX_BAD_FRACTION = 4e-6
+# RULES-level agreement: more than 1 level off in at most 1 pixel per million (issue 10's
+# target; measured 2026-12-15: every bundled, probe, torture and generated scene 0).
+MAX_BAD_FRACTION = 1e-6
 
 
 def native_image(raytracer, scene, out_dir, *extra):

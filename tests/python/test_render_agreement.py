@@ -2,7 +2,7 @@
 
 Every scene in scenes/ (the generated big ones included; the torture scenes have their own
 test_watertight_agreement.py) and the feature scenes in tests/python/data/: more than 1 level
-off in at most 4 pixels per million (render_helpers.MAX_BAD_FRACTION). Where they disagree
+off in at most 1 pixel per million (render_helpers.MAX_BAD_FRACTION). Where they disagree
 the failure message says which side the float64 reference tracer takes.
 """
 

@@ -2,7 +2,9 @@
 
 1. kernel: the whole render kernel against a kernel that casts the same rays (primary
    ray_intersect, one ray_test per light, the same mirror rays) and does nothing else, both
-   measured in this run, warm (compiled), median of N;
+   measured in this run, warm (compiled), median of N; and the render with the edge
+   decisions (custom_plugins/watertight.py) against Embree's alone, on the course scene and
+   the 1M-triangle mesh;
 2. command: ``ceng2mi render`` on an 800x800 course-sized scene with a cold kernel cache (an
    empty DRJIT_CACHE_DIR) and a warm one, wall time of the whole process, median of N;
 3. mesh: an 800x800 render of the 1M-triangle scene, ``ceng2mi render`` and ``./Raytracer``
@@ -81,6 +83,49 @@ def bench_kernel(scene_path, repeats=7, threads=None):
     return {"scene": str(scene_path), "pixels": w * h, "lights": len(model.lights),
             "max_depth": model.max_depth, "kernel_s": full, "cast_only_s": cast,
             "ratio": full / cast, "kernel_all_s": full_all, "cast_only_all_s": cast_all}
+
+
+def bench_edges(scene_path, repeats=9, threads=None):
+    """The edge decisions' cost (custom_plugins/watertight.py): the same scene rendered with
+    them and without (Embree's alone), interleaved in one process, warm; medians of wall and
+    process CPU seconds."""
+    import drjit as dr
+
+    from ..render.engine import load_scene
+
+    loaded = {}
+    for edges in (True, False):
+        scene = load_scene(scene_path, threads=threads, watertight=edges)[0]
+        loaded[edges] = (scene, scene.integrator(), scene.sensors()[0])
+
+    def run(edges):
+        scene, integrator, sensor = loaded[edges]
+        t0, c0 = time.perf_counter(), time.process_time()
+        dr.eval(integrator.render(scene, sensor))
+        dr.sync_thread()
+        return time.perf_counter() - t0, time.process_time() - c0
+
+    for edges in (True, False, True, False):  # compile and warm both
+        run(edges)
+    times = {True: [], False: []}
+    for k in range(repeats):
+        for edges in ((True, False) if k % 2 else (False, True)):
+            times[edges].append(run(edges))
+    med = statistics.median
+    out = {"scene": str(scene_path)}
+    for edges, name in ((True, "with"), (False, "without")):
+        out[f"{name}_wall_s"] = med(w for w, _ in times[edges])
+        out[f"{name}_cpu_s"] = med(c for _, c in times[edges])
+    out["ratio_wall"] = out["with_wall_s"] / out["without_wall_s"]
+    out["ratio_cpu"] = out["with_cpu_s"] / out["without_cpu_s"]
+    return out
+
+
+def _print_edges(label, e):
+    print(f"  {label}: with edge decisions {e['with_wall_s'] * 1e3:.1f} ms wall "
+          f"({e['with_cpu_s'] * 1e3:.0f} ms CPU), Embree's alone {e['without_wall_s'] * 1e3:.1f} "
+          f"ms ({e['without_cpu_s'] * 1e3:.0f} ms CPU): {e['ratio_wall']:.2f}x wall, "
+          f"{e['ratio_cpu']:.2f}x CPU")
 
 
 CPU_TIMES = []  # (wall, user + sys) of every command run, for the JSON
@@ -170,6 +215,10 @@ def main(argv=None):
     print(f"  render kernel {k['kernel_s'] * 1e3:.1f} ms, same rays cast only "
           f"{k['cast_only_s'] * 1e3:.1f} ms: ratio {k['ratio']:.2f} (target <= 1.25)")
 
+    print("edge decisions against Embree's alone (warm, 800x800)...", file=sys.stderr)
+    results["edges"] = bench_edges(scene800, repeats=max(args.repeats, 9))
+    _print_edges("course scene", results["edges"])
+
     print("whole command, cold and warm kernel cache...", file=sys.stderr)
     c = results["command"] = bench_command(scene800, repeats=args.repeats)
     print(f"  ceng2mi render 800x800: cold cache {c['cold_s']:.2f} s (target < 1.2), "
@@ -182,6 +231,8 @@ def main(argv=None):
     if not args.skip_mesh:
         print("1M-triangle mesh vs native...", file=sys.stderr)
         mesh800 = _with_resolution(args.mesh, out / "mesh-1m-800.txt", 800, 800)
+        results["mesh_edges"] = bench_edges(mesh800, repeats=max(args.repeats, 5))
+        _print_edges("1M triangles", results["mesh_edges"])
         m = results["mesh"] = bench_vs_native(mesh800, repeats=max(5, args.repeats))
         print(f"  1M triangles 800x800: ceng2mi {m['ceng2mi_s']:.2f} s (CPU "
               f"{m['ceng2mi_cpu_s']:.2f} s), native {m['native_s']:.2f} s (CPU "
