@@ -68,6 +68,7 @@ class Tables:
         self.shape_of = mi.UInt32(self.shape_np)
         self.count = at
         self.lights = [_point(p) for p in geometry.lights]
+        self.light_table = mi.Float64(np.asarray(geometry.lights, dtype=np.float64).ravel())
         self.epsilon = dr.opaque(mi.Float64, geometry.epsilon)
         self._camera(geometry.camera)
 
@@ -390,16 +391,18 @@ def select(tables, scene, hits, width, height):
                                                 _files(tables, hits.prims, seam)))
     out["primary"] = primary(tables, hits, _union(among(near, other_shape), seam, width * height),
                              width, height)
-    # per light: another shadow than an 8-neighbour's, where the light matters
+    # per light: another shadow than an 8-neighbour's, where the light matters (16 lights a
+    # word: bit i of ``edges`` for light 16 j + i)
     for j, w in enumerate(hits.words):
         own = dr.gather(mi.UInt32, w, near)
         changed = mi.UInt32(0)
         for di, dj in AROUND8[1:]:
             changed |= dr.gather(mi.UInt32, w, _step(near, di, dj, width, height)) ^ own
-        for k in range(16 * j, min(16 * j + 16, hits.lights)):
-            edge = lit & _bit(changed, k % 16) & _bit(own, 16 + k % 16)
-            out["shadows"][k] = shadows(tables, scene, hits, k, tables.lights[k],
-                                        among(near, edge), width, height)
+        edges = changed & (own >> 16) & dr.select(lit, mi.UInt32(BLOCKED_BITS), 0)
+        lights = list(range(16 * j, min(16 * j + 16, hits.lights)))
+        for k, found in zip(lights, shadows(tables, scene, hits, j, lights, near, edges,
+                                            width, height)):
+            out["shadows"][k] = found
     if hits.reflected is None:
         return out
     # mirror pixels: the same for the first reflected hit, and the image's border
@@ -478,28 +481,47 @@ def primary(tables, hits, pixels, width, height):
     return _unsure_pixels(pixels, slot, unsure)
 
 
-def shadows(tables, scene, hits, k, light, pixels, width, height):
-    """The ``pixels`` (at the edge of the shadow of light ``k``, where it matters) whose shadow
-    ray is not surely decided as float32 decided it. The candidates are what the shadow rays
-    of the pixel and its 8 neighbours hit first, cast again from native's origins where
-    float32 found them blocked (as watertight._decide_shadows casts them)."""
-    if not dr.width(pixels):
-        return NO_PIXELS
-    slot, which, pixel, near = _pairs(pixels, AROUND8, width, height)
+def shadows(tables, scene, hits, word, lights, near, edges, width, height):
+    """Per light of ``lights`` (those of shadow word ``word``): the pixels of ``near`` at the
+    edge of its shadow (bit i of ``edges`` for the i-th light) whose shadow ray is not surely
+    decided as float32 decided it (numpy flat indices). The candidates are what the shadow
+    rays of the pixel and its 8 neighbours hit first, cast again from native's origins where
+    float32 found them blocked (as watertight._decide_shadows casts them). All the lights go
+    through one pass: entry = (pixel, light)."""
+    count = dr.width(near)
+    entry = dr.arange(mi.UInt32, count * len(lights))
+    bit = entry // count
+    at = entry - bit * count
+    entries = dr.compress(_bit(dr.gather(mi.UInt32, edges, at), bit))
+    if not dr.width(entries):
+        return [NO_PIXELS] * len(lights)
+    entry_bit = dr.gather(mi.UInt32, bit, entries)
+    pixels = dr.gather(mi.UInt32, near, dr.gather(mi.UInt32, at, entries))
+    slot, which, pixel, nb = _pairs(pixels, AROUND8, width, height)
+    bit = dr.gather(mi.UInt32, entry_bit, slot)
+    blocked_at = lambda px: _bit(dr.gather(mi.UInt32, hits.words[word], px), bit)
     # the pairs that can tell: a blocked ray with itself, a free one with a blocked neighbour
-    blocked = hits.blocked(k, pixel)
-    keep = dr.compress(dr.select(blocked, which == 0, hits.blocked(k, near)))
+    blocked = blocked_at(pixel)
+    keep = dr.compress(dr.select(blocked, which == 0, blocked_at(nb)))
     if not dr.width(keep):
-        return NO_PIXELS
-    slot, which, pixel, near, blocked = (dr.gather(type(v), v, keep)
-                                         for v in (slot, which, pixel, near, blocked))
-    occluder = _occluders(tables, scene, light, near, _files(tables, hits.prims, near))
+        return [NO_PIXELS] * len(lights)
+    slot, which, pixel, nb, blocked, bit = (dr.gather(type(v), v, keep)
+                                            for v in (slot, which, pixel, nb, blocked, bit))
+    light = dr.gather(mi.Point3d, tables.light_table, bit + 16 * word)
+    occluder = _occluders(tables, scene, light, nb, _files(tables, hits.prims, nb))
     _, p, _, _ = native_points(tables, pixel, _files(tables, hits.prims, pixel))
     to_light = light - p
     dist = dr.norm(to_light)
     l = to_light / dist
     unsure = tables.blocked_unsure(p + l * tables.epsilon, l, dist, blocked, occluder, which == 0)
-    return _unsure_pixels(pixels, slot, unsure)
+    mark = dr.zeros(mi.Bool, dr.width(entries))
+    dr.scatter(mark, True, slot, unsure)
+    unsure = dr.compress(mark)
+    if not dr.width(unsure):
+        return [NO_PIXELS] * len(lights)
+    found = np.asarray(dr.gather(mi.UInt32, pixels, unsure), dtype=np.int64)
+    of = np.asarray(dr.gather(mi.UInt32, entry_bit, unsure))
+    return [np.unique(found[of == i]) for i in range(len(lights))]
 
 
 def _occluders(tables, scene, light, pixels, own):
