@@ -149,8 +149,9 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         # primitives in double precision (numpy arrays; mesh face k is row k of a, b, c, its
         # vertices a, a + b, a + c). Set by ceng2mi.render for scenes that need it; None: float32.
         self.precise_geometry = None
-        # The native tracer's edge decisions for primary, shadow and first mirror rays (watertight.refine): a
-        # watertight.Geometry, set by ceng2mi.render for .txt scenes; None: Embree's alone.
+        # The native tracer's edge decisions for primary, shadow and first mirror rays
+        # (watertight.refine): a watertight.Geometry, set by ceng2mi.render for .txt scenes;
+        # None: Embree's alone.
         self.watertight = None
         # refine decides only the rays near_edges cannot call surely decided; False: every ray
         # at a boundary (slower, the same image: the tests check it). ``edge_decisions``: which

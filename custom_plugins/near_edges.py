@@ -2,19 +2,20 @@
 float32 and the native tracer to disagree.
 
 refine decides a ray on the host, exactly as native does, among the primitives the ray and
-its image neighbours hit. That costs far more per ray than the render kernel, and of the rays
-it was given (every pixel at a shape boundary, a shadow's edge or a reflection's) almost all
-pass far from any edge, where both engines agree. So, in Dr.Jit (Float64, all threads), each
-of those rays is first tested against the same candidates with native's own edge test and a
-margin: a ray whose own hit is clearly inside (at a clearly nearer depth, or clearly within a
-shadow ray's reach) and whose other candidates are clearly missed or clearly farther gets the
-answer float32 gave, and only the rest go to refine. "Clearly": every edge function beyond
-CLEAR_EDGE of native's rounding bounds (refine itself looks near edges only within 1e6 of
-them), every t beyond CLEAR_T of the sizes it is computed from.
+its image neighbours hit. That costs far more per ray than the render kernel, and of the
+boundary rays (a pixel at a shape boundary or a seam, at a shadow's edge or a reflection's)
+almost all pass far from any edge, where both engines agree. So ``select`` finds the boundary
+rays from what the kernel recorded (``Hits``) and tests each, in Dr.Jit (Float64, all
+threads), against the same candidates with native's own edge test and a margin: a ray whose
+own hit is surely inside (and surely nearer, or surely within a shadow ray's reach) and whose
+other candidates are surely missed or surely farther keeps the answer float32 gave; only the
+rest go to refine. "Surely": every edge function beyond CLEAR_EDGE of native's rounding bounds
+(refine itself looks near edges only within 1e6 of them), every t beyond CLEAR_T of the sizes
+it is computed from.
 
-The tables (``Tables``) are built once per scene: the primitives in file order (corner
-indices, a sphere's radius, the vertices in double) and the file index of each Mitsuba
-primitive.
+``Tables`` (built once per scene): the primitives in file order (corner indices, a sphere's
+radius, the vertices in double), and per id the kernel records (``Tables.hit_id``) its file
+index and its shape.
 """
 
 import drjit as dr
@@ -67,7 +68,6 @@ class Tables:
         self.shape_np = np.concatenate(shape_of + [[0]]).astype(np.uint32)
         self.shape_of = mi.UInt32(self.shape_np)
         self.count = at
-        self.lights = [_point(p) for p in geometry.lights]
         self.light_table = mi.Float64(np.asarray(geometry.lights, dtype=np.float64).ravel())
         self.epsilon = dr.opaque(mi.Float64, geometry.epsilon)
         self._camera(geometry.camera)
@@ -147,8 +147,8 @@ class Tables:
         shape boundary."""
         hit = own != NONE
         a, b, c, radius = self.primitive(own, hit)
-        size = dr.maximum(_largest(o - self.shift), dr.maximum(
-            _largest(a - self.shift), dr.maximum(_largest(b - self.shift), _largest(c - self.shift))))
+        size = dr.maximum(dr.maximum(_largest(o - self.shift), _largest(a - self.shift)),
+                          dr.maximum(_largest(b - self.shift), _largest(c - self.shift)))
         reach = EDGE_ROUNDINGS * 2.0 ** -24 * size
         near = mi.Bool(False)
         for p, q in ((a, b), (b, c), (c, a)):
@@ -165,7 +165,8 @@ class Tables:
         t_tri, hit_tri, miss_tri, err_tri = _triangle(o, d, a, b, c)
         t_sph, hit_sph, miss_sph, err_sph = _sphere_margins(o, d, a, radius)
         return (dr.select(sphere, t_sph, t_tri), active & dr.select(sphere, hit_sph, hit_tri),
-                ~active | dr.select(sphere, miss_sph, miss_tri), dr.select(sphere, err_sph, err_tri))
+                ~active | dr.select(sphere, miss_sph, miss_tri),
+                dr.select(sphere, err_sph, err_tri))
 
     def nearest_unsure(self, o, d, own, other):
         """Per (ray, candidate) pair: whether native's nearest hit of the ray might not be

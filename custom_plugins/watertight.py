@@ -649,8 +649,9 @@ def _decide_shadows(geometry, scene, blocked, edges, hits_at, extra, width, heig
 
 
 def _decide_reflections(geometry, scene, pixels, host, hits_at, width, height):
-    """Native's first mirror bounce for the mirror ``pixels`` (``host``: _HostHits): (pixels whose answer is not Embree's, their primary hit's file index, its native
-    t, native's reflected hit or -1, its t, native's reflected ray: origin, direction). The
+    """Native's first mirror bounce for the mirror ``pixels`` (``host``: _HostHits): (pixels
+    whose answer is not Embree's, their primary hit's file index, its native t, native's
+    reflected hit or -1, its t, native's reflected ray: origin, direction). The
     ray is native's: n at p = o + t*d, r = d - 2 (d.n) n, origin p + r*eps; its candidates are
     what the pixel's and its 4 neighbours' reflected rays hit."""
     pixels = pixels[hits_at(pixels) >= 0]
