@@ -85,32 +85,38 @@ def bench_kernel(scene_path, repeats=7, threads=None):
             "ratio": full / cast, "kernel_all_s": full_all, "cast_only_all_s": cast_all}
 
 
-def bench_edges(scene_path, repeats=9, threads=None):
-    """The edge decisions' cost (custom_plugins/watertight.py): the same scene rendered with
-    them and without (Embree's alone), interleaved in one process, warm; medians of wall and
-    process CPU seconds."""
+def render_times(scene_path, edges, repeats, threads=None):
+    """Wall and process CPU seconds of each of ``repeats`` warm renders of one scene, with or
+    without the edge decisions (a process renders one scene, as ``ceng2mi render`` does)."""
     import drjit as dr
 
     from ..render.engine import load_scene
 
-    loaded = {}
-    for edges in (True, False):
-        scene = load_scene(scene_path, threads=threads, watertight=edges)[0]
-        loaded[edges] = (scene, scene.integrator(), scene.sensors()[0])
-
-    def run(edges):
-        scene, integrator, sensor = loaded[edges]
+    scene = load_scene(scene_path, threads=threads, watertight=edges)[0]
+    integrator, sensor = scene.integrator(), scene.sensors()[0]
+    times = []
+    for k in range(repeats + 2):  # (the first two compile and warm)
         t0, c0 = time.perf_counter(), time.process_time()
         dr.eval(integrator.render(scene, sensor))
         dr.sync_thread()
-        return time.perf_counter() - t0, time.process_time() - c0
+        times.append((time.perf_counter() - t0, time.process_time() - c0))
+    return times[2:]
 
-    for edges in (True, False, True, False):  # compile and warm both
-        run(edges)
+
+def bench_edges(scene_path, rounds=3, repeats=15):
+    """The edge decisions' cost (custom_plugins/watertight.py): the scene rendered with them and
+    without (Embree's alone), each in its own process, ``rounds`` processes of each alternating,
+    ``repeats`` warm renders each; medians of wall and process CPU seconds."""
     times = {True: [], False: []}
-    for k in range(repeats):
+    for k in range(rounds):
         for edges in ((True, False) if k % 2 else (False, True)):
-            times[edges].append(run(edges))
+            code = ("import json, sys; from ceng2mi.bench.kernel import render_times; "
+                    f"print(json.dumps(render_times(sys.argv[1], {edges}, {repeats})))")
+            proc = subprocess.run([sys.executable, "-c", code, str(scene_path)],
+                                  capture_output=True, text=True)
+            if proc.returncode != 0:
+                raise RuntimeError(f"render_times failed: {proc.stderr.strip()}")
+            times[edges] += json.loads(proc.stdout.strip().splitlines()[-1])
     med = statistics.median
     out = {"scene": str(scene_path)}
     for edges, name in ((True, "with"), (False, "without")):
@@ -215,8 +221,9 @@ def main(argv=None):
     print(f"  render kernel {k['kernel_s'] * 1e3:.1f} ms, same rays cast only "
           f"{k['cast_only_s'] * 1e3:.1f} ms: ratio {k['ratio']:.2f} (target <= 1.25)")
 
-    print("edge decisions against Embree's alone (warm, 800x800)...", file=sys.stderr)
-    results["edges"] = bench_edges(scene800, repeats=max(args.repeats, 9))
+    print("edge decisions against Embree's alone (warm, 800x800, separate processes)...",
+          file=sys.stderr)
+    results["edges"] = bench_edges(scene800)
     _print_edges("course scene", results["edges"])
 
     print("whole command, cold and warm kernel cache...", file=sys.stderr)
@@ -231,7 +238,7 @@ def main(argv=None):
     if not args.skip_mesh:
         print("1M-triangle mesh vs native...", file=sys.stderr)
         mesh800 = _with_resolution(args.mesh, out / "mesh-1m-800.txt", 800, 800)
-        results["mesh_edges"] = bench_edges(mesh800, repeats=max(args.repeats, 5))
+        results["mesh_edges"] = bench_edges(mesh800, repeats=7)
         _print_edges("1M triangles", results["mesh_edges"])
         m = results["mesh"] = bench_vs_native(mesh800, repeats=max(5, args.repeats))
         print(f"  1M triangles 800x800: ceng2mi {m['ceng2mi_s']:.2f} s (CPU "
