@@ -26,7 +26,9 @@ from .integrator import MIN_OFFSET_COSINE, OFFSET_ULPS, PRIMITIVE_ULPS
 
 NONE = 0xFFFFFFFF  # no primitive (a file index) or no say; a recorded id: no ray cast
 MISS = 0xFFFFFFFE  # a recorded id: the ray hit nothing
-CLEAR_EDGE = 4e6
+# Just outside refine's own band (1e6 roundings: it looks for triangles across an edge there):
+# this kernel's edge functions and refine's differ by well under one rounding bound.
+CLEAR_EDGE = 1.1e6
 CLEAR_T = 1e-9
 # near_own_edge: how near an edge of the triangle it hit a primary ray must pass to be looked at
 # although no neighbour hits another shape (Embree's float32 ray and vertices are each off by
