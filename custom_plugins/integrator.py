@@ -158,6 +158,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         # rays it decides (the benchmark and tests measure what each kind costs and fixes).
         self.edge_prefilter = True
         self.edge_decisions = frozenset(("primary", "shadow", "mirror"))
+        # How many rays of each kind the last render's refine decided on the host.
+        self.edge_counts = {}
         # watertight.refine's re-traced pixels: per light, native's shadow answer at the
         # primary hit (mi.Bool), used in place of the shadow ray's; None: the shadow rays'.
         self.force_shadows = None

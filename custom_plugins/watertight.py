@@ -450,6 +450,9 @@ def refine(integrator, scene, image, hits, width, height):
     kinds = integrator.edge_decisions
     if "primary" not in kinds:
         selected["primary"] = selected["primary"][:0]
+    integrator.edge_counts = {"primary": len(selected["primary"]),
+                              "shadow": sum(len(x) for x in selected["shadows"]),
+                              "mirror": len(selected["reflections"])}
     known = np.full(width * height, -2, dtype=np.int32)  # native's answers, -2: not decided
 
     def hits_at(px):

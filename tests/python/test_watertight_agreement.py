@@ -84,6 +84,24 @@ def test_prefilter_keeps_every_decision(name):
     assert np.array_equal(to_8bit(render_loaded(mi_scene)[0]), filtered)
 
 
+def test_prefilter_hands_few_rays_to_the_host():
+    """On a course scene almost every boundary ray passes far from any edge: the pre-filter
+    hands a handful of the demo's ~15,000 to the host decision. The torture scenes, whose
+    edges run through pixel centres, keep thousands."""
+    from ceng2mi.render.engine import load_scene, render_loaded
+
+    counts = {}
+    for name in ("scenes/demo.txt", "scenes/torture/floor-grid.txt"):
+        for prefilter in (True, False):
+            mi_scene = load_scene(REPO / name)[0]
+            mi_scene.integrator().edge_prefilter = prefilter
+            render_loaded(mi_scene)
+            counts[name, prefilter] = sum(mi_scene.integrator().edge_counts.values())
+    assert counts["scenes/demo.txt", False] > 10000
+    assert counts["scenes/demo.txt", True] <= 10
+    assert counts["scenes/torture/floor-grid.txt", True] >= 1000
+
+
 def test_mirror_shows_no_crack():
     """Every mirror pixel whose reflected ray the oracle sends into the grid shows the grid,
     never the background (robust Embree: no ray slips through the grid's shared edges)."""

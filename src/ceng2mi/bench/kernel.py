@@ -87,7 +87,8 @@ def bench_kernel(scene_path, repeats=7, threads=None):
 
 def render_times(scene_path, edges, repeats, threads=None):
     """Wall and process CPU seconds of each of ``repeats`` warm renders of one scene, with or
-    without the edge decisions (a process renders one scene, as ``ceng2mi render`` does)."""
+    without the edge decisions (a process renders one scene, as ``ceng2mi render`` does), and
+    how many rays of each kind the edge decisions took to the host."""
     import drjit as dr
 
     from ..render.engine import load_scene
@@ -100,14 +101,14 @@ def render_times(scene_path, edges, repeats, threads=None):
         dr.eval(integrator.render(scene, sensor))
         dr.sync_thread()
         times.append((time.perf_counter() - t0, time.process_time() - c0))
-    return times[2:]
+    return {"times": times[2:], "host_rays": integrator.edge_counts}
 
 
 def bench_edges(scene_path, rounds=3, repeats=15):
     """The edge decisions' cost (custom_plugins/watertight.py): the scene rendered with them and
     without (Embree's alone), each in its own process, ``rounds`` processes of each alternating,
     ``repeats`` warm renders each; medians of wall and process CPU seconds."""
-    times = {True: [], False: []}
+    times, host_rays = {True: [], False: []}, {}
     for k in range(rounds):
         for edges in ((True, False) if k % 2 else (False, True)):
             code = ("import json, sys; from ceng2mi.bench.kernel import render_times; "
@@ -116,9 +117,11 @@ def bench_edges(scene_path, rounds=3, repeats=15):
                                   capture_output=True, text=True)
             if proc.returncode != 0:
                 raise RuntimeError(f"render_times failed: {proc.stderr.strip()}")
-            times[edges] += json.loads(proc.stdout.strip().splitlines()[-1])
+            answer = json.loads(proc.stdout.strip().splitlines()[-1])
+            times[edges] += answer["times"]
+            host_rays = answer["host_rays"] or host_rays
     med = statistics.median
-    out = {"scene": str(scene_path)}
+    out = {"scene": str(scene_path), "host_rays": host_rays}
     for edges, name in ((True, "with"), (False, "without")):
         out[f"{name}_wall_s"] = med(w for w, _ in times[edges])
         out[f"{name}_cpu_s"] = med(c for _, c in times[edges])
@@ -131,7 +134,8 @@ def _print_edges(label, e):
     print(f"  {label}: with edge decisions {e['with_wall_s'] * 1e3:.1f} ms wall "
           f"({e['with_cpu_s'] * 1e3:.0f} ms CPU), Embree's alone {e['without_wall_s'] * 1e3:.1f} "
           f"ms ({e['without_cpu_s'] * 1e3:.0f} ms CPU): {e['ratio_wall']:.2f}x wall, "
-          f"{e['ratio_cpu']:.2f}x CPU")
+          f"{e['ratio_cpu']:.2f}x CPU; rays decided on the host: "
+          + ", ".join(f"{n} {kind}" for kind, n in e["host_rays"].items()))
 
 
 CPU_TIMES = []  # (wall, user + sys) of every command run, for the JSON
