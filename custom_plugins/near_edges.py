@@ -295,13 +295,6 @@ class Hits:
     def arrays(self):
         return [self.prims] + self.words + ([self.reflected] if self.reflected is not None else [])
 
-    def blocked(self, k, pixels):
-        """Whether light k's shadow ray was blocked at ``pixels``."""
-        return _bit(dr.gather(mi.UInt32, self.words[k // 16], pixels), k % 16)
-
-    def matters(self, k, pixels):
-        return _bit(dr.gather(mi.UInt32, self.words[k // 16], pixels), 16 + k % 16)
-
 
 def _bit(word, k):
     """Bit k of UInt32 words (Dr.Jit or numpy alike)."""
@@ -502,7 +495,10 @@ def shadows(tables, scene, hits, word, lights, near, edges, width, height):
     pixels = dr.gather(mi.UInt32, near, dr.gather(mi.UInt32, at, entries))
     slot, which, pixel, nb = _pairs(pixels, AROUND8, width, height)
     bit = dr.gather(mi.UInt32, entry_bit, slot)
-    blocked_at = lambda px: _bit(dr.gather(mi.UInt32, hits.words[word], px), bit)
+
+    def blocked_at(px):
+        return _bit(dr.gather(mi.UInt32, hits.words[word], px), bit)
+
     # the pairs that can tell: a blocked ray with itself, a free one with a blocked neighbour
     blocked = blocked_at(pixel)
     keep = dr.compress(dr.select(blocked, which == 0, blocked_at(nb)))
