@@ -376,17 +376,23 @@ def select(tables, scene, hits, width, height):
     files = tables.file_index(prims)
     lit = files != NONE
 
-    def among(pixels, mask):
-        return dr.gather(mi.UInt32, pixels, dr.compress(mask)) if dr.width(pixels) else pixels
+    def among(mask):
+        return dr.gather(mi.UInt32, near, dr.compress(mask))
+
+    def narrowed(mask, test):
+        """``mask`` (per pixel of ``near``) and ``test``, computed only where ``mask`` is set:
+        test(pixels, their indices in near)."""
+        at = dr.compress(mask)
+        out = dr.zeros(mi.Bool, dr.width(near))
+        if dr.width(at):
+            dr.scatter(out, test(dr.gather(mi.UInt32, near, at), at), at)
+        return out
 
     # another shape than a 4-neighbour's; or another triangle, near an edge of its own
     other_shape, other_prim = _others(tables, hits.prims, near, prims, width, height)
-    seam = among(near, other_prim & ~other_shape)
-    if dr.width(seam):
-        seam = among(seam, tables.near_own_edge(*tables.primary_rays(seam),
-                                                _files(tables, hits.prims, seam)))
-    out["primary"] = primary(tables, hits, _union(among(near, other_shape), seam, width * height),
-                             width, height)
+    seam = narrowed(other_prim & ~other_shape, lambda px, at: tables.near_own_edge(
+        *tables.primary_rays(px), dr.gather(mi.UInt32, files, at)))
+    out["primary"] = primary(tables, hits, among(other_shape | seam), width, height)
     # per light: another shadow than an 8-neighbour's, where the light matters (16 lights a
     # word: bit i of ``edges`` for light 16 j + i)
     for j, w in enumerate(hits.words):
@@ -405,13 +411,11 @@ def select(tables, scene, hits, width, height):
     reflected = dr.gather(mi.UInt32, hits.reflected, near)
     mirror = lit & (reflected != NONE)
     other_shape, other_prim = _others(tables, hits.reflected, near, reflected, width, height)
-    seam = among(near, mirror & other_prim & ~other_shape)
-    if dr.width(seam):
-        o, r = native_reflections(tables, seam, _files(tables, hits.prims, seam))
-        seam = among(seam, tables.near_own_edge(o, r, _files(tables, hits.reflected, seam)))
-    edge = among(near, mirror & (_on_border(near, width, height) | other_shape))
-    out["reflections"] = reflections(tables, hits, _union(edge, seam, width * height),
-                                     width, height)
+    seam = narrowed(mirror & other_prim & ~other_shape, lambda px, at: tables.near_own_edge(
+        *native_reflections(tables, px, dr.gather(mi.UInt32, files, at)),
+        tables.file_index(dr.gather(mi.UInt32, reflected, at))))
+    edge = mirror & (_on_border(near, width, height) | other_shape)
+    out["reflections"] = reflections(tables, hits, among(edge | seam), width, height)
     return out
 
 
@@ -426,16 +430,6 @@ def _others(tables, ids, pixels, own, width, height):
         other_shape |= (tables.shape(nb) != shape) | ((nb == NONE) != (own == NONE))
         other_prim |= nb != own
     return other_shape, other_prim
-
-
-def _union(a, b, size):
-    """Two disjoint sets of pixel indices as one (sorted)."""
-    if not (dr.width(a) and dr.width(b)):
-        return a if dr.width(a) else b
-    mark = dr.zeros(mi.Bool, size)
-    dr.scatter(mark, True, a)
-    dr.scatter(mark, True, b)
-    return dr.compress(mark)
 
 
 def _on_border(pixels, width, height):
