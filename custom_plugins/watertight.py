@@ -246,16 +246,12 @@ def sphere_t(o, d, centre, radius):
     return np.where(ok & (t > 0), t, -1.0)
 
 
-def _file_index(geometry, scene, shape_ids, prim):
-    """The file index of each hit (shape registry index, primitive index), -1 for a miss."""
-    out = np.full(len(shape_ids), -1, dtype=np.int64)
-    for shape in scene.shapes():
-        if shape.id() not in geometry.by_shape:
-            continue
-        sel = shape_ids == dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0]
-        if sel.any():
-            out[sel] = geometry.file_index(shape.id(), prim[sel])
-    return out
+def _file_index(geometry, si):
+    """The file index of each hit of a float32 cast (Mitsuba's SurfaceInteraction), -1 for a
+    miss."""
+    tables = geometry.tables
+    ids = np.asarray(tables.hit_id(si.shape, si.prim_index, si.is_valid()))
+    return tables.file_np[np.minimum(ids, tables.count)].astype(np.int64)
 
 
 def boundary_pixels(shape_ids, width, height, diagonal=False):
@@ -370,9 +366,7 @@ def _decide_rays(geometry, scene, rays, hits):
             si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start.T.astype(np.float32)),
                                               mi.Vector3f(d.T.astype(np.float32))),
                                      ray_flags=mi.RayFlags.Minimal, coherent=False)
-            behind = _file_index(geometry, scene,
-                                 np.asarray(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64),
-                                 np.asarray(si.prim_index, dtype=np.int64))
+            behind = _file_index(geometry, si)
             c3, t3, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list + [lost]),
                                                           np.concatenate(prim_list + [behind])))
             chosen[lost], best_t[lost] = c3[lost], t3[lost]
@@ -631,9 +625,7 @@ def _decide_shadows(geometry, scene, blocked, edges, hits_at, extra, width, heig
     si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(ray_l.T.astype(np.float32)),
                                       mi.Float(reach.astype(np.float32)), 0.0, mi.Color0f()),
                              ray_flags=mi.RayFlags.Minimal, coherent=False)
-    ids = np.asarray(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64)
-    found = _file_index(geometry, scene, ids, np.asarray(si.prim_index, dtype=np.int64))
-    found[~np.asarray(si.is_valid(), dtype=bool)] = -1
+    found = _file_index(geometry, si)
     occluder = np.full(L * R, -1, dtype=np.int64)
     occluder[cast] = found
     occluder = occluder.reshape(L, R)
