@@ -72,21 +72,13 @@ class Tables:
         self.count = at
         self.light_table = mi.Float64(np.asarray(geometry.lights, dtype=np.float64).ravel())
         self.epsilon = dr.opaque(mi.Float64, geometry.epsilon)
-        self._camera(geometry.camera)
+        self._camera(geometry)
 
-    def _camera(self, camera):
-        """native_rays' e, u, v, q and pixel steps (numpy, once) as kernel constants."""
-        e = np.asarray(camera.position, dtype=np.float64)
-        g = np.asarray(camera.gaze, dtype=np.float64)
-        w = -g / np.sqrt(g @ g)
-        u = np.cross(np.asarray(camera.up, dtype=np.float64), w)
-        u = u / np.sqrt(u @ u)
-        v = np.cross(w, u)
-        left, right, bottom, top = (float(x) for x in camera.near_plane)
-        q = (e - w * float(camera.near_distance)) + u * left + v * top
-        self.width, self.height = camera.width, camera.height
+    def _camera(self, geometry):
+        """The native camera (watertight.camera_frame, numpy, once) as kernel constants."""
+        e, u, v, q, self.span = geometry.camera_frame()
+        self.width, self.height = geometry.camera.width, geometry.camera.height
         self.e, self.u, self.v, self.q = (_point(x) for x in (e, u, v, q))
-        self.span = (right - left, top - bottom)
 
     def hit_id(self, shape, prim, valid):
         """The id the render kernel records of a hit (shape pointer, primitive index, valid):
@@ -132,7 +124,7 @@ class Tables:
         sphere = radius > 0
         e1, e2 = b - a, c - a
         t_tri = dr.dot(e2, dr.cross(o - a, e1)) / dr.dot(e1, dr.cross(d, e2))
-        t_sph, _, _ = _sphere(o, d, a, radius)
+        t_sph = _sphere(o, d, a, radius)[0]
         t = dr.select(sphere, t_sph, t_tri)
         p = o + d * t
         n_tri = dr.cross(e1, e2)
@@ -255,26 +247,22 @@ def _triangle(o, d, a, b, c):
 
 
 def _sphere(o, d, centre, radius):
-    """watertight.sphere_t in Dr.Jit: (t, discriminant, its scale)."""
+    """watertight.sphere_t in Dr.Jit: (t, the two roots, the discriminant, its scale, t's
+    uncertainty)."""
     oc = o - centre
     qa, qb = dr.dot(d, d), dr.dot(d, oc)
     qc = dr.dot(oc, oc) - radius * radius
     disc = qb * qb - qa * qc
     sq = dr.sqrt(dr.maximum(disc, 0.0))
-    t1 = (-qb - sq) / qa
-    t = dr.select(t1 > 0, t1, (-qb + sq) / qa)
+    t1, t2 = (-qb - sq) / qa, (-qb + sq) / qa
     scale = qb * qb + qa * (dr.dot(oc, oc) + radius * radius)
-    return t, disc, scale
+    err = CLEAR_T * (dr.abs(qb) + sq + radius + _largest(oc)) / qa
+    return dr.select(t1 > 0, t1, t2), t1, t2, disc, scale, err
 
 
 def _sphere_margins(o, d, centre, radius):
     """The sphere test with margins: (t, surely hit, surely missed, t's uncertainty)."""
-    t, disc, scale = _sphere(o, d, centre, radius)
-    oc = o - centre
-    qa, qb = dr.dot(d, d), dr.dot(d, oc)
-    sq = dr.sqrt(dr.maximum(disc, 0.0))
-    t1, t2 = (-qb - sq) / qa, (-qb + sq) / qa
-    err = CLEAR_T * (dr.abs(qb) + sq + radius + _largest(oc)) / qa
+    t, t1, t2, disc, scale, err = _sphere(o, d, centre, radius)
     clear_disc = CLEAR_T * scale
     # the smaller root clearly positive, or clearly negative with the larger clearly positive
     hit = (disc > clear_disc) & ((t1 > err) | ((t1 < -err) & (t2 > err)))

@@ -83,6 +83,9 @@ class Geometry:
             elif what == "triangle":
                 self.single[k] = np.asarray(data[0]) - self.base
 
+    def camera_frame(self):
+        return camera_frame(self.camera)
+
     def file_index(self, shape_id, prim):
         """The file index of primitives ``prim`` of Mitsuba shape ``shape_id``."""
         local, first = self.by_shape[shape_id]
@@ -148,9 +151,9 @@ def _normalize(x):
     return x / np.sqrt(_dot(x, x))[..., None]
 
 
-def native_rays(camera, pixels):
-    """(origin, direction) of the native tracer's primary rays for flat pixel indices, in its
-    order of operations (RULES.md's camera), in the file's coordinates."""
+def camera_frame(camera):
+    """The native tracer's camera (RULES.md), in its order of operations: the eye e, the image
+    plane's axes u and v, its top-left corner q, and its width and height (r - l, t - b)."""
     e = np.asarray(camera.position, dtype=np.float64)
     w = -_normalize(np.asarray(camera.gaze, dtype=np.float64))
     u = _normalize(_cross(np.asarray(camera.up, dtype=np.float64), w))
@@ -158,9 +161,16 @@ def native_rays(camera, pixels):
     m = e - w * float(camera.near_distance)
     left, right, bottom, top = (float(x) for x in camera.near_plane)
     q = m + u * left + v * top
+    return e, u, v, q, (right - left, top - bottom)
+
+
+def native_rays(camera, pixels):
+    """(origin, direction) of the native tracer's primary rays for flat pixel indices, in its
+    order of operations (RULES.md's camera), in the file's coordinates."""
+    e, u, v, q, span = camera_frame(camera)
     j, i = np.divmod(pixels, camera.width)
-    su = (i + 0.5) * (right - left) / camera.width
-    sv = (j + 0.5) * (top - bottom) / camera.height
+    su = (i + 0.5) * span[0] / camera.width
+    sv = (j + 0.5) * span[1] / camera.height
     s = (q + u * su[:, None]) - v * sv[:, None]
     return np.tile(e, (len(pixels), 1)), _normalize(s - e)
 
