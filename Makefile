@@ -7,7 +7,7 @@ HDRS     := $(wildcard native/*.h)
 VENV     := .venv
 PY       := $(VENV)/bin/python
 
-.PHONY: all demo test test-python test-native-sanitizers bench-native bench venv llvm sandbox chromium clean mistake-variants bench-grade
+.PHONY: all demo test check test-python test-native-sanitizers bench-native bench venv llvm sandbox chromium clean mistake-variants bench-grade
 
 all: Raytracer
 
@@ -50,6 +50,10 @@ demo: Raytracer venv llvm
 
 test: Raytracer build/Raytracer-asan mistake-variants venv llvm sandbox chromium
 	$(PY) -m pytest -q tests
+
+# The inner loop: everything not marked `slow` (pytest.ini markers in pyproject.toml).
+check: Raytracer build/Raytracer-asan mistake-variants venv llvm sandbox chromium
+	$(PY) -m pytest -q -m "not slow" tests
 
 bench-native: Raytracer venv
 	$(PY) -m ceng2mi.scene.procedural bench-native
