@@ -8,8 +8,7 @@ if command -v bwrap >/dev/null 2>&1; then
 fi
 if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
   echo "bubblewrap: not found; installing it with apt-get"
-  apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq bubblewrap >/dev/null
+  "$(dirname "$0")/apt-install.sh" bubblewrap
   exit 0
 fi
 echo "bubblewrap: bwrap not found. Install it (Debian/Ubuntu: apt-get install bubblewrap);" >&2

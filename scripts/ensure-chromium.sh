@@ -8,8 +8,7 @@ if [ -x /usr/bin/chromium ]; then
 fi
 if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
   echo "chromium: not found; installing it with apt-get"
-  apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+  "$(dirname "$0")/apt-install.sh" chromium
   exit 0
 fi
 echo "chromium: /usr/bin/chromium not found (Debian/Ubuntu: apt-get install chromium);" >&2

@@ -16,8 +16,7 @@ if [ -n "${DRJIT_LIBLLVM_PATH:-}" ] || [ "$newest" -ge 17 ]; then
 fi
 if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
   echo "libLLVM: newest is ${newest:-none} (< 17); installing libllvm19 with apt-get"
-  apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libllvm19 >/dev/null
+  "$(dirname "$0")/apt-install.sh" libllvm19
   exit 0
 fi
 echo "libLLVM: no libLLVM >= 17 found. Install LLVM 17 or newer (Debian/Ubuntu: apt-get install libllvm19)" >&2

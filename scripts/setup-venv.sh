@@ -8,7 +8,7 @@ if [ ! -x .venv/bin/python ]; then
     rm -rf .venv
     # Debian ships venv/ensurepip separately.
     if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
-      apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv python3-pip >/dev/null
+      scripts/apt-install.sh python3-venv python3-pip
       "$PY" -m venv .venv
     else
       echo "cannot create a virtual environment: install python3-venv" >&2; exit 1
