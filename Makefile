@@ -6,6 +6,11 @@ SRCS     := $(wildcard native/*.cpp)
 HDRS     := $(wildcard native/*.h)
 VENV     := .venv
 PY       := $(VENV)/bin/python
+# The set-up steps (tracer builds, the 38 mistake variants, the venv, apt installs) run side by
+# side, and pytest runs in two processes (pytest-xdist; a test file stays in one process).
+MAKEFLAGS += -j$(shell nproc 2>/dev/null || echo 2)
+PYTEST_WORKERS ?= 2
+PYTEST   := $(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
 
 .PHONY: all demo test check test-python test-native-sanitizers bench-native bench venv llvm sandbox chromium clean mistake-variants bench-grade
 
@@ -49,11 +54,11 @@ demo: Raytracer venv llvm
 	scripts/demo.sh
 
 test: Raytracer build/Raytracer-asan mistake-variants venv llvm sandbox chromium
-	$(PY) -m pytest -q tests
+	$(PYTEST) tests
 
 # The inner loop: everything not marked `slow` (pytest.ini markers in pyproject.toml).
 check: Raytracer build/Raytracer-asan mistake-variants venv llvm sandbox chromium
-	$(PY) -m pytest -q -m "not slow" tests
+	$(PYTEST) -m "not slow" tests
 
 bench-native: Raytracer venv
 	$(PY) -m ceng2mi.scene.procedural bench-native

@@ -1,7 +1,10 @@
 """Fixtures shared by the native and the Python tests."""
 
+import json
+import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -9,6 +12,7 @@ import pytest
 REPO = Path(__file__).resolve().parent.parent
 CORPUS = REPO / "tests" / "corpus"
 SCENES = REPO / "scenes"
+CHROMIUM = Path("/usr/bin/chromium")  # Debian's (make chromium), never a downloaded one
 
 
 @pytest.fixture(scope="session")
@@ -33,6 +37,21 @@ def ceng2mi_cmd():
 
 
 @pytest.fixture(scope="session")
+def browser():
+    """One headless Chromium for every page test of the run (Playwright drives it)."""
+    if not CHROMIUM.exists():
+        pytest.skip("no /usr/bin/chromium (make test installs it)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        # root needs Chromium's own sandbox off
+        b = p.chromium.launch(executable_path=str(CHROMIUM), headless=True,
+                              args=["--no-sandbox"])
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="session")
 def graded_class(tmp_path_factory, ceng2mi_cmd):
     """The grade tests' class (tests/python/grade_class.py) graded once, straight through, on
     two workers: (submissions, scenes, gradebook, the grader's process)."""
@@ -46,3 +65,46 @@ def graded_class(tmp_path_factory, ceng2mi_cmd):
     proc = grade_class.grade(ceng2mi_cmd, submissions, scenes, out, "--workers", "2")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return submissions, scenes, out, proc
+
+
+# CENG2MI_TEST_PROFILE=FILE: per test, the Dr.Jit kernels it compiled (new files in the kernel
+# cache) and its set-up/call/teardown seconds, written as JSON at the end (docs/testing.md).
+_PROFILE = {}
+
+
+def _kernel_cache_size():
+    cache = Path(os.environ.get("DRJIT_CACHE_DIR", Path.home() / ".drjit"))
+    return len(os.listdir(cache)) if cache.is_dir() else 0
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    if not os.environ.get("CENG2MI_TEST_PROFILE"):
+        yield
+        return
+    before, start = _kernel_cache_size(), time.perf_counter()
+    yield
+    _PROFILE[item.nodeid] = {"kernels": _kernel_cache_size() - before,
+                             "seconds": round(time.perf_counter() - start, 3)}
+
+
+def pytest_sessionfinish(session):
+    target = os.environ.get("CENG2MI_TEST_PROFILE")
+    if target and _PROFILE:
+        Path(target).write_text(json.dumps(_PROFILE, indent=1))
+
+
+# Under pytest-xdist (`make test` runs two processes, --dist loadgroup) a process takes a whole
+# test file, so a file's module and session fixtures are built once. Files that share an
+# expensive session fixture go to one process together (the graded class: ~30 s to grade).
+_SHARED_FIXTURE_GROUPS = {
+    "test_grade_browser.py": "graded-class",
+    "test_grade_command.py": "graded-class",
+    "test_grade_resume.py": "graded-class",
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        group = _SHARED_FIXTURE_GROUPS.get(item.path.name, str(item.path.relative_to(REPO)))
+        item.add_marker(pytest.mark.xdist_group(group))

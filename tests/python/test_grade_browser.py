@@ -15,18 +15,6 @@ pytestmark = pytest.mark.skipif(not CHROMIUM.exists(),
                                 reason="no /usr/bin/chromium (make test installs it)")
 
 
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        # Debian's chromium, never a downloaded one; root needs its own sandbox off.
-        b = p.chromium.launch(executable_path=str(CHROMIUM), headless=True,
-                              args=["--no-sandbox"])
-        yield b
-        b.close()
-
-
 def _open(browser, path):
     page = browser.new_page(viewport={"width": 1200, "height": 900})
     errors = []
