@@ -76,8 +76,10 @@ class Tables:
 
     def _camera(self, geometry):
         """The native camera (watertight.camera_frame, numpy, once) as kernel constants."""
-        e, u, v, q, self.span = geometry.camera_frame()
-        self.width, self.height = geometry.camera.width, geometry.camera.height
+        e, u, v, q, span = geometry.camera_frame()
+        self.span = [dr.opaque(mi.Float64, float(x)) for x in span]
+        self.width = dr.opaque(mi.UInt32, geometry.camera.width)
+        self.height = dr.opaque(mi.UInt32, geometry.camera.height)
         self.e, self.u, self.v, self.q = (_point(x) for x in (e, u, v, q))
 
     def hit_id(self, shape, prim, valid):
@@ -103,8 +105,8 @@ class Tables:
         """native_rays in Dr.Jit: (origin, direction) of flat pixel indices."""
         row = pixels // self.width
         col = pixels - row * self.width
-        su = (mi.Float64(col) + 0.5) * self.span[0] / self.width
-        sv = (mi.Float64(row) + 0.5) * self.span[1] / self.height
+        su = (mi.Float64(col) + 0.5) * self.span[0] / mi.Float64(self.width)
+        sv = (mi.Float64(row) + 0.5) * self.span[1] / mi.Float64(self.height)
         s = (self.q + self.u * su) - self.v * sv
         d = s - self.e
         return mi.Point3d(self.e), d / dr.sqrt(dr.dot(d, d))
@@ -301,8 +303,8 @@ def _step(pixels, di, dj, width, height):
     """The pixel (di, dj) away, clamped at the image's border."""
     row = pixels // width
     col = pixels - row * width
-    c = dr.clip(mi.Int32(col) + di, 0, width - 1)
-    r = dr.clip(mi.Int32(row) + dj, 0, height - 1)
+    c = dr.clip(mi.Int32(col) + di, 0, mi.Int32(width) - 1)
+    r = dr.clip(mi.Int32(row) + dj, 0, mi.Int32(height) - 1)
     return mi.UInt32(r) * width + mi.UInt32(c)
 
 
@@ -350,6 +352,8 @@ def select(tables, scene, hits, width, height):
     looked for among the pixels whose primary hit, shadows or first reflected hit differ from
     a neighbour's (or with a mirror bounce on the image's border)."""
     every = dr.arange(mi.UInt32, width * height)
+    # the image's size as kernel inputs, not literals: one compiled kernel for every resolution
+    width, height = dr.opaque(mi.UInt32, width), dr.opaque(mi.UInt32, height)
     boundary = _differs(hits.prims, every, width, height)
     for w in hits.words:
         boundary |= _differs(w & BLOCKED_BITS, every, width, height, AROUND8)
