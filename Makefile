@@ -12,7 +12,7 @@ MAKEFLAGS += -j$(shell nproc 2>/dev/null || echo 2)
 PYTEST_WORKERS ?= 2
 PYTEST   := $(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
 
-.PHONY: all demo test check test-python test-native-sanitizers bench-native bench venv llvm sandbox chromium clean mistake-variants bench-grade
+.PHONY: all demo test check test-python test-native-sanitizers bench-native bench venv llvm sandbox chromium clean mistake-variants bench-grade bench-diagnose
 
 all: Raytracer
 
@@ -73,6 +73,12 @@ bench: Raytracer venv llvm
 # workers, into docs/bench/grade/ (about 13 minutes on 2 cores).
 bench-grade: Raytracer venv llvm
 	$(PY) -m ceng2mi.grade.bench -o $(BENCH_OUT)/grade
+
+# `make bench-diagnose`: the catalogue sweep, 50 seeded combinations of 2 and 3 mistakes built
+# into native tracers and diagnosed on the probes, into docs/bench/diagnose-combinations.md
+# (about a minute warm; the tests run a sample that switches every mistake on once).
+bench-diagnose: Raytracer venv llvm
+	$(PY) -m ceng2mi.diagnose.bench -o $(BENCH_OUT)
 
 clean:
 	rm -rf Raytracer build out
