@@ -1,4 +1,5 @@
-"""The ``ceng2mi`` command: subcommands render, export, compare, bench, diagnose, grade.
+"""The ``ceng2mi`` command: subcommands render, export, compare, bench, diagnose, grade,
+autograder.
 
 Each subcommand lives in its own module with ``add_arguments(parser)`` and ``run(args)``;
 errors the user can fix (``UserError``) become one line on stderr and exit status 2.
@@ -21,6 +22,8 @@ SUBCOMMANDS = {
     "diagnose": ("ceng2mi.diagnose.command", "which rules a tracer breaks: the mistakes that "
                                              "explain its images"),
     "grade": ("ceng2mi.grade.command", "grade a class of submissions into a gradebook"),
+    "autograder": ("ceng2mi.gradescope.command", "write a Gradescope autograder zip that grades "
+                                                 "one submission as grade does"),
 }
 
 
