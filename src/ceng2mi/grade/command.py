@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from ..scene.errors import UserError, make_output_folder
-from . import jobs
+from . import jobs, lms
 from .gradebook import write_gradebook
 from .store import Store
 
@@ -57,12 +57,14 @@ def add_arguments(parser):
                         help="as compare's --tolerance-off-by-1 (default %(default)s)")
     parser.add_argument("--threads", type=int, metavar="N",
                         help="threads for ceng2mi's renders of the scenes (default: all cores)")
+    lms.add_arguments(parser)
 
 
 def run(args):
     memory_bytes = parse_size(args.memory)
     _check_usage(args)
     submissions = find_submissions(Path(args.submissions))
+    lms_plan = lms.plan(args, submissions)
     scenes = _scene_stems(args.scenes)
     _check_sandbox(not args.no_sandbox)
     out = Path(args.output)
@@ -81,6 +83,8 @@ def run(args):
     rows = write_gradebook(out, [(stem, Path(s).name) for stem, s in scenes],
                            list(submissions), builds, runs, expected)
     _print_summary(rows, out)
+    for line in lms.write(out, rows, lms_plan) if lms_plan else ():
+        print(line)
     return 0
 
 
