@@ -275,3 +275,21 @@ def _tree(root):
         else:
             out[str(path.relative_to(root))] = ("folder",)
     return out
+
+
+@pytest.mark.slow
+def test_setup_sh_installs_what_run_autograder_needs(autograder_zip, raytracer, tmp_path):
+    """setup.sh for real (this machine has the Debian packages, so it installs none of them;
+    Gradescope's Ubuntu image gets them from apt), then a submission graded with its venv."""
+    root = tmp_path / "autograder"
+    install(autograder_zip, root)
+    (root / "venv").unlink()  # setup.sh's own, not the project's
+    env = dict(os.environ, CENG2MI_AUTOGRADER_ROOT=str(root))
+    env.pop("PYTHONPATH", None)
+    setup = subprocess.run(["bash", str(root / "source" / "setup.sh")], cwd=root / "source",
+                           env=env, capture_output=True, text=True, timeout=1800)
+    assert setup.returncode == 0, setup.stderr[-3000:]
+    assert f"set up in {root}" in setup.stdout and "installed:" not in setup.stdout
+    assert (root / "venv" / "bin" / "python").is_file()
+    results, proc = run_autograder(root, prebuilt_submission(tmp_path / "s", raytracer))
+    assert results["score"] == 2 * POINTS, proc.stderr
