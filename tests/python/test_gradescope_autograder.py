@@ -293,3 +293,19 @@ def test_setup_sh_installs_what_run_autograder_needs(autograder_zip, raytracer, 
     assert (root / "venv" / "bin" / "python").is_file()
     results, proc = run_autograder(root, prebuilt_submission(tmp_path / "s", raytracer))
     assert results["score"] == 2 * POINTS, proc.stderr
+
+
+def test_a_broken_autograder_still_writes_results(autograder_zip, raytracer, tmp_path):
+    """Gradescope's best practices: a results.json whatever fails, saying it is not the
+    student's fault: here a config.json that is gone, then a venv that setup.sh never made."""
+    root = tmp_path / "autograder"
+    install(autograder_zip, root)
+    submission = prebuilt_submission(tmp_path / "s", raytracer)
+    (root / "source" / "config.json").unlink()
+    results, proc = run_autograder(root, submission)
+    assert proc.returncode == 0 and results["score"] == 0 and results["tests"] == []
+    assert results["output"].startswith("The autograder failed: FileNotFoundError")
+    assert "not your submission's fault" in results["output"]
+    (root / "venv").unlink()
+    results, proc = run_autograder(root, submission)
+    assert results["score"] == 0 and "The autograder is not set up" in results["output"]

@@ -31,6 +31,7 @@ DEFAULT_POINTS = 100.0
 
 
 def add_arguments(parser):
+    parser = parser.add_argument_group("course sites (Moodle, Canvas)")
     parser.add_argument("--lms", action="append", choices=SITES, default=[], metavar="SITE",
                         help="also write the grades as SITE imports them: moodle "
                              "(grades-moodle.csv) or canvas (grades-canvas.csv); repeatable")
