@@ -155,6 +155,8 @@ def test_the_wheel_carries_the_templates(tmp_path, repo_root):
     for template in ("base.html", "index.html", "student.html"):
         assert f"ceng2mi/grade/templates/{template}" in names
     assert "ceng2mi/grade/command.py" in names and "ceng2mi/grade/sandbox.py" in names
+    # The autograder's two scripts (ceng2mi autograder puts them at its zip's root).
+    assert {"ceng2mi/gradescope/setup.sh", "ceng2mi/gradescope/run_autograder"} <= set(names)
 
 
 def test_names_that_could_collide(ceng2mi_cmd, tmp_path):
