@@ -309,3 +309,14 @@ def test_a_broken_autograder_still_writes_results(autograder_zip, raytracer, tmp
     (root / "venv").unlink()
     results, proc = run_autograder(root, submission)
     assert results["score"] == 0 and "The autograder is not set up" in results["output"]
+
+
+@pytest.mark.slow
+def test_sources_compiled_by_g_plus_plus_as_another_user(root, tmp_path):
+    """A real student build: our native/ sources and a Makefile (g++ -O1), compiled and run as
+    nobody, the isolation Gradescope's container most likely gets."""
+    grade_class.write_submission(tmp_path, "student", "sources", "")
+    results, proc = run_autograder(root, tmp_path / "student", "other-user")
+    assert results["extra_data"] == {"isolation": "other-user", "build_status": "built"}, \
+        results["output"]
+    assert results["score"] == 2 * POINTS, proc.stderr
