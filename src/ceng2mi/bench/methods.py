@@ -241,7 +241,8 @@ class _Worker(Method):
 
 class Ceng2mi(_Worker):
     """ceng2mi's exact integrator. ``cache``: 'cold' renders with an empty kernel cache each
-    time, 'warm' with one that an untimed render of the same scene filled."""
+    time, 'warm' with the user's own cache (DRJIT_CACHE_DIR or ~/.drjit) after an untimed
+    render of the same scene (so kernels compiled once serve every later bench and test)."""
 
     name = "ceng2mi"
 
@@ -257,7 +258,6 @@ class Ceng2mi(_Worker):
         self.short = ", ".join(p for p in (variant, mode) if p)
         self.setting = ", ".join(p for p in (variant, mode, f"{cache} cache" if jit else "")
                                  if p)
-        self._warm_dir = None
 
     def missing(self):
         return _module_missing("ceng2mi.render")
@@ -270,13 +270,11 @@ class Ceng2mi(_Worker):
 
     def env(self, work):
         if self.cache == "warm":
-            return python_env(self._warm_dir, like_cli=True)
+            return python_env(like_cli=True)
         cold = Path(tempfile.mkdtemp(prefix="cold-cache-", dir=work))
         return python_env(cold, like_cli=True)
 
     def prepare(self, scene, work):
-        if self.cache == "warm" and self._warm_dir is None:
-            self._warm_dir = Path(tempfile.mkdtemp(prefix="ceng2mi-bench-cache-"))
         if self.cache == "warm" and self.variant != "scalar_rgb":
             self._worker(self.args(), [scene], work, self.env(work))  # fills the cache
 
@@ -287,11 +285,6 @@ class Ceng2mi(_Worker):
             if self.cache == "cold":
                 for d in Path(work).glob("cold-cache-*"):
                     shutil.rmtree(d, ignore_errors=True)
-
-    def finish(self, work):
-        if self._warm_dir is not None:
-            shutil.rmtree(self._warm_dir, ignore_errors=True)
-            self._warm_dir = None
 
 
 class StockMitsuba(_Worker):
