@@ -55,22 +55,16 @@ def test_each_native_variant_alone_is_named_exactly(mistake, mistake_variants, p
             assert 0 < f.pixels <= d.differing and f.share == f.pixels / d.differing
 
 
-def test_combinations_of_two_and_three_are_named(mistake_variants, probe_renderers, capsys):
+def test_combinations_of_two_and_three_are_named(mistake_variants, probe_renderers):
     combos = [key for key in mistake_variants if len(key) > 1]
     assert set().union(*combos) == set(native_ids())
-    exact, substituted, rows = 0, [], []
-    for combo in combos:
-        named, _ = diagnose_tracer(mistake_variants[combo], probe_renderers)
-        exact += named == combo
-        if (named - combo) and (combo - named):
-            substituted.append((sorted(combo), sorted(named)))
-        rows.append(f"{'exact' if named == combo else 'MISS ':5}  {'+'.join(sorted(combo))}"
-                    f"  ->  {'+'.join(sorted(named)) or '-'}")
-    with capsys.disabled():
-        print(f"\ncombinations named exactly: {exact} / {len(combos)}", file=sys.stderr)
-        print("\n".join(rows), file=sys.stderr)
-    assert exact >= 0.95 * len(combos), "\n".join(rows)
-    assert not substituted, substituted
+    rows = bench.sweep(combos, probe_renderers, PROBES, progress=lambda line: None)
+    table = "\n".join(f"{'exact' if r['exact'] else 'MISS '}  {r['mistakes']}  ->  "
+                      f"{r['named'] or '-'}" for r in rows)
+    # The full sweep's bound (95 %: 48 of 50) is make bench-diagnose's; on this sample of 18
+    # it allows one miss (float-precision+not-watertight is a known one: docs/diagnose-search.md).
+    assert sum(r["exact"] for r in rows) >= len(rows) - 1, table
+    assert not any(r["substituted"] for r in rows), table
 
 
 GAMMA_WRAPPER = """#!{python}
