@@ -7,7 +7,7 @@ HDRS     := $(wildcard native/*.h)
 VENV     := .venv
 PY       := $(VENV)/bin/python
 
-.PHONY: all demo test check test-python test-native-sanitizers bench-native bench venv llvm sandbox chromium clean mistake-variants bench-grade
+.PHONY: all demo test check test-python test-native-sanitizers bench-native bench venv llvm sandbox chromium slurm clean mistake-variants bench-grade
 
 all: Raytracer
 
@@ -44,11 +44,15 @@ sandbox:
 chromium:
 	@scripts/ensure-chromium.sh
 
+# grade --slurm's tests start a real one-node Slurm: slurm-wlm and munge.
+slurm:
+	@scripts/ensure-slurm.sh
+
 # Render a bundled scene with both engines and show how they compare.
 demo: Raytracer venv llvm
 	scripts/demo.sh
 
-test: Raytracer build/Raytracer-asan mistake-variants venv llvm sandbox chromium
+test: Raytracer build/Raytracer-asan mistake-variants venv llvm sandbox chromium slurm
 	$(PY) -m pytest -q tests
 
 # The inner loop: everything not marked `slow` (pytest.ini markers in pyproject.toml).

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from ..scene.errors import UserError, make_output_folder
-from . import jobs
+from . import jobs, slurm
 from .gradebook import write_gradebook
 from .store import Store
 
@@ -57,6 +57,7 @@ def add_arguments(parser):
                         help="as compare's --tolerance-off-by-1 (default %(default)s)")
     parser.add_argument("--threads", type=int, metavar="N",
                         help="threads for ceng2mi's renders of the scenes (default: all cores)")
+    slurm.add_arguments(parser)
 
 
 def run(args):
@@ -109,6 +110,7 @@ def _check_usage(args):
     if args.workers is not None and args.scheduler:
         raise UserError("--workers sizes the embedded cluster; an existing one (--scheduler) "
                         "has its own workers")
+    slurm.check_usage(args)
     if not Path(args.submissions).is_dir():
         raise UserError(f"{args.submissions}: not a folder of submissions")
     for scene in args.scenes:
@@ -265,6 +267,10 @@ class _client:
         # A lost worker's jobs run again only while allowed-failures >= 1 (Dask's default 3).
         if dask.config.get("distributed.scheduler.allowed-failures") < 1:
             dask.config.set({"distributed.scheduler.allowed-failures": 1})
+        if getattr(self.args, "slurm", False):
+            self.cluster = slurm.start_cluster(self.args, parse_size(self.args.memory))
+            self.client = Client(self.cluster)
+            return self.client
         self.cluster = LocalCluster(n_workers=self.args.workers or os.cpu_count() or 1,
                                     threads_per_worker=1, processes=True,
                                     dashboard_address=None, memory_limit=0,
