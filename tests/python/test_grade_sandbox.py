@@ -18,7 +18,8 @@ import pytest
 
 from ceng2mi.compare.native_runner import run_native
 from ceng2mi.grade.build import build_submission
-from ceng2mi.grade.sandbox import GiB, Limits, Sandbox, _Cgroup
+from ceng2mi.grade.cgroups import LimitsBy, V1Cgroup
+from ceng2mi.grade.sandbox import GiB, Limits, Sandbox
 from ceng2mi.scene.errors import UserError
 
 REPO = Path(__file__).resolve().parents[2]
@@ -286,7 +287,7 @@ def test_a_grader_killed_mid_run_takes_the_run_with_it(sandbox, hostile, scratch
     assert not processes_running(hostile)
     cgroups = [p for p in Path("/sys/fs/cgroup").glob(f"*/**/ceng2mi-{grader.pid}-*")]
     assert cgroups  # left behind by the killed grader, until the next one starts:
-    _Cgroup.remove_orphans()
+    V1Cgroup.remove_orphans()
     assert not [p for p in cgroups if p.exists()]
 
 
@@ -342,9 +343,10 @@ def test_without_bubblewrap_the_sandbox_refuses_and_names_no_sandbox(tmp_path, m
     for name in ("prlimit", "setpriv"):
         (tools / name).symlink_to(shutil.which(name))
     monkeypatch.setenv("PATH", str(tools))
+    Sandbox(LIMITS)  # constructing probes nothing
     with pytest.raises(UserError, match="bubblewrap.*not installed.*--no-sandbox"):
-        Sandbox(LIMITS)
-    Sandbox(LIMITS, enabled=False)  # the user's explicit choice: no error
+        Sandbox.probe()
+    Sandbox.probe(enabled=False)  # the user's explicit choice: no error
 
 
 def test_unsandboxed_the_limits_and_the_kill_of_the_whole_tree_stay(hostile, scratch):

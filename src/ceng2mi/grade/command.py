@@ -65,7 +65,7 @@ def run(args):
     _check_usage(args)
     submissions = find_submissions(Path(args.submissions))
     scenes = _scene_stems(args.scenes)
-    _check_sandbox(not args.no_sandbox)
+    limits = _check_sandbox(not args.no_sandbox)
     out = Path(args.output)
     make_output_folder(out, "-o")
     work = out / "work"
@@ -80,7 +80,7 @@ def run(args):
     finally:
         store.close()
     rows = write_gradebook(out, [(stem, Path(s).name) for stem, s in scenes],
-                           list(submissions), builds, runs, expected)
+                           list(submissions), builds, runs, expected, limits=limits)
     _print_summary(rows, out)
     return 0
 
@@ -147,9 +147,12 @@ def _scene_stems(scene_files):
 
 
 def _check_sandbox(enabled):
-    from .sandbox import Limits, Sandbox
+    """Say which limits hold here (UserError, saying why, where bubblewrap cannot run)."""
+    from .sandbox import Sandbox
 
-    Sandbox(Limits(), enabled=enabled)  # UserError, saying why, where bubblewrap cannot run
+    line = Sandbox.probe(enabled=enabled).describe()
+    print(f"ceng2mi: {line}", file=sys.stderr, flush=True)
+    return line
 
 
 def _check_settings(store, args, scenes):

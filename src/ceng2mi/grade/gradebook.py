@@ -23,11 +23,12 @@ VERDICTS = {"pass": ("PASS", "pass"), "fail": ("FAIL", "fail"), "timed out": ("T
             "not built": ("NOT BUILT", "bad"), "worker lost": ("LOST", "bad")}
 
 
-def write_gradebook(out, scenes, students, builds, runs, expected):
+def write_gradebook(out, scenes, students, builds, runs, expected, limits=""):
     """Write the gradebook into ``out``.
 
     scenes: [(stem, scene file name)] in order; students: names; builds: {student: row};
-    runs: {(student, stem): row}; expected: {stem: ceng2mi's PPM path}.
+    runs: {(student, stem): row}; expected: {stem: ceng2mi's PPM path}; limits: the grader's
+    line on what held the sandbox's limits (Sandbox.probe().describe()).
     """
     out = Path(out)
     for sub in ("students", "logs", "img/expected"):
@@ -55,7 +56,8 @@ def write_gradebook(out, scenes, students, builds, runs, expected):
         _write_text(out / "students" / f"{row['name']}.html", html)
     summary = mistake_summary(rows)
     html = env.get_template("index.html").render(students=rows, scenes=scene_list,
-                                                 summary=summary, catalogue=catalogue)
+                                                 summary=summary, catalogue=catalogue,
+                                                 limits=limits)
     _write_text(out / "index.html", html)
     _write_text(out / "grades.csv", grades_csv(rows))
     return rows

@@ -69,9 +69,10 @@ def build_job(student, source, work, *, timeout_s, memory_bytes, sandboxed):
     except SubmissionError as e:
         result.update(status="unpack failed", reason=e.reason)
         return _finish(folder, key, result)
-    build = build_submission(top, _sandbox(sandboxed, timeout_s, memory_bytes),
-                             timeout_s=timeout_s)
-    result.update(log=build.log, make_s=build.wall_s)
+    sandbox = _sandbox(sandboxed, timeout_s, memory_bytes)
+    build = build_submission(top, sandbox, timeout_s=timeout_s)
+    # What held the limits on this worker (a cluster's nodes may differ from the grader's).
+    result.update(log=build.log, make_s=build.wall_s, limits=sandbox.found.describe())
     if build.ok:
         result.update(exe=str(build.exe), reason=f"built {build.exe.relative_to(src)}")
     else:

@@ -9,6 +9,10 @@ controllers, nested in the grader's own cgroups, where they are writable) caps m
 processes and ends the whole tree; rlimits cap CPU time and file size (and memory and processes
 where there is no cgroup). ``enabled=False`` drops bubblewrap and the uid change, for people
 who trust the code: the limits and the kill of the whole process group stay.
+
+Constructing a Sandbox starts nothing: ``Sandbox.probe()`` finds out, once per process, whether
+bwrap runs here and what holds the limits (cgroups.find: cgroup v2, cgroup v1 or rlimits only);
+a Sandbox's first run asks it where the grader has not.
 """
 
 import os
@@ -27,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..scene.errors import UserError
+from .cgroups import LimitsBy, Setup, create as create_cgroup, find as find_cgroups
 from .unpack import read_output
 
 GiB = 1 << 30
@@ -122,18 +127,48 @@ class Sandbox:
     def __init__(self, limits=None, *, enabled=True, cgroups=True):
         self.limits = limits or Limits()
         self.enabled = enabled
-        self.use_cgroups = cgroups and _Cgroup.available()
+        self.cgroups = cgroups
         self._as_root = os.geteuid() == 0
-        self._tools = {name: shutil.which(name) for name in ("prlimit", "bwrap", "setpriv")}
-        if not self._tools["prlimit"]:
-            raise UserError("prlimit (util-linux) not found: it sets the sandbox's limits")
-        if enabled:
-            problem = _bwrap_problem(self)
-            if problem:
-                raise UserError(
-                    f"the sandbox cannot run: {problem}. Install bubblewrap (Debian: "
-                    "apt-get install bubblewrap), or pass --no-sandbox to run the submissions "
-                    "unsandboxed, only if you trust their code")
+        self._probe = None
+
+    @classmethod
+    def probe(cls, *, enabled=True, cgroups=True):
+        """What this machine gives a sandbox (a Probe), found once per process: UserError,
+        saying why, where it cannot run. It may remove dead graders' cgroups, and on a
+        delegated cgroup v2 subtree move this process into a leaf of it (cgroups.find)."""
+        tools = {name: shutil.which(name) for name in ("prlimit", "bwrap", "setpriv")}
+        key = (enabled, cgroups, *tools.values())
+        if key not in _PROBES:
+            if not tools["prlimit"]:
+                raise UserError("prlimit (util-linux) not found: it sets the sandbox's limits")
+            setup = (find_cgroups() if cgroups else
+                     Setup(LimitsBy.RLIMITS, "", "cgroups not asked for"))
+            found = Probe(setup=setup, tools=tools, bwrap_problem=None)
+            if enabled:
+                found = Probe(setup=setup, tools=tools, bwrap_problem=_bwrap_problem(found))
+            _PROBES[key] = found
+        found = _PROBES[key]
+        if found.bwrap_problem:
+            raise UserError(
+                f"the sandbox cannot run: {found.bwrap_problem}. Install bubblewrap (Debian: "
+                "apt-get install bubblewrap), or pass --no-sandbox to run the submissions "
+                "unsandboxed, only if you trust their code")
+        return found
+
+    @property
+    def found(self):
+        """This machine's Probe (probed on first use)."""
+        if self._probe is None:
+            self._probe = Sandbox.probe(enabled=self.enabled, cgroups=self.cgroups)
+        return self._probe
+
+    @property
+    def use_cgroups(self):
+        return self.found.setup.kind is not LimitsBy.RLIMITS
+
+    @property
+    def _tools(self):
+        return self.found.tools
 
     def run(self, argv, workdir, *, readonly=(), stderr_to_stdout=False, wall_s=None):
         """Run ``argv`` in ``workdir`` (seen as /sub, the only writable path; ``readonly``
@@ -146,7 +181,9 @@ class Sandbox:
             _chown_tree(workdir, NOBODY)
             # bwrap's root has no CAP_DAC_OVERRIDE left when it enters the folder.
             workdir.chmod(workdir.stat().st_mode | 0o111)
-        cgroup = _Cgroup.create(self.limits) if self.use_cgroups else None
+        cgroup = (create_cgroup(self.found.setup, memory_bytes=self.limits.memory_bytes,
+                                processes=self.limits.processes)
+                  if self.use_cgroups else None)
         try:
             # The logs live outside the scratch folder, as (unnamed) regular files:
             # RLIMIT_FSIZE caps what a chatty program can write to them.
@@ -309,156 +346,6 @@ class Sandbox:
         return args + ["--chdir", SANDBOX_DIR]
 
 
-class _Cgroup:
-    """One run's cgroups (v1 memory, pids and, where mounted, cpuacct), nested in the grader's
-    own."""
-
-    ROOT = Path("/sys/fs/cgroup")
-    CONTROLLERS = ("memory", "pids", "cpuacct")
-    OPTIONAL = ("cpuacct",)
-    _works = None
-
-    def __init__(self, dirs):
-        self.dirs = dirs
-
-    @classmethod
-    def available(cls):
-        if cls._works is None:
-            cls.remove_orphans()
-            cgroup = cls.create(Limits())
-            cls._works = cgroup is not None
-            if cgroup:
-                cgroup.remove()
-        return cls._works
-
-    @classmethod
-    def remove_orphans(cls):
-        """End what runs in, and remove, the cgroups of graders that died mid-run (a killed
-        Dask worker): their names carry the creator's process id."""
-        own = _own_cgroups()
-        for controller in cls.CONTROLLERS:
-            parent = cls.ROOT / controller / own.get(controller, "/").lstrip("/")
-            for path in parent.glob("ceng2mi-*-*"):
-                try:
-                    os.kill(int(path.name.split("-")[1]), 0)
-                    continue  # its grader is alive
-                except ProcessLookupError:
-                    pass
-                except (ValueError, PermissionError):
-                    continue
-                cls({controller: path}).remove()
-
-    @classmethod
-    def create(cls, limits):
-        own = _own_cgroups()
-        name = f"ceng2mi-{os.getpid()}-{uuid.uuid4().hex[:12]}"
-        cgroup = cls({})
-        try:
-            for controller in cls.CONTROLLERS:
-                parent = cls.ROOT / controller / own.get(controller, "/").lstrip("/")
-                if not (parent / "cgroup.procs").exists():
-                    if controller in cls.OPTIONAL:
-                        continue
-                    return None
-                path = parent / name
-                path.mkdir()
-                cgroup.dirs[controller] = path
-            if limits.memory_bytes:
-                _write(cgroup.dirs["memory"] / "memory.limit_in_bytes", limits.memory_bytes)
-                swap = cgroup.dirs["memory"] / "memory.memsw.limit_in_bytes"
-                if swap.exists():
-                    _write(swap, limits.memory_bytes)
-            if limits.processes:
-                _write(cgroup.dirs["pids"] / "pids.max", limits.processes)
-        except OSError:
-            cgroup.remove()
-            return None
-        return cgroup
-
-    @property
-    def procs_files(self):
-        return [d / "cgroup.procs" for d in self.dirs.values()]
-
-    def pids(self):
-        found = set()
-        for path in self.procs_files:
-            try:
-                found.update(int(p) for p in path.read_text().split())
-            except OSError:
-                pass
-        return found
-
-    def kill(self):
-        """SIGKILL everything in it, until it is empty (a fork bomb is capped by pids.max)."""
-        deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline:
-            pids = self.pids()
-            if not pids:
-                return
-            for pid in pids:
-                try:
-                    os.kill(pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-            time.sleep(0.002)
-
-    def peak_memory(self):
-        """Peak memory of the whole tree in bytes (page cache included), or 0."""
-        try:
-            return int((self.dirs["memory"] / "memory.max_usage_in_bytes").read_text())
-        except (KeyError, OSError, ValueError):
-            return 0
-
-    def cpu_s(self):
-        """CPU time of the whole tree (rusage misses what bwrap's pid 1 reaped), or None."""
-        try:
-            return int((self.dirs["cpuacct"] / "cpuacct.usage").read_text()) / 1e9
-        except (KeyError, OSError, ValueError):
-            return None
-
-    def counter(self, controller, filename, key):
-        try:
-            text = (self.dirs[controller] / filename).read_text()
-        except (KeyError, OSError):
-            return 0
-        for line in text.splitlines():
-            parts = line.split()
-            if len(parts) == 2 and parts[0] == key:
-                return int(parts[1])
-        return 0
-
-    def remove(self):
-        self.kill()
-        for path in self.dirs.values():
-            for _ in range(200):  # the kernel releases a cgroup a moment after its last task
-                try:
-                    path.rmdir()
-                    break
-                except FileNotFoundError:
-                    break
-                except OSError:
-                    time.sleep(0.005)
-        self.dirs = {}
-
-
-def _own_cgroups():
-    """{controller: path} of the cgroups this process is in (v1 lines of /proc/self/cgroup)."""
-    own = {}
-    try:
-        for line in Path("/proc/self/cgroup").read_text().splitlines():
-            _, controllers, path = line.split(":", 2)
-            for controller in controllers.split(","):
-                own[controller] = path
-    except (OSError, ValueError):
-        pass
-    return own
-
-
-def _write(path, value):
-    with open(path, "w") as f:
-        f.write(str(value))
-
-
 def _kill_all(pgid, cgroup):
     """End the whole tree: its process group (bwrap's pid namespace goes with bwrap) and
     everything in its cgroup (a process that left the group)."""
@@ -496,11 +383,11 @@ def _wait_readable(fd, timeout_s):
 def _limit_hit(result, limits, cgroup):
     """The limit that ended the run, or None."""
     sig = -result.returncode if result.returncode is not None and result.returncode < 0 else 0
-    if cgroup and cgroup.counter("memory", "memory.oom_control", "oom_kill") > 0:
+    if cgroup and cgroup.oom_killed():
         return "memory"
     if sig == signal.SIGABRT and b"std::bad_alloc" in result.stderr[-4096:]:
         return "memory"  # C++'s way to say an allocation failed (RLIMIT_AS, or too big)
-    processes_hit = cgroup and cgroup.counter("pids", "pids.events", "max") > 0
+    processes_hit = cgroup and cgroup.pids_max_hit()
     if result.limit == "wall time":
         # A fork bomb spins at the process limit until the wall limit ends it.
         return "processes" if processes_hit else "wall time"
@@ -530,24 +417,39 @@ def _chown_tree(root, uid):
             os.lchown(os.path.join(folder, name), uid, uid)
 
 
-_BWRAP_CHECKED = {}
+_PROBES = {}
 
 
-def _bwrap_problem(sandbox):
-    """Why bwrap cannot run here (one line), or None; tried once per process."""
-    bwrap = sandbox._tools["bwrap"]
+@dataclass(frozen=True)
+class Probe:
+    """What this machine gives the sandbox: what holds the limits, the tools, and why bwrap
+    cannot run (None: it can)."""
+
+    setup: Setup
+    tools: dict
+    bwrap_problem: str = None
+
+    @property
+    def limits_by(self):
+        return self.setup.kind
+
+    def describe(self):
+        """The start-up line: which limits hold, and how."""
+        return f"sandbox limits: {self.setup.describe()}"
+
+
+def _bwrap_problem(found):
+    """Why bwrap cannot run here (one line), or None: tried with /bin/true."""
+    bwrap = found.tools["bwrap"]
     if not bwrap:
         return "bubblewrap (bwrap) is not installed"
-    if sandbox._as_root and not sandbox._tools["setpriv"]:
+    if os.geteuid() == 0 and not found.tools["setpriv"]:
         return "setpriv (util-linux) is not installed"
-    key = (bwrap, sandbox._as_root)
-    if key not in _BWRAP_CHECKED:
-        with tempfile.TemporaryDirectory(prefix="ceng2mi-sandbox-check-") as scratch:
-            result = sandbox.run(["/bin/true"], scratch, wall_s=30.0)
-        if result.returncode == 0:
-            _BWRAP_CHECKED[key] = None
-        else:
-            lines = (result.stderr or result.stdout).decode(errors="replace").splitlines()
-            _BWRAP_CHECKED[key] = ("bwrap fails: "
-                                   + (lines[-1].strip() if lines else result.describe()))
-    return _BWRAP_CHECKED[key]
+    sandbox = Sandbox(Limits())
+    sandbox._probe = found
+    with tempfile.TemporaryDirectory(prefix="ceng2mi-sandbox-check-") as scratch:
+        result = sandbox.run(["/bin/true"], scratch, wall_s=30.0)
+    if result.returncode == 0:
+        return None
+    lines = (result.stderr or result.stdout).decode(errors="replace").splitlines()
+    return "bwrap fails: " + (lines[-1].strip() if lines else result.describe())
