@@ -73,6 +73,7 @@ def run(args):
     store = Store(out / "results.sqlite")
     try:
         _check_settings(store, args, scenes)
+        print(f"ceng2mi: {limits}", file=sys.stderr, flush=True)  # usage is fine: say it now
         expected = render_expected(out / "expected", scenes, args)
         _import_finished(store, work)
         grade_all(store, submissions, scenes, expected, work, args, memory_bytes)
@@ -147,12 +148,11 @@ def _scene_stems(scene_files):
 
 
 def _check_sandbox(enabled):
-    """Say which limits hold here (UserError, saying why, where bubblewrap cannot run)."""
+    """The line on which limits hold here (UserError, saying why, where bubblewrap cannot
+    run)."""
     from .sandbox import Sandbox
 
-    line = Sandbox.probe(enabled=enabled).describe()
-    print(f"ceng2mi: {line}", file=sys.stderr, flush=True)
-    return line
+    return Sandbox.probe(enabled=enabled).describe()
 
 
 def _check_settings(store, args, scenes):
@@ -256,6 +256,7 @@ class _client:
     def __init__(self, args):
         self.args = args
         self.cluster = None
+        self.config = None
 
     def __enter__(self):
         import dask
@@ -268,8 +269,9 @@ class _client:
                 raise UserError(f"--scheduler {self.args.scheduler}: cannot connect: {e}")
             return self.client
         # A lost worker's jobs run again only while allowed-failures >= 1 (Dask's default 3).
-        if dask.config.get("distributed.scheduler.allowed-failures") < 1:
-            dask.config.set({"distributed.scheduler.allowed-failures": 1})
+        # Set for the cluster's life only (restored on exit).
+        failures = max(1, dask.config.get("distributed.scheduler.allowed-failures"))
+        self.config = dask.config.set({"distributed.scheduler.allowed-failures": failures})
         if getattr(self.args, "slurm", False):
             self.cluster = slurm.start_cluster(self.args, parse_size(self.args.memory))
             self.client = Client(self.cluster)
@@ -285,6 +287,8 @@ class _client:
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+        if self.config is not None:
+            self.config.__exit__(*exc)
 
 
 def _progress(total, done):
