@@ -141,6 +141,10 @@ def test_a_class_graded_through_sbatch_is_killed_resumed_and_matches_the_local_c
     logs = sorted((out / "work" / "slurm").glob(f"{name}-*.err"))
     assert len(logs) == 4, logs  # 2 worker jobs of each grader, sbatch's own log files
     assert all("Start worker at" in p.read_text() for p in logs)
+    # The killed grader's workers were cancelled by the second grader, not left to finish.
+    for job_id, _ in jobs:
+        log = out / "work" / "slurm" / f"{name}-{job_id}.err"
+        assert f"JOB {job_id} ON" in log.read_text() and "CANCELLED" in log.read_text(), log
     counts = attempts(out)
     assert len(counts) == 40 and set(counts.values()) == {1}, counts
     with open(out / "grades.csv", newline="") as f:
