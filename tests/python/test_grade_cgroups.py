@@ -5,7 +5,11 @@ but the parts of v2 that need no controller can be run: the run's cgroup made an
 whole tree killed by cgroup.kill (a process that left the process group too), its CPU time
 from cpu.stat."""
 
+import contextlib
+import json
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -103,3 +107,91 @@ def test_orphaned_v2_cgroups_of_a_dead_grader_are_removed(tmp_path):
         alive.rmdir()
     finally:
         base.rmdir()
+
+
+GRADER_SCRIPT = """
+import json, subprocess, sys
+from ceng2mi.grade import cgroups
+# hugetlb stands in for memory and pids, the controllers this host's v2 does not have.
+cgroups.V2_NEEDED, cgroups.V2_OPTIONAL = ("hugetlb",), ()
+sys.stdin.readline()  # the test has put this process in the delegated cgroup
+setup = cgroups.find()
+worker = subprocess.run([sys.executable, "-c", sys.argv[1]], capture_output=True, text=True)
+run = cgroups.create(setup, memory_bytes=None, processes=None)
+print(json.dumps({"kind": setup.kind.value, "where": setup.where, "why": setup.why_not_better,
+                  "own": open("/proc/self/cgroup").read(), "worker": worker.stdout.strip(),
+                  "run": str(run.path.parent) if isinstance(run, cgroups.V2Cgroup) else None}))
+run and run.remove()
+"""
+WORKER_SCRIPT = """
+from ceng2mi.grade import cgroups
+cgroups.V2_NEEDED, cgroups.V2_OPTIONAL = ("hugetlb",), ()
+print(cgroups.find().where)
+"""
+
+
+@contextlib.contextmanager
+def delegated_cgroup():
+    """A cgroup of the real unified hierarchy with hugetlb available in it (the one controller
+    this host's v2 has), as a delegated one would have memory and pids; removed afterwards."""
+    mount = cgroups._v2_mount()
+    if (mount is None or os.geteuid() != 0
+            or "hugetlb" not in (mount / "cgroup.controllers").read_text().split()):
+        pytest.skip("needs root and a cgroup v2 hierarchy with a controller of its own")
+    root_control = mount / "cgroup.subtree_control"
+    enabled_before = "hugetlb" in root_control.read_text().split()
+    delegated = mount / f"ceng2mi-test-delegated-{os.getpid()}"
+    started = []
+    try:
+        if not enabled_before:
+            root_control.write_text("+hugetlb")
+        delegated.mkdir()
+        yield delegated, started
+    finally:
+        for proc in started:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait()
+        for path in [*delegated.glob("*/"), delegated]:
+            for _ in range(100):
+                try:
+                    path.rmdir()
+                    break
+                except FileNotFoundError:
+                    break
+                except OSError:
+                    time.sleep(0.05)
+        if not enabled_before:
+            root_control.write_text("-hugetlb")
+
+
+def _grader_in(delegated, started):
+    grader = subprocess.Popen([sys.executable, "-c", GRADER_SCRIPT, WORKER_SCRIPT],
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    started.append(grader)
+    (delegated / "cgroup.procs").write_text(str(grader.pid))
+    out, _ = grader.communicate("go\n", timeout=60)
+    return grader.pid, json.loads(out)
+
+
+def test_a_delegated_v2_cgroup_is_prepared_by_the_grader_and_found_by_its_workers():
+    # The delegation steps on the real unified hierarchy: the grader, alone in its cgroup,
+    # moves into a leaf and hands the controller down; a worker it starts finds the parent.
+    with delegated_cgroup() as (delegated, started):
+        pid, found = _grader_in(delegated, started)
+        assert found["kind"] == "cgroup v2" and found["where"] == str(delegated), found
+        assert f"0::/{delegated.name}/ceng2mi-grader-{pid}" in found["own"].splitlines()
+        assert "hugetlb" in (delegated / "cgroup.subtree_control").read_text().split()
+        assert found["worker"] == str(delegated)  # born in the leaf: the prepared parent
+        assert found["run"] == str(delegated)  # a run's cgroup goes beside the leaf
+
+
+def test_a_v2_cgroup_shared_with_another_process_is_not_taken():
+    with delegated_cgroup() as (delegated, started):
+        other = subprocess.Popen(["sleep", "60"])
+        started.append(other)
+        (delegated / "cgroup.procs").write_text(str(other.pid))
+        _, found = _grader_in(delegated, started)
+        assert found["kind"] != "cgroup v2"
+        assert f"our cgroup {delegated} holds 1 other processes" in found["why"], found
+        assert (delegated / "cgroup.subtree_control").read_text().split() == []
