@@ -4,8 +4,8 @@ With bubblewrap (``bwrap``) the program sees a read-only system (``/usr`` and it
 loader's files of ``/etc``), a private ``/tmp``, ``/proc`` and ``/dev``, its scratch folder at
 ``/sub`` (the only writable path) and the read-only paths it was given: nothing else of the
 machine, no network, no other process. Run by root, it is uid 65534 ("nobody") on the host too,
-so RLIMIT_NPROC binds and root's files stay closed to it. A cgroup (v1 memory and pids
-controllers, nested in the grader's own cgroups, where they are writable) caps memory and
+so RLIMIT_NPROC binds and root's files stay closed to it. A cgroup (v2 in a subtree
+delegated to the grader, else v1 nested in the grader's own: grade.cgroups) caps memory and
 processes and ends the whole tree; rlimits cap CPU time and file size (and memory and processes
 where there is no cgroup). ``enabled=False`` drops bubblewrap and the uid change, for people
 who trust the code: the limits and the kill of the whole process group stay.
