@@ -9,6 +9,7 @@ medians; overhead per job = (median Slurm - median local) / jobs.
 
 import argparse
 import sqlite3
+import shutil
 import statistics
 import subprocess
 import sys
@@ -75,6 +76,7 @@ def main():
               f"{(slurm - local) / jobs * 1000:.0f} ms a job ({slurm / local:.2f}x)")
     finally:
         slurm_node.stop(node)
+        shutil.rmtree(root, ignore_errors=True)
 
 
 if __name__ == "__main__":
