@@ -12,7 +12,7 @@ MAKEFLAGS += -j$(shell nproc 2>/dev/null || echo 2)
 PYTEST_WORKERS ?= 2
 PYTEST   := $(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
 
-.PHONY: all demo test check test-python test-native-sanitizers bench-native bench venv llvm sandbox chromium clean mistake-variants bench-grade bench-diagnose
+.PHONY: all demo test check test-python test-native-sanitizers bench-native bench venv llvm sandbox chromium slurm clean mistake-variants bench-grade bench-diagnose
 
 all: Raytracer
 
@@ -49,15 +49,19 @@ sandbox:
 chromium:
 	@scripts/ensure-chromium.sh
 
+# grade --slurm's tests start a real one-node Slurm: slurm-wlm and munge.
+slurm:
+	@scripts/ensure-slurm.sh
+
 # Render a bundled scene with both engines and show how they compare.
 demo: Raytracer venv llvm
 	scripts/demo.sh
 
-test: Raytracer build/Raytracer-asan mistake-variants venv llvm sandbox chromium
+test: Raytracer build/Raytracer-asan mistake-variants venv llvm sandbox chromium slurm
 	$(PYTEST) tests
 
 # The inner loop: everything not marked `slow` (pytest.ini markers in pyproject.toml).
-check: Raytracer build/Raytracer-asan mistake-variants venv llvm sandbox chromium
+check: Raytracer build/Raytracer-asan mistake-variants venv llvm sandbox chromium slurm
 	$(PYTEST) -m "not slow" tests
 
 bench-native: Raytracer venv

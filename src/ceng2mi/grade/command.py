@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from ..scene.errors import UserError, make_output_folder
-from . import jobs, lms
+from . import jobs, lms, slurm
 from .gradebook import write_gradebook
 from .store import Store
 
@@ -58,6 +58,7 @@ def add_arguments(parser):
     parser.add_argument("--threads", type=int, metavar="N",
                         help="threads for ceng2mi's renders of the scenes (default: all cores)")
     lms.add_arguments(parser)
+    slurm.add_arguments(parser)
 
 
 def run(args):
@@ -66,7 +67,7 @@ def run(args):
     submissions = find_submissions(Path(args.submissions))
     lms_plan = lms.plan(args, submissions)
     scenes = _scene_stems(args.scenes)
-    _check_sandbox(not args.no_sandbox)
+    limits = _check_sandbox(not args.no_sandbox)
     out = Path(args.output)
     make_output_folder(out, "-o")
     work = out / "work"
@@ -74,6 +75,7 @@ def run(args):
     store = Store(out / "results.sqlite")
     try:
         _check_settings(store, args, scenes)
+        print(f"ceng2mi: {limits}", file=sys.stderr, flush=True)  # usage is fine: say it now
         expected = render_expected(out / "expected", scenes, args)
         _import_finished(store, work)
         grade_all(store, submissions, scenes, expected, work, args, memory_bytes)
@@ -81,7 +83,7 @@ def run(args):
     finally:
         store.close()
     rows = write_gradebook(out, [(stem, Path(s).name) for stem, s in scenes],
-                           list(submissions), builds, runs, expected)
+                           list(submissions), builds, runs, expected, limits=limits)
     _print_summary(rows, out)
     for line in lms.write(out, rows, lms_plan) if lms_plan else ():
         print(line)
@@ -113,6 +115,7 @@ def _check_usage(args):
     if args.workers is not None and args.scheduler:
         raise UserError("--workers sizes the embedded cluster; an existing one (--scheduler) "
                         "has its own workers")
+    slurm.check_usage(args)
     if not Path(args.submissions).is_dir():
         raise UserError(f"{args.submissions}: not a folder of submissions")
     for scene in args.scenes:
@@ -149,9 +152,11 @@ def _scene_stems(scene_files):
 
 
 def _check_sandbox(enabled):
-    from .sandbox import Limits, Sandbox
+    """The line on which limits hold here (UserError, saying why, where bubblewrap cannot
+    run)."""
+    from .sandbox import Sandbox
 
-    Sandbox(Limits(), enabled=enabled)  # UserError, saying why, where bubblewrap cannot run
+    return Sandbox.probe(enabled=enabled).describe()
 
 
 def _check_settings(store, args, scenes):
@@ -255,6 +260,7 @@ class _client:
     def __init__(self, args):
         self.args = args
         self.cluster = None
+        self.config = None
 
     def __enter__(self):
         import dask
@@ -267,8 +273,13 @@ class _client:
                 raise UserError(f"--scheduler {self.args.scheduler}: cannot connect: {e}")
             return self.client
         # A lost worker's jobs run again only while allowed-failures >= 1 (Dask's default 3).
-        if dask.config.get("distributed.scheduler.allowed-failures") < 1:
-            dask.config.set({"distributed.scheduler.allowed-failures": 1})
+        # Set for the cluster's life only (restored on exit).
+        failures = max(1, dask.config.get("distributed.scheduler.allowed-failures"))
+        self.config = dask.config.set({"distributed.scheduler.allowed-failures": failures})
+        if getattr(self.args, "slurm", False):
+            self.cluster = slurm.start_cluster(self.args, parse_size(self.args.memory))
+            self.client = Client(self.cluster)
+            return self.client
         self.cluster = LocalCluster(n_workers=self.args.workers or os.cpu_count() or 1,
                                     threads_per_worker=1, processes=True,
                                     dashboard_address=None, memory_limit=0,
@@ -280,6 +291,8 @@ class _client:
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+        if self.config is not None:
+            self.config.__exit__(*exc)
 
 
 def _progress(total, done):
