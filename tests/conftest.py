@@ -95,16 +95,15 @@ def pytest_sessionfinish(session):
 
 
 # Under pytest-xdist (`make test` runs two processes, --dist loadgroup) a process takes a whole
-# test file, so a file's module and session fixtures are built once. Files that share an
-# expensive session fixture go to one process together (the graded class: ~30 s to grade).
-_SHARED_FIXTURE_GROUPS = {
-    "test_grade_browser.py": "graded-class",
-    "test_grade_command.py": "graded-class",
-    "test_grade_resume.py": "graded-class",
-}
+# test file, so a file's module and session fixtures are built once. The grade files go to one
+# process together: they share the graded class (~30 s to grade), and their sandboxed runs share
+# one uid whose process limit a fork bomb in another file would exhaust.
+def _xdist_group(path):
+    if path.name.startswith(("test_grade", "test_gradescope")):
+        return "grade"
+    return str(path.relative_to(REPO))
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        group = _SHARED_FIXTURE_GROUPS.get(item.path.name, str(item.path.relative_to(REPO)))
-        item.add_marker(pytest.mark.xdist_group(group))
+        item.add_marker(pytest.mark.xdist_group(_xdist_group(item.path)))
