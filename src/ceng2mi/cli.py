@@ -21,6 +21,8 @@ SUBCOMMANDS = {
     "diagnose": ("ceng2mi.diagnose.command", "which rules a tracer breaks: the mistakes that "
                                              "explain its images"),
     "grade": ("ceng2mi.grade.command", "grade a class of submissions into a gradebook"),
+    "similarity": ("ceng2mi.similarity.command", "how alike a class's C/C++ sources are, "
+                                                 "with each other and known code"),
 }
 
 
