@@ -11,8 +11,10 @@ import logging
 import os
 import sys
 from pathlib import Path
+from urllib.parse import quote
 
 from ..scene.errors import UserError, make_output_folder
+from ..similarity import command as similarity
 from . import jobs
 from .gradebook import write_gradebook
 from .store import Store
@@ -57,11 +59,13 @@ def add_arguments(parser):
                         help="as compare's --tolerance-off-by-1 (default %(default)s)")
     parser.add_argument("--threads", type=int, metavar="N",
                         help="threads for ceng2mi's renders of the scenes (default: all cores)")
+    similarity.add_grade_arguments(parser)
 
 
 def run(args):
     memory_bytes = parse_size(args.memory)
     _check_usage(args)
+    similarity.check_grade(args)
     submissions = find_submissions(Path(args.submissions))
     scenes = _scene_stems(args.scenes)
     _check_sandbox(not args.no_sandbox)
@@ -78,8 +82,13 @@ def run(args):
         builds, runs = store.builds(), store.runs()
     finally:
         store.close()
+    similar = similarity.compare_class(submissions, args) if args.similarity else None
     rows = write_gradebook(out, [(stem, Path(s).name) for stem, s in scenes],
-                           list(submissions), builds, runs, expected)
+                           list(submissions), builds, runs, expected,
+                           similarity=similar and similarity.student_pairs(similar))
+    if similar:
+        similarity.write_report(out, similar, student_page=lambda name: (
+            f"students/{quote(name)}.html" if name in submissions else None))
     _print_summary(rows, out)
     return 0
 

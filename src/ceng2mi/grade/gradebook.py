@@ -23,11 +23,12 @@ VERDICTS = {"pass": ("PASS", "pass"), "fail": ("FAIL", "fail"), "timed out": ("T
             "not built": ("NOT BUILT", "bad"), "worker lost": ("LOST", "bad")}
 
 
-def write_gradebook(out, scenes, students, builds, runs, expected):
+def write_gradebook(out, scenes, students, builds, runs, expected, similarity=None):
     """Write the gradebook into ``out``.
 
     scenes: [(stem, scene file name)] in order; students: names; builds: {student: row};
-    runs: {(student, stem): row}; expected: {stem: ceng2mi's PPM path}.
+    runs: {(student, stem): row}; expected: {stem: ceng2mi's PPM path}; similarity: None, or
+    {student: [{"other", "similarity", "page"}]}, the flagged pairs each is in.
     """
     out = Path(out)
     for sub in ("students", "logs", "img/expected"):
@@ -43,6 +44,8 @@ def write_gradebook(out, scenes, students, builds, runs, expected):
         _png(out / "img" / "expected" / f"{stem}-thumb.png", thumbnail(image))
     rows = [_student_row(out, name, scenes, builds.get(name), runs, expected_images)
             for name in sorted(students)]
+    for row in rows:
+        row["similar"] = None if similarity is None else similarity.get(row["name"], [])
     env = Environment(loader=PackageLoader("ceng2mi.grade", "templates"),
                       autoescape=select_autoescape(default=True), trim_blocks=True,
                       lstrip_blocks=True)
@@ -55,7 +58,8 @@ def write_gradebook(out, scenes, students, builds, runs, expected):
         _write_text(out / "students" / f"{row['name']}.html", html)
     summary = mistake_summary(rows)
     html = env.get_template("index.html").render(students=rows, scenes=scene_list,
-                                                 summary=summary, catalogue=catalogue)
+                                                 summary=summary, catalogue=catalogue,
+                                                 similarity=similarity is not None)
     _write_text(out / "index.html", html)
     _write_text(out / "grades.csv", grades_csv(rows))
     return rows

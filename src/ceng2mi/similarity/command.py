@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..scene.errors import UserError, make_output_folder
 from . import detect
-from .report import student_pairs, write_report
+from .report import student_pairs, write_report  # noqa: F401 (grade's, through here)
 
 
 def add_arguments(parser):
@@ -47,6 +47,19 @@ def check(args):
             raise UserError(f"--corpus {folder}: not a folder")
     if args.template and not Path(args.template).exists():
         raise UserError(f"--template {args.template}: no such folder or archive")
+
+
+def check_grade(args):
+    """check(), for grade's options: --corpus and the others only with --similarity."""
+    if not args.similarity:
+        given = [flag for flag, value in (("--corpus", args.corpus), ("--template", args.template),
+                 ("--similarity-threshold", args.threshold != detect.DEFAULT_THRESHOLD))
+                 if value]
+        if given:
+            raise UserError(f"{given[0]} is an option of --similarity, which is not given")
+        return
+    check(args)
+    corpus_entries(args.corpus)
 
 
 def corpus_entries(folders):
@@ -93,5 +106,3 @@ def print_summary(result, out):
           f"{result.threshold:g}: {out / 'similarity.html'}")
 
 
-__all__ = ["add_arguments", "add_grade_arguments", "check", "compare_class", "run",
-           "student_pairs"]

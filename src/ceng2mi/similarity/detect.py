@@ -9,6 +9,7 @@ or merged into one, still matches (winnowing does not care where a fragment sits
 import json
 import os
 import resource
+import signal
 import subprocess
 import sys
 from dataclasses import dataclass, field
@@ -139,16 +140,23 @@ def run_engine(docs, template, pairs, threshold):
                       "starts": {n: d.starts for n, d in docs.items()}, "template": template, "pairs": pairs, "k": K,
                       "window": WINDOW, "threshold": threshold, "min_tokens": MIN_TOKENS})
     env = dict(os.environ, PYTHONHASHSEED="0", OPENBLAS_NUM_THREADS="1")
+    # Its own session: a timeout ends it and its pool of workers together.
+    child = subprocess.Popen([sys.executable, "-m", "ceng2mi.similarity.engine"],
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env,
+                             preexec_fn=_limit_memory, start_new_session=True)
     try:
-        done = subprocess.run([sys.executable, "-m", "ceng2mi.similarity.engine"], input=job,
-                              capture_output=False, stdout=subprocess.PIPE, text=True, env=env,
-                              timeout=TIMEOUT_S, preexec_fn=_limit_memory, check=False)
-    except subprocess.TimeoutExpired:
-        raise DetectorError(f"the similarity detector ran past its {TIMEOUT_S} s limit") from None
-    if done.returncode != 0:
-        raise DetectorError(f"the similarity detector failed (exit status {done.returncode}; "
+        out, _ = child.communicate(job, timeout=TIMEOUT_S)
+    except BaseException:  # the timeout, or Ctrl-C
+        os.killpg(child.pid, signal.SIGKILL)
+        child.wait()
+        if sys.exc_info()[0] is subprocess.TimeoutExpired:
+            raise DetectorError(f"the similarity detector ran past its {TIMEOUT_S} s "
+                                f"limit") from None
+        raise
+    if child.returncode != 0:
+        raise DetectorError(f"the similarity detector failed (exit status {child.returncode}; "
                             f"a MemoryError means past its {MEMORY_BYTES >> 30} GiB limit)")
-    return json.loads(done.stdout)
+    return json.loads(out)
 
 
 def _limit_memory():

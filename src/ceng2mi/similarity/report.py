@@ -45,12 +45,13 @@ def write_report(out, result, student_page=None):
 
 
 def student_pairs(result):
-    """{submission: [Pair]} of the pairs each one is in that are flagged, most similar first."""
-    found = {}
-    for pair in result.pairs:
-        if pair.flagged:
-            found.setdefault(pair.a, []).append(pair)
-            found.setdefault(pair.b, []).append(pair)
+    """{submission: [{"other", "similarity", "page"}]}: the flagged pairs each one is in, most
+    similar first (page relative to the report's folder)."""
+    found = {s.name: [] for s in result.submissions}
+    for p in result.pairs:
+        if p.flagged:
+            found[p.a].append({"other": p.b, "similarity": p.similarity, "page": p.page})
+            found[p.b].append({"other": p.a, "similarity": p.similarity, "page": p.page})
     return found
 
 
