@@ -20,7 +20,7 @@ from .sources import read_submission
 K = 25           # copydetect's noise threshold: matches shorter than 25 filtered tokens ignored
 WINDOW = 1       # every k-gram kept (copydetect's default guarantee threshold, 25)
 MIN_TOKENS = 100  # a pair shares at least this many filtered tokens to be flagged
-DEFAULT_THRESHOLD = 0.5
+DEFAULT_THRESHOLD = 0.3  # docs/similarity.md: independent solutions <= 0.11, disguised copies >= 0.44
 TIMEOUT_S = 30 * 60
 MEMORY_BYTES = 6 << 30  # address space of the detector's process (and of each of its workers)
 MAX_FRAGMENTS = 60  # on a pair's page, the longest first
@@ -66,6 +66,7 @@ class Result:
     threshold: float
     template: object = None  # the template's Submission, where one was given
     tokens: dict = field(default_factory=dict)
+    seconds: dict = field(default_factory=dict)  # the detector's phases (not in the report)
 
 
 class Document:
@@ -129,7 +130,8 @@ def compare_class(submissions, corpus=(), template=None, threshold=DEFAULT_THRES
     result.sort(key=lambda p: (-p.similarity, p.a, p.b))
     for rank, pair in enumerate((p for p in result if p.flagged), 1):
         pair.page = f"similarity/pair-{rank:03d}.html"
-    return Result(students + known, result, threshold, base, answer["tokens"])
+    return Result(students + known, result, threshold, base, answer["tokens"],
+                  answer["seconds"])
 
 
 def run_engine(docs, template, pairs, threshold):

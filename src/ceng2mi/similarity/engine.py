@@ -14,7 +14,7 @@ import json
 import multiprocessing
 import os
 import sys
-from collections import Counter
+import time
 
 import numpy as np
 from copydetect.utils import filter_code, get_copied_slices, hashed_kgrams, winnow
@@ -125,6 +125,7 @@ def _print_one(name):
 
 def main():
     job = json.load(sys.stdin)
+    t0 = time.perf_counter()
     k, window = job["k"], job["window"]
     boilerplate = (Print(job["template"], k, window, np.array([], np.int64)).unique
                    if job["template"].strip() else np.array([], np.int64))
@@ -135,6 +136,7 @@ def main():
     with multiprocessing.get_context("fork").Pool(workers) as pool:
         prints = dict(tqdm(pool.imap_unordered(_print_one, names), total=len(names),
                            desc="fingerprints", unit="doc", **bar))
+    t1 = time.perf_counter()
     rows = []
     for a, b in tqdm(job["pairs"], desc="pairs", unit="pair", **bar):
         sim_a, sim_b, tokens, _ = compare(prints[a], prints[b], k, False)
@@ -142,7 +144,9 @@ def main():
         if max(sim_a, sim_b) >= job["threshold"] and tokens >= job["min_tokens"]:
             fragments = compare(prints[a], prints[b], k, True)[3]
         rows.append([a, b, sim_a, sim_b, tokens, fragments])
-    json.dump({"tokens": {n: p.tokens for n, p in prints.items()}, "pairs": rows}, sys.stdout)
+    seconds = {"fingerprints_s": round(t1 - t0, 2), "pairs_s": round(time.perf_counter() - t1, 2)}
+    json.dump({"tokens": {n: p.tokens for n, p in prints.items()}, "pairs": rows,
+               "seconds": seconds}, sys.stdout)
 
 
 if __name__ == "__main__":

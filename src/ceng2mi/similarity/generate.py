@@ -4,6 +4,7 @@ as two students; a copy is the same seed's text, disguised by the caller.
 """
 
 import random
+import re
 
 WORDS = ("ray hit light colour normal point scene mesh face vertex camera pixel image depth "
          "shadow mirror sample bound box node child index count weight value factor angle "
@@ -86,3 +87,23 @@ def program(seed, lines=2000, files=4):
             text += w.function(w.rng.randrange(8, 40))
         out[f"{w.name(1)}_{f}.cpp"] = "\n".join(text) + "\n"
     return out
+
+
+def disguised(files, seed):
+    """A copy as a student would hide it: every name changed, the functions of each file in
+    reverse order, all files merged into one."""
+    rng = random.Random(seed)
+    names = {}
+
+    def rename(match):
+        word = match.group(0)
+        if word not in names:
+            names[word] = f"{rng.choice(WORDS).capitalize()}{rng.choice(WORDS).capitalize()}{len(names)}"
+        return names[word]
+
+    merged = []
+    for path in sorted(files):
+        head, *functions = files[path].split("\n\n")
+        merged += [head] + functions[::-1]
+    text = re.sub(r"\b[a-z]+(?:_[a-z]+)?\d+\b", rename, "\n\n".join(merged))
+    return {"main.cpp": text}
