@@ -82,7 +82,7 @@ def run(args):
         builds, runs = store.builds(), store.runs()
     finally:
         store.close()
-    similar = similarity.compare_class(submissions, args) if args.similarity else None
+    similar = similarity.compare_for_grade(submissions, args) if args.similarity else None
     rows = write_gradebook(out, [(stem, Path(s).name) for stem, s in scenes],
                            list(submissions), builds, runs, expected,
                            similarity=similar and similarity.student_pairs(similar))

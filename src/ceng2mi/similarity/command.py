@@ -84,6 +84,17 @@ def compare_class(submissions, args):
         raise UserError(str(e)) from None
 
 
+def compare_for_grade(submissions, args):
+    """compare_class for grade --similarity, or None when the detector failed: the grades are
+    written all the same, and one line says why the similarity report is missing."""
+    try:
+        return compare_class(submissions, args)
+    except UserError as e:
+        print(f"ceng2mi: {e}; the gradebook is written without the similarity report",
+              file=sys.stderr)
+        return None
+
+
 def run(args):
     check(args)
     if not Path(args.submissions).is_dir():
