@@ -133,9 +133,12 @@ def _drop_own_includes(text, files):
 
 
 DEAD_FUNCTIONS = [
-    "static int unused_counter_{i}(int n) {{\n    int total = 0;\n    for (int j = 0; j < n; ++j) total += j * {i};\n    return total;\n}}\n\n",
-    "static double never_called_{i}(double a, double b) {{\n    if (a > b) return a - b * {i}.0;\n    return b / (a + {i}.5);\n}}\n\n",
-    "static bool debug_flag_{i}() {{\n    static bool seen = false;\n    seen = !seen;\n    return seen && {i} > 100;\n}}\n\n",
+    "static int unused_counter_{i}(int n) {{\n    int total = 0;\n"
+    "    for (int j = 0; j < n; ++j) total += j * {i};\n    return total;\n}}\n\n",
+    "static double never_called_{i}(double a, double b) {{\n    if (a > b) return a - b * {i}.0;\n"
+    "    return b / (a + {i}.5);\n}}\n\n",
+    "static bool debug_flag_{i}() {{\n    static bool seen = false;\n    seen = !seen;\n"
+    "    return seen && {i} > 100;\n}}\n\n",
 ]
 
 

@@ -20,7 +20,7 @@ from .sources import read_submission
 K = 25           # copydetect's noise threshold: matches shorter than 25 filtered tokens ignored
 WINDOW = 1       # every k-gram kept (copydetect's default guarantee threshold, 25)
 MIN_TOKENS = 100  # a pair shares at least this many filtered tokens to be flagged
-DEFAULT_THRESHOLD = 0.3  # docs/similarity.md: independent solutions <= 0.11, disguised copies >= 0.44
+DEFAULT_THRESHOLD = 0.3  # docs/similarity.md: independent code <= 0.11, disguised copies >= 0.44
 TIMEOUT_S = 30 * 60
 MEMORY_BYTES = 6 << 30  # address space of the detector's process (and of each of its workers)
 MAX_FRAGMENTS = 60  # on a pair's page, the longest first
@@ -139,7 +139,8 @@ def run_engine(docs, template, pairs, threshold):
     its own process: a fixed hash seed, at most TIMEOUT_S seconds and MEMORY_BYTES of address
     space."""
     job = json.dumps({"documents": {n: d.text for n, d in docs.items()},
-                      "starts": {n: d.starts for n, d in docs.items()}, "template": template, "pairs": pairs, "k": K,
+                      "starts": {n: d.starts for n, d in docs.items()}, "template": template,
+                      "pairs": pairs, "k": K,
                       "window": WINDOW, "threshold": threshold, "min_tokens": MIN_TOKENS})
     env = dict(os.environ, PYTHONHASHSEED="0", OPENBLAS_NUM_THREADS="1")
     # Its own session: a timeout ends it and its pool of workers together.

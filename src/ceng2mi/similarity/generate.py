@@ -98,7 +98,8 @@ def disguised(files, seed):
     def rename(match):
         word = match.group(0)
         if word not in names:
-            names[word] = f"{rng.choice(WORDS).capitalize()}{rng.choice(WORDS).capitalize()}{len(names)}"
+            first, second = rng.choice(WORDS), rng.choice(WORDS)
+            names[word] = f"{first.capitalize()}{second.capitalize()}{len(names)}"
         return names[word]
 
     merged = []
