@@ -164,3 +164,18 @@ def _page_of(out, a, b):
                 f"<td>{b}</td>" in row and f"<td>{a}</td>" in row:
             return out / re.search(r'href="(similarity/pair-\d+\.html)"', row).group(1)
     raise AssertionError(f"no row for {a}, {b}")
+
+
+@pytest.mark.parametrize("limit, value, message", [
+    ("TIMEOUT_S", 0.2, "ran past its 0.2 s limit"),
+    ("MEMORY_BYTES", 64 << 20, "failed (exit status 1; a MemoryError means past its"),
+])
+def test_the_detectors_process_is_held_to_its_limits(monkeypatch, limit, value, message):
+    from ceng2mi.similarity import detect
+    from ceng2mi.similarity.sources import SourceFile, Submission
+
+    monkeypatch.setattr(detect, limit, value)
+    docs = {n: detect.Document(Submission(n, [SourceFile("a.cpp", "int main() { return 0; }")]))
+            for n in ("a", "b")}
+    with pytest.raises(detect.DetectorError, match=re.escape(message)):
+        detect.run_engine(docs, "", [("a", "b")], 0.3)
