@@ -41,7 +41,9 @@ class Print:
             idx = np.array([], np.int64)
         keep = ~np.isin(hashes, boilerplate)  # the template's code: subtracted
         self.hashes, self.idx = hashes[keep].astype(np.int64), idx[keep].astype(np.int64)
-        self.unique = np.unique(self.hashes)
+        # Each hash's place among the distinct ones: a pair is then found by one binary search
+        # of one side's distinct hashes in the other's, with no sort per pair.
+        self.unique, self.inverse = np.unique(self.hashes, return_inverse=True)
         covered = np.zeros(len(filtered), bool)
         for offset in range(k):
             covered[self.idx[self.idx + offset < len(filtered)] + offset] = True
@@ -63,10 +65,15 @@ def _fixed_offsets(filtered, offsets):
 
 def compare(a, b, k, fragments):
     """(similarity of a, of b, matched tokens, fragments or []) of two Prints."""
-    shared = np.intersect1d(a.unique, b.unique, assume_unique=True)
-    if not len(shared) or not a.tokens or not b.tokens:
+    if not len(a.unique) or not len(b.unique) or not a.tokens or not b.tokens:
         return 0.0, 0.0, 0, []
-    in_a, in_b = np.isin(a.hashes, shared), np.isin(b.hashes, shared)
+    at = np.minimum(np.searchsorted(b.unique, a.unique), len(b.unique) - 1)
+    shared_a = b.unique[at] == a.unique  # over a's distinct hashes
+    if not shared_a.any():
+        return 0.0, 0.0, 0, []
+    shared_b = np.zeros(len(b.unique), bool)
+    shared_b[at[shared_a]] = True
+    in_a, in_b = shared_a[a.inverse], shared_b[b.inverse]
     slices_a, slices_b = get_copied_slices(a.idx[in_a], k), get_copied_slices(b.idx[in_b], k)
     tokens_a = int(np.sum(slices_a[1] - slices_a[0]))
     tokens_b = int(np.sum(slices_b[1] - slices_b[0]))
