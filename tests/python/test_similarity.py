@@ -117,6 +117,7 @@ def test_a_flagged_pair_shows_its_fragments_with_files_and_lines(compared):
                                                                   "raytracer_part2.cpp"}
 
 
+@pytest.mark.slow  # three runs of the detector: 32 s at load 15
 def test_the_template_is_subtracted(tmp_path, ceng2mi_cmd):
     root = tmp_path
     template, given = classroom.write_template_class(root)

@@ -22,6 +22,8 @@ from disguise import all_disguises  # noqa: E402
 
 CHROMIUM = Path("/usr/bin/chromium")
 FAKE = REPO / "tests" / "fake_tracers" / "writes_nothing.sh"
+
+pytestmark = pytest.mark.slow  # a real grade (Dask, the sandbox, ceng2mi's render): 53 s at load 8
 MAKEFILE = "Raytracer: fake.sh\n\tcp fake.sh Raytracer\n\tchmod +x Raytracer\n"
 
 
