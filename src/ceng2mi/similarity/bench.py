@@ -3,8 +3,9 @@
 The class: ``--students`` submissions of about 2,000 lines each (4 files of random, plausible
 C++, ``generate.program``), 10 of them disguised copies of classmates and 5 of corpus entries,
 and a corpus of 20. Measured at each class size of ``--sizes`` (the first students of the
-class, always with the whole corpus), each in a fresh process: wall time, the peak memory of
-the detector's process (and its workers) and of the caller, and what was flagged. Writes
+class, always with the whole corpus), each in a fresh process: wall time, the detector's CPU
+time (its process and workers: what a shared machine's load does not inflate), its peak memory
+and the caller's, the phases, and what was flagged. Writes
 similarity-bench.csv and similarity-bench.png.
 """
 
@@ -34,7 +35,9 @@ t0 = time.perf_counter()
 result = compare_class({p.name: p for p in students}, corpus)
 wall = time.perf_counter() - t0
 kib = lambda who: resource.getrusage(who).ru_maxrss
+child = resource.getrusage(resource.RUSAGE_CHILDREN)
 print(json.dumps({"students": n, "pairs": len(result.pairs), "wall_s": round(wall, 1),
+                  "detector_cpu_s": round(child.ru_utime + child.ru_stime, 1),
                   "detector_peak_mib": round(kib(resource.RUSAGE_CHILDREN) / 1024),
                   "caller_peak_mib": round(kib(resource.RUSAGE_SELF) / 1024),
                   **result.seconds, "flagged": sum(p.flagged for p in result.pairs),
