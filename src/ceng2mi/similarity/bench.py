@@ -97,6 +97,13 @@ def main(argv=None):
     _chart(rows, out / "similarity-bench.png")
 
 
+def chart_from_csv(folder):
+    """The chart again from a run's CSV (the numbers are the run's; only the drawing is new)."""
+    with open(Path(folder) / "similarity-bench.csv", newline="") as f:
+        rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+    _chart(rows, Path(folder) / "similarity-bench.png")
+
+
 def _chart(rows, path):
     import matplotlib
 
@@ -105,11 +112,13 @@ def _chart(rows, path):
 
     fig, ax = plt.subplots(figsize=(6, 3.6))
     n = [r["students"] for r in rows]
-    ax.plot(n, [r["wall_s"] for r in rows], "o-", label="wall time (s)")
+    ax.plot(n, [r["wall_s"] for r in rows], "o-", label="wall time (s), on a shared machine")
+    ax.plot(n, [r["detector_cpu_s"] for r in rows], "^-", label="detector's CPU time (s)")
     ax.plot(n, [r["detector_peak_mib"] / 10 for r in rows], "s--",
             label="detector's peak memory (10 MiB)")
     ax.axhline(300, color="grey", lw=0.8, ls=":", label="target: 5 minutes")
     ax.set_xlabel(f"students (each about 2,000 lines), with a corpus of {CORPUS}")
+    ax.set_ylim(bottom=0)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
