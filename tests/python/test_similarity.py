@@ -169,7 +169,7 @@ def _page_of(out, a, b):
 
 @pytest.mark.parametrize("limit, value, message", [
     ("TIMEOUT_S", 0.2, "ran past its 0.2 s limit"),
-    ("MEMORY_BYTES", 64 << 20, "failed (exit status 1; a MemoryError means past its"),
+    ("MEMORY_BYTES", 64 << 20, "failed (exit status 1; a MemoryError means past its 64 MiB"),
 ])
 def test_the_detectors_process_is_held_to_its_limits(monkeypatch, limit, value, message):
     from ceng2mi.similarity import detect
@@ -180,3 +180,16 @@ def test_the_detectors_process_is_held_to_its_limits(monkeypatch, limit, value, 
             for n in ("a", "b")}
     with pytest.raises(detect.DetectorError, match=re.escape(message)):
         detect.run_engine(docs, "", [("a", "b")], 0.3)
+
+
+@pytest.mark.slow  # builds a wheel
+def test_the_wheel_carries_the_similarity_templates(tmp_path):
+    import zipfile
+
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
+                           str(tmp_path), str(REPO)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    names = zipfile.ZipFile(next(tmp_path.glob("ceng2mi-*.whl"))).namelist()
+    for template in ("base.html", "similarity.html", "pair.html"):
+        assert f"ceng2mi/similarity/templates/{template}" in names
+    assert "ceng2mi/similarity/engine.py" in names

@@ -27,12 +27,14 @@ def add_grade_arguments(parser):
 
 
 def _shared(parser, threshold_flag):
+    # dests prefixed: grade's namespace holds other helpers' options too
     parser.add_argument("--corpus", action="append", default=[], metavar="DIR",
+                        dest="similarity_corpus",
                         help="known code: one folder or archive per previous-year solution "
                              "or public tracer in DIR (repeatable), compared with the class")
-    parser.add_argument("--template", metavar="DIR",
+    parser.add_argument("--template", metavar="DIR", dest="similarity_template",
                         help="code every student was given (a folder or archive): subtracted")
-    parser.add_argument(threshold_flag, dest="threshold", type=float, metavar="X",
+    parser.add_argument(threshold_flag, dest="similarity_threshold", type=float, metavar="X",
                         default=detect.DEFAULT_THRESHOLD,
                         help="flag a pair whose similarity (0-1) is at least X "
                              "(default %(default)s; docs/similarity.md says why)")
@@ -40,26 +42,28 @@ def _shared(parser, threshold_flag):
 
 def check(args):
     """UserError for options that cannot work, before anything runs or is written."""
-    if not 0 < args.threshold <= 1:
-        raise UserError(f"similarity threshold {args.threshold:g}: must be in (0, 1]")
-    for folder in args.corpus:
+    if not 0 < args.similarity_threshold <= 1:
+        raise UserError(f"similarity threshold {args.similarity_threshold:g}: must be in (0, 1]")
+    for folder in args.similarity_corpus:
         if not Path(folder).is_dir():
             raise UserError(f"--corpus {folder}: not a folder")
-    if args.template and not Path(args.template).exists():
-        raise UserError(f"--template {args.template}: no such folder or archive")
+    if args.similarity_template and not Path(args.similarity_template).exists():
+        raise UserError(f"--template {args.similarity_template}: no such folder or archive")
 
 
 def check_grade(args):
     """check(), for grade's options: --corpus and the others only with --similarity."""
     if not args.similarity:
-        given = [flag for flag, value in (("--corpus", args.corpus), ("--template", args.template),
-                 ("--similarity-threshold", args.threshold != detect.DEFAULT_THRESHOLD))
-                 if value]
+        options = (("--corpus", args.similarity_corpus),
+                   ("--template", args.similarity_template),
+                   ("--similarity-threshold",
+                    args.similarity_threshold != detect.DEFAULT_THRESHOLD))
+        given = [flag for flag, value in options if value]
         if given:
             raise UserError(f"{given[0]} is an option of --similarity, which is not given")
         return
     check(args)
-    corpus_entries(args.corpus)
+    corpus_entries(args.similarity_corpus)
 
 
 def corpus_entries(folders):
@@ -78,8 +82,8 @@ def compare_class(submissions, args):
     print(f"ceng2mi: comparing the code of {len(submissions)} submissions", file=sys.stderr,
           flush=True)
     try:
-        return detect.compare_class(submissions, corpus_entries(args.corpus), args.template,
-                                    args.threshold)
+        return detect.compare_class(submissions, corpus_entries(args.similarity_corpus),
+                                    args.similarity_template, args.similarity_threshold)
     except detect.DetectorError as e:
         raise UserError(str(e)) from None
 
@@ -102,7 +106,7 @@ def run(args):
     submissions = detect.find_entries(args.submissions)
     if not submissions:
         raise UserError(f"{args.submissions}: no submissions (folders, .zip or tar files)")
-    corpus_entries(args.corpus)
+    corpus_entries(args.similarity_corpus)
     out = Path(args.output)
     make_output_folder(out, "-o")
     result = compare_class(submissions, args)

@@ -158,7 +158,7 @@ def run_engine(docs, template, pairs, threshold):
         raise
     if child.returncode != 0:
         raise DetectorError(f"the similarity detector failed (exit status {child.returncode}; "
-                            f"a MemoryError means past its {MEMORY_BYTES >> 30} GiB limit)")
+                            f"a MemoryError means past its {MEMORY_BYTES >> 20} MiB limit)")
     return json.loads(out)
 
 
