@@ -24,6 +24,8 @@ SUBCOMMANDS = {
     "grade": ("ceng2mi.grade.command", "grade a class of submissions into a gradebook"),
     "autograder": ("ceng2mi.gradescope.command", "write a Gradescope autograder zip that grades "
                                                  "one submission as grade does"),
+    "similarity": ("ceng2mi.similarity.command", "how alike a class's C/C++ sources are, "
+                                                 "with each other and known code"),
 }
 
 

@@ -23,12 +23,13 @@ VERDICTS = {"pass": ("PASS", "pass"), "fail": ("FAIL", "fail"), "timed out": ("T
             "not built": ("NOT BUILT", "bad"), "worker lost": ("LOST", "bad")}
 
 
-def write_gradebook(out, scenes, students, builds, runs, expected, limits=""):
+def write_gradebook(out, scenes, students, builds, runs, expected, limits="", similarity=None):
     """Write the gradebook into ``out``.
 
     scenes: [(stem, scene file name)] in order; students: names; builds: {student: row};
     runs: {(student, stem): row}; expected: {stem: ceng2mi's PPM path}; limits: the grader's
-    line on what held the sandbox's limits (Sandbox.probe().describe()).
+    line on what held the sandbox's limits (Sandbox.probe().describe()); similarity: None, or
+    {student: [{"other", "similarity", "page"}]}, the flagged pairs each is in.
     """
     out = Path(out)
     for sub in ("students", "logs", "img/expected"):
@@ -44,6 +45,8 @@ def write_gradebook(out, scenes, students, builds, runs, expected, limits=""):
         _png(out / "img" / "expected" / f"{stem}-thumb.png", thumbnail(image))
     rows = [_student_row(out, name, scenes, builds.get(name), runs, expected_images)
             for name in sorted(students)]
+    for row in rows:
+        row["similar"] = None if similarity is None else similarity.get(row["name"], [])
     env = Environment(loader=PackageLoader("ceng2mi.grade", "templates"),
                       autoescape=select_autoescape(default=True), trim_blocks=True,
                       lstrip_blocks=True)
@@ -57,7 +60,8 @@ def write_gradebook(out, scenes, students, builds, runs, expected, limits=""):
     summary = mistake_summary(rows)
     html = env.get_template("index.html").render(students=rows, scenes=scene_list,
                                                  summary=summary, catalogue=catalogue,
-                                                 limits=limits)
+                                                 limits=limits,
+                                                 similarity=similarity is not None)
     _write_text(out / "index.html", html)
     _write_text(out / "grades.csv", grades_csv(rows))
     return rows
