@@ -18,6 +18,7 @@ from pathlib import Path
 from ..compare import native_runner
 from ..compare.command import judge
 from ..imageio import atomic_write, read_ppm, write_ppm
+from ..similarity.sources import ARCHIVE_SUFFIXES, student_name  # one home for both stages
 from . import gradebook
 from .build import build_submission
 from .sandbox import Limits, Sandbox
@@ -26,17 +27,7 @@ from .unpack import SubmissionError, unpack_submission
 # A course's submission is sources and a Makefile: a few MB. Far more is an archive bomb.
 UNPACK_MAX_BYTES = 512 << 20
 UNPACK_MAX_FILES = 10000
-ARCHIVE_SUFFIXES = (".zip", ".tar.gz", ".tgz", ".tar.bz2", ".tar.xz", ".tar")
 DIAGNOSIS_UNAVAILABLE = "diagnosis unavailable"
-
-
-def student_name(entry):
-    """The entry's name without its archive extension: hw1_e1234567.tar.gz -> hw1_e1234567."""
-    name = Path(entry).name
-    for suffix in ARCHIVE_SUFFIXES:
-        if name.lower().endswith(suffix):
-            return name[: -len(suffix)]
-    return name
 
 
 def build_key(student):
