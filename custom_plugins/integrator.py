@@ -166,8 +166,29 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         # The same for the first mirror bounce: (use, origin, direction, to_miss) per re-traced
         # pixel, native's reflected ray; None: the reflected rays' own.
         self.force_reflection = None
+        # An exact XML export's geometry file (geometry.write_file: the scene file's primitives
+        # in double): read at the first render (or by load_geometry), it gives ``watertight``
+        # and, with ``precise``, ``precise_geometry``, as ceng2mi.render sets them for a .txt.
+        # The path is resolved now, while Mitsuba's file resolver knows the XML's folder.
+        self.geometry_file = str(props.get("geometry", ""))
+        if self.geometry_file:
+            self.geometry_file = str(mi.file_resolver().resolve(self.geometry_file))
+        self.precise_file = bool(props.get("precise", False))
 
     # -- set-up -------------------------------------------------------------------------------
+    def load_geometry(self):
+        """Read the geometry file (if the XML names one and it is not read yet) into
+        ``watertight`` and ``precise_geometry``."""
+        if not self.geometry_file:
+            return
+        from . import geometry
+
+        found = geometry.read_file(self.geometry_file)
+        self.geometry_file = ""
+        self.watertight = found
+        if self.precise_file:
+            self.precise_geometry = geometry.precise_tables(found)
+
     def _materials(self, scene):
         """Our BSDFs in the scene, in material-id order."""
         found = {}
@@ -592,6 +613,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         if isinstance(sensor, int):
             sensor = scene.sensors()[sensor]
         width, height = (int(c) for c in sensor.film().size())
+        self.load_geometry()
         self.t = self._tables(scene)
         try:
             if self.t.jit:

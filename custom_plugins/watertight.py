@@ -42,6 +42,7 @@ import mitsuba as mi
 import numpy as np
 
 from . import near_edges
+from .geometry import Geometry, _cross, _dot, _normalize, camera_frame, native_rays  # noqa: F401
 from .integrator import MIN_OFFSET_COSINE, OFFSET_ULPS, PRIMITIVE_ULPS
 
 # How far before the native hit point the re-traced ray starts, and how far it is moved into
@@ -50,129 +51,6 @@ from .integrator import MIN_OFFSET_COSINE, OFFSET_ULPS, PRIMITIVE_ULPS
 START_BEFORE = 1e-3
 NUDGE_INTO = 1e-5
 ROUNDS = 4
-
-
-class Geometry:
-    """The scene's primitives in double precision, in file order, looked up only where the
-    refinement needs them (a 1M-triangle scene keeps no copy): ``vertices`` ((N, 3) float64, the
-    file's), ``objects`` (file order: ``("sphere", centre, radius)``, ``("triangle", (3,)
-    vertex indices)`` or ``("mesh", (F, 3) vertex indices)``, indices 0-based, or 1-based with
-    ``one_based``), ``by_shape`` (Mitsuba shape id -> (first primitive index of each run, file
-    index it starts at): a shape's primitives are runs of consecutive file indices), the camera
-    (a ceng2mi.scene.model.Camera), the translation's shift, the point lights' positions
-    ((L, 3) float64, the file's) and the shadow epsilon (for the shadow rays)."""
-
-    def __init__(self, vertices, objects, by_shape, camera, shift, one_based=True,
-                 lights=(), epsilon=1e-3):
-        self.vertices, self.objects, self.by_shape = vertices, objects, by_shape
-        self.lights = np.asarray(lights, dtype=np.float64).reshape(-1, 3)
-        self.epsilon = float(epsilon)
-        self.camera, self.base = camera, 1 if one_based else 0
-        self.shift = np.asarray(shift, dtype=np.float64)
-        self.tables = None  # near_edges.Tables, built at the first refine
-        self._incident = None  # _by_vertex's
-        sizes = [1 if kind != "mesh" else len(data[0]) for kind, *data in objects]
-        self.starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        # per object: 0 a triangle, 1 a sphere, 2 a mesh; a single primitive's corners, radius
-        self.kinds = np.array([{"triangle": 0, "sphere": 1, "mesh": 2}[o[0]] for o in objects] or [0])
-        self.single = np.zeros((len(objects) or 1, 3), dtype=np.int64)
-        self.radius = np.zeros(len(objects) or 1)
-        for k, (what, *data) in enumerate(objects):
-            if what == "sphere":
-                self.single[k], self.radius[k] = data[0] - self.base, data[1]
-            elif what == "triangle":
-                self.single[k] = np.asarray(data[0]) - self.base
-
-    def camera_frame(self):
-        return camera_frame(self.camera)
-
-    def file_index(self, shape_id, prim):
-        """The file index of primitives ``prim`` of Mitsuba shape ``shape_id``."""
-        local, first = self.by_shape[shape_id]
-        run = np.searchsorted(local, prim, "right") - 1
-        return first[run] + (prim - local[run])
-
-    def corners(self, prims):
-        """(kind: 0 triangle, 1 sphere; (K, 3) 0-based vertex indices, a sphere's centre 3
-        times; the object of each) of file indices ``prims``."""
-        obj = np.searchsorted(self.starts, prims, "right") - 1
-        kind = (self.kinds[obj] == 1).astype(np.int64)
-        corners = self.single[obj]
-        meshes = self.kinds[obj] == 2
-        for k in np.unique(obj[meshes]).tolist():
-            sel = obj == k
-            corners[sel] = np.asarray(self.objects[k][1][prims[sel] - self.starts[k]]) - self.base
-        return kind, corners, obj
-
-    def prims(self, prims):
-        """(kind, a, b, c) of file indices ``prims``: a triangle's vertices, a sphere's centre
-        in ``a`` and radius in ``b[:, 0]``."""
-        kind, corners, obj = self.corners(prims)
-        a, b, c = (self.vertices[corners[:, k]] for k in range(3))
-        sph = kind == 1
-        b[sph] = 0.0
-        b[sph, 0] = self.radius[obj[sph]]
-        return kind, a, b, c
-
-    def sharing(self, slots, prims):
-        """For (slot, triangle) pairs: every (slot, triangle sharing a vertex with it) pair."""
-        faces, start = self._by_vertex()
-        _, corners, _ = self.corners(prims)
-        v = corners.ravel()
-        count = start[v + 1] - start[v]
-        first = np.repeat(start[v], count)
-        within = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
-        return np.repeat(np.repeat(slots, 3), count), faces[first + within]
-
-    def _by_vertex(self):
-        """(triangles, start): the triangles (file indices) at vertex v are
-        triangles[start[v]:start[v + 1]] (built once, at the first use)."""
-        if self._incident is None:
-            kind, corners, _ = self.corners(np.arange(self.starts[-1], dtype=np.int64))
-            tri = np.flatnonzero(kind == 0)
-            v = corners[tri].ravel()
-            order = np.argsort(v, kind="stable")
-            start = np.searchsorted(v[order], np.arange(len(self.vertices) + 1))
-            self._incident = (np.repeat(tri, 3)[order], start)
-        return self._incident
-
-
-def _dot(x, y):
-    return x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]
-
-
-def _cross(x, y):
-    return np.stack([x[..., 1] * y[..., 2] - x[..., 2] * y[..., 1],
-                     x[..., 2] * y[..., 0] - x[..., 0] * y[..., 2],
-                     x[..., 0] * y[..., 1] - x[..., 1] * y[..., 0]], axis=-1)
-
-
-def _normalize(x):
-    return x / np.sqrt(_dot(x, x))[..., None]
-
-
-def camera_frame(camera):
-    """The native tracer's camera (RULES.md), in its order of operations: the eye e, the image
-    plane's axes u and v, its top-left corner q, and its width and height (r - l, t - b)."""
-    e = np.asarray(camera.position, dtype=np.float64)
-    w = -_normalize(np.asarray(camera.gaze, dtype=np.float64))
-    u = _normalize(_cross(np.asarray(camera.up, dtype=np.float64), w))
-    v = _cross(w, u)
-    m = e - w * float(camera.near_distance)
-    left, right, bottom, top = (float(x) for x in camera.near_plane)
-    q = m + u * left + v * top
-    return e, u, v, q, (right - left, top - bottom)
-
-
-def native_rays(camera, pixels):
-    """(origin, direction) of the native tracer's primary rays for flat pixel indices, in its
-    order of operations (RULES.md's camera), in the file's coordinates."""
-    e, u, v, q, span = camera_frame(camera)
-    j, i = np.divmod(pixels, camera.width)
-    su = (i + 0.5) * span[0] / camera.width
-    sv = (j + 0.5) * span[1] / camera.height
-    s = (q + u * su[:, None]) - v * sv[:, None]
-    return np.tile(e, (len(pixels), 1)), _normalize(s - e)
 
 
 def _exact_edge_sign(p, q, o, d):

@@ -175,18 +175,6 @@ def render_physical(mi, xml):
 
 # -- exact flavour -------------------------------------------------------------------------------
 
-def _precise(scene, warnings):
-    """The precise setting the exported XML reproduces: the default, except for scenes that
-    need precise mode (its double-precision geometry cannot go into a scene file), which the
-    export says."""
-    from ceng2mi.scene.parser import parse_file
-    from ceng2mi.render import wants_precise
-
-    needs = wants_precise(parse_file(scene))
-    assert needs == any("precise mode" in w for w in warnings)
-    return "off" if needs else "auto"
-
-
 def test_round_trip_cli_is_byte_identical_and_folder_movable(ceng2mi_cmd, tmp_path):
     scene = write(tmp_path, "features.txt", FEATURES)
     rc, out, err = run_cli(ceng2mi_cmd, "export", scene, "-o", tmp_path / "out" / "scene.xml")
@@ -197,7 +185,7 @@ def test_round_trip_cli_is_byte_identical_and_folder_movable(ceng2mi_cmd, tmp_pa
     os.rename(tmp_path / "out", moved)
     xml = moved / "scene.xml"
     assert sorted(p.name for p in (moved / "meshes").iterdir()) == [
-        "scene_mesh_material_1.ply", "scene_mesh_material_2.ply"]
+        "scene_geometry.ply", "scene_mesh_material_1.ply", "scene_mesh_material_2.ply"]
     text = xml.read_text()
     assert 'filename" value="meshes/scene_mesh_material_1.ply"' in text
     assert str(tmp_path) not in text  # no absolute paths
@@ -212,21 +200,85 @@ def test_round_trip_cli_is_byte_identical_and_folder_movable(ceng2mi_cmd, tmp_pa
     assert len(set(txt_ppm[20:])) > 20
 
 
-@pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.name)
-def test_round_trip_of_every_bundled_scene(mi, tmp_path, scene):
+# Every scene both engines render: bundled, probes, torture (edges through pixel centres), the
+# valid corpus (precise mode among them: zero-epsilon-and-depth), and generated ones below.
+ROUND_TRIP = SCENES + sorted((REPO / "scenes" / "probes").glob("*.txt")) \
+    + sorted((REPO / "scenes" / "torture").glob("*.txt"))
+
+
+def assert_round_trip(scene, tmp_path):
+    """``render scene.xml`` (the exact export) gives the PPM ``render scene.txt`` gives, byte
+    for byte: the edge decisions and precise mode included."""
     from ceng2mi import imageio
     from ceng2mi.export import export_file
     from ceng2mi.render import render_file
 
-    warnings = []
-    files = export_file(scene, tmp_path / "x" / "scene.xml", warn=warnings.append)
-    # The XML carries neither precise mode nor the double-precision edge decisions.
-    txt = imageio.to_8bit(render_file(scene, precise=_precise(scene, warnings),
-                                      watertight=False).image)
-    xml = imageio.to_8bit(render_file(files[-1]).image)
-    imageio.write_ppm(tmp_path / "txt.ppm", txt)
-    imageio.write_ppm(tmp_path / "xml.ppm", xml)
+    files = export_file(scene, tmp_path / "x" / "scene.xml", warn=lambda line: None)
+    txt = render_file(scene)
+    xml = render_file(files[-1])
+    assert xml.precise == txt.precise
+    imageio.write_ppm(tmp_path / "txt.ppm", imageio.to_8bit(txt.image))
+    imageio.write_ppm(tmp_path / "xml.ppm", imageio.to_8bit(xml.image))
     assert (tmp_path / "txt.ppm").read_bytes() == (tmp_path / "xml.ppm").read_bytes()
+    assert np.array_equal(txt.image, xml.image)  # the unclamped floats too
+
+
+@pytest.mark.parametrize("scene", ROUND_TRIP, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_round_trip_of_every_scene_is_byte_identical(mi, tmp_path, scene):
+    assert_round_trip(scene, tmp_path)
+
+
+GENERATED = {
+    "bunny-5k-512": (False, lambda p, proc: proc.write_bunny_scene(p)),
+    "blob-100k-400": (True, lambda p, proc: proc.write_mesh_scene(p, 100_000, 400, 400, lights=2)),
+}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=[pytest.mark.slow] if slow else [])
+                                  for n, (slow, _) in sorted(GENERATED.items())])
+def test_round_trip_of_generated_scenes(mi, tmp_path, name):
+    from ceng2mi.scene import procedural
+
+    scene = tmp_path / f"{name}.txt"
+    GENERATED[name][1](scene, procedural)
+    assert_round_trip(scene, tmp_path)
+
+
+def test_geometry_file_keeps_every_double(mi, tmp_path):
+    """The exact export's geometry file reads back as the Geometry it was written from, bit
+    for bit (coordinates that float32 and the camera shift would both round)."""
+    from ceng2mi.render.translate import watertight_geometry
+    from ceng2mi.scene.parser import parse_file
+    from ceng2mi_plugins.geometry import precise_tables, read_file, write_file
+
+    scene = write(tmp_path, "features.txt", FEATURES.replace("0.2 -2", "0.1234567890123456789 -2"))
+    model = parse_file(scene)
+    geometry = watertight_geometry(model)
+    write_file(tmp_path / "g.ply", geometry)
+    back = read_file(tmp_path / "g.ply")
+    assert back.vertices.tobytes() == geometry.vertices.tobytes()
+    assert back.lights.tobytes() == geometry.lights.tobytes()
+    assert back.shift.tobytes() == geometry.shift.tobytes() and back.epsilon == geometry.epsilon
+    every = np.arange(geometry.starts[-1])
+    for a, b in zip(back.prims(every), geometry.prims(every)):
+        assert a.tobytes() == b.tobytes()
+    assert back.by_shape.keys() == geometry.by_shape.keys()
+    for key in geometry.by_shape:
+        for a, b in zip(back.by_shape[key], geometry.by_shape[key]):
+            assert np.array_equal(a, b)
+    for field in ("position", "gaze", "up", "near_plane", "near_distance", "width", "height"):
+        assert tuple(np.ravel(getattr(back.camera, field))) == \
+            tuple(np.ravel(getattr(model.camera, field)))
+    # precise mode's tables: the translator's own, from the scene model
+    from ceng2mi.render.translate import scene_dict
+
+    expected = {}
+    scene_dict(model, geometry64=expected)
+    got = precise_tables(back)
+    assert got.keys() == expected.keys()
+    for key in expected:
+        for a, b in zip(got[key][1:], expected[key][1:]):
+            assert np.asarray(a).tobytes() == np.asarray(b).tobytes()
 
 
 def test_exact_xml_loads_in_a_plain_program_that_imports_the_plugins(tmp_path, ceng2mi_cmd):
@@ -431,7 +483,7 @@ def test_export_into_an_existing_folder_replaces_only_its_own_files(mi, tmp_path
     export_file(scene, out / "a.xml", warn=lambda line: None)
     export_file(scene, out / "b.xml", physical=True, spp=1, warn=lambda line: None)
     names = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
-    assert names == ["a.xml", "b.xml", "meshes/a_mesh_material_1.ply",
+    assert names == ["a.xml", "b.xml", "meshes/a_geometry.ply", "meshes/a_mesh_material_1.ply",
                      # the physical flavour: FEATURES' floor is seen from behind
                      "meshes/a_mesh_material_2.ply", "meshes/b_mesh_material_1.ply",
                      "meshes/b_mesh_material_2_reversed.ply",
@@ -480,11 +532,8 @@ def test_valid_corpus_round_trips_and_its_physical_file_loads(mi, tmp_path, scen
     from ceng2mi.export import export_file
     from ceng2mi.render import render_file
 
-    warnings = []
-    exact = export_file(scene, tmp_path / "e" / "scene.xml", warn=warnings.append)[-1]
-    assert np.array_equal(imageio.to_8bit(render_file(scene,
-                                                      precise=_precise(scene, warnings),
-                                                      watertight=False).image),
+    exact = export_file(scene, tmp_path / "e" / "scene.xml", warn=lambda line: None)[-1]
+    assert np.array_equal(imageio.to_8bit(render_file(scene).image),
                           imageio.to_8bit(render_file(exact).image))
     physical = export_file(scene, tmp_path / "p" / "scene.xml", physical=True, spp=1,
                            warn=lambda line: None)[-1]
@@ -547,7 +596,7 @@ def test_export_does_not_depend_on_the_variant(tmp_path):
                         str(tmp_path / variant)], check=True, timeout=600)
     files = sorted(p.relative_to(tmp_path / "llvm_ad_rgb")
                    for p in (tmp_path / "llvm_ad_rgb").rglob("*") if p.is_file())
-    assert len(files) == 2 + 2 + 2  # 2 XML, 2 exact meshes, 2 physical meshes
+    assert len(files) == 2 + 3 + 2  # 2 XML, 2 exact meshes + the geometry, 2 physical meshes
     for rel in files:
         assert (tmp_path / "llvm_ad_rgb" / rel).read_bytes() == \
             (tmp_path / "scalar_rgb" / rel).read_bytes(), rel

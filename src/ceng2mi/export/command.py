@@ -90,16 +90,11 @@ def build(scene, physical=False, spp=None, light_factor=None):
             scene, spp=spp if spp is not None else phys.DEFAULT_SPP, light_factor=light_factor)
         return d, mesh_children, None, warnings
     d, mesh_children, object_node = exact_dict(scene)
-    warnings = []
     from ..render.engine import wants_precise
 
-    if wants_precise(scene):
-        # The precise mode's double-precision copy of the geometry lives beside the integrator
-        # in memory (render.load_scene); a Mitsuba scene file has no place for it.
-        warnings.append("this scene renders in precise mode (double-precision hit points, "
-                        "see ceng2mi render --precise), which the XML cannot carry: the XML "
-                        "renders like 'ceng2mi render --precise off'")
-    return d, mesh_children, object_node, warnings
+    # precise mode (double-precision hit points) as the .txt renders: from the geometry file
+    d["integrator"]["precise"] = wants_precise(scene)
+    return d, mesh_children, object_node, []
 
 
 def _new_folder(parent, prefix):
@@ -172,11 +167,23 @@ def export_file(input_path, output, physical=False, spp=None, light_factor=None,
 
     from . import xml_writer
     stem = Path(output).stem
+    geometry_file = f"{MESH_FOLDER}/{stem}_geometry.ply"
+    if not physical:
+        d["integrator"]["geometry"] = geometry_file
 
     def write_into(xml_path):
-        return xml_writer.write_scene(d, xml_path, mesh_folder=MESH_FOLDER,
-                                      mesh_prefix=f"{stem}_", mesh_children=mesh_children,
-                                      object_node=object_node, variant=variant)
+        first = []
+        if not physical:  # the edge decisions' and precise mode's double geometry
+            from ceng2mi_plugins.geometry import write_file
+            from ..render.translate import watertight_geometry
+
+            (xml_path.parent / MESH_FOLDER).mkdir(parents=True, exist_ok=True)
+            write_file(xml_path.parent / geometry_file, watertight_geometry(scene))
+            first.append(xml_path.parent / geometry_file)
+        return first + xml_writer.write_scene(d, xml_path, mesh_folder=MESH_FOLDER,
+                                              mesh_prefix=f"{stem}_",
+                                              mesh_children=mesh_children,
+                                              object_node=object_node, variant=variant)
 
     return write_output(output, write_into)
 

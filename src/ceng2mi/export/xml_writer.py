@@ -72,6 +72,17 @@ def shorten_floats(xml):
     return _ELEMENT.sub(element, xml)
 
 
+# A shape written without an id loads with an empty one; the edge decisions find each shape by
+# its id (the dict key, which the writer prints only as ``name``).
+_SHAPE = re.compile(r'<shape type="([^"]+)" name="([^"]+)"')
+
+
+def shape_ids(xml):
+    """Give every ``<shape>`` written without an id its name as id."""
+    return _SHAPE.sub(lambda m: f'<shape type="{m.group(1)}" id="{m.group(2)}" name="{m.group(2)}"',
+                      xml)
+
+
 def _object_type_of(props, property_name):
     """The ObjectType of a node whose plugin the plugin manager does not know (Python plugins)."""
     probe = mi.Properties(props)
@@ -161,7 +172,7 @@ def write_scene(scene_dict, xml_path, mesh_folder="meshes", mesh_prefix="", mesh
     tmp = xml_path.with_name(f".{xml_path.name}.raw")
     try:
         mi.parser.write_file(state, str(tmp))
-        text = shorten_floats(tmp.read_text())
+        text = shape_ids(shorten_floats(tmp.read_text()))
     finally:
         if tmp.exists():
             tmp.unlink()

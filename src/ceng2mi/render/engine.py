@@ -122,8 +122,11 @@ def load_scene(path, variant=DEFAULT_VARIANT, reflection_miss=None, threads=None
         except Exception as e:
             message = str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__
             raise UserError(f"{path}: cannot load Mitsuba scene: {message}") from None
-        if reflection_miss is not None and hasattr(scene.integrator(), "reflection_miss"):
-            scene.integrator().reflection_miss = reflection_miss
+        integrator = scene.integrator()
+        if reflection_miss is not None and hasattr(integrator, "reflection_miss"):
+            integrator.reflection_miss = reflection_miss
+        if hasattr(integrator, "load_geometry"):
+            _xml_geometry(integrator, variant, precise, watertight)
     else:
         from .translate import scene_dict
 
@@ -149,6 +152,25 @@ def load_scene(path, variant=DEFAULT_VARIANT, reflection_miss=None, threads=None
             scene.integrator().watertight = watertight_geometry(model)
     timings["load"] = time.perf_counter() - t1
     return scene, model, warnings, timings
+
+
+def _xml_geometry(integrator, variant, precise, watertight):
+    """An exact XML's geometry file (export: the scene file's primitives in double) read into
+    its integrator, as load_scene sets them for the .txt; ``precise`` 'auto' keeps the XML's
+    choice (the export writes wants_precise's), 'on'/'off' force it."""
+    from ceng2mi_plugins.geometry import precise_tables
+
+    integrator.load_geometry()
+    geometry = integrator.watertight
+    if variant.startswith("scalar"):
+        integrator.watertight = integrator.precise_geometry = None
+        return
+    if precise != "auto" and (precise in (False, "off") or geometry is None):
+        integrator.precise_geometry = None
+    elif precise != "auto":
+        integrator.precise_geometry = precise_tables(geometry)
+    if not watertight:
+        integrator.watertight = None
 
 
 def render_loaded(scene):

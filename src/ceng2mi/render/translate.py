@@ -168,7 +168,7 @@ def watertight_geometry(scene):
     """The primitives in the native tracer's (file) order, with the Mitsuba shape and primitive
     each one became: ceng2mi_plugins.watertight.Geometry (the integrator's native edge
     decisions). No copy of the geometry: the model's own arrays, looked up when needed."""
-    from ceng2mi_plugins.watertight import Geometry
+    from ceng2mi_plugins.geometry import Geometry
 
     objects = sorted([(s.line, "sphere", s) for s in scene.spheres]
                      + [(t.line, "triangle", t) for t in scene.triangles]
