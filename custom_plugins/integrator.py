@@ -25,106 +25,26 @@ few float32 roundings off the surface: exact down to any epsilon above 0.
 
 Materials come from the ``ceng2mi_material`` BSDFs: a table maps each BSDF's registry index to a
 row of material arrays, so a hit finds its material through the BSDF pointer, never through shape
-identity (Mitsuba may merge shapes or identical BSDFs).
+identity (Mitsuba may merge shapes or identical BSDFs). Its pieces: settings, primary_rays, surface,
+mistake_switches; the edge decisions (watertight) and what they use below them.
 """
 
 import drjit as dr
 import mitsuba as mi
 
+from . import geometry, watertight
+from .formulas import NONE, SHADOW_MATTERS
+from .mistake_switches import MistakeSwitches
+from .primary_rays import PrimaryRays
+from .settings import _vec, check_mistakes, parse_light_table, shadow_words
+from .surface import Surfaces
+
 VARIANT = mi.variant()
 MATERIAL_FIELDS = ("ambient", "diffuse", "specular", "mirror")
-# Precise mode (see _offset): how far a ray origin must be off the surface for float32 to see
-# it on the right side, in float32 roundings (2^-24) of the hit point's size (the origin's own
-# rounding and Embree's arithmetic around it) and of the hit primitive's largest coordinate
-# (the float32 copy of the primitive: each rounded vertex coordinate moves by at most 2^-24 of
-# it, the rounded plane along its normal by at most sqrt(3) of that, hence 2). Measured on the
-# huge-triangles sweep (128x128, epsilon 1e-3, pass: <= 0.01 % of the pixels off by > 1):
-# 0 primitive roundings (|p| alone) passed up to H = 1e4, 0.5 to 4 up to 5.6e4, 16 up to 3.2e4;
-# the fewer, the fewer pixels off at all (more than the rounding skips occluders next to the
-# surface that the double-precision tracer sees: at H = 1e6, 0.03 % off with 0.5, 0.06 % with
-# 2, 5.9 % with 16). 2 is the smallest count the rounding bound covers. Grazing directions
-# count as MIN_OFFSET_COSINE at least (so the offset stays bounded).
-OFFSET_ULPS = 16.0
-PRIMITIVE_ULPS = 2.0
-MIN_OFFSET_COSINE = 0.02
-
-
-def _vec(props, name, default=(0.0, 0.0, 0.0)):
-    value = tuple(float(c) for c in props.get(name, list(default)))
-    if len(value) != 3:
-        raise ValueError(f"ceng2mi_whitted: '{name}' needs 3 values")
-    return value
-
-
-def parse_light_table(text):
-    """'x y z r g b; ...' -> [((x, y, z), (r, g, b)), ...]"""
-    lights = []
-    for row in text.split(";"):
-        if not row.strip():
-            continue
-        values = [float(t) for t in row.split()]
-        if len(values) != 6:
-            raise ValueError(f"ceng2mi_whitted: a light needs 6 numbers, got '{row.strip()}'")
-        lights.append((tuple(values[:3]), tuple(values[3:])))
-    return lights
-
-
-def format_light_table(lights):
-    """The inverse of parse_light_table; repr() keeps every double exactly."""
-    return "; ".join(" ".join(repr(float(c)) for c in (*pos, *intensity))
-                     for pos, intensity in lights)
-
-
-def check_mistakes(ids):
-    """A comma-separated string (or iterable) of mistake ids -> frozenset; an id that is not
-    an integrator switch of the catalogue is a ValueError."""
-    if isinstance(ids, str) and not ids.strip():
-        return frozenset()  # (the default path needs no catalogue)
-    from ceng2mi.diagnose.catalogue import CATALOGUE, parse_ids
-
-    found = parse_ids(ids)
-    native = sorted(m for m in found if CATALOGUE[m].engine != "integrator")
-    if native:
-        raise ValueError(f"ceng2mi_whitted: {', '.join(native)}: not an integrator switch "
-                         "(only the native variants render it)")
-    return found
-
-
-# watertight.refine decides a pixel's shadow ray again only where its light adds at least this
-# much (0..255 scale): a smaller term, lit or not, moves the 8-bit value by at most 1 level.
-SHADOW_MATTERS = 0.5
-
-NONE = 0xFFFFFFFF  # (near_edges.NONE: no ray cast)
-# refine's shadow record: per 16 lights one UInt32 word, bit k blocked, bit 16 + k matters
-LIGHTS_PER_WORD = 16
-
-
-def _shadow_words(shadows):
-    """_shade's per-light (blocked, matters) pairs as refine's UInt32 words."""
-    words = []
-    for k in range(len(shadows) // 2):
-        if k % LIGHTS_PER_WORD == 0:
-            words.append(mi.UInt32(0))
-        bit = k % LIGHTS_PER_WORD
-        words[-1] |= dr.select(shadows[2 * k], mi.UInt32(1 << bit), 0) \
-            | dr.select(shadows[2 * k + 1], mi.UInt32(1 << (16 + bit)), 0)
-    return words
-
-
-# backface-culling: how far past a back face a ray is cast again (relative to the distance
-# travelled, plus an absolute floor in scene units), and at most how many back faces in a row.
-CULL_STEP = 2.0 ** -20
-CULL_PASSES = 64
-
-
-def _largest(v):
-    """max(|v.x|, |v.y|, |v.z|): the size float32 rounds a point at."""
-    return dr.maximum(dr.maximum(dr.abs(v.x), dr.abs(v.y)), dr.abs(v.z))
 
 
 class _Tables:
-    """Read-only per-render data. A plain object on purpose: @dr.syntax loops would turn
-    Dr.Jit arrays held in local variables into loop state."""
+    """Read-only per-render data (a plain object: @dr.syntax loops would make locals state)."""
 
 
 class HomeworkIntegrator(mi.SamplingIntegrator):
@@ -166,10 +86,9 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         # The same for the first mirror bounce: (use, origin, direction, to_miss) per re-traced
         # pixel, native's reflected ray; None: the reflected rays' own.
         self.force_reflection = None
-        # An exact XML export's geometry file (geometry.write_file: the scene file's primitives
-        # in double): read at the first render (or by load_geometry), it gives ``watertight``
-        # and, with ``precise``, ``precise_geometry``, as ceng2mi.render sets them for a .txt.
-        # The path is resolved now, while Mitsuba's file resolver knows the XML's folder.
+        # An exact XML's geometry file (geometry.write_file), read at the first render or by
+        # load_geometry: ``watertight`` and, with ``precise``, ``precise_geometry``, as for a
+        # .txt. Resolved now, while Mitsuba's file resolver knows the XML's folder.
         self.geometry_file = str(props.get("geometry", ""))
         if self.geometry_file:
             self.geometry_file = str(mi.file_resolver().resolve(self.geometry_file))
@@ -181,8 +100,6 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         ``watertight`` and ``precise_geometry``."""
         if not self.geometry_file:
             return
-        from . import geometry
-
         found = geometry.read_file(self.geometry_file)
         self.geometry_file = ""
         self.watertight = found
@@ -249,83 +166,6 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         """The bounce limit: MaxRecursionDepth, one more for mirror-depth-off-by-one."""
         return self.max_depth + ("mirror-depth-off-by-one" in self.mistakes)
 
-    def _shape_tables(self, scene, t):
-        """For the normal and culling mistakes: each shape's sphere radius by registry index
-        (0: a mesh)."""
-        radius = {}
-        for shape in scene.shapes():
-            reg = dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0]
-            sphere = shape.shape_type() == mi.ShapeType.Sphere
-            # a sphere's to_world is translate(centre) * scale(radius)
-            radius[reg] = float(mi.traverse(shape)["to_world"].matrix[0][0][0]) if sphere else 0.0
-        t.sphere_radius = t.Float([radius.get(r, 0.0) for r in range(max(radius, default=0) + 1)])
-
-    def _hit_radius(self, si, hit):
-        """The hit sphere's radius, 0 for a triangle."""
-        reg = dr.reinterpret_array(mi.UInt32, si.shape)
-        return dr.gather(self.t.Float, self.t.sphere_radius, reg, hit)
-
-    def _normal_mistakes(self, si, d, n, hit):
-        """The normal as the mistakes compute it (n itself without them)."""
-        if "sphere-normal-unnormalized" in self.mistakes:
-            radius = self._hit_radius(si, hit)
-            n = dr.select(radius > 0, n * radius, n)
-        if "two-sided-lighting" in self.mistakes:
-            n = dr.select((self._hit_radius(si, hit) == 0) & (dr.dot(n, d) > 0), -n, n)
-        return n
-
-    @dr.syntax
-    def _cull(self, scene, o, d, maxt, active):
-        """backface-culling: (origin, maxt) moved past the triangles a ray o + t*d (t < maxt)
-        meets from behind before its first front hit, so that a cast from there finds it."""
-        back = mi.Bool(active)
-        passes = mi.UInt32(0)
-        while back:
-            si = scene.ray_intersect(self._ray(o, d, mi.Float(maxt)),
-                                     ray_flags=mi.RayFlags.Minimal, coherent=False, active=back)
-            back = si.is_valid() & (self._hit_radius(si, back) == 0) & (dr.dot(si.n, d) > 0)
-            step = self.t.Float(si.t) * (1.0 + CULL_STEP) + CULL_STEP
-            o = dr.select(back, o + d * step, o)
-            maxt = dr.select(back, maxt - step, maxt)
-            passes += 1
-            back &= passes < CULL_PASSES
-        return o, maxt
-
-    def _geometry_tables(self, scene, t):
-        """Double-precision copies of the primitives (from ``precise_geometry``), found from a
-        hit through the shape's registry index and the primitive index."""
-        import numpy as np
-
-        kinds, bases = {}, {}
-        tri_a, tri_b, tri_c, sph_c, sph_r = [], [], [], [], []
-        n_tri = n_sph = 0
-        for shape in scene.shapes():
-            entry = self.precise_geometry.get(shape.id())
-            if entry is None:
-                continue
-            reg = dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0]
-            if entry[0] == "mesh":
-                _, a, b, c = entry
-                kinds[reg], bases[reg] = 1, n_tri
-                tri_a.append(a), tri_b.append(b), tri_c.append(c)
-                n_tri += len(a)
-            else:
-                _, centre, radius = entry
-                kinds[reg], bases[reg] = 2, n_sph
-                sph_c.append(np.asarray(centre, dtype=np.float64).reshape(1, 3))
-                sph_r.append(float(radius))
-                n_sph += 1
-        size = max(kinds, default=0) + 1
-        t.shape_kind = mi.UInt32([kinds.get(r, 0) for r in range(size)])
-        t.shape_base = mi.UInt32([bases.get(r, 0) for r in range(size)])
-
-        def flat(parts):
-            return mi.Float64(np.concatenate(parts).ravel() if parts else np.zeros(3))
-
-        t.tri_a, t.tri_b, t.tri_c = flat(tri_a), flat(tri_b), flat(tri_c)
-        t.sph_c = flat(sph_c)
-        t.sph_r = mi.Float64(sph_r if sph_r else [1.0])
-
     # -- per hit ------------------------------------------------------------------------------
     def _ray(self, o, d, maxt=dr.inf):
         """The float32 ray Mitsuba casts (5 arguments: a third alone would be the time)."""
@@ -348,49 +188,6 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 dr.gather(t.Color, t.specular, row, active),
                 dr.gather(t.Float, t.phong, row, active),
                 dr.gather(t.Color, t.mirror, row, active))
-
-    def _surface(self, o, d, si, hit):
-        """(p, n, scale) at a hit. float32: p = o + t*d as the native tracer, Mitsuba's normal.
-        Precise: t recomputed in double on the hit primitive with the native tracer's formulas,
-        so p carries double precision into the shadow and mirror rays (float32 only decides
-        which primitive is hit and whether a shadow ray is blocked). ``scale``: the size float32
-        rounds the hit primitive at (its largest coordinate; see _offset), None in float32."""
-        t = self.t
-        if not t.precise:
-            return o + si.t * d, self._normal_mistakes(si, d, si.n, hit), None
-        reg = dr.reinterpret_array(mi.UInt32, si.shape)
-        kind = dr.gather(mi.UInt32, t.shape_kind, reg, hit)
-        idx = dr.gather(mi.UInt32, t.shape_base, reg, hit) + si.prim_index
-        tri, sph = hit & (kind == 1), hit & (kind == 2)
-        # triangle (Moller-Trumbore, vertices a, a + b, a + c in file order)
-        a = dr.gather(mi.Point3d, t.tri_a, idx, tri)
-        b = dr.gather(mi.Vector3d, t.tri_b, idx, tri)
-        c = dr.gather(mi.Vector3d, t.tri_c, idx, tri)
-        qvec = dr.cross(o - a, b)
-        t_tri = dr.dot(c, qvec) / dr.dot(b, dr.cross(d, c))
-        # sphere (the smallest positive root)
-        centre = dr.gather(mi.Point3d, t.sph_c, idx, sph)
-        radius = dr.gather(mi.Float64, t.sph_r, idx, sph)
-        oc = o - centre
-        qa, qb = dr.dot(d, d), dr.dot(d, oc)
-        qc = dr.dot(oc, oc) - radius * radius
-        root = dr.sqrt(dr.maximum(qb * qb - qa * qc, 0.0))
-        t1 = (-qb - root) / qa
-        t_sph = dr.select(t1 > 0, t1, (-qb + root) / qa)
-        t32 = mi.Float64(si.t)
-        t64 = dr.select(tri, t_tri, dr.select(sph, t_sph, t32))
-        t64 = dr.select(dr.isfinite(t64) & (t64 > 0), t64, t32)
-        p = o + d * t64
-        n = dr.select(tri, dr.normalize(dr.cross(b, c)),
-                      dr.select(sph, (p - centre) / radius, mi.Vector3d(si.n)))
-        # The float32 copy Embree tests a ray against: the triangle's vertices, each coordinate
-        # rounded by up to 2^-24 of itself (the rounded plane moves by up to sqrt(3) of that
-        # anywhere on the triangle, however near p is to the camera); the sphere's centre and
-        # radius.
-        scale_tri = dr.maximum(_largest(a), dr.maximum(_largest(a + b), _largest(a + c)))
-        scale_sph = _largest(centre) + radius
-        scale = dr.select(tri, scale_tri, dr.select(sph, scale_sph, 0.0))
-        return p, self._normal_mistakes(si, d, n, hit), scale
 
     def _shade(self, scene, d, p, n, scale, mat, active, shadows=None):
         """RULES.md's colour at a hit, without the mirror term. ``shadows``: a list that gets
@@ -450,31 +247,6 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         if "one-shadow-all-lights" in m:
             colour = dr.select(blocked_any, ambient, colour)
         return colour
-
-    def _offset(self, p, n, scale, direction):
-        """The epsilon a ray leaving the surface at p along ``direction`` starts at.
-
-        RULES.md: the shadow epsilon. In precise mode p is exact, but the ray Mitsuba casts
-        starts at p + eps*direction rounded to float32 and is tested against the float32 copy
-        of the surface, so where eps*|n.direction| is within a few float32 roundings the
-        origin can land on the wrong side of that copy (acne the double-precision tracer never
-        has). Those roundings are of the larger of |p| (the origin) and ``scale`` (the hit
-        primitive's own largest coordinate, from _surface): a huge triangle's float32 plane is
-        off by its far vertices' rounding even at a p near the camera, where |p| alone would
-        size the offset thousands of times too small (the huge-triangles sweep,
-        docs/bench.md). There the origin moves out to that many roundings off the surface
-        (the shadow ray shortened to keep its far end): what double precision gives for any
-        epsilon the scene format can mean. Bounded: at most 1 / MIN_OFFSET_COSINE times
-        OFFSET_ULPS float32 steps of |p| or PRIMITIVE_ULPS steps of the primitive's size, and
-        exactly the epsilon wherever the epsilon is above that (in a compact scene 2 steps of a
-        primitive rarely pass 16 of its hit points: the epsilon sweep's precise images came
-        out identical)."""
-        t = self.t
-        if not t.precise:
-            return t.epsilon
-        size = dr.maximum(OFFSET_ULPS * _largest(p), PRIMITIVE_ULPS * scale)
-        cosine = dr.maximum(dr.abs(dr.dot(n, direction)), MIN_OFFSET_COSINE)
-        return dr.maximum(t.epsilon, 2.0 ** -24 * size / cosine)
 
     def _reflect(self, d, p, n, scale):
         """The mirror ray: origin p + r*eps, direction r = d - 2 (d.n) n."""
@@ -544,7 +316,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         p, n, scale = self._surface(o, d, si, hit)
         colour = dr.select(hit, self._shade(scene, d, p, n, scale, mat, hit, shadows),
                            t.background)
-        self.shadow_words = _shadow_words(shadows or [])
+        self.shadow_words = shadow_words(shadows or [])
         if t.mirrors and self._depth() > 0:
             km = mat[4]
             active = hit & dr.any(km != 0)
@@ -567,48 +339,6 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         colour = dr.select(active & to_miss, colour + throughput * miss, colour)
         return self._mirror_loop(scene, o, d, colour, throughput, active & ~to_miss)[0]
 
-    def _clamped_bounces(self, scene, o, d, colour, km, active):
-        """clamp-per-bounce: every ray's colour clamped to 0..255 before the mirror above it
-        weighs it: c_k = clamp(local_k + km_k * c_(k+1)). Nested, so the bounces are unrolled
-        (up to the depth limit) and combined from the deepest one back."""
-        layers = []
-        for _ in range(self._depth()):
-            contribution, km_k, o, d, hit = self._bounce(scene, o, d, active)
-            layers.append((contribution, km_k))
-            active = hit & dr.any(km_k != 0)
-        below = self.t.Color(0.0)
-        for contribution, km_k in reversed(layers):
-            below = dr.clip(contribution + km_k * below, 0.0, 255.0)
-        return dr.clip(colour + km * below, 0.0, 255.0)
-
-    # -- rays ---------------------------------------------------------------------------------
-    def _primary_rays(self, sensor, width, height):
-        """(origin, direction) of every pixel's centre ray, row 0 at the top, computed in
-        double precision (and kept in double in precise mode)."""
-        t = self.t
-        idx = dr.arange(mi.UInt32, width * height)
-        # opaque: one compiled kernel serves every resolution
-        row = idx // dr.opaque(mi.UInt32, width)
-        col = idx - row * dr.opaque(mi.UInt32, width)
-        if not hasattr(sensor, "pixel_geometry"):
-            pos = mi.Point2f((mi.Float(col) + 0.5) / width, (mi.Float(row) + 0.5) / height)
-            ray, _ = sensor.sample_ray(0.0, 0.5, pos, mi.Point2f(0.5))
-            return t.Point(ray.o), t.Vector(ray.d)
-        if self.mistakes:
-            width32, height32 = dr.opaque(mi.UInt32, width), dr.opaque(mi.UInt32, height)
-            if "image-mirrored" in self.mistakes:
-                col = width32 - 1 - col
-            if "image-flipped" in self.mistakes:
-                row = height32 - 1 - row
-        e, q, du, dv = sensor.pixel_geometry(self.mistakes)
-        half = 0.0 if "no-pixel-half" in self.mistakes else 0.5
-        fi = mi.Float64(col) + half
-        fj = mi.Float64(row) + half
-        e64 = dr.opaque(mi.Point3d, e)
-        s = dr.opaque(mi.Point3d, q) + fi * dr.opaque(mi.Vector3d, du) \
-            - fj * dr.opaque(mi.Vector3d, dv)
-        return t.Point(e64), t.Vector(dr.normalize(s - e64))
-
     def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
         if isinstance(sensor, int):
             sensor = scene.sensors()[sensor]
@@ -620,8 +350,6 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 self.first_hit = None
                 refining = self.watertight is not None and not self.mistakes
                 if refining:
-                    from . import watertight
-
                     self.t.hit_id = watertight.tables(self, scene).hit_id
                 colour = self.trace(scene, *self._primary_rays(sensor, width, height))
                 if "round-not-truncate" in self.mistakes:  # floor(c + 0.5) once truncated
@@ -643,27 +371,6 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             del self.t
             self.first_hit = None
 
-    def _render_scalar(self, scene, sensor, width, height):
-        import numpy as np
-
-        out = np.zeros((height, width, 3), dtype=np.float32)
-        geometry = sensor.pixel_geometry() if hasattr(sensor, "pixel_geometry") else None
-        for j in range(height):
-            for i in range(width):
-                if geometry:
-                    e, q, du, dv = geometry
-                    s = [q[k] + (i + 0.5) * du[k] - (j + 0.5) * dv[k] for k in range(3)]
-                    d = [s[k] - e[k] for k in range(3)]
-                    norm = sum(c * c for c in d) ** 0.5
-                    o, d = mi.Point3f(e), mi.Vector3f([c / norm for c in d])
-                else:
-                    ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f((i + 0.5) / width,
-                                                                    (j + 0.5) / height),
-                                               mi.Point2f(0.5))
-                    o, d = ray.o, ray.d
-                out[j, i] = self.trace(scene, o, d)
-        return mi.TensorXf(out)
-
     def sample(self, scene, sampler, ray, medium=None, active=True):
         # For callers that drive the integrator through Mitsuba's own film path.
         self.t = self._tables(scene)
@@ -682,5 +389,12 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 f"reflection_miss={self.reflection_miss}, "
                 f"mistakes={','.join(sorted(self.mistakes)) or 'none'}]")
 
+
+# The methods that live in their own modules (nanobind classes take a single base, so these are
+# copied in rather than inherited as mixins).
+for _part in (Surfaces, MistakeSwitches, PrimaryRays):
+    for _name, _method in vars(_part).items():
+        if callable(_method) and not _name.startswith("__"):
+            setattr(HomeworkIntegrator, _name, _method)
 
 mi.register_integrator("ceng2mi_whitted", lambda props: HomeworkIntegrator(props))

@@ -42,8 +42,10 @@ import mitsuba as mi
 import numpy as np
 
 from . import near_edges
-from .geometry import Geometry, _cross, _dot, _normalize, camera_frame, native_rays  # noqa: F401
-from .integrator import MIN_OFFSET_COSINE, OFFSET_ULPS, PRIMITIVE_ULPS
+from .formulas import LIGHTS_PER_WORD, NONE, ray_offset
+from .geometry import _cross, _dot, _normalize, native_rays
+from .host_tests import _around, _decide_pixels, _decide_rays, _file_index, _moller_trumbore, sphere_t
+from .tables import Tables
 
 # How far before the native hit point the re-traced ray starts, and how far it is moved into
 # the chosen primitive, relative to the hit point's distance (far above float32's 6e-8,
@@ -53,221 +55,11 @@ NUDGE_INTO = 1e-5
 ROUNDS = 4
 
 
-def _exact_edge_sign(p, q, o, d):
-    """The exact sign of d.((p - o) x (q - o)) (every double is an integer times 2^-1074)."""
-    def big(x):
-        n, den = float(x).as_integer_ratio()
-        return n << (1075 - den.bit_length())
-    p, q, o, d = ([big(c) for c in v] for v in (p, q, o, d))
-    a = [p[k] - o[k] for k in range(3)]
-    b = [q[k] - o[k] for k in range(3)]
-    value = (d[0] * (a[1] * b[2] - a[2] * b[1]) + d[1] * (a[2] * b[0] - a[0] * b[2])
-             + d[2] * (a[0] * b[1] - a[1] * b[0]))
-    return (value > 0) - (value < 0)
-
-
-def triangle_t(o, d, a, b, c, plane=False):
-    """native/bvh.h's intersect_triangle for pairs of rays and triangles ((N, 3) each): t, or
-    -1 where missed (``plane``: also the t of the triangle's plane where the ray passes within
-    rounding of one of its edges, else -1)."""
-    ad = np.abs(d)
-    kz = np.where(ad[:, 0] >= ad[:, 1], np.where(ad[:, 0] >= ad[:, 2], 0, 2),
-                  np.where(ad[:, 1] >= ad[:, 2], 1, 2))
-    kx, ky = (kz + 1) % 3, (kz + 2) % 3
-    rows = np.arange(len(d))
-    swap = d[rows, kz] < 0
-    kx, ky = np.where(swap, ky, kx), np.where(swap, kx, ky)
-    sx, sy = d[rows, kx] / d[rows, kz], d[rows, ky] / d[rows, kz]
-
-    def project(v):
-        az, ax, ay = v[rows, kz] - o[rows, kz], v[rows, kx] - o[rows, kx], v[rows, ky] - o[rows, ky]
-        mx, my = sx * az, sy * az
-        return ax - mx, ay - my, np.abs(ax) + np.abs(mx), np.abs(ay) + np.abs(my)
-
-    verts = (a, b, c)
-    proj = [project(v) for v in verts]
-    signs, close = [], []
-    for i, j in ((0, 1), (1, 2), (2, 0)):
-        p, q = proj[i], proj[j]
-        e = q[0] * p[1] - q[1] * p[0]
-        bound = 2e-15 * (q[2] * p[3] + q[3] * p[2])
-        signs.append(np.where(e > bound, 1, np.where(e < -bound, -1, 0)))
-        close.append(np.abs(e) <= 1e6 * bound)
-    # within 1e6 roundings of an edge itself (not of its line beyond the triangle): close to
-    # that edge's line, and on the inner side of the other two
-    near = np.zeros(len(d), dtype=bool)
-    for k in range(3):
-        u, v = signs[(k + 1) % 3], signs[(k + 2) % 3]
-        near |= close[k] & (u * v >= 0)
-    sure = np.stack(signs)
-    undecided = ~((sure > 0).any(axis=0) & (sure < 0).any(axis=0))
-    for k, (i, j) in enumerate(((0, 1), (1, 2), (2, 0))):
-        for r in np.flatnonzero((signs[k] == 0) & undecided):
-            signs[k][r] = _exact_edge_sign(verts[j][r], verts[i][r], o[r], d[r])
-    sw, su, sv = signs
-    inside = ((sw >= 0) & (su >= 0) & (sv >= 0)) | ((sw <= 0) & (su <= 0) & (sv <= 0))
-    inside &= (sw != 0) | (su != 0) | (sv != 0)
-    det, t = _moller_trumbore(o, d, a, b, c)
-    if plane:
-        return np.where(inside & (det != 0) & (t > 0), t, -1.0), np.where((det != 0) & near, t, -1.0)
-    return np.where(inside & (det != 0) & (t > 0), t, -1.0)
-
-
-def _moller_trumbore(o, d, a, b, c):
-    """(det, t) of Moller-Trumbore on the file-order vertices: native's t of a triangle hit."""
-    e1, e2 = b - a, c - a
-    with np.errstate(divide="ignore", invalid="ignore"):
-        det = _dot(e1, _cross(d, e2))
-        return det, _dot(e2, _cross(o - a, e1)) / det
-
-
-def sphere_t(o, d, centre, radius):
-    """native/bvh.h's intersect_sphere for pairs of rays and spheres: t, or -1."""
-    oc = o - centre
-    qa, qb = _dot(d, d), _dot(d, oc)
-    qc = _dot(oc, oc) - radius * radius
-    disc = qb * qb - qa * qc
-    ok = disc >= 0
-    sq = np.sqrt(np.where(ok, disc, 0.0))
-    t1, t2 = (-qb - sq) / qa, (-qb + sq) / qa
-    t = np.where(t1 > 0, t1, t2)
-    return np.where(ok & (t > 0), t, -1.0)
-
-
-def _file_index(geometry, si):
-    """The file index of each hit of a float32 cast (Mitsuba's SurfaceInteraction), -1 for a
-    miss."""
-    tables = geometry.tables
-    ids = np.asarray(tables.hit_id(si.shape, si.prim_index, si.is_valid()))
-    return tables.file_np[np.minimum(ids, tables.count)].astype(np.int64)
-
-
-def boundary_pixels(shape_ids, width, height, diagonal=False):
-    """Flat indices of the pixels whose primary hit is another shape than a 4-neighbour's
-    (``shape_ids``: numpy, one per pixel; ``diagonal``: or than a diagonal neighbour's)."""
-    ids = shape_ids.reshape(height, width)
-    edge = np.zeros(ids.shape, dtype=bool)
-    dx, dy = ids[:, 1:] != ids[:, :-1], ids[1:, :] != ids[:-1, :]
-    edge[:, 1:] |= dx
-    edge[:, :-1] |= dx
-    edge[1:, :] |= dy
-    edge[:-1, :] |= dy
-    if diagonal:
-        d1, d2 = ids[1:, 1:] != ids[:-1, :-1], ids[1:, :-1] != ids[:-1, 1:]
-        edge[1:, 1:] |= d1
-        edge[:-1, :-1] |= d1
-        edge[1:, :-1] |= d2
-        edge[:-1, 1:] |= d2
-    return np.flatnonzero(edge.ravel())
-
-
-def _decide(geometry, rays, pair_pixel, pair_prim):
-    """Native's nearest primitive per ray (``rays``: origins, directions, (K, 3) each) among
-    its candidate pairs (ray slot, file index): (chosen or -1, its t, the pairs of triangles
-    whose edge the ray passes within rounding of, in front of the answer or the answer
-    itself)."""
-    chosen = np.full(len(rays[0]), -1, dtype=np.int64)
-    best_t = np.full(len(rays[0]), np.inf)
-    if not len(pair_prim):
-        return chosen, best_t, (pair_pixel, pair_prim, np.zeros(0))
-    o, d = rays[0][pair_pixel], rays[1][pair_pixel]
-    kind, a, b, c = geometry.prims(pair_prim)
-    t = np.full(len(pair_prim), -1.0)
-    plane = np.full(len(pair_prim), -1.0)
-    tri, sph = kind == 0, kind == 1
-    if tri.any():
-        t[tri], plane[tri] = triangle_t(o[tri], d[tri], a[tri], b[tri], c[tri], plane=True)
-    if sph.any():
-        t[sph] = sphere_t(o[sph], d[sph], a[sph], b[sph, 0])
-    # nearest t; equally near: the first primitive in the file (the smallest index)
-    t = np.where(t > 0, t, np.inf)
-    order = np.lexsort((pair_prim, t, pair_pixel))
-    first = np.ones(len(order), dtype=bool)
-    first[1:] = pair_pixel[order][1:] != pair_pixel[order][:-1]
-    win = order[first]
-    hit = np.isfinite(t[win])
-    chosen[pair_pixel[win[hit]]] = pair_prim[win[hit]]
-    best_t[pair_pixel[win[hit]]] = t[win[hit]]
-    front = tri & (plane > 0) & (plane <= best_t[pair_pixel])
-    return chosen, best_t, (pair_pixel[front], pair_prim[front], plane[front])
-
-
-def _pairs(slots, prims):
-    """Unique (slot, primitive) pairs of two flat arrays, misses (-1) dropped."""
-    keep = prims >= 0
-    span = int(prims.max()) + 1 if keep.any() else 1
-    key = np.unique(slots[keep].astype(np.int64) * span + prims[keep])
-    return key // span, key % span
-
-
-def _around(pixels, width, height, diagonal=False):
-    """(K, 5) flat indices: each pixel, then its 4 neighbours (clamped at the image's border);
-    ``diagonal``: (K, 9), the 4 diagonal neighbours too."""
-    j, i = np.divmod(pixels, width)
-    offsets = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
-    if diagonal:
-        offsets += ((1, 1), (1, -1), (-1, 1), (-1, -1))
-    return np.stack([np.clip(j + dj, 0, height - 1) * width + np.clip(i + di, 0, width - 1)
-                     for di, dj in offsets], axis=1)
-
-
-def _border(width, height):
-    """Flat indices of the image's outermost pixels."""
-    rows = np.arange(height) * width
-    return np.unique(np.concatenate([np.arange(width), rows, rows + width - 1,
-                                     (height - 1) * width + np.arange(width)]))
-
-
-def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
-    """Native's answer (file index or -1, t) for the primary rays of ``pixels``."""
-    around = _around(pixels, width, height)
-    hits = hits_at(around.ravel()).reshape(around.shape)  # what their rays hit
-    chosen, best_t, _ = _decide_rays(geometry, scene, native_rays(geometry.camera, pixels), hits)
-    return chosen, best_t
-
-
-def _decide_rays(geometry, scene, rays, hits):
-    """Native's answer (file index or -1, t, whether Embree's own pick was kept) for ``rays``
-    (origins, directions in the file's coordinates), whose candidates are ``hits`` ((K, 5) file
-    indices or -1: what the ray itself, then what its neighbours' rays hit)."""
-    own = hits[:, 0]
-    slots = np.repeat(np.arange(len(own)), hits.shape[1])
-    pairs = _pairs(slots, hits.ravel())
-    chosen, best_t, (front_slot, front_prim, front_plane) = _decide(geometry, rays, *pairs)
-    # Where the ray passes within rounding of an edge of the answer or of a triangle in front
-    # of it, the primitive on the other side of that edge may be one no neighbour hit (many
-    # triangles at a vertex): try again with those sharing a vertex with it.
-    again = np.unique(front_slot)
-    if len(again):
-        mine = np.isin(pairs[0], again)
-        slots, prims = geometry.sharing(front_slot, front_prim)
-        slot_list, prim_list = [pairs[0][mine], slots], [pairs[1][mine], prims]
-        c2, t2, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list), np.concatenate(prim_list)))
-        chosen[again], best_t[again] = c2[again], t2[again]
-        slot_list, prim_list = slot_list + [again], prim_list + [chosen[again]]
-        # still nothing, though the ray passed an edge: what lies behind that edge's plane
-        lost = again[chosen[again] < 0]
-        if len(lost):
-            o, d = rays[0][lost], rays[1][lost]
-            beyond = np.array([front_plane[front_slot == k].max() for k in lost.tolist()])
-            start = o + d * (beyond * (1 + 1e-3))[:, None] - geometry.shift
-            si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start.T.astype(np.float32)),
-                                              mi.Vector3f(d.T.astype(np.float32))),
-                                     ray_flags=mi.RayFlags.Minimal, coherent=False)
-            behind = _file_index(geometry, si)
-            c3, t3, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list + [lost]),
-                                                          np.concatenate(prim_list + [behind])))
-            chosen[lost], best_t[lost] = c3[lost], t3[lost]
-    # native may miss only where a neighbour missed too (else keep Embree's pick)
-    kept = (chosen < 0) & ~(hits < 0).any(axis=1)
-    return np.where(kept, own, chosen), best_t, kept
-
-
 def tables(integrator, scene):
-    """The scene's near_edges.Tables (built at the first render)."""
+    """The scene's tables.Tables (built at the first render)."""
     geometry = integrator.watertight
     if geometry.tables is None:
-        geometry.tables = near_edges.Tables(geometry, scene)
+        geometry.tables = Tables(geometry, scene)
     return geometry.tables
 
 
@@ -296,10 +88,11 @@ class _HostHits:
         return self.tables.file_np[np.minimum(self.prims[pixels], self.tables.count)]
 
     def matters(self, k, pixels):
-        return near_edges._bit(self.words[k // 16][pixels], 16 + k % 16)
+        return near_edges._bit(self.words[k // LIGHTS_PER_WORD][pixels],
+                               LIGHTS_PER_WORD + k % LIGHTS_PER_WORD)
 
     def mirror(self, pixels):
-        return self.reflected[pixels] != near_edges.NONE
+        return self.reflected[pixels] != NONE
 
     def reflected_file(self, pixels):
         return self.tables.file_np[np.minimum(self.reflected[pixels], self.tables.count)]
@@ -313,7 +106,8 @@ class _Blocked:
         self.host, self.k = host, k
 
     def __getitem__(self, pixels):
-        return near_edges._bit(self.host.words[self.k // 16][pixels], self.k % 16)
+        return near_edges._bit(self.host.words[self.k // LIGHTS_PER_WORD][pixels],
+                               self.k % LIGHTS_PER_WORD)
 
 
 def refine(integrator, scene, image, hits, width, height):
@@ -328,7 +122,7 @@ def refine(integrator, scene, image, hits, width, height):
         selected = near_edges.select(geometry.tables, scene, hits, width, height)
     host = _HostHits(geometry.tables, hits)
     if not integrator.edge_prefilter:
-        selected = _boundaries(host, width, height)
+        selected = near_edges.every_boundary(host, width, height)
     kinds = integrator.edge_decisions
     if "primary" not in kinds:
         selected["primary"] = selected["primary"][:0]
@@ -373,47 +167,6 @@ def refine(integrator, scene, image, hits, width, height):
     if len(redo_px):
         _retrace(integrator, scene, image, redo_px, redo_prim, redo_t, force, mirrored)
     return image
-
-
-def _boundaries(host, width, height):
-    """Every ray at a boundary (numpy flat pixel indices): ``primary`` (a shape other than a
-    4-neighbour's, or another triangle passing near an edge of its own: Tables.near_own_edge),
-    ``shadows`` (per light: a shadow other than an 8-neighbour's, where the light matters)
-    and ``reflections`` (the same for the first bounce's hit, or on the image's border);
-    near_edges.select keeps those it cannot call surely decided."""
-    lit = host.file_at(np.arange(width * height)) >= 0
-    every = np.arange(width * height)
-    edges = []
-    for k, b in enumerate(host.blocked):
-        edge = boundary_pixels(b[every].view(np.uint8), width, height, diagonal=True)
-        edges.append(edge[host.matters(k, edge) & lit[edge]])
-    seams = boundary_pixels(host.prims, width, height)
-    primary = np.union1d(boundary_pixels(host.shape(host.prims), width, height),
-                         seams[_near_own_edge(host, seams)])
-    mirror = np.zeros(0, dtype=np.int64)
-    if host.reflected is not None:
-        ids = np.where(host.mirror(every), host.shape(host.reflected), near_edges.NONE)
-        mirror = np.union1d(boundary_pixels(ids, width, height), _border(width, height))
-        seams = boundary_pixels(host.reflected, width, height)
-        seams = seams[host.mirror(seams) & lit[seams]]
-        mirror = np.union1d(mirror, seams[_near_own_edge(host, seams, reflected=True)])
-        mirror = mirror[host.mirror(mirror) & lit[mirror]]
-    return {"primary": primary, "shadows": edges, "reflections": mirror}
-
-
-def _near_own_edge(host, pixels, reflected=False):
-    """Tables.near_own_edge of the primary rays of ``pixels`` (numpy), or of their first
-    reflected rays."""
-    if not len(pixels):
-        return np.zeros(0, dtype=bool)
-    tables, at = host.tables, mi.UInt32(pixels.astype(np.uint32))
-    own = mi.UInt32(host.file_at(pixels).view(np.uint32))
-    if reflected:
-        rays = near_edges.native_reflections(tables, at, own)
-        own = mi.UInt32(host.reflected_file(pixels).view(np.uint32))
-    else:
-        rays = tables.primary_rays(at)
-    return np.asarray(tables.near_own_edge(*rays, own), dtype=bool)
 
 
 def _refine_primary(geometry, scene, hits_at, known, pixels, width, height):
@@ -477,9 +230,10 @@ def _decide_shadows(geometry, scene, blocked, edges, hits_at, extra, width, heig
     with np.errstate(divide="ignore", invalid="ignore"):
         n[need] = np.where(tri[:, None], _normalize(_cross(b - a, c - a)), (p[need] - a) / b[:, :1])
     largest = lambda v: np.abs(v - geometry.shift).max(axis=1)
-    scale = np.where(tri, np.maximum(np.maximum(largest(a), largest(b)), largest(c)),
-                     largest(a) + b[:, 0])
-    size[need] = np.maximum(OFFSET_ULPS * largest(p[need]), PRIMITIVE_ULPS * scale)
+    scale = np.zeros(len(ring))
+    scale[need] = np.where(tri, np.maximum(np.maximum(largest(a), largest(b)), largest(c)),
+                           largest(a) + b[:, 0])
+    size[need] = largest(p[need])  # (|p|, for ray_offset)
     # all lights at once (one re-cast, one decision): per light its rows of the ring
     L, R = len(geometry.lights), len(ring)
     dist = np.full((L, R), np.inf)
@@ -503,8 +257,8 @@ def _decide_shadows(geometry, scene, blocked, edges, hits_at, extra, width, heig
     if not any(m.any() for m in mine_all):
         return pixels, ring_prim[row], t[row], decided
     origin = p[None] + l * geometry.epsilon
-    cosine = np.maximum(np.abs(_dot(n[None], l)), MIN_OFFSET_COSINE)
-    offset = np.maximum(geometry.epsilon, 2.0 ** -24 * size[None] / cosine)
+    offset = ray_offset(np.maximum, geometry.epsilon, size[None], scale[None],
+                        np.abs(_dot(n[None], l)))
     cast = np.flatnonzero(cast_all.ravel())
     offset = offset.ravel()[cast]
     ray_l = l.reshape(-1, 3)[cast]

@@ -5,12 +5,18 @@ from pathlib import Path
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[2] / "src"
+REPO = Path(__file__).resolve().parents[2]
+SRC = REPO / "src"
 PACKAGE = SRC / "ceng2mi"
+# (package name, its folder): the plugins are installed as ceng2mi_plugins from custom_plugins/
+PACKAGES = (("ceng2mi", PACKAGE), ("ceng2mi_plugins", REPO / "custom_plugins"))
+MAX_LINES = 400
+# Modules over MAX_LINES that are not split yet, at their size then: they may shrink, not grow.
+NOT_SPLIT_YET = {"ceng2mi.diagnose.search": 548, "ceng2mi.grade.sandbox": 553}
 
 
-def module_name(path):
-    parts = list(path.relative_to(SRC).with_suffix("").parts)
+def module_name(path, package="ceng2mi", root=PACKAGE):
+    parts = [package] + list(path.relative_to(root).with_suffix("").parts)
     if parts[-1] == "__init__":
         parts.pop()
     return ".".join(parts)
@@ -18,7 +24,7 @@ def module_name(path):
 
 @pytest.fixture(scope="module")
 def modules():
-    return {module_name(p): p for p in PACKAGE.rglob("*.py")}
+    return {module_name(p, name, root): p for name, root in PACKAGES for p in root.rglob("*.py")}
 
 
 def imports_of(name, path, known):
@@ -57,6 +63,25 @@ def test_no_module_imports_one_that_imports_it_back(modules):
     for name in sorted(graph):
         if name not in state:
             visit(name, [name])
+
+
+def test_the_plugins_are_in_the_circle_check(modules):
+    assert {"ceng2mi_plugins.integrator", "ceng2mi_plugins.watertight",
+            "ceng2mi_plugins.near_edges"} <= set(modules)
+    # the edge decisions flow one way: integrator -> watertight -> near_edges -> tables
+    graph = {name: imports_of(name, path, modules) for name, path in modules.items()}
+    assert "ceng2mi_plugins.watertight" in graph["ceng2mi_plugins.integrator"]
+    assert "ceng2mi_plugins.integrator" not in set().union(
+        *(graph[m] for m in graph if m.startswith("ceng2mi_plugins.") and m != "ceng2mi_plugins"))
+
+
+def test_every_module_fits_a_screen_or_two(modules):
+    too_long = {}
+    for name, path in modules.items():
+        lines = len(path.read_text().splitlines())
+        if lines > NOT_SPLIT_YET.get(name, MAX_LINES):
+            too_long[name] = lines
+    assert not too_long, f"over {MAX_LINES} lines: {too_long}"
 
 
 def test_at_most_six_modules_outside_the_stage_folders():

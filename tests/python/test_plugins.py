@@ -81,3 +81,45 @@ def test_a_stock_path_tracer_renders_while_a_ceng2mi_scene_is_alive(mi):
     cornell = mi.load_dict(mi.cornell_box())
     image = mi.render(cornell, spp=1).numpy()
     assert held is not None and image.shape == (256, 256, 3) and image.max() > 0
+
+
+def test_shared_formulas_agree_on_both_sides(mi):
+    """formulas' one home for the sphere root, the shear frame's edge functions and the ray
+    offset, run on Dr.Jit Float64 arrays (the kernels) and on numpy (the host): the same
+    doubles, bit for bit, except where Dr.Jit's dot product fuses its multiply-adds (the
+    sphere's coefficients: within a few roundings; the kernels' margins cover that, and
+    the host decides with numpy's)."""
+    import drjit as dr
+    import numpy as np
+
+    from ceng2mi_plugins import formulas
+    from ceng2mi_plugins.geometry import _dot
+
+    rng = np.random.default_rng(17)
+    n = 2000
+    o, d, centre = (rng.normal(size=(n, 3)) * s for s in (3.0, 1.0, 2.0))
+    d /= np.sqrt(_dot(d, d))[:, None]
+    radius = rng.uniform(0.1, 3.0, n)
+    host = formulas.sphere_roots(_dot, np.sqrt, np.maximum, o, d, centre, radius)
+    V = lambda x: mi.Vector3d(x.T)  # noqa: E731
+    kernel = formulas.sphere_roots(dr.dot, dr.sqrt, dr.maximum, V(o), V(d), V(centre),
+                                   mi.Float64(radius))
+    for h, k in zip(host, kernel):
+        assert np.allclose(h, np.asarray(k), rtol=1e-12, atol=1e-12, equal_nan=True)
+    assert (host[2] > 0).any() and (host[2] < 0).any()  # hits and misses both tried
+
+    az, ax, ay, sx, sy = rng.normal(size=(5, n))
+    p = formulas.sheared(az, ax, ay, sx, sy, np.abs)
+    q = formulas.sheared(ay, az, ax, sy, sx, np.abs)
+    F = mi.Float64
+    pk = formulas.sheared(F(az), F(ax), F(ay), F(sx), F(sy), dr.abs)
+    qk = formulas.sheared(F(ay), F(az), F(ax), F(sy), F(sx), dr.abs)
+    for h, k in zip(formulas.edge_function(p, q), formulas.edge_function(pk, qk)):
+        assert np.array_equal(h, np.asarray(k))
+
+    eps, largest, scale, cosine = 1e-9, rng.uniform(0, 1e4, n) ** 3 / 1e12, rng.uniform(0, 1, n), \
+        rng.uniform(0, 1, n)
+    host = formulas.ray_offset(np.maximum, eps, largest, scale, cosine)
+    kernel = formulas.ray_offset(dr.maximum, F(eps), F(largest), F(scale), F(cosine))
+    assert np.array_equal(host, np.asarray(kernel))
+    assert (host > eps).any() and (host == eps).any()

@@ -169,7 +169,7 @@ def test_native_rays_are_the_native_tracers(name):
     from ceng2mi.scene.parser import parse_file
 
     set_variant()
-    from ceng2mi_plugins.watertight import native_rays
+    from ceng2mi_plugins.geometry import native_rays
 
     ref = _reference()
     scene = ref.parse(REPO / name)
@@ -185,7 +185,7 @@ def test_refinement_triangle_test_is_the_references():
     from ceng2mi.render.engine import set_variant
 
     set_variant()
-    from ceng2mi_plugins.watertight import triangle_t
+    from ceng2mi_plugins.host_tests import triangle_t
 
     ref = _reference()
     rng = np.random.default_rng(3)

@@ -44,7 +44,7 @@ def camera_dict(c, shift=(0.0, 0.0, 0.0)):
 
 
 def integrator_dict(scene, reflection_miss="background", shift=(0.0, 0.0, 0.0)):
-    from ceng2mi_plugins.integrator import format_light_table
+    from ceng2mi_plugins.settings import format_light_table
 
     if reflection_miss not in REFLECTION_MISS:
         raise ValueError(f"reflection_miss must be one of {REFLECTION_MISS}")

@@ -1,0 +1,72 @@
+"""The integrator's mistake switches that need more than a line in place (ceng2mi.diagnose's
+catalogue, engine ``integrator``): sphere radii for the normal mistakes, backface culling, the
+per-bounce clamp. A mixin of HomeworkIntegrator; the switches branch in Python, so without them
+none of this is in the kernel."""
+
+import drjit as dr
+import mitsuba as mi
+
+# backface-culling: how far past a back face a ray is cast again (relative to the distance
+# travelled, plus an absolute floor in scene units), and at most how many back faces in a row.
+CULL_STEP = 2.0 ** -20
+CULL_PASSES = 64
+
+
+
+class MistakeSwitches:
+    def _shape_tables(self, scene, t):
+        """For the normal and culling mistakes: each shape's sphere radius by registry index
+        (0: a mesh)."""
+        radius = {}
+        for shape in scene.shapes():
+            reg = dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0]
+            sphere = shape.shape_type() == mi.ShapeType.Sphere
+            # a sphere's to_world is translate(centre) * scale(radius)
+            radius[reg] = float(mi.traverse(shape)["to_world"].matrix[0][0][0]) if sphere else 0.0
+        t.sphere_radius = t.Float([radius.get(r, 0.0) for r in range(max(radius, default=0) + 1)])
+
+    def _hit_radius(self, si, hit):
+        """The hit sphere's radius, 0 for a triangle."""
+        reg = dr.reinterpret_array(mi.UInt32, si.shape)
+        return dr.gather(self.t.Float, self.t.sphere_radius, reg, hit)
+
+    def _normal_mistakes(self, si, d, n, hit):
+        """The normal as the mistakes compute it (n itself without them)."""
+        if "sphere-normal-unnormalized" in self.mistakes:
+            radius = self._hit_radius(si, hit)
+            n = dr.select(radius > 0, n * radius, n)
+        if "two-sided-lighting" in self.mistakes:
+            n = dr.select((self._hit_radius(si, hit) == 0) & (dr.dot(n, d) > 0), -n, n)
+        return n
+
+    @dr.syntax
+    def _cull(self, scene, o, d, maxt, active):
+        """backface-culling: (origin, maxt) moved past the triangles a ray o + t*d (t < maxt)
+        meets from behind before its first front hit, so that a cast from there finds it."""
+        back = mi.Bool(active)
+        passes = mi.UInt32(0)
+        while back:
+            si = scene.ray_intersect(self._ray(o, d, mi.Float(maxt)),
+                                     ray_flags=mi.RayFlags.Minimal, coherent=False, active=back)
+            back = si.is_valid() & (self._hit_radius(si, back) == 0) & (dr.dot(si.n, d) > 0)
+            step = self.t.Float(si.t) * (1.0 + CULL_STEP) + CULL_STEP
+            o = dr.select(back, o + d * step, o)
+            maxt = dr.select(back, maxt - step, maxt)
+            passes += 1
+            back &= passes < CULL_PASSES
+        return o, maxt
+
+    def _clamped_bounces(self, scene, o, d, colour, km, active):
+        """clamp-per-bounce: every ray's colour clamped to 0..255 before the mirror above it
+        weighs it: c_k = clamp(local_k + km_k * c_(k+1)). Nested, so the bounces are unrolled
+        (up to the depth limit) and combined from the deepest one back."""
+        layers = []
+        for _ in range(self._depth()):
+            contribution, km_k, o, d, hit = self._bounce(scene, o, d, active)
+            layers.append((contribution, km_k))
+            active = hit & dr.any(km_k != 0)
+        below = self.t.Color(0.0)
+        for contribution, km_k in reversed(layers):
+            below = dr.clip(contribution + km_k * below, 0.0, 255.0)
+        return dr.clip(colour + km * below, 0.0, 255.0)
+
