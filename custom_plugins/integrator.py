@@ -34,6 +34,7 @@ import mitsuba as mi
 
 from . import geometry, watertight
 from .formulas import NONE, SHADOW_MATTERS
+from .forced_bounces import ForcedBounces
 from .mistake_switches import MistakeSwitches
 from .primary_rays import PrimaryRays
 from .settings import _vec, check_mistakes, parse_light_table, shadow_words
@@ -121,6 +122,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         t.mirrors = any(any(c != 0 for c in m.mirror) for m in materials)
         t.jit = dr.is_jit_v(mi.Float)
         t.hit_id = None  # watertight.refine's record of a hit (set by render while refining)
+        t.deep = None  # its record of bounces 2.. (pixel * (D - 1) + k - 2), or None
         t.precise = t.jit and self.precise_geometry is not None
         # The working precision of everything but the Embree/Mitsuba ray casts.
         if t.precise:
@@ -288,10 +290,14 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         ``t.hit_id`` records it, for watertight.refine; NONE where no bounce was cast)."""
         depth = mi.UInt32(depth)
         first_hit = dr.full(mi.UInt32, NONE, dr.width(active))
+        deep, lane, deeper = self.t.deep, dr.arange(mi.UInt32, dr.width(active)), self._depth() - 1
         while active:
             found = []
             contribution, km, o, d, hit = self._bounce(scene, o, d, active, found)
             first_hit = dr.select(active & (depth == 1), self._hit_id(*found), first_hit)
+            if deep is not None:  # (a Python branch: bounces 2.. recorded only when refining)
+                dr.scatter(deep, self._hit_id(*found), lane * deeper + depth - 2,
+                           active & (depth >= 2))
             colour += throughput * contribution
             throughput *= km
             depth += 1
@@ -330,15 +336,6 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             colour = dr.clip(colour, 0.0, 255.0)
         return colour
 
-    def _forced_bounces(self, scene, o, d, colour, throughput, active):
-        """The mirror bounces of watertight.refine's re-traced pixels: the first reflected ray
-        is native's where ``force_reflection`` says so."""
-        use, fo, fd, to_miss = self.force_reflection
-        o, d = dr.select(use, self.t.Point(fo), o), dr.select(use, self.t.Vector(fd), d)
-        miss = self.t.background if self.reflection_miss == "background" else self.t.Color(0.0)
-        colour = dr.select(active & to_miss, colour + throughput * miss, colour)
-        return self._mirror_loop(scene, o, d, colour, throughput, active & ~to_miss)[0]
-
     def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
         if isinstance(sensor, int):
             sensor = scene.sensors()[sensor]
@@ -351,6 +348,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 refining = self.watertight is not None and not self.mistakes
                 if refining:
                     self.t.hit_id = watertight.tables(self, scene).hit_id
+                    if self.t.mirrors and self._depth() > 1 and "mirror" in self.edge_decisions:
+                        self.t.deep = dr.full(mi.UInt32, NONE, width * height * (self._depth() - 1))
                 colour = self.trace(scene, *self._primary_rays(sensor, width, height))
                 if "round-not-truncate" in self.mistakes:  # floor(c + 0.5) once truncated
                     colour = colour + 0.5
@@ -392,7 +391,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
 
 # The methods that live in their own modules (nanobind classes take a single base, so these are
 # copied in rather than inherited as mixins).
-for _part in (Surfaces, MistakeSwitches, PrimaryRays):
+for _part in (Surfaces, MistakeSwitches, PrimaryRays, ForcedBounces):
     for _name, _method in vars(_part).items():
         if callable(_method) and not _name.startswith("__"):
             setattr(HomeworkIntegrator, _name, _method)

@@ -39,12 +39,15 @@ class Tables:
         # what the render kernel records per ray (Tables.hit_id); per id its file index and
         # its shape (1, 2, ...: one per Mitsuba shape).
         offsets, file_of, shape_of, at = {}, [], [], 0
+        # per file index: whether its material mirrors (where native's chain of bounces goes on)
+        self.mirror_file = np.zeros(max(count, 1), dtype=bool)
         for number, shape in enumerate(scene.shapes(), start=1):
             if shape.id() not in geometry.by_shape:
                 continue
             n = shape.primitive_count()
             offsets[dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0]] = at
             file_of.append(geometry.file_index(shape.id(), np.arange(n, dtype=np.int64)))
+            self.mirror_file[file_of[-1]] = any(c != 0 for c in getattr(shape.bsdf(), "mirror", ()))
             shape_of.append(np.full(n, number))
             at += n
         if at >= MISS:

@@ -41,17 +41,12 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from . import near_edges
+from . import deep_bounces, near_edges
 from .formulas import LIGHTS_PER_WORD, NONE, ray_offset
 from .geometry import _cross, _dot, _normalize, native_rays
 from .host_tests import _around, _decide_pixels, _decide_rays, _file_index, _moller_trumbore, sphere_t
 from .tables import Tables
 
-# How far before the native hit point the re-traced ray starts, and how far it is moved into
-# the chosen primitive, relative to the hit point's distance (far above float32's 6e-8,
-# far below anything a pixel shows).
-START_BEFORE = 1e-3
-NUDGE_INTO = 1e-5
 ROUNDS = 4
 
 
@@ -67,7 +62,7 @@ def packed_hits(integrator):
     """What the kernel recorded for refine while tracing (near_edges.Hits, not yet evaluated)."""
     lights = len(integrator.watertight.lights)
     return near_edges.Hits(integrator.primary_hit, integrator.first_hit,
-                           integrator.shadow_words if lights else [], lights)
+                           integrator.shadow_words if lights else [], lights, integrator.t.deep)
 
 
 class _HostHits:
@@ -149,6 +144,24 @@ def refine(integrator, scene, image, hits, width, height):
                                        width, height)
         redo_px, redo_prim, redo_t = (np.concatenate(x) for x in zip(
             (redo_px, redo_prim, redo_t), mirrored[:3]))
+    bounces = None
+    if host.reflected is not None and "mirror" in kinds:
+        # every bounce's chain (the first bounce's decisions, then bounces 2..D decided)
+        bounces = deep_bounces.Bounces(geometry.tables, host.reflected,
+                                       None if hits.deep is None else np.asarray(hits.deep),
+                                       width * height, integrator._depth())
+        bounces.decided[1][mirrored[0]] = mirrored[3]
+        bent = deep_bounces.decide(geometry, scene, bounces, hits_at, pixels[changed], width,
+                                   height)
+        integrator.edge_counts["deep"] = len(bent)
+        bent = np.setdiff1d(bent, redo_px)
+        bent = bent[hits_at(bent) >= 0]
+        if len(bent):
+            o, d = native_rays(geometry.camera, bent)
+            t_bent, _, _ = deep_bounces.reflect(geometry, o, d, hits_at(bent))
+            redo_px, redo_prim, redo_t = (np.concatenate(x) for x in zip(
+                (redo_px, redo_prim, redo_t), (bent, hits_at(bent), t_bent)))
+        mirrored = (bounces, hits_at)
     force = None
     blocked = host.blocked if "shadow" in kinds else []
     if blocked:
@@ -319,21 +332,6 @@ def _decide_reflections(geometry, scene, pixels, host, hits_at, width, height):
     return (pixels[moved], ring_prim[row], t[row], chosen[moved], nearest[moved], origin[row], r[row])
 
 
-def _nudged(geometry, o, d, prims, t_hit):
-    """Where to cast ``prims`` (file indices) again along o + t*d (the file's coordinates) so
-    that float32 hits them near t = ``t_hit``: just before, moved across the ray into them (in
-    the scene's coordinates)."""
-    kind, a, b, c = geometry.prims(prims)
-    p = o + d * t_hit[:, None]
-    inner = np.where((kind == 0)[:, None], (a + b + c) / 3.0, a)
-    dist = np.sqrt(_dot(p - o, p - o))[:, None]
-    towards = inner - p
-    towards -= d * _dot(towards, d)[:, None]  # across the ray only
-    length = np.sqrt(_dot(towards, towards))[:, None]
-    towards = np.where(length > 0, towards / np.where(length > 0, length, 1.0), 0.0)
-    return p + towards * (NUDGE_INTO * dist) - d * (START_BEFORE * dist) - geometry.shift
-
-
 def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored):
     """Trace ``pixels`` again from just before native's hit (file index ``prims`` at ``t_hit``
     on native's primary ray), nudged into that primitive; ``force``: None, or (L, K) the
@@ -341,24 +339,21 @@ def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored):
     _decide_reflections' answer, whose pixels' first reflected rays are native's."""
     geometry = integrator.watertight
     o, d = native_rays(geometry.camera, pixels)
-    start = _nudged(geometry, o, d, prims, t_hit)
+    start = deep_bounces.nudged(geometry, o, d, prims, t_hit)
     t = integrator.t
     integrator.force_shadows = None if force is None else [mi.Bool(f) for f in force]
     if mirrored is not None:
-        px, _, _, chosen, t_refl, origin, r = mirrored
-        at = np.searchsorted(pixels, px)  # (every one of them is re-traced)
-        use, to_miss = np.zeros(len(pixels), dtype=bool), np.zeros(len(pixels), dtype=bool)
-        fo, fd = np.zeros((len(pixels), 3)), np.zeros((len(pixels), 3))
-        use[at], to_miss[at] = True, chosen < 0
-        fd[at] = r
-        fo[at] = origin - geometry.shift
-        hit = chosen >= 0
-        fo[at[hit]] = _nudged(geometry, origin[hit], r[hit], chosen[hit], t_refl[hit])
-        integrator.force_reflection = (mi.Bool(use), t.Point(fo.T), t.Vector(fd.T), mi.Bool(to_miss))
+        bounces, hits_at = mirrored
+        use, fo, fd, to_miss = deep_bounces.forced(geometry, bounces, pixels, hits_at(pixels))
+        # (every re-traced chain is native's: from a moved start float32 would find its own)
+        integrator.force_reflection = (mi.Bool(use.ravel()), t.Float(fo.ravel()),
+                                       t.Float(fd.ravel()), mi.Bool(to_miss.ravel()))
+    deep, t.deep = t.deep, None  # (the re-trace records nothing)
     try:
         colour = integrator.trace(scene, t.Point(start.T), t.Vector(d.T))
     finally:
         integrator.force_shadows = integrator.force_reflection = None
+        t.deep = deep
     _write(image, pixels, np.array(mi.Color3f(colour), dtype=np.float32).T)
 
 

@@ -224,6 +224,47 @@ def knife_edge():
     return s
 
 
+def mirror_corridor():
+    """Two mirror planes facing each other, depth 5: a floor at z = 0 and a ceiling at z = 20
+    (camera A between them looking down). Pixel (i, j)'s ray meets the planes at (10 + 20 k)
+    (u, v), k = 0..5 (u = -0.995 + 0.01 i, v = 0.995 - 0.01 j); both planes are unit quads on
+    lines x, y = 0.05 + n with their diagonals, which bounces 0, 1, 3, 4 and 5 of some pixel
+    centres cross. The quads' 4 mirror materials differ in ambient colour (km 0.8: the fifth
+    bounce still adds tens of levels), so every bounce's pick of a triangle shows."""
+    s = Scene(depth=5)
+    mats = [s.material(PALETTE[k], km=(F(8, 10),) * 3) for k in range(4)]
+    s.grid((F(-8995, 100), F(-8995, 100), 0), (1, 0, 0), (0, 1, 0), 180, 180, mats)
+    s.grid((F(-10995, 100), F(-10995, 100), 20), (1, 0, 0), (0, 1, 0), 220, 220, mats[::-1])
+    return s
+
+
+def mirror_backface_knife():
+    """A mirror floor at z = 0 (camera A) reflecting three small triangles at z = 20 seen from
+    behind (their normals point up, away from the reflected rays), whose edges run where the
+    pixel-centre mirror rays cross z = 20 ((30 u, 30 v): a lattice of 0.3 from (-29.85,
+    29.85)), in front of a quad at z = 30. A light above them lights their back sides through
+    the surface (RULES.md shades a back face with its front normal) and casts the shadow rays
+    of reflected hits."""
+    s = Scene(depth=1, ambient=(20, 20, 20))
+    mirror = s.material((0, 0, 0), (0, 0, 0), (0, 0, 0), 1, (F(9, 10),) * 3)
+    tris = [s.material((F(2, 10),) * 3, PALETTE[k], (F(3, 10),) * 3, 20) for k in range(3)]
+    sky = s.material((F(5, 10),) * 3, (F(1, 10), F(1, 10), F(3, 10)), (0, 0, 0), 1)
+    s.lights.append(((0, 0, 60), (900000, 900000, 900000)))
+    f = [s.vertex(x, y, 0) for x, y in ((-10, -10), (10, -10), (10, 10), (-10, 10))]
+    s.mesh(mirror, [(f[0], f[1], f[2]), (f[0], f[2], f[3])])
+
+    def lattice(i, j):
+        return s.vertex(F(-2985, 100) + F(3, 10) * i, F(2985, 100) - F(3, 10) * j, 20)
+
+    # counter-clockwise seen from above: normals +z, away from the reflected rays
+    s.mesh(tris[0], [(lattice(20, 80), lattice(80, 20), lattice(20, 20))])
+    s.mesh(tris[1], [(lattice(120, 180), lattice(180, 120), lattice(100, 100))])
+    s.mesh(tris[2], [(lattice(30, 190), lattice(90, 190), lattice(30, 120))])
+    q = [s.vertex(x, y, 30) for x, y in ((-60, -60), (60, -60), (60, 60), (-60, 60))]
+    s.mesh(sky, [(q[0], q[2], q[1]), (q[0], q[3], q[2])])
+    return s
+
+
 SCENES = {
     "floor-grid": floor_grid,
     "ground-quad": ground_quad,
@@ -232,6 +273,8 @@ SCENES = {
     "shadow-occluder": shadow_occluder,
     "mirror-grid": mirror_grid,
     "knife-edge": knife_edge,
+    "mirror-corridor": mirror_corridor,
+    "mirror-backface-knife": mirror_backface_knife,
 }
 
 

@@ -2,8 +2,9 @@
 the exact oracle (tests/edge_oracle.py).
 
 ceng2mi decides, as native does (custom_plugins/watertight.py), the primary rays of the pixels
-at shape boundaries, the shadow rays at shadow edges and the first mirror bounce where the
-reflected hits differ, so on every torture scene no pixel is more than 1 level off. The
+at shape boundaries, the shadow rays at shadow edges and every mirror bounce where the
+reflected hits differ (deep_bounces), so on every torture scene no pixel is more than 1 level
+off. The
 shadow and mirror scenes are also held to "no crack" against the oracle (a mirror showing the
 background, a lit dot in a shadow).
 """
@@ -18,7 +19,7 @@ from render_helpers import REPO, bad_pixels, native_image
 
 TORTURE = REPO / "scenes" / "torture"
 TORTURE_SCENES = ["floor-grid", "ground-quad", "fan", "closed-box", "knife-edge",
-                  "shadow-occluder", "mirror-grid"]
+                  "shadow-occluder", "mirror-grid", "mirror-corridor", "mirror-backface-knife"]
 
 
 def ours(scene, **kw):
@@ -208,3 +209,20 @@ def test_refinement_triangle_test_is_the_references():
         t = ref.dot(np.tile(e2, (len(o), 1)), ref.cross(o - a, np.tile(e1, (len(o), 1)))) / det
         expected = np.where(inside & (det != 0) & (t > 0), t, -1.0)
         assert np.array_equal(geo_t, expected)
+
+
+def test_deep_bounces_are_native_s(raytracer, tmp_path):
+    """The mirror corridor (depth 5, edges through where pixel-centre rays meet each bounce):
+    float32 Embree decides the bounces after the first by rounding; deep_bounces decides them
+    as native does (measured: 7,733 pixels off with the first bounce decided alone)."""
+    from ceng2mi.imageio import to_8bit
+    from ceng2mi.render.engine import load_scene, render_loaded
+
+    scene = TORTURE / "mirror-corridor.txt"
+    native = native_image(raytracer, scene, tmp_path)
+    mi_scene = load_scene(scene)[0]
+    image = to_8bit(render_loaded(mi_scene)[0])
+    assert bad_pixels(image, native).sum() == 0
+    assert mi_scene.integrator().edge_counts["deep"] > 1000  # chains native bent
+    mi_scene.integrator().watertight = None
+    assert bad_pixels(to_8bit(render_loaded(mi_scene)[0]), native).sum() > 1000

@@ -1,0 +1,184 @@
+"""Native's mirror bounces from the second on, and the forced rays that re-trace them.
+
+The kernel records what every bounce hit (``Hits.deep``: per pixel and bounce 2..D the hit's
+id, NONE where no ray was cast). Bounce k is decided again, as native decides it, for the
+pixels whose k-th hit differs from a 4-neighbour's, and for every pixel whose chain of rays
+native bends elsewhere at an earlier bounce. Native's k-th ray is built on the host from
+native's own chain: the primary ray, then at each bounce native's t on the hit primitive
+(decided, else float32's), n, r = d - 2 (d.n) n, origin p + r*eps. Its candidates are what the
+pixel's and its neighbours' k-th rays hit, and what float32 finds along native's ray itself
+(host_tests.decide_rays). A pixel whose chain changes is traced again with native's ray forced
+at every bounce (``forced``), each cast from just before native's hit, nudged into it.
+"""
+
+import mitsuba as mi
+import numpy as np
+
+from .geometry import _cross, _dot, _normalize, native_rays
+from .host_tests import (_around, _decide_rays, _file_index, _moller_trumbore, boundary_pixels,
+                         sphere_t)
+
+# How far before the native hit point a re-traced ray starts, and how far it is moved into
+# the chosen primitive, relative to the hit point's distance (far above float32's 6e-8,
+# far below anything a pixel shows).
+START_BEFORE = 1e-3
+NUDGE_INTO = 1e-5
+NO_RAY = -2  # (a file index of a bounce: -1 a miss, NO_RAY no ray cast)
+UNDECIDED = -3
+
+
+def nudged(geometry, o, d, prims, t_hit):
+    """Where to cast ``prims`` (file indices) again along o + t*d (the file's coordinates) so
+    that float32 hits them near t = ``t_hit``: just before, moved across the ray into them (in
+    the scene's coordinates)."""
+    kind, a, b, c = geometry.prims(prims)
+    p = o + d * t_hit[:, None]
+    inner = np.where((kind == 0)[:, None], (a + b + c) / 3.0, a)
+    dist = np.sqrt(_dot(p - o, p - o))[:, None]
+    towards = inner - p
+    towards -= d * _dot(towards, d)[:, None]  # across the ray only
+    length = np.sqrt(_dot(towards, towards))[:, None]
+    towards = np.where(length > 0, towards / np.where(length > 0, length, 1.0), 0.0)
+    return p + towards * (NUDGE_INTO * dist) - d * (START_BEFORE * dist) - geometry.shift
+
+
+def reflect(geometry, o, d, prims):
+    """Native's hit of ``prims`` along o + t*d and its reflected ray: (t, origin, r)."""
+    kind, a, b, c = geometry.prims(prims)
+    tri = kind == 0
+    t = np.where(tri, _moller_trumbore(o, d, a, b, c)[1], sphere_t(o, d, a, b[:, 0]))
+    p = o + d * t[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        n = np.where(tri[:, None], _normalize(_cross(b - a, c - a)), (p - a) / b[:, :1])
+    r = d - n * (2 * _dot(d, n))[:, None]
+    return t, p + r * geometry.epsilon, r
+
+
+class Bounces:
+    """Every bounce's hit per pixel (file indices; -1 a miss, NO_RAY none cast): float32's as
+    recorded (``recorded[k]``, k = 1..D) with native's where decided (``decided[k]``)."""
+
+    def __init__(self, tables, first, deep, count, depth):
+        self.tables, self.depth = tables, depth
+        self.raw = {1: first}  # the recorded ids (Tables.hit_id), looked up where needed
+        for k in range(2, depth + 1):
+            self.raw[k] = deep[k - 2::depth - 1]
+        self.decided = {k: np.full(count, UNDECIDED, dtype=np.int64) for k in self.raw}
+
+    def recorded(self, k, px):
+        ids = self.raw[k][px]
+        files = self.tables.file_np[np.minimum(ids, self.tables.count)]
+        return np.where(ids == 0xFFFFFFFF, NO_RAY, files)
+
+    def at(self, k, px):
+        decided = self.decided[k][px]
+        return np.where(decided != UNDECIDED, decided, self.recorded(k, px))
+
+    def changed(self, k, px):
+        decided = self.decided[k][px]
+        return (decided != UNDECIDED) & (decided != self.recorded(k, px))
+
+    def chain(self, geometry, px, primary, upto):
+        """Native's rays of ``px`` (primary hits ``primary``) for bounces 1..upto: per bounce
+        (has a ray, origin, direction, hit, its t)."""
+        o, d = native_rays(geometry.camera, px)
+        h = primary.astype(np.int64)
+        out = []
+        for k in range(1, upto + 1):
+            has = (h >= 0) & self.tables.mirror_file[np.maximum(h, 0)]
+            t = np.zeros(len(px))
+            origin, r = np.zeros((len(px), 3)), np.zeros((len(px), 3))
+            if has.any():
+                _, origin[has], r[has] = reflect(geometry, o[has], d[has], h[has])
+            h = np.where(has, self.at(k, px), NO_RAY)
+            h = np.where(has & (h == NO_RAY), -1, h)  # (native casts one: no record, a miss)
+            hit = h >= 0
+            if hit.any():
+                kind, a, b, c = geometry.prims(h[hit])
+                t[hit] = np.where(kind == 0, _moller_trumbore(origin[hit], r[hit], a, b, c)[1],
+                                  sphere_t(origin[hit], r[hit], a, b[:, 0]))
+            out.append((has, origin, r, h, t))
+            o, d = origin, r
+        return out
+
+
+def decide(geometry, scene, bounces, hits_at, moved, width, height):
+    """Every bounce decided as native decides it (``bounces.decided``) where it may differ:
+    at a boundary of that bounce's hits, and wherever native's chain is another than float32's
+    (from ``moved`` on: the pixels whose primary hit native changed). Returns the pixels whose
+    chain of rays changed (numpy flat indices)."""
+    count = width * height
+    changed = np.zeros(count, dtype=bool)
+    changed[moved] = True
+    for k in range(1, bounces.depth + 1):
+        if k == 1:  # (watertight decided the first bounce's boundaries; here: moved chains)
+            px = np.flatnonzero(changed & (bounces.decided[1] == UNDECIDED))
+            first = np.flatnonzero(bounces.decided[1] != UNDECIDED)
+            changed[first[bounces.changed(1, first)]] = True
+        else:
+            raw = bounces.raw[k]
+            boundary = boundary_pixels(raw, width, height)
+            px = boundary[raw[boundary] != 0xFFFFFFFF]
+        px = px[hits_at(px) >= 0]
+        if not len(px):
+            continue
+        has, origin, r, _, _ = bounces.chain(geometry, px, hits_at(px), k)[-1]
+        bounces.decided[k][px[~has]] = NO_RAY  # native casts no k-th ray there
+        px, origin, r = px[has], origin[has], r[has]
+        nb = bounces.at(k, _around(px, width, height))
+        nb = np.where(nb == NO_RAY, nb[:, :1], nb)  # (no ray: no say)
+        if k > 1:  # a chain as float32's: only the rays near_edges cannot call
+            keep = changed[px] | _unsure(bounces.tables, origin, r, nb)
+            px, origin, r, nb = px[keep], origin[keep], r[keep], nb[keep]
+            bent = np.flatnonzero(changed)
+            bent = bent[~np.isin(bent, px) & (hits_at(bent) >= 0)]
+            if len(bent):  # every chain native bends is decided
+                b_has, b_o, b_r, _, _ = bounces.chain(geometry, bent, hits_at(bent), k)[-1]
+                bounces.decided[k][bent[~b_has]] = NO_RAY
+                b_nb = bounces.at(k, _around(bent[b_has], width, height))
+                px, origin, r = (np.concatenate(x) for x in zip((px, origin, r),
+                                                                (bent[b_has], b_o[b_has], b_r[b_has])))
+                nb = np.concatenate([nb, np.where(b_nb == NO_RAY, b_nb[:, :1], b_nb)])
+        if not len(px):
+            continue
+        start = (origin - geometry.shift).T.astype(np.float32)
+        si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(r.T.astype(np.float32))),
+                                 ray_flags=mi.RayFlags.Minimal, coherent=False)
+        cast = _file_index(geometry, si)
+        own = np.where(nb[:, 0] < 0, cast, nb[:, 0])
+        hits = np.concatenate([own[:, None], nb[:, 1:], cast[:, None]], axis=1)
+        chosen, _, _ = _decide_rays(geometry, scene, (origin, r), hits)
+        bounces.decided[k][px] = chosen
+        changed[px[bounces.changed(k, px)]] = True
+    return np.flatnonzero(changed)
+
+
+def _unsure(tables, origin, r, hits):
+    """Per ray (native's, numpy): whether tables.nearest_unsure finds a pair of it and its
+    candidates ``hits`` ((K, 5) file indices, -1 a miss) not surely decided as float32 did."""
+    import drjit as dr
+
+    count = hits.shape[1]
+    o = mi.Point3d(np.repeat(origin, count, axis=0).T)
+    d = mi.Vector3d(np.repeat(r, count, axis=0).T)
+    as_id = lambda f: mi.UInt32(f.astype(np.int64).astype(np.uint32))  # noqa: E731 (-1: NONE)
+    unsure = tables.nearest_unsure(o, d, as_id(np.repeat(hits[:, 0], count)), as_id(hits.ravel()))
+    dr.eval(unsure)
+    return np.asarray(unsure, dtype=bool).reshape(-1, count).any(axis=1)
+
+
+def forced(geometry, bounces, px, primary):
+    """The re-trace's forced rays of ``px`` at every bounce (native's chain): (use, origin
+    nudged into native's hit, direction, to_miss), (K, D) and (K, D, 3) numpy."""
+    depth = bounces.depth
+    use = np.zeros((len(px), depth), dtype=bool)
+    to_miss = np.zeros((len(px), depth), dtype=bool)
+    fo, fd = np.zeros((len(px), depth, 3)), np.zeros((len(px), depth, 3))
+    for k, (has, origin, r, h, t) in enumerate(bounces.chain(geometry, px, primary, depth)):
+        use[:, k], to_miss[:, k] = has, has & (h < 0)
+        fd[:, k] = r
+        fo[:, k] = origin - geometry.shift
+        hit = has & (h >= 0)
+        if hit.any():
+            fo[hit, k] = nudged(geometry, origin[hit], r[hit], h[hit], t[hit])
+    return use, fo, fd, to_miss
