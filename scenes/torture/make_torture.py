@@ -225,16 +225,18 @@ def knife_edge():
 
 
 def mirror_corridor():
-    """Two mirror planes facing each other, depth 5: a floor at z = 0 and a ceiling at z = 20
-    (camera A between them looking down). Pixel (i, j)'s ray meets the planes at (10 + 20 k)
-    (u, v), k = 0..5 (u = -0.995 + 0.01 i, v = 0.995 - 0.01 j); both planes are unit quads on
-    lines x, y = 0.05 + n with their diagonals, which bounces 0, 1, 3, 4 and 5 of some pixel
-    centres cross. The quads' 4 mirror materials differ in ambient colour (km 0.8: the fifth
-    bounce still adds tens of levels), so every bounce's pick of a triangle shows."""
-    s = Scene(depth=5)
+    """Two mirror planes facing each other, depth 5: a floor at z = 0 and a ceiling at z = 20,
+    the camera between them at (0, 0, 10) looking down (100x100, window -0.5 0.5 at near 1).
+    Pixel (i, j)'s ray meets the planes at (10 + 20 k) (u, v), k = 0..5 (u = -0.495 + 0.01 i,
+    v = 0.495 - 0.01 j); both planes are unit quads on lines x, y = 0.05 + n with their
+    diagonals, which bounces 0, 1, 3, 4 and 5 of some pixel centres cross. The quads' 4 mirror
+    materials differ in ambient colour (km 0.8: the fifth bounce still adds tens of levels), so
+    every bounce's pick of a triangle shows."""
+    camera = "#Camera\n0 0 10\n0 0 -1\n0 1 0\n-0.5 0.5 -0.5 0.5\n1\n100 100\n"
+    s = Scene(camera=camera, depth=5)
     mats = [s.material(PALETTE[k], km=(F(8, 10),) * 3) for k in range(4)]
-    s.grid((F(-8995, 100), F(-8995, 100), 0), (1, 0, 0), (0, 1, 0), 180, 180, mats)
-    s.grid((F(-10995, 100), F(-10995, 100), 20), (1, 0, 0), (0, 1, 0), 220, 220, mats[::-1])
+    s.grid((F(-4495, 100), F(-4495, 100), 0), (1, 0, 0), (0, 1, 0), 90, 90, mats)
+    s.grid((F(-5495, 100), F(-5495, 100), 20), (1, 0, 0), (0, 1, 0), 110, 110, mats[::-1])
     return s
 
 

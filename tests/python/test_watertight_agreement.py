@@ -214,7 +214,7 @@ def test_refinement_triangle_test_is_the_references():
 def test_deep_bounces_are_native_s(raytracer, tmp_path):
     """The mirror corridor (depth 5, edges through where pixel-centre rays meet each bounce):
     float32 Embree decides the bounces after the first by rounding; deep_bounces decides them
-    as native does (measured: 7,733 pixels off with the first bounce decided alone)."""
+    as native does (measured: 1,908 pixels off with the first bounce decided alone)."""
     from ceng2mi.imageio import to_8bit
     from ceng2mi.render.engine import load_scene, render_loaded
 
