@@ -70,9 +70,9 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         # primitives in double precision (numpy arrays; mesh face k is row k of a, b, c, its
         # vertices a, a + b, a + c). Set by ceng2mi.render for scenes that need it; None: float32.
         self.precise_geometry = None
-        # The native tracer's edge decisions for primary, shadow and first mirror rays
-        # (watertight.refine): a watertight.Geometry, set by ceng2mi.render for .txt scenes;
-        # None: Embree's alone.
+        # The native tracer's edge decisions for primary, shadow and mirror rays
+        # (watertight.refine): a geometry.Geometry, set by ceng2mi.render (or read from an exact
+        # XML's geometry file); None: Embree's alone.
         self.watertight = None
         # refine decides only the rays near_edges cannot call surely decided; False: every ray
         # at a boundary (slower, the same image: the tests check it). ``edge_decisions``: which
@@ -84,8 +84,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         # watertight.refine's re-traced pixels: per light, native's shadow answer at the
         # primary hit (mi.Bool), used in place of the shadow ray's; None: the shadow rays'.
         self.force_shadows = None
-        # The same for the first mirror bounce: (use, origin, direction, to_miss) per re-traced
-        # pixel, native's reflected ray; None: the reflected rays' own.
+        # The same for the mirror bounces: (use, origin, direction, to_miss) per re-traced pixel
+        # and bounce (deep_bounces.forced), native's rays; None: the reflected rays' own.
         self.force_reflection = None
         # An exact XML's geometry file (geometry.write_file), read at the first render or by
         # load_geometry: ``watertight`` and, with ``precise``, ``precise_geometry``, as for a

@@ -1,5 +1,5 @@
-"""The native tracer's edge decisions for primary, shadow and first mirror rays, after the
-float32 pass.
+"""The native tracer's edge decisions for primary, shadow and mirror rays, after the float32
+pass.
 
 Embree (float32) and the native tracer's watertight double-precision test (native/bvh.h) decide
 a ray that passes within float32 rounding of an edge differently: through a shared edge the
@@ -28,10 +28,11 @@ and whether the light adds half a level or more there (near_edges.Hits). Then:
    reflected hits.
 3. Every pixel whose answer changed is traced again along the same direction, from just before
    native's hit point, nudged into the chosen primitive (or given the background). It gets
-   native's shadow answers and native's first reflected ray.
+   native's shadow answers and native's reflected ray at every bounce (deep_bounces decides
+   bounces 2..D and makes the forced rays).
 
-Deeper bounces, and the shadow rays of reflected hits, stay float32's (robust Embree: no cracks,
-but knife edges by rounding).
+The shadow rays of reflected hits stay float32's (robust Embree: no cracks, but knife edges by
+rounding).
 
 ``Geometry`` (built by ceng2mi.render.engine from the scene model) holds what this needs: the
 primitives in double in file order, which Mitsuba shape and primitive each one is, the camera.
@@ -313,15 +314,7 @@ def _decide_reflections(geometry, scene, pixels, host, hits_at, width, height):
     ring = ring[host.mirror(ring) & (hits_at(ring) >= 0)]
     ring_prim = hits_at(ring)
     reflected = host.reflected_file(ring).astype(np.int64)
-    o, d = native_rays(geometry.camera, ring)
-    kind, a, b, c = geometry.prims(ring_prim)
-    tri = kind == 0
-    t = np.where(tri, _moller_trumbore(o, d, a, b, c)[1], sphere_t(o, d, a, b[:, 0]))
-    p = o + d * t[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        n = np.where(tri[:, None], _normalize(_cross(b - a, c - a)), (p - a) / b[:, :1])
-    r = d - n * (2 * _dot(d, n))[:, None]
-    origin = p + r * geometry.epsilon
+    t, origin, r = deep_bounces.reflect(geometry, *native_rays(geometry.camera, ring), ring_prim)
     slot = np.minimum(np.searchsorted(ring, around), len(ring) - 1)
     present = ring[slot] == around
     row = slot[:, 0]
