@@ -290,7 +290,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         ``t.hit_id`` records it, for watertight.refine; NONE where no bounce was cast)."""
         depth = mi.UInt32(depth)
         first_hit = dr.full(mi.UInt32, NONE, dr.width(active))
-        deep, lane, deeper = self.t.deep, dr.arange(mi.UInt32, dr.width(active)), self._depth() - 1
+        deep, deeper = self.t.deep, self._depth() - 1
+        lane = None if deep is None else dr.arange(mi.UInt32, dr.width(active))
         while active:
             found = []
             contribution, km, o, d, hit = self._bounce(scene, o, d, active, found)
