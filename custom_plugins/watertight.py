@@ -1,5 +1,5 @@
-"""The native tracer's edge decisions for primary, shadow and first mirror rays, after the
-float32 pass.
+"""The native tracer's edge decisions for primary, shadow and mirror rays, after the float32
+pass.
 
 Embree (float32) and the native tracer's watertight double-precision test (native/bvh.h) decide
 a ray that passes within float32 rounding of an edge differently: through a shared edge the
@@ -28,10 +28,11 @@ and whether the light adds half a level or more there (near_edges.Hits). Then:
    reflected hits.
 3. Every pixel whose answer changed is traced again along the same direction, from just before
    native's hit point, nudged into the chosen primitive (or given the background). It gets
-   native's shadow answers and native's first reflected ray.
+   native's shadow answers and native's reflected ray at every bounce (deep_bounces decides
+   bounces 2..D and makes the forced rays).
 
-Deeper bounces, and the shadow rays of reflected hits, stay float32's (robust Embree: no cracks,
-but knife edges by rounding).
+The shadow rays of reflected hits stay float32's (robust Embree: no cracks, but knife edges by
+rounding).
 
 ``Geometry`` (built by ceng2mi.render.engine from the scene model) holds what this needs: the
 primitives in double in file order, which Mitsuba shape and primitive each one is, the camera.
@@ -41,355 +42,20 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from . import near_edges
-from .integrator import MIN_OFFSET_COSINE, OFFSET_ULPS, PRIMITIVE_ULPS
+from . import deep_bounces, near_edges
+from .formulas import LIGHTS_PER_WORD, NONE, ray_offset
+from .geometry import _cross, _dot, _normalize, native_rays
+from .host_tests import _around, _decide_pixels, _decide_rays, _file_index, _moller_trumbore, sphere_t
+from .tables import Tables
 
-# How far before the native hit point the re-traced ray starts, and how far it is moved into
-# the chosen primitive, relative to the hit point's distance (far above float32's 6e-8,
-# far below anything a pixel shows).
-START_BEFORE = 1e-3
-NUDGE_INTO = 1e-5
 ROUNDS = 4
 
 
-class Geometry:
-    """The scene's primitives in double precision, in file order, looked up only where the
-    refinement needs them (a 1M-triangle scene keeps no copy): ``vertices`` ((N, 3) float64, the
-    file's), ``objects`` (file order: ``("sphere", centre, radius)``, ``("triangle", (3,)
-    vertex indices)`` or ``("mesh", (F, 3) vertex indices)``, indices 0-based, or 1-based with
-    ``one_based``), ``by_shape`` (Mitsuba shape id -> (first primitive index of each run, file
-    index it starts at): a shape's primitives are runs of consecutive file indices), the camera
-    (a ceng2mi.scene.model.Camera), the translation's shift, the point lights' positions
-    ((L, 3) float64, the file's) and the shadow epsilon (for the shadow rays)."""
-
-    def __init__(self, vertices, objects, by_shape, camera, shift, one_based=True,
-                 lights=(), epsilon=1e-3):
-        self.vertices, self.objects, self.by_shape = vertices, objects, by_shape
-        self.lights = np.asarray(lights, dtype=np.float64).reshape(-1, 3)
-        self.epsilon = float(epsilon)
-        self.camera, self.base = camera, 1 if one_based else 0
-        self.shift = np.asarray(shift, dtype=np.float64)
-        self.tables = None  # near_edges.Tables, built at the first refine
-        self._incident = None  # _by_vertex's
-        sizes = [1 if kind != "mesh" else len(data[0]) for kind, *data in objects]
-        self.starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        # per object: 0 a triangle, 1 a sphere, 2 a mesh; a single primitive's corners, radius
-        self.kinds = np.array([{"triangle": 0, "sphere": 1, "mesh": 2}[o[0]] for o in objects] or [0])
-        self.single = np.zeros((len(objects) or 1, 3), dtype=np.int64)
-        self.radius = np.zeros(len(objects) or 1)
-        for k, (what, *data) in enumerate(objects):
-            if what == "sphere":
-                self.single[k], self.radius[k] = data[0] - self.base, data[1]
-            elif what == "triangle":
-                self.single[k] = np.asarray(data[0]) - self.base
-
-    def camera_frame(self):
-        return camera_frame(self.camera)
-
-    def file_index(self, shape_id, prim):
-        """The file index of primitives ``prim`` of Mitsuba shape ``shape_id``."""
-        local, first = self.by_shape[shape_id]
-        run = np.searchsorted(local, prim, "right") - 1
-        return first[run] + (prim - local[run])
-
-    def corners(self, prims):
-        """(kind: 0 triangle, 1 sphere; (K, 3) 0-based vertex indices, a sphere's centre 3
-        times; the object of each) of file indices ``prims``."""
-        obj = np.searchsorted(self.starts, prims, "right") - 1
-        kind = (self.kinds[obj] == 1).astype(np.int64)
-        corners = self.single[obj]
-        meshes = self.kinds[obj] == 2
-        for k in np.unique(obj[meshes]).tolist():
-            sel = obj == k
-            corners[sel] = np.asarray(self.objects[k][1][prims[sel] - self.starts[k]]) - self.base
-        return kind, corners, obj
-
-    def prims(self, prims):
-        """(kind, a, b, c) of file indices ``prims``: a triangle's vertices, a sphere's centre
-        in ``a`` and radius in ``b[:, 0]``."""
-        kind, corners, obj = self.corners(prims)
-        a, b, c = (self.vertices[corners[:, k]] for k in range(3))
-        sph = kind == 1
-        b[sph] = 0.0
-        b[sph, 0] = self.radius[obj[sph]]
-        return kind, a, b, c
-
-    def sharing(self, slots, prims):
-        """For (slot, triangle) pairs: every (slot, triangle sharing a vertex with it) pair."""
-        faces, start = self._by_vertex()
-        _, corners, _ = self.corners(prims)
-        v = corners.ravel()
-        count = start[v + 1] - start[v]
-        first = np.repeat(start[v], count)
-        within = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
-        return np.repeat(np.repeat(slots, 3), count), faces[first + within]
-
-    def _by_vertex(self):
-        """(triangles, start): the triangles (file indices) at vertex v are
-        triangles[start[v]:start[v + 1]] (built once, at the first use)."""
-        if self._incident is None:
-            kind, corners, _ = self.corners(np.arange(self.starts[-1], dtype=np.int64))
-            tri = np.flatnonzero(kind == 0)
-            v = corners[tri].ravel()
-            order = np.argsort(v, kind="stable")
-            start = np.searchsorted(v[order], np.arange(len(self.vertices) + 1))
-            self._incident = (np.repeat(tri, 3)[order], start)
-        return self._incident
-
-
-def _dot(x, y):
-    return x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]
-
-
-def _cross(x, y):
-    return np.stack([x[..., 1] * y[..., 2] - x[..., 2] * y[..., 1],
-                     x[..., 2] * y[..., 0] - x[..., 0] * y[..., 2],
-                     x[..., 0] * y[..., 1] - x[..., 1] * y[..., 0]], axis=-1)
-
-
-def _normalize(x):
-    return x / np.sqrt(_dot(x, x))[..., None]
-
-
-def camera_frame(camera):
-    """The native tracer's camera (RULES.md), in its order of operations: the eye e, the image
-    plane's axes u and v, its top-left corner q, and its width and height (r - l, t - b)."""
-    e = np.asarray(camera.position, dtype=np.float64)
-    w = -_normalize(np.asarray(camera.gaze, dtype=np.float64))
-    u = _normalize(_cross(np.asarray(camera.up, dtype=np.float64), w))
-    v = _cross(w, u)
-    m = e - w * float(camera.near_distance)
-    left, right, bottom, top = (float(x) for x in camera.near_plane)
-    q = m + u * left + v * top
-    return e, u, v, q, (right - left, top - bottom)
-
-
-def native_rays(camera, pixels):
-    """(origin, direction) of the native tracer's primary rays for flat pixel indices, in its
-    order of operations (RULES.md's camera), in the file's coordinates."""
-    e, u, v, q, span = camera_frame(camera)
-    j, i = np.divmod(pixels, camera.width)
-    su = (i + 0.5) * span[0] / camera.width
-    sv = (j + 0.5) * span[1] / camera.height
-    s = (q + u * su[:, None]) - v * sv[:, None]
-    return np.tile(e, (len(pixels), 1)), _normalize(s - e)
-
-
-def _exact_edge_sign(p, q, o, d):
-    """The exact sign of d.((p - o) x (q - o)) (every double is an integer times 2^-1074)."""
-    def big(x):
-        n, den = float(x).as_integer_ratio()
-        return n << (1075 - den.bit_length())
-    p, q, o, d = ([big(c) for c in v] for v in (p, q, o, d))
-    a = [p[k] - o[k] for k in range(3)]
-    b = [q[k] - o[k] for k in range(3)]
-    value = (d[0] * (a[1] * b[2] - a[2] * b[1]) + d[1] * (a[2] * b[0] - a[0] * b[2])
-             + d[2] * (a[0] * b[1] - a[1] * b[0]))
-    return (value > 0) - (value < 0)
-
-
-def triangle_t(o, d, a, b, c, plane=False):
-    """native/bvh.h's intersect_triangle for pairs of rays and triangles ((N, 3) each): t, or
-    -1 where missed (``plane``: also the t of the triangle's plane where the ray passes within
-    rounding of one of its edges, else -1)."""
-    ad = np.abs(d)
-    kz = np.where(ad[:, 0] >= ad[:, 1], np.where(ad[:, 0] >= ad[:, 2], 0, 2),
-                  np.where(ad[:, 1] >= ad[:, 2], 1, 2))
-    kx, ky = (kz + 1) % 3, (kz + 2) % 3
-    rows = np.arange(len(d))
-    swap = d[rows, kz] < 0
-    kx, ky = np.where(swap, ky, kx), np.where(swap, kx, ky)
-    sx, sy = d[rows, kx] / d[rows, kz], d[rows, ky] / d[rows, kz]
-
-    def project(v):
-        az, ax, ay = v[rows, kz] - o[rows, kz], v[rows, kx] - o[rows, kx], v[rows, ky] - o[rows, ky]
-        mx, my = sx * az, sy * az
-        return ax - mx, ay - my, np.abs(ax) + np.abs(mx), np.abs(ay) + np.abs(my)
-
-    verts = (a, b, c)
-    proj = [project(v) for v in verts]
-    signs, close = [], []
-    for i, j in ((0, 1), (1, 2), (2, 0)):
-        p, q = proj[i], proj[j]
-        e = q[0] * p[1] - q[1] * p[0]
-        bound = 2e-15 * (q[2] * p[3] + q[3] * p[2])
-        signs.append(np.where(e > bound, 1, np.where(e < -bound, -1, 0)))
-        close.append(np.abs(e) <= 1e6 * bound)
-    # within 1e6 roundings of an edge itself (not of its line beyond the triangle): close to
-    # that edge's line, and on the inner side of the other two
-    near = np.zeros(len(d), dtype=bool)
-    for k in range(3):
-        u, v = signs[(k + 1) % 3], signs[(k + 2) % 3]
-        near |= close[k] & (u * v >= 0)
-    sure = np.stack(signs)
-    undecided = ~((sure > 0).any(axis=0) & (sure < 0).any(axis=0))
-    for k, (i, j) in enumerate(((0, 1), (1, 2), (2, 0))):
-        for r in np.flatnonzero((signs[k] == 0) & undecided):
-            signs[k][r] = _exact_edge_sign(verts[j][r], verts[i][r], o[r], d[r])
-    sw, su, sv = signs
-    inside = ((sw >= 0) & (su >= 0) & (sv >= 0)) | ((sw <= 0) & (su <= 0) & (sv <= 0))
-    inside &= (sw != 0) | (su != 0) | (sv != 0)
-    det, t = _moller_trumbore(o, d, a, b, c)
-    if plane:
-        return np.where(inside & (det != 0) & (t > 0), t, -1.0), np.where((det != 0) & near, t, -1.0)
-    return np.where(inside & (det != 0) & (t > 0), t, -1.0)
-
-
-def _moller_trumbore(o, d, a, b, c):
-    """(det, t) of Moller-Trumbore on the file-order vertices: native's t of a triangle hit."""
-    e1, e2 = b - a, c - a
-    with np.errstate(divide="ignore", invalid="ignore"):
-        det = _dot(e1, _cross(d, e2))
-        return det, _dot(e2, _cross(o - a, e1)) / det
-
-
-def sphere_t(o, d, centre, radius):
-    """native/bvh.h's intersect_sphere for pairs of rays and spheres: t, or -1."""
-    oc = o - centre
-    qa, qb = _dot(d, d), _dot(d, oc)
-    qc = _dot(oc, oc) - radius * radius
-    disc = qb * qb - qa * qc
-    ok = disc >= 0
-    sq = np.sqrt(np.where(ok, disc, 0.0))
-    t1, t2 = (-qb - sq) / qa, (-qb + sq) / qa
-    t = np.where(t1 > 0, t1, t2)
-    return np.where(ok & (t > 0), t, -1.0)
-
-
-def _file_index(geometry, si):
-    """The file index of each hit of a float32 cast (Mitsuba's SurfaceInteraction), -1 for a
-    miss."""
-    tables = geometry.tables
-    ids = np.asarray(tables.hit_id(si.shape, si.prim_index, si.is_valid()))
-    return tables.file_np[np.minimum(ids, tables.count)].astype(np.int64)
-
-
-def boundary_pixels(shape_ids, width, height, diagonal=False):
-    """Flat indices of the pixels whose primary hit is another shape than a 4-neighbour's
-    (``shape_ids``: numpy, one per pixel; ``diagonal``: or than a diagonal neighbour's)."""
-    ids = shape_ids.reshape(height, width)
-    edge = np.zeros(ids.shape, dtype=bool)
-    dx, dy = ids[:, 1:] != ids[:, :-1], ids[1:, :] != ids[:-1, :]
-    edge[:, 1:] |= dx
-    edge[:, :-1] |= dx
-    edge[1:, :] |= dy
-    edge[:-1, :] |= dy
-    if diagonal:
-        d1, d2 = ids[1:, 1:] != ids[:-1, :-1], ids[1:, :-1] != ids[:-1, 1:]
-        edge[1:, 1:] |= d1
-        edge[:-1, :-1] |= d1
-        edge[1:, :-1] |= d2
-        edge[:-1, 1:] |= d2
-    return np.flatnonzero(edge.ravel())
-
-
-def _decide(geometry, rays, pair_pixel, pair_prim):
-    """Native's nearest primitive per ray (``rays``: origins, directions, (K, 3) each) among
-    its candidate pairs (ray slot, file index): (chosen or -1, its t, the pairs of triangles
-    whose edge the ray passes within rounding of, in front of the answer or the answer
-    itself)."""
-    chosen = np.full(len(rays[0]), -1, dtype=np.int64)
-    best_t = np.full(len(rays[0]), np.inf)
-    if not len(pair_prim):
-        return chosen, best_t, (pair_pixel, pair_prim, np.zeros(0))
-    o, d = rays[0][pair_pixel], rays[1][pair_pixel]
-    kind, a, b, c = geometry.prims(pair_prim)
-    t = np.full(len(pair_prim), -1.0)
-    plane = np.full(len(pair_prim), -1.0)
-    tri, sph = kind == 0, kind == 1
-    if tri.any():
-        t[tri], plane[tri] = triangle_t(o[tri], d[tri], a[tri], b[tri], c[tri], plane=True)
-    if sph.any():
-        t[sph] = sphere_t(o[sph], d[sph], a[sph], b[sph, 0])
-    # nearest t; equally near: the first primitive in the file (the smallest index)
-    t = np.where(t > 0, t, np.inf)
-    order = np.lexsort((pair_prim, t, pair_pixel))
-    first = np.ones(len(order), dtype=bool)
-    first[1:] = pair_pixel[order][1:] != pair_pixel[order][:-1]
-    win = order[first]
-    hit = np.isfinite(t[win])
-    chosen[pair_pixel[win[hit]]] = pair_prim[win[hit]]
-    best_t[pair_pixel[win[hit]]] = t[win[hit]]
-    front = tri & (plane > 0) & (plane <= best_t[pair_pixel])
-    return chosen, best_t, (pair_pixel[front], pair_prim[front], plane[front])
-
-
-def _pairs(slots, prims):
-    """Unique (slot, primitive) pairs of two flat arrays, misses (-1) dropped."""
-    keep = prims >= 0
-    span = int(prims.max()) + 1 if keep.any() else 1
-    key = np.unique(slots[keep].astype(np.int64) * span + prims[keep])
-    return key // span, key % span
-
-
-def _around(pixels, width, height, diagonal=False):
-    """(K, 5) flat indices: each pixel, then its 4 neighbours (clamped at the image's border);
-    ``diagonal``: (K, 9), the 4 diagonal neighbours too."""
-    j, i = np.divmod(pixels, width)
-    offsets = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
-    if diagonal:
-        offsets += ((1, 1), (1, -1), (-1, 1), (-1, -1))
-    return np.stack([np.clip(j + dj, 0, height - 1) * width + np.clip(i + di, 0, width - 1)
-                     for di, dj in offsets], axis=1)
-
-
-def _border(width, height):
-    """Flat indices of the image's outermost pixels."""
-    rows = np.arange(height) * width
-    return np.unique(np.concatenate([np.arange(width), rows, rows + width - 1,
-                                     (height - 1) * width + np.arange(width)]))
-
-
-def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
-    """Native's answer (file index or -1, t) for the primary rays of ``pixels``."""
-    around = _around(pixels, width, height)
-    hits = hits_at(around.ravel()).reshape(around.shape)  # what their rays hit
-    chosen, best_t, _ = _decide_rays(geometry, scene, native_rays(geometry.camera, pixels), hits)
-    return chosen, best_t
-
-
-def _decide_rays(geometry, scene, rays, hits):
-    """Native's answer (file index or -1, t, whether Embree's own pick was kept) for ``rays``
-    (origins, directions in the file's coordinates), whose candidates are ``hits`` ((K, 5) file
-    indices or -1: what the ray itself, then what its neighbours' rays hit)."""
-    own = hits[:, 0]
-    slots = np.repeat(np.arange(len(own)), hits.shape[1])
-    pairs = _pairs(slots, hits.ravel())
-    chosen, best_t, (front_slot, front_prim, front_plane) = _decide(geometry, rays, *pairs)
-    # Where the ray passes within rounding of an edge of the answer or of a triangle in front
-    # of it, the primitive on the other side of that edge may be one no neighbour hit (many
-    # triangles at a vertex): try again with those sharing a vertex with it.
-    again = np.unique(front_slot)
-    if len(again):
-        mine = np.isin(pairs[0], again)
-        slots, prims = geometry.sharing(front_slot, front_prim)
-        slot_list, prim_list = [pairs[0][mine], slots], [pairs[1][mine], prims]
-        c2, t2, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list), np.concatenate(prim_list)))
-        chosen[again], best_t[again] = c2[again], t2[again]
-        slot_list, prim_list = slot_list + [again], prim_list + [chosen[again]]
-        # still nothing, though the ray passed an edge: what lies behind that edge's plane
-        lost = again[chosen[again] < 0]
-        if len(lost):
-            o, d = rays[0][lost], rays[1][lost]
-            beyond = np.array([front_plane[front_slot == k].max() for k in lost.tolist()])
-            start = o + d * (beyond * (1 + 1e-3))[:, None] - geometry.shift
-            si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start.T.astype(np.float32)),
-                                              mi.Vector3f(d.T.astype(np.float32))),
-                                     ray_flags=mi.RayFlags.Minimal, coherent=False)
-            behind = _file_index(geometry, si)
-            c3, t3, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list + [lost]),
-                                                          np.concatenate(prim_list + [behind])))
-            chosen[lost], best_t[lost] = c3[lost], t3[lost]
-    # native may miss only where a neighbour missed too (else keep Embree's pick)
-    kept = (chosen < 0) & ~(hits < 0).any(axis=1)
-    return np.where(kept, own, chosen), best_t, kept
-
-
 def tables(integrator, scene):
-    """The scene's near_edges.Tables (built at the first render)."""
+    """The scene's tables.Tables (built at the first render)."""
     geometry = integrator.watertight
     if geometry.tables is None:
-        geometry.tables = near_edges.Tables(geometry, scene)
+        geometry.tables = Tables(geometry, scene)
     return geometry.tables
 
 
@@ -397,7 +63,7 @@ def packed_hits(integrator):
     """What the kernel recorded for refine while tracing (near_edges.Hits, not yet evaluated)."""
     lights = len(integrator.watertight.lights)
     return near_edges.Hits(integrator.primary_hit, integrator.first_hit,
-                           integrator.shadow_words if lights else [], lights)
+                           integrator.shadow_words if lights else [], lights, integrator.t.deep)
 
 
 class _HostHits:
@@ -418,10 +84,11 @@ class _HostHits:
         return self.tables.file_np[np.minimum(self.prims[pixels], self.tables.count)]
 
     def matters(self, k, pixels):
-        return near_edges._bit(self.words[k // 16][pixels], 16 + k % 16)
+        return near_edges._bit(self.words[k // LIGHTS_PER_WORD][pixels],
+                               LIGHTS_PER_WORD + k % LIGHTS_PER_WORD)
 
     def mirror(self, pixels):
-        return self.reflected[pixels] != near_edges.NONE
+        return self.reflected[pixels] != NONE
 
     def reflected_file(self, pixels):
         return self.tables.file_np[np.minimum(self.reflected[pixels], self.tables.count)]
@@ -435,7 +102,8 @@ class _Blocked:
         self.host, self.k = host, k
 
     def __getitem__(self, pixels):
-        return near_edges._bit(self.host.words[self.k // 16][pixels], self.k % 16)
+        return near_edges._bit(self.host.words[self.k // LIGHTS_PER_WORD][pixels],
+                               self.k % LIGHTS_PER_WORD)
 
 
 def refine(integrator, scene, image, hits, width, height):
@@ -450,7 +118,7 @@ def refine(integrator, scene, image, hits, width, height):
         selected = near_edges.select(geometry.tables, scene, hits, width, height)
     host = _HostHits(geometry.tables, hits)
     if not integrator.edge_prefilter:
-        selected = _boundaries(host, width, height)
+        selected = near_edges.every_boundary(host, width, height)
     kinds = integrator.edge_decisions
     if "primary" not in kinds:
         selected["primary"] = selected["primary"][:0]
@@ -477,6 +145,24 @@ def refine(integrator, scene, image, hits, width, height):
                                        width, height)
         redo_px, redo_prim, redo_t = (np.concatenate(x) for x in zip(
             (redo_px, redo_prim, redo_t), mirrored[:3]))
+    bounces = None
+    if host.reflected is not None and "mirror" in kinds:
+        # every bounce's chain (the first bounce's decisions, then bounces 2..D decided)
+        bounces = deep_bounces.Bounces(geometry.tables, host.reflected,
+                                       None if hits.deep is None else np.asarray(hits.deep),
+                                       width * height, integrator._depth())
+        bounces.decided[1][mirrored[0]] = mirrored[3]
+        bent = deep_bounces.decide(geometry, scene, bounces, hits_at, pixels[changed], width,
+                                   height)
+        integrator.edge_counts["deep"] = len(bent)
+        bent = np.setdiff1d(bent, redo_px)
+        bent = bent[hits_at(bent) >= 0]
+        if len(bent):
+            o, d = native_rays(geometry.camera, bent)
+            t_bent, _, _ = deep_bounces.reflect(geometry, o, d, hits_at(bent))
+            redo_px, redo_prim, redo_t = (np.concatenate(x) for x in zip(
+                (redo_px, redo_prim, redo_t), (bent, hits_at(bent), t_bent)))
+        mirrored = (bounces, hits_at)
     force = None
     blocked = host.blocked if "shadow" in kinds else []
     if blocked:
@@ -495,47 +181,6 @@ def refine(integrator, scene, image, hits, width, height):
     if len(redo_px):
         _retrace(integrator, scene, image, redo_px, redo_prim, redo_t, force, mirrored)
     return image
-
-
-def _boundaries(host, width, height):
-    """Every ray at a boundary (numpy flat pixel indices): ``primary`` (a shape other than a
-    4-neighbour's, or another triangle passing near an edge of its own: Tables.near_own_edge),
-    ``shadows`` (per light: a shadow other than an 8-neighbour's, where the light matters)
-    and ``reflections`` (the same for the first bounce's hit, or on the image's border);
-    near_edges.select keeps those it cannot call surely decided."""
-    lit = host.file_at(np.arange(width * height)) >= 0
-    every = np.arange(width * height)
-    edges = []
-    for k, b in enumerate(host.blocked):
-        edge = boundary_pixels(b[every].view(np.uint8), width, height, diagonal=True)
-        edges.append(edge[host.matters(k, edge) & lit[edge]])
-    seams = boundary_pixels(host.prims, width, height)
-    primary = np.union1d(boundary_pixels(host.shape(host.prims), width, height),
-                         seams[_near_own_edge(host, seams)])
-    mirror = np.zeros(0, dtype=np.int64)
-    if host.reflected is not None:
-        ids = np.where(host.mirror(every), host.shape(host.reflected), near_edges.NONE)
-        mirror = np.union1d(boundary_pixels(ids, width, height), _border(width, height))
-        seams = boundary_pixels(host.reflected, width, height)
-        seams = seams[host.mirror(seams) & lit[seams]]
-        mirror = np.union1d(mirror, seams[_near_own_edge(host, seams, reflected=True)])
-        mirror = mirror[host.mirror(mirror) & lit[mirror]]
-    return {"primary": primary, "shadows": edges, "reflections": mirror}
-
-
-def _near_own_edge(host, pixels, reflected=False):
-    """Tables.near_own_edge of the primary rays of ``pixels`` (numpy), or of their first
-    reflected rays."""
-    if not len(pixels):
-        return np.zeros(0, dtype=bool)
-    tables, at = host.tables, mi.UInt32(pixels.astype(np.uint32))
-    own = mi.UInt32(host.file_at(pixels).view(np.uint32))
-    if reflected:
-        rays = near_edges.native_reflections(tables, at, own)
-        own = mi.UInt32(host.reflected_file(pixels).view(np.uint32))
-    else:
-        rays = tables.primary_rays(at)
-    return np.asarray(tables.near_own_edge(*rays, own), dtype=bool)
 
 
 def _refine_primary(geometry, scene, hits_at, known, pixels, width, height):
@@ -599,9 +244,10 @@ def _decide_shadows(geometry, scene, blocked, edges, hits_at, extra, width, heig
     with np.errstate(divide="ignore", invalid="ignore"):
         n[need] = np.where(tri[:, None], _normalize(_cross(b - a, c - a)), (p[need] - a) / b[:, :1])
     largest = lambda v: np.abs(v - geometry.shift).max(axis=1)
-    scale = np.where(tri, np.maximum(np.maximum(largest(a), largest(b)), largest(c)),
-                     largest(a) + b[:, 0])
-    size[need] = np.maximum(OFFSET_ULPS * largest(p[need]), PRIMITIVE_ULPS * scale)
+    scale = np.zeros(len(ring))
+    scale[need] = np.where(tri, np.maximum(np.maximum(largest(a), largest(b)), largest(c)),
+                           largest(a) + b[:, 0])
+    size[need] = largest(p[need])  # (|p|, for ray_offset)
     # all lights at once (one re-cast, one decision): per light its rows of the ring
     L, R = len(geometry.lights), len(ring)
     dist = np.full((L, R), np.inf)
@@ -625,8 +271,8 @@ def _decide_shadows(geometry, scene, blocked, edges, hits_at, extra, width, heig
     if not any(m.any() for m in mine_all):
         return pixels, ring_prim[row], t[row], decided
     origin = p[None] + l * geometry.epsilon
-    cosine = np.maximum(np.abs(_dot(n[None], l)), MIN_OFFSET_COSINE)
-    offset = np.maximum(geometry.epsilon, 2.0 ** -24 * size[None] / cosine)
+    offset = ray_offset(np.maximum, geometry.epsilon, size[None], scale[None],
+                        np.abs(_dot(n[None], l)))
     cast = np.flatnonzero(cast_all.ravel())
     offset = offset.ravel()[cast]
     ray_l = l.reshape(-1, 3)[cast]
@@ -668,15 +314,7 @@ def _decide_reflections(geometry, scene, pixels, host, hits_at, width, height):
     ring = ring[host.mirror(ring) & (hits_at(ring) >= 0)]
     ring_prim = hits_at(ring)
     reflected = host.reflected_file(ring).astype(np.int64)
-    o, d = native_rays(geometry.camera, ring)
-    kind, a, b, c = geometry.prims(ring_prim)
-    tri = kind == 0
-    t = np.where(tri, _moller_trumbore(o, d, a, b, c)[1], sphere_t(o, d, a, b[:, 0]))
-    p = o + d * t[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        n = np.where(tri[:, None], _normalize(_cross(b - a, c - a)), (p - a) / b[:, :1])
-    r = d - n * (2 * _dot(d, n))[:, None]
-    origin = p + r * geometry.epsilon
+    t, origin, r = deep_bounces.reflect(geometry, *native_rays(geometry.camera, ring), ring_prim)
     slot = np.minimum(np.searchsorted(ring, around), len(ring) - 1)
     present = ring[slot] == around
     row = slot[:, 0]
@@ -687,21 +325,6 @@ def _decide_reflections(geometry, scene, pixels, host, hits_at, width, height):
     return (pixels[moved], ring_prim[row], t[row], chosen[moved], nearest[moved], origin[row], r[row])
 
 
-def _nudged(geometry, o, d, prims, t_hit):
-    """Where to cast ``prims`` (file indices) again along o + t*d (the file's coordinates) so
-    that float32 hits them near t = ``t_hit``: just before, moved across the ray into them (in
-    the scene's coordinates)."""
-    kind, a, b, c = geometry.prims(prims)
-    p = o + d * t_hit[:, None]
-    inner = np.where((kind == 0)[:, None], (a + b + c) / 3.0, a)
-    dist = np.sqrt(_dot(p - o, p - o))[:, None]
-    towards = inner - p
-    towards -= d * _dot(towards, d)[:, None]  # across the ray only
-    length = np.sqrt(_dot(towards, towards))[:, None]
-    towards = np.where(length > 0, towards / np.where(length > 0, length, 1.0), 0.0)
-    return p + towards * (NUDGE_INTO * dist) - d * (START_BEFORE * dist) - geometry.shift
-
-
 def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored):
     """Trace ``pixels`` again from just before native's hit (file index ``prims`` at ``t_hit``
     on native's primary ray), nudged into that primitive; ``force``: None, or (L, K) the
@@ -709,24 +332,21 @@ def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored):
     _decide_reflections' answer, whose pixels' first reflected rays are native's."""
     geometry = integrator.watertight
     o, d = native_rays(geometry.camera, pixels)
-    start = _nudged(geometry, o, d, prims, t_hit)
+    start = deep_bounces.nudged(geometry, o, d, prims, t_hit)
     t = integrator.t
     integrator.force_shadows = None if force is None else [mi.Bool(f) for f in force]
     if mirrored is not None:
-        px, _, _, chosen, t_refl, origin, r = mirrored
-        at = np.searchsorted(pixels, px)  # (every one of them is re-traced)
-        use, to_miss = np.zeros(len(pixels), dtype=bool), np.zeros(len(pixels), dtype=bool)
-        fo, fd = np.zeros((len(pixels), 3)), np.zeros((len(pixels), 3))
-        use[at], to_miss[at] = True, chosen < 0
-        fd[at] = r
-        fo[at] = origin - geometry.shift
-        hit = chosen >= 0
-        fo[at[hit]] = _nudged(geometry, origin[hit], r[hit], chosen[hit], t_refl[hit])
-        integrator.force_reflection = (mi.Bool(use), t.Point(fo.T), t.Vector(fd.T), mi.Bool(to_miss))
+        bounces, hits_at = mirrored
+        use, fo, fd, to_miss = deep_bounces.forced(geometry, bounces, pixels, hits_at(pixels))
+        # (every re-traced chain is native's: from a moved start float32 would find its own)
+        integrator.force_reflection = (mi.Bool(use.ravel()), t.Float(fo.ravel()),
+                                       t.Float(fd.ravel()), mi.Bool(to_miss.ravel()))
+    deep, t.deep = t.deep, None  # (the re-trace records nothing)
     try:
         colour = integrator.trace(scene, t.Point(start.T), t.Vector(d.T))
     finally:
         integrator.force_shadows = integrator.force_reflection = None
+        t.deep = deep
     _write(image, pixels, np.array(mi.Color3f(colour), dtype=np.float32).T)
 
 

@@ -44,7 +44,7 @@ def camera_dict(c, shift=(0.0, 0.0, 0.0)):
 
 
 def integrator_dict(scene, reflection_miss="background", shift=(0.0, 0.0, 0.0)):
-    from ceng2mi_plugins.integrator import format_light_table
+    from ceng2mi_plugins.settings import format_light_table
 
     if reflection_miss not in REFLECTION_MISS:
         raise ValueError(f"reflection_miss must be one of {REFLECTION_MISS}")
@@ -168,7 +168,7 @@ def watertight_geometry(scene):
     """The primitives in the native tracer's (file) order, with the Mitsuba shape and primitive
     each one became: ceng2mi_plugins.watertight.Geometry (the integrator's native edge
     decisions). No copy of the geometry: the model's own arrays, looked up when needed."""
-    from ceng2mi_plugins.watertight import Geometry
+    from ceng2mi_plugins.geometry import Geometry
 
     objects = sorted([(s.line, "sphere", s) for s in scene.spheres]
                      + [(t.line, "triangle", t) for t in scene.triangles]
