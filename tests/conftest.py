@@ -90,8 +90,9 @@ def pytest_runtest_protocol(item, nextitem):
 
 def pytest_sessionfinish(session):
     target = os.environ.get("CENG2MI_TEST_PROFILE")
-    if target and _PROFILE:
-        Path(target).write_text(json.dumps(_PROFILE, indent=1))
+    if target and _PROFILE:  # one file per xdist process: FILE.gw0, FILE.gw1, ...
+        worker = os.environ.get("PYTEST_XDIST_WORKER")
+        Path(f"{target}.{worker}" if worker else target).write_text(json.dumps(_PROFILE, indent=1))
 
 
 # Under pytest-xdist (`make test` runs two processes, --dist loadgroup) a process takes a whole
