@@ -68,7 +68,7 @@ def test_given_image_json_and_report(ceng2mi_cmd, tmp_path, ambient_missing):
 
 
 def test_probe_suite_table_for_a_tracer(ceng2mi_cmd, ambient_missing):
-    proc = run(ceng2mi_cmd, "diagnose", "--native", ambient_missing, "--threads", "1")
+    proc = run(ceng2mi_cmd, "diagnose", "--probes", "--native", ambient_missing, "--threads", "1")
     assert proc.returncode == 1, proc.stderr
     assert "shading.txt" in proc.stdout and "ambient-missing" in proc.stdout
     summary = proc.stdout[proc.stdout.index("\nsummary"):]

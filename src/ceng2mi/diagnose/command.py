@@ -38,6 +38,9 @@ def add_arguments(parser):
                         help="write a picture per finding (your image, the expected one, the "
                              "expected one with that mistake, the pixels it explains) and "
                              "diagnosis.json")
+    parser.add_argument("--probes", action="store_true",
+                        help="search the catalogue over the dense probe suite scenes/probes/ "
+                             "instead of running the check-up")
     parser.add_argument("--no-inputs", action="store_true", dest="no_inputs",
                         help="skip running the tracer on rewritten scenes")
     parser.add_argument("--timeout", metavar="S", type=float,
@@ -76,22 +79,75 @@ def run(args):
         def tracer(path):
             return native_runner.run_native(native, path, timeout_s=args.timeout)
 
-    diagnoses = diagnose_images(scenes, given, bases, tracer=tracer, threads=args.threads)
-    if args.json:
-        print(json.dumps(suite_json(diagnoses, given), indent=2))
+    checkup = None
+    if native is not None and not args.probes:
+        checkup = _checkup(native, args)
+        diagnoses = [None if isinstance(image, str) else _explain(scene, image, checkup, tracer, base)
+                     for scene, image, base in zip(scenes, given, bases)]
     else:
+        diagnoses = diagnose_images(scenes, given, bases, tracer=tracer, threads=args.threads)
+    if report_dir and checkup is not None:
+        from .checkup.run import write_pictures
+
+        write_pictures(report_dir, checkup)
+    if args.json:
+        data = suite_json(diagnoses, given)
+        if checkup is not None:
+            data["checkup"] = checkup.to_json()
+        print(json.dumps(data, indent=2))
+    else:
+        if checkup is not None:
+            print("\n".join(format_checkup(checkup)), flush=True)
         for scene, image, d in zip(scenes, given, diagnoses):
             print("\n".join(format_diagnosis(d, scene, image)), flush=True)
         if len(scenes) > 1:
             print("\n".join(format_summary(diagnoses)))
     if report_dir:
-        write_report(report_dir, diagnoses, given)
-    return 0 if all(d is not None and d.verdict == "no mistake found" for d in diagnoses) else 1
+        write_report(report_dir, diagnoses, given, checkup)
+    clean = checkup is None or not checkup.findings
+    return 0 if clean and all(d is not None and d.verdict == "no mistake found"
+                              for d in diagnoses) else 1
+
+
+def _checkup(native, args):
+    from .checkup.explain import checkup_for
+
+    def tracer(path):
+        return native_runner.run_native(native, path, timeout_s=args.timeout)
+
+    return checkup_for(native, tracer,
+                       progress=lambda line: print(line, file=sys.stderr, flush=True))
+
+
+def _explain(scene, image, checkup, tracer, base):
+    from .checkup.explain import diagnose_scene
+
+    d = diagnose_scene(scene, image, checkup)
+    if tracer is not None:
+        from .inputs import check_inputs
+
+        d.inputs = check_inputs(scene, tracer, image, base)
+    return d
+
+
+def format_checkup(checkup):
+    """The check-up's findings: one rule each, what was measured, what to do."""
+    lines = ["check-up (one probe family per rule)"]
+    for f in checkup.findings:
+        named = f" [{f.mistake}]" if f.mistake else ""
+        lines.append(f"  {f.rule.title}{named}: {f.sentence}")
+    for family, why in checkup.skipped.items():
+        lines.append(f"  not measured: {family}: {why}")
+    if not checkup.findings:
+        lines.append("  every rule measured as RULES.md says")
+    return lines
 
 
 def _scenes(args):
     if args.scenes:
         return list(args.scenes)
+    if not args.probes and not args.image:
+        return []  # the check-up alone
     probes = sorted(str(p) for p in PROBES.glob("*.txt"))
     if not probes:
         raise UserError(f"no scene given and no probe scenes in {PROBES}")
@@ -198,7 +254,7 @@ def suite_json(diagnoses, given):
 
 # ---- report folder -----------------------------------------------------------------------
 
-def write_report(folder, diagnoses, given):
+def write_report(folder, diagnoses, given, checkup=None):
     from ..compare.image_diff import write_panels
     from ..imageio import atomic_write
 
@@ -209,12 +265,11 @@ def write_report(folder, diagnoses, given):
         files = []
         for f in d.findings:
             name = f"{stem}-{f.id}.png"
-            write_panels(folder / name, [
-                ("your image", d.student),
-                ("expected", d.correct),
-                (f"expected with {f.id}", d.variant_images[f.id]),
-                (f"pixels {f.id} explains ({f.pixels})", d.explained_masks[f.id]),
-            ], title=f"{Path(d.scene).name}: {f.id} explains {100 * f.share:.1f}% of the "
+            panels = [("your image", d.student), ("expected", d.correct)]
+            if f.id in d.variant_images:
+                panels.append((f"expected with {f.id}", d.variant_images[f.id]))
+            panels.append((f"pixels {f.id} explains ({f.pixels})", d.explained_masks[f.id]))
+            write_panels(folder / name, panels, title=f"{Path(d.scene).name}: {f.id} explains {100 * f.share:.1f}% of the "
                      f"{d.differing} differing pixels")
             files.append(name)
         if not d.findings and d.differing:
@@ -227,6 +282,8 @@ def write_report(folder, diagnoses, given):
             files.append(name)
         d.report_files = files
     data = suite_json(diagnoses, given)
+    if checkup is not None:
+        data["checkup"] = checkup.to_json()
     for row, d in zip(data["scenes"], diagnoses):
         if d is not None:
             row["files"] = d.report_files

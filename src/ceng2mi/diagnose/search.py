@@ -35,6 +35,7 @@ EXACT_TRIES = 3  # candidates rendered whole per step once native variants are b
 # mistake found": float32 (ceng2mi) against double (a native tracer) moves a handful of values
 # that sit on an integer (measured 0.0013 % of scenes/demo.txt's pixels).
 NOISE_SHARE = 0.0005
+EXPLAINED_SHARE = 0.95  # of the differing pixels, for "explained" after a check-up
 
 
 class Finding(NamedTuple):
@@ -54,6 +55,10 @@ class Diagnosis:
     inputs: list = field(default_factory=list)  # [inputs.InputFinding]
     terms: list = field(default_factory=list)  # [terms.TermNote], where pixels stay unexplained
     note: str = ""  # why nothing could be searched (image size differs, ...)
+    # What the check-up found (checkup.Finding; None: diagnosed by the search alone). Then the
+    # verdict is "explained" only when the named mistakes reproduce EXPLAINED_SHARE of the
+    # differing pixels.
+    checkup: list = None
     # Pictures for the report (not in JSON): the correct and the student's image, per finding
     # the correct scene rendered with that mistake alone and the mask of pixels it explains.
     correct: np.ndarray = field(default=None, repr=False)
@@ -78,14 +83,25 @@ class Diagnosis:
     def verdict(self):
         if self.note:
             return "unexplained"
+        if self.checkup is not None:
+            return self._checkup_verdict()
         noise = self.unexplained <= NOISE_SHARE * self.pixels
         if not self.mistakes:
             return "no mistake found" if noise else "unexplained"
         return "explained" if noise else "partly explained"
 
+    def _checkup_verdict(self):
+        if self.unexplained <= NOISE_SHARE * self.pixels:
+            return "explained" if self.findings else "no mistake found"
+        share = 1 - self.unexplained / self.differing
+        if share >= EXPLAINED_SHARE:
+            return "explained"
+        return "partly explained" if self.findings or self.checkup else "unexplained"
+
     def to_json(self):
         return {
             "scene": self.scene,
+            "checkup": [f.to_json() for f in self.checkup or ()],
             "verdict": self.verdict,
             "pixels": self.pixels,
             "differing": self.differing,

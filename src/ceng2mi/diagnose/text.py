@@ -22,8 +22,16 @@ def format_diagnosis(d, scene, image=None):
             out.append(f"  {f.id:<{width}}  {f.pixels:>8}  {100 * f.share:>6.1f}%{tail}")
         share = d.unexplained / d.differing if d.differing else 0.0
         out.append(f"  {'unexplained':<{width}}  {d.unexplained:>8}  {100 * share:>6.1f}%")
-    elif d.differing:
+    elif d.differing and d.checkup is None:
         out.append(f"  no catalogued mistake explains them ({d.unexplained} pixels unexplained)")
+    if d.checkup is not None and d.unexplained:
+        placed = [f for f in d.checkup if not f.mistake]
+        if placed:
+            out.append(f"  the check-up's other findings may account for the "
+                       f"{d.unexplained} pixels left:")
+            out.extend(f"    {f.rule.title}: {f.sentence}" for f in placed)
+        else:
+            out.append(f"  {d.unexplained} pixels unexplained (the check-up found nothing more)")
     for f in d.inputs:
         out.append(f"  input: {f.id}: with {f.rewrite} the tracer {f.outcome}")
     for t in d.terms:

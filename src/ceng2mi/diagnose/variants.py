@@ -59,19 +59,7 @@ class VariantRenderer:
 
     def native_variant(self, mistakes):
         """The native variant's executable, built when missing."""
-        if self.native_root is None:
-            raise UserError(f"{', '.join(sorted(mistakes))}: rendered by a native variant, "
-                            "which needs native_root (the ceng2mi source tree)")
-        target = f"build/mistakes/{variant_name(mistakes)}"
-        exe = self.native_root / target
-        if exe not in _MADE:  # once per process: make rebuilds a variant older than native/
-            proc = subprocess.run(["make", "-s", "-C", str(self.native_root), target],
-                                  capture_output=True, text=True)
-            if proc.returncode != 0 or not exe.exists():
-                tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
-                raise UserError(f"cannot build {target}: {tail[0]}")
-            _MADE.add(exe)
-        return exe
+        return native_variant(self.native_root, mistakes)
 
     def render_native(self, mistakes):
         """The native variant's image, whatever the ids' engine (the tests cross-check the
@@ -84,3 +72,21 @@ class VariantRenderer:
                                 f"{run.failure}")
             self.native_images[mistakes] = run.image
         return self.native_images[mistakes]
+
+
+def native_variant(native_root, mistakes):
+    """build/mistakes/Raytracer-<ids> under native_root, built with make when missing."""
+    if native_root is None:
+        raise UserError(f"{', '.join(sorted(mistakes))}: rendered by a native variant, "
+                        "which needs native_root (the ceng2mi source tree)")
+    native_root = Path(native_root)
+    target = f"build/mistakes/{variant_name(mistakes)}"
+    exe = native_root / target
+    if exe not in _MADE:  # once per process: make rebuilds a variant older than native/
+        proc = subprocess.run(["make", "-s", "-C", str(native_root), target],
+                              capture_output=True, text=True)
+        if proc.returncode != 0 or not exe.exists():
+            tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
+            raise UserError(f"cannot build {target}: {tail[0]}")
+        _MADE.add(exe)
+    return exe

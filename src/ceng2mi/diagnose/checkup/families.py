@@ -1,0 +1,232 @@
+"""The check-up's probe families: small scenes that isolate one rule each.
+
+Each function returns {probe name: Probe}. Everything a family does not ask about is trivial
+(no lights where none is needed, one term per colour channel: ambient in red, diffuse in green,
+specular in blue where a family needs more than one), so a broken rule elsewhere changes at most
+the level of what is read, which the fits take as a free gain.
+"""
+
+import numpy as np
+
+from .scenes import Camera, Material, Probe
+
+Z = -2.0  # the flat probes' plane; the default camera sits at (1, 0.5, 6), 8 in front of it
+FOOT = (1.0, 0.5, Z)  # where the centre pixel's ray meets it
+AMBIENT_VALUE = 120.25  # ka * Ia in red: truncation and rounding both give 120
+PEAK = 60.25  # the diffuse and specular probes' value at the foot of the light
+
+
+def _floor(probe, material):
+    probe.quad(material, FOOT, (9, 0, 0), (0, 9, 0))
+
+
+def camera():
+    """Five markers of distinct hues in a view with non-square pixels, an up vector that is
+    neither unit length nor perpendicular to the gaze, and the camera away from the origin."""
+    cam = Camera(position=(0.7, 1.3, 7.0), up=(0.3, 2.0, -0.5), plane=(-0.6, 0.6, -0.32, 0.32),
+                 size=(96, 64))
+    p = Probe(camera=cam, ambient=(200, 200, 200))
+    p.lights.append((cam.position, (9800, 9800, 9800)))
+    hues = [(1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 0), (1, 0, 1)]
+    spots = [(-2.5, 1.2), (2.8, 0.9), (-1.2, -1.4), (1.5, -1.1), (0.3, 0.2)]
+    for hue, (x, y) in zip(hues, spots):
+        m = p.material(Material(ambient=tuple(0.5 * c for c in hue),
+                                diffuse=tuple(0.5 * c for c in hue)))
+        p.sphere(m, (0.7 + x, 1.3 + y, 0.0), 0.35)
+    return {"camera-markers": p}
+
+
+MARKER_HUES = ((1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 0), (1, 0, 1))
+
+
+def ambient():
+    """A flat quad with ka in red only, under 0, 1 and 2 lights that add only green."""
+    out = {}
+    for n in (0, 1, 2):
+        p = Probe(ambient=(240.5, 0, 0))
+        _floor(p, p.material(Material(ambient=(0.5, 0, 0), diffuse=(0, 0.5, 0))))
+        p.lights = [((1, 0.5, 2), (0, 100, 0)), ((-1, 2, 1), (0, 100, 0))][:n]
+        out[f"ambient-{n}-lights"] = p
+    return out
+
+
+DISTANCES = (1.0, 2.0, 4.0)
+
+
+def diffuse():
+    """kd in green only, one light on the axis at 1, 2 and 4 from the quad (the peak is 60.25
+    at every distance under 1/d^2); a radius-2 sphere lit from 1 above its top."""
+    out = {}
+    for dist in DISTANCES:
+        p = Probe()
+        _floor(p, p.material(Material(diffuse=(0, 0.5, 0))))
+        p.lights.append(((FOOT[0], FOOT[1], Z + dist), (0, PEAK * dist * dist / 0.5, 0)))
+        out[f"diffuse-at-{dist:g}"] = p
+    p = Probe()
+    p.sphere(p.material(Material(diffuse=(0, 0.5, 0))), (FOOT[0], FOOT[1], Z - 2), 2.0)
+    p.lights.append(((FOOT[0], FOOT[1], Z + 1), (0, PEAK / 0.5, 0)))
+    out["diffuse-sphere-r2"] = p
+    return out
+
+
+SPECULAR_LIGHT = (FOOT[0], FOOT[1], Z + 2)
+
+
+def specular():
+    """ks in blue only: the light 2 above the foot at exponents 5 and 40; a light below the
+    quad's plane (n.l < 0 everywhere, n.h > 0 on part of it); exponent 2 where n.h < 0."""
+    out = {}
+    for phong in (5, 40):
+        p = Probe()
+        _floor(p, p.material(Material(specular=(0, 0, 0.5), phong=phong)))
+        p.lights.append((SPECULAR_LIGHT, (0, 0, PEAK * 4 / 0.5)))
+        out[f"specular-phong-{phong}"] = p
+    for name, light, phong in (("specular-light-below", (7.0, 0.5, Z - 0.3), 5),
+                               ("specular-negative-nh", (4.0, 0.5, Z - 1.5), 2)):
+        p = Probe()
+        _floor(p, p.material(Material(specular=(0, 0, 0.5), phong=phong)))
+        p.lights.append((light, (0, 0, 3000)))
+        out[name] = p
+    return out
+
+
+def shadows():
+    """Light 1 (green) blocked by a sphere, light 2 (blue) free with a sphere beyond it; then
+    ShadowRayEpsilon 0.5 and an occluder 0.75 above the quad."""
+    p = Probe()
+    _floor(p, p.material(Material(diffuse=(0, 0.5, 0.5))))
+    occluder = p.material(Material(diffuse=(0, 0.5, 0.5)))
+    p.lights = [((-0.5, 0.5, 1.0), (0, 1500, 0)), ((3.0, 0.5, 1.0), (0, 0, 1500))]
+    p.sphere(occluder, (-0.1, 0.5, -0.5), 0.5)
+    p.sphere(occluder, (4.5, 0.5, 3.25), 0.8)  # beyond light 2, out of view
+    out = {"shadows-two-lights": p}
+    q = Probe(epsilon=0.5)
+    _floor(q, q.material(Material(diffuse=(0, 0.5, 0))))
+    q.lights = [((3.0, 0.5, Z + 3), (0, 1500, 0))]
+    q.quad(q.material(Material(diffuse=(0, 0.5, 0))), (1.5, 0.5, Z + 0.75), (0.6, 0, 0),
+           (0, 0.6, 0))
+    out["shadows-epsilon-0.5"] = q
+    return out
+
+
+def without_last_shape(probe):
+    """The probe with its last shape (an occluder) left out: where that shape's shadow falls."""
+    q = Probe(**{**probe.__dict__, "shapes": list(probe.shapes)})
+    kind = q.shapes[-1][0]
+    q.shapes = q.shapes[:-2] if kind == "triangle" else q.shapes[:-1]
+    return q
+
+
+TILT = np.radians(15)
+MIRROR_LOCAL = 400.0  # the second mirror's own red (ka * Ia), over 255 on purpose
+BACKGROUND_BLUE = 200.0
+
+
+def mirrors():
+    """A mirror tilted 15 degrees before the camera reflects every primary ray onto a second
+    mirror behind the camera (red ambient 400), whose reflection leaves to the background
+    (blue 200): depth 0, 1 and 2 read as (0, 0), (200, 0) and (200, 50). Then a highlight seen
+    only in the first mirror."""
+    out = {}
+    t1 = (6 * np.cos(TILT), 0, -6 * np.sin(TILT))
+    for depth in (0, 1, 2):
+        p = Probe(depth=depth, background=(0, 0, BACKGROUND_BLUE), ambient=(MIRROR_LOCAL, 0, 0))
+        p.lights.append(((1, 0.5, 3), (0, 0, 0)))  # a light that adds nothing (ambient per light)
+        p.quad(p.material(Material(mirror=(0.5, 0.5, 0.5))), FOOT, t1, (0, 6, 0))
+        p.quad(p.material(Material(ambient=(1, 0, 0), mirror=(0.5, 0.5, 0.5))), (1, 0.5, 10),
+               (0, 30, 0), (30, 0, 0))
+        out[f"mirror-depth-{depth}"] = p
+    p = Probe(depth=1)
+    p.quad(p.material(Material(mirror=(0.5, 0.5, 0.5))), FOOT, t1, (0, 6, 0))
+    p.quad(p.material(Material(specular=(0, 0.5, 0), phong=20)), (1, 0.5, 10), (0, 30, 0),
+           (30, 0, 0))
+    p.lights.append(((5.9, 0.5, 6.5), (0, 4800, 0)))
+    out["mirror-highlight"] = p
+    return out
+
+
+def nearest():
+    """Overlaps: a far sphere before a near triangle in the file, a far triangle before a near
+    sphere, a mesh's far face before its near one, a mesh face and a triangle on the same
+    vertices (the first in the file wins the tie), and a sphere behind the camera."""
+    out = {}
+    lamp = ((1, 0.5, 6), (9000, 9000, 9000))
+    red, green = Material(ambient=(0.4, 0, 0), diffuse=(0.6, 0, 0)), \
+        Material(ambient=(0, 0.4, 0), diffuse=(0, 0.6, 0))
+    for name, far_kind in (("nearest-sphere-first", "sphere"), ("nearest-triangle-first", "quad")):
+        p = Probe(ambient=(100, 100, 100))
+        p.lights.append(lamp)
+        r, g = p.material(red), p.material(green)
+        if far_kind == "sphere":
+            p.sphere(r, (0.0, 0.5, Z), 1.5)
+            p.quad(g, (1.5, 0.5, 0.0), (1.2, 0, 0), (0, 1.2, 0))
+        else:
+            p.quad(r, (0.0, 0.5, Z), (1.5, 0, 0), (0, 1.5, 0))
+            p.sphere(g, (1.5, 0.5, 0.0), 1.0)
+        out[name] = p
+    p = Probe(ambient=(0, 0, 0))
+    p.lights.append(lamp)
+    m = p.material(Material(diffuse=(0, 0.8, 0)))
+    tilt = (1.5 * np.cos(np.radians(60)), 0, 1.5 * np.sin(np.radians(60)))
+    far = [p.vertex(FOOT + np.array(s) * tilt + np.array((0, t, 0))) for s, t in
+           ((-1, -1.5), (1, -1.5), (1, 1.5), (-1, 1.5))]
+    near = [p.vertex((x, y, 0.0)) for x, y in ((0.3, -0.5), (2.3, -0.5), (2.3, 1.5), (0.3, 1.5))]
+    p.shapes.append(("mesh", m, [(far[0], far[1], far[2]), (far[0], far[2], far[3]),
+                                 (near[0], near[1], near[2]), (near[0], near[2], near[3])]))
+    out["nearest-mesh-faces"] = p
+    p = Probe(ambient=(100, 100, 100))
+    r, g = p.material(red), p.material(green)
+    a, b, c = (p.vertex(v) for v in ((-2, -1.5, Z), (4, -1.5, Z), (1, 3, Z)))
+    p.shapes.append(("mesh", r, [(a, b, c)]))
+    p.shapes.append(("triangle", g, (a, b, c)))
+    out["nearest-tie-file-order"] = p
+    p = Probe(ambient=(100, 100, 100))
+    r, g = p.material(red), p.material(green)
+    p.sphere(r, (1, 0.5, 9), 2.0)  # behind the camera
+    _floor(p, g)
+    out["nearest-behind-camera"] = p
+    return out
+
+
+def backfaces():
+    """A quad wound clockwise as seen (its normal points away), ambient red, lit in green from
+    the camera's side and in blue from behind; grey background."""
+    p = Probe(background=(40, 40, 40), ambient=(100, 0, 0))
+    m = p.material(Material(ambient=(0.5, 0, 0), diffuse=(0, 0.5, 0.5)))
+    p.quad(m, FOOT, (0, 2.5, 0), (2.5, 0, 0))  # du x dv = -z: facing away
+    p.lights = [((1, 0.5, 0.0), (0, 300, 0)), ((1, 0.5, Z - 2), (0, 0, 300))]
+    return {"backface": p}
+
+
+RAMPS = {
+    "output-fractions": (10.25, 50.5, 100.75, 150.25, 200.5, 250.75, 253.5, 254.75),
+    "output-over-255": (255.25, 256.5, 300.25, 383.75, 511.75, 600.5, 767.25, 1000.5),
+}
+RAMP_CAMERA = Camera(plane=(-0.5, 0.5, -0.125, 0.125), size=(64, 16))
+
+
+def output():
+    """Eight strips per probe with ka * Ia = the listed values (binary fractions: exact), and one
+    light that adds nothing. Column 8i+2..8i+5 reads strip i."""
+    out = {}
+    for name, values in RAMPS.items():
+        p = Probe(camera=RAMP_CAMERA, ambient=(256, 256, 256))
+        p.lights.append(((1, 0.5, 3), (0, 0, 0)))
+        for i, v in enumerate(values):
+            m = p.material(Material(ambient=(v / 256,) * 3))
+            p.quad(m, (-2.5 + i, 0.5, Z), (0.5, 0, 0), (0, 1.5, 0))
+        out[name] = p
+    return out
+
+
+FAR = np.array((2.7e4, -1.3e4, 0.9e4))
+
+
+def precision(shadow_probe):
+    """The two-light shadow probe and the same scene moved FAR from the origin."""
+    p = shadow_probe
+    q = Probe(**{**p.__dict__})
+    q.camera = Camera(**{**p.camera.__dict__, "position": tuple(FAR + p.camera.position)})
+    q.vertices = [tuple(FAR + v) for v in p.vertices]
+    q.lights = [(tuple(FAR + pos), i) for pos, i in p.lights]
+    return {"precision-near": p, "precision-far": q}

@@ -1,0 +1,253 @@
+"""The check-up's measurements of the light-dependent rules: specular lobe, shadows, mirrors
+(see fits.py for ``ctx``)."""
+
+import itertools
+
+import numpy as np
+
+from ..rules import Rule
+from . import families as F
+from .finding import Finding
+from .fits import _f, _fit_gain, _flat, _geometry_ok
+from .scenes import plane_hits
+
+LOBES = ("blinn", "half-vector-unnormalized", "light-dir-unnormalized", "phong-reflection-vector")
+
+
+def _lobe(ctx, name, light, law, phong):
+    """The specular lobe ks-free, per pixel of a flat probe, under one hypothesis."""
+    p, wo = plane_hits(ctx.probes[name].camera, F.Z)
+    to = np.asarray(light) - p
+    d = np.linalg.norm(to, axis=2, keepdims=True)
+    l = to / d
+    n = np.array([0.0, 0.0, 1.0])
+    if law == "blinn":
+        h = l + wo
+        nh = (h @ n) / np.linalg.norm(h, axis=2)
+    elif law == "half-vector-unnormalized":
+        nh = (l + wo) @ n
+    elif law == "light-dir-unnormalized":
+        h = to + wo
+        nh = (h @ n) / np.linalg.norm(h, axis=2)
+    else:
+        r = 2 * (l @ n)[..., None] * n - l
+        nh = (r * wo).sum(axis=2)
+    falloff = ctx.facts.get("falloff", 2.0)
+    return nh, (l @ n), 1 / d[..., 0] ** falloff
+
+
+def fit_specular(ctx):
+    if not _geometry_ok(ctx):
+        return []
+    fits = {}
+    for phong in (5, 40):
+        name = f"specular-phong-{phong}"
+        blue = ctx.student(name)[..., 2].astype(float)
+        mask = blue < 250
+        for law in LOBES:
+            nh, _, att = _lobe(ctx, name, F.SPECULAR_LIGHT, law, phong)
+            for step in np.arange(-2, 2.01, 0.25):
+                p = phong * 2.0 ** step
+                model = _flat(ctx, np.clip(nh, 0, None) ** p * att)
+                g, rms = _fit_gain(model, blue, mask)
+                key = (law, float(step))
+                fits.setdefault(key, []).append((g, rms))
+    (law, step), parts = min(fits.items(), key=lambda kv: sum(r for _, r in kv[1]))
+    rms = max(r for _, r in parts)
+    blinn = fits[("blinn", 0.0)]
+    measured = {"lobe": law, "exponent_factor": _f(2 ** step), "rms": _f(rms),
+                "rms_blinn": _f(max(r for _, r in blinn))}
+    out = []
+    ctx.facts["specular_off"] = max(r for _, r in blinn) > 2.0
+    if max(r for _, r in blinn) > 2.0 and rms < 2.0 and rms < 0.5 * max(r for _, r in blinn):
+        if law != "blinn" and step == 0:
+            from ..catalogue import CATALOGUE
+
+            out.append(Finding(Rule.SPECULAR, CATALOGUE[law].summary + " (fitted lobe)",
+                               measured, "specular-phong-40", mistake=law))
+            if law == "light-dir-unnormalized":
+                ctx.facts["light_dir_unnormalized"] = True
+        else:
+            out.append(Finding(Rule.SPECULAR, f"your highlight is as wide as an exponent "
+                               f"{_f(2 ** step)} times the material's phong ({law} lobe)",
+                               measured, "specular-phong-40"))
+    elif max(r for _, r in blinn) > 4.0:
+        out.append(Finding(Rule.SPECULAR, "your highlight on a flat quad fits no Blinn-Phong "
+                           f"lobe (off by {_f(rms, 1)} levels at best): ks * max(0, n.h)^phong "
+                           "* I / d^2 with h = normalize(l + wo)", measured, "specular-phong-40"))
+    out += _gates(ctx)
+    return out
+
+
+def _gates(ctx):
+    out = []
+    name = "specular-light-below"
+    blue = ctx.student(name)[..., 2].astype(float)
+    ours = ctx.ours(name)[..., 2].astype(float)
+    region = ours > 3
+    if region.sum() >= 5 and np.mean(blue[region] < 1) > 0.9:
+        out.append(Finding(Rule.SPECULAR, "with the light below the surface (n.l < 0) your "
+                           "highlight is missing: the specular term is not gated by n.l > 0",
+                           {"pixels": int(region.sum()), "dark_share": _f(np.mean(blue[region] < 1))},
+                           name, mistake="specular-gated"))
+    name = "specular-negative-nh"
+    nh, _, _ = _lobe(ctx, name, (4.0, 0.5, F.Z - 1.5), "blinn", 2)
+    light = ctx.student(name)[..., 2].astype(float)
+    region = _flat(ctx, nh < -0.05) & (ctx.ours(name)[..., 2] == 0)
+    if region.sum() >= 5 and np.mean(light[region] > 2) > 0.5:
+        out.append(Finding(Rule.SPECULAR, "where n.h < 0 your tracer still adds a highlight "
+                           "(pow of a negative n.h with an even exponent): use max(0, n.h)",
+                           {"pixels": int(region.sum()), "lit_share": _f(np.mean(light[region] > 2))},
+                           name))
+    return out
+
+
+# ---- shadows -----------------------------------------------------------------------------
+
+def _lit_share(student, lit, shadowed, region):
+    """Share of region where the student is nearer the lit value than the shadowed one."""
+    s, a, b = (x[region].astype(float) for x in (student, lit, shadowed))
+    return float(np.mean(np.abs(s - a) < np.abs(s - b)))
+
+
+def fit_shadows(ctx):
+    out = []
+    name = "shadows-two-lights"
+    student, ours = ctx.student(name).astype(float), ctx.ours(name).astype(float)
+    open_ = ctx.ours_of(F.without_last_shape(F.without_last_shape(ctx.probes[name])))
+    shadow1 = (open_[..., 1] - ours[..., 1] > 8) & (ours[..., 2] > 8)
+    if shadow1.sum() >= 5:
+        gain = np.median(student[..., 1][~shadow1 & (ours[..., 1] > 8)] /
+                         ours[..., 1][~shadow1 & (ours[..., 1] > 8)])
+        lit1 = _lit_share(student[..., 1], gain * open_[..., 1], gain * ours[..., 1], shadow1)
+        blue_gone = float(np.mean(student[..., 2][shadow1] < 0.3 * ours[..., 2][shadow1]))
+        if lit1 > 0.8:
+            out.append(Finding(Rule.SHADOWS, "a sphere between light 1 and the surface casts "
+                               f"no shadow ({_f(100 * lit1, 0)}% of its shadow lit): cast a "
+                               "shadow ray to each light", {"lit_share": _f(lit1)}, name))
+        elif blue_gone > 0.8:
+            out.append(Finding(Rule.SHADOWS, "in light 1's shadow light 2's term is missing too: "
+                               "one blocked light drops every light", {"dark_share": _f(blue_gone)},
+                               name, mistake="one-shadow-all-lights"))
+    beyond = ctx.variant(name, ("shadow-beyond-light",)).astype(float)
+    region = (ours[..., 2] - beyond[..., 2] > 8) & ~shadow1
+    if region.sum() >= 5:
+        dark = float(np.mean(student[..., 2][region] < 0.5 * ours[..., 2][region]))
+        if dark > 0.8:
+            out.append(Finding(Rule.SHADOWS, "a sphere beyond light 2 casts a shadow: cut the "
+                               "shadow ray at the light (0 < t < dist)", {"dark_share": _f(dark)},
+                               name, mistake="shadow-beyond-light"))
+    name = "shadows-epsilon-0.5"
+    student, ours = ctx.student(name)[..., 1].astype(float), ctx.ours(name)[..., 1].astype(float)
+    open_ = ctx.ours_of(F.without_last_shape(ctx.probes[name]))[..., 1].astype(float)
+    region = open_ - ours > 8
+    if region.sum() >= 5 and not any(f.measured.get("lit_share", 0) > 0.8 for f in out):
+        lit = _lit_share(student, open_, ours, region)
+        if lit > 0.8:
+            out.append(Finding(Rule.SHADOWS, "with ShadowRayEpsilon 0.5 an occluder 0.75 above "
+                               "the surface (0.25 past the shadow ray's origin) casts no shadow: "
+                               "count every hit 0 < t < dist from the offset origin; do not "
+                               "also skip t <= eps", {"lit_share": _f(lit)}, name))
+    return out
+
+
+# ---- mirrors -----------------------------------------------------------------------------
+
+def _mirror_model(depth, shift=0, limit_bg=False, miss_black=False, refl_ambient=1.0,
+                  clamp=False):
+    """(red, blue) of the centre of the mirror probe under a student's mirror rules."""
+    bg = np.array([0.0, F.BACKGROUND_BLUE])
+    miss = np.zeros(2) if miss_black else bg
+    limit = depth + shift
+
+    def hit(k, local, nxt):
+        if limit_bg and k > limit:
+            return bg
+        c = local.copy()
+        if (k < limit) or limit_bg:
+            c = c + 0.5 * nxt(k + 1)
+        return np.clip(c, 0, 255) if clamp else c
+
+    def second(k):
+        return hit(k, np.array([F.MIRROR_LOCAL * refl_ambient, 0.0]), lambda _: miss)
+
+    return np.floor(np.clip(hit(0, np.zeros(2), second), 0, 255))
+
+
+def fit_mirrors(ctx):
+    seen = {}
+    for depth in (0, 1, 2):
+        img = ctx.student(f"mirror-depth-{depth}")
+        h, w, _ = img.shape
+        seen[depth] = np.median(img[h // 4:3 * h // 4, w // 4:3 * w // 4][..., [0, 2]]
+                                .reshape(-1, 2), axis=0)
+    factor = ctx.facts.get("ambient_factor")
+    use_red = factor is not None
+    factor = 1.0 if factor is None else factor
+    correct = {d: _mirror_model(d, refl_ambient=factor) for d in seen}
+
+    def close(model):
+        cols = [0, 1] if use_red else [1]
+        return all(np.abs(model(d)[cols] - seen[d][cols]).max() <= 1.5 for d in seen)
+
+    measured = {f"depth_{d}": [float(x) for x in v] for d, v in seen.items()}
+    if close(lambda d: correct[d]):
+        return _highlight(ctx)
+    best = None
+    for shift, limit_bg, black, no_amb, clamp in itertools.product((0, 1, -1), (False, True),
+                                                                  (False, True), (False, True),
+                                                                  (False, True)):
+        if no_amb and (not use_red or factor < 0.05):
+            continue
+        amb = 0.0 if no_amb else factor
+        if close(lambda d: _mirror_model(d, shift, limit_bg, black, amb, clamp)):
+            cost = (shift != 0) + limit_bg + black + no_amb + clamp
+            if best is None or cost < best[0]:
+                best = (cost, shift, limit_bg, black, no_amb, clamp)
+    out = []
+    name = "mirror-depth-1"
+    if best is None:
+        return [Finding(Rule.MIRRORS, "your mirrors at depth 0, 1 and 2 show (red, blue) "
+                        f"{', '.join(str(tuple(int(x) for x in seen[d])) for d in seen)}; "
+                        f"expected {', '.join(str(tuple(int(x) for x in correct[d])) for d in seen)}",
+                        measured, name)] + _highlight(ctx)
+    _, shift, limit_bg, black, no_amb, clamp = best
+    if shift == 1:
+        out.append(Finding(Rule.MIRRORS, "your mirrors reflect one bounce more than "
+                           "#MaxRecursionDepth allows (counted bounces: depth + 1)", measured,
+                           name, mistake="mirror-depth-off-by-one"))
+    if shift == -1:
+        out.append(Finding(Rule.MIRRORS, "your mirrors reflect one bounce fewer than "
+                           "#MaxRecursionDepth allows", measured, name))
+    if limit_bg:
+        out.append(Finding(Rule.MIRRORS, "a ray past the depth limit returns the background "
+                           "colour instead of its hit's own colour: stop reflecting at the "
+                           "limit, but shade the hit", measured, "mirror-depth-0"))
+    if black:
+        out.append(Finding(Rule.MIRRORS, "a reflected ray that hits nothing adds black, not "
+                           "the background colour", measured, "mirror-depth-2",
+                           mistake="reflection-miss-black"))
+    if no_amb:
+        out.append(Finding(Rule.MIRRORS, "a surface seen in a mirror has no ambient term",
+                           measured, name, mistake="ambient-missing-in-reflections"))
+    if clamp:
+        out.append(Finding(Rule.MIRRORS, "a red of 400 seen in a mirror of km 0.5 comes out "
+                           "as 127, not 200: the colour is clamped at every bounce", measured,
+                           name, mistake="clamp-per-bounce"))
+    return out + _highlight(ctx)
+
+
+def _highlight(ctx):
+    name = "mirror-highlight"
+    s, o = ctx.student(name)[..., 1].astype(float), ctx.ours(name)[..., 1].astype(float)
+    region = (o > 5) | (s > 5)
+    if region.sum() < 5 or ctx.facts.get("specular_off") or not _geometry_ok(ctx):
+        return []
+    g, _ = _fit_gain(o, s, region)
+    off = float(np.mean(np.abs(s[region] - g * o[region]) > 3 + 0.1 * g * o[region]))
+    if off > 0.5:
+        return [Finding(Rule.MIRRORS, "the highlight seen in a mirror is not where it should "
+                        "be: at a reflected hit the view vector is the reflected ray's (-r), "
+                        "not the direction to the camera",
+                        {"pixels": int(region.sum()), "off_share": _f(off)}, name)]
+    return []
