@@ -268,8 +268,12 @@ def print_diagnosis(scene, theirs, native, args):
         def tracer(path):
             return native_runner.run_native(native, path, timeout_s=args.timeout)
     print(f"{scene}: diagnosing (ceng2mi diagnose)", file=sys.stderr, flush=True)
-    d = diagnose(scene, theirs, renderer=default_renderer(scene, threads=args.threads),
-                 tracer=tracer)
+    if native is not None:  # the check-up (once per tracer), then this scene's pixels
+        from ..diagnose.checkup.explain import checkup_for, diagnose_scene
+
+        d = diagnose_scene(scene, theirs, checkup_for(native, tracer))
+    else:
+        d = diagnose(scene, theirs, renderer=default_renderer(scene, threads=args.threads))
     lines = format_diagnosis(d, scene)[1:]
     print("\n".join([f"  diagnosis: {headline(d)}"] + ["  " + line for line in lines]),
           flush=True)

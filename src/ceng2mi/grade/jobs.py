@@ -131,14 +131,10 @@ def _failure_status(run):
     return "no image"
 
 
-_renderers = {}  # scene -> VariantRenderer: a worker keeps its renders for the next student
-
-
 def _diagnose(scene, image, exe, timeout_s, sandbox):
     """diagnose()'s findings as JSON, or why there are none: never a guess of ours."""
     try:
-        from ..diagnose.search import diagnose
-        from ..diagnose.variants import VariantRenderer
+        import ceng2mi.diagnose.checkup.explain  # noqa: F401 (numpy, the native reference)
     except ImportError as e:
         return {"unavailable": f"{DIAGNOSIS_UNAVAILABLE} ({e})"}
 
@@ -146,9 +142,10 @@ def _diagnose(scene, image, exe, timeout_s, sandbox):
         return _run_native(exe, rewritten_scene, timeout_s, sandbox)
 
     try:
-        if scene not in _renderers:
-            _renderers[scene] = VariantRenderer(scene, threads=1)
-        return diagnose(scene, image, renderer=_renderers[scene], tracer=tracer).to_json()
+        from ..diagnose.checkup.explain import checkup_for, diagnose_scene
+
+        checkup = checkup_for(exe, tracer)  # once per student binary and worker
+        return diagnose_scene(scene, image, checkup).to_json()
     except Exception as e:  # a bug in diagnose must not lose the run's verdict
         return {"unavailable": f"{DIAGNOSIS_UNAVAILABLE}: diagnose failed: "
                                f"{type(e).__name__}: {e}"}

@@ -103,8 +103,9 @@ def shadows():
     q = Probe(epsilon=0.5)
     _floor(q, q.material(Material(diffuse=(0, 0.5, 0))))
     q.lights = [((3.0, 0.5, Z + 3), (0, 1500, 0))]
-    q.quad(q.material(Material(diffuse=(0, 0.5, 0))), (1.5, 0.5, Z + 0.75), (0.6, 0, 0),
-           (0, 0.6, 0))
+    # facing the quad: a shadow ray meets its front (back-face culling leaves it a shadow)
+    q.quad(q.material(Material(diffuse=(0, 0.5, 0))), (1.5, 0.5, Z + 0.75), (0, 0.6, 0),
+           (0.6, 0, 0))
     out["shadows-epsilon-0.5"] = q
     return out
 

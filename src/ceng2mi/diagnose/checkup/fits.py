@@ -214,6 +214,7 @@ def fit_diffuse(ctx):
         out.append(Finding(Rule.DIFFUSE, f"your light falls off as 1/d^{_f(k, 1)} (measured "
                            "with the light 1, 2 and 4 from a quad); RULES.md: I / d^2",
                            measured, "diffuse-at-4", mistake=mistake))
+        ctx.facts["diffuse_finding"] = out[-1]
     elif abs(gain - 1) > 0.05:
         out.append(Finding(Rule.DIFFUSE, f"your diffuse term is {_f(gain)} times kd * I * "
                            "max(0, n.l) / d^2", measured, "diffuse-at-1"))

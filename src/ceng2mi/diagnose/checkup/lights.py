@@ -32,7 +32,8 @@ def _lobe(ctx, name, light, law, phong):
     else:
         r = 2 * (l @ n)[..., None] * n - l
         nh = (r * wo).sum(axis=2)
-    falloff = ctx.facts.get("falloff", 2.0)
+    # light-dir-unnormalized's 1/d comes from n.l alone: its highlight still falls as 1/d^2
+    falloff = 2.0 if law == "light-dir-unnormalized" else ctx.facts.get("falloff", 2.0)
     return nh, (l @ n), 1 / d[..., 0] ** falloff
 
 
@@ -63,10 +64,13 @@ def fit_specular(ctx):
         if law != "blinn" and step == 0:
             from ..catalogue import CATALOGUE
 
-            out.append(Finding(Rule.SPECULAR, CATALOGUE[law].summary + " (fitted lobe)",
-                               measured, "specular-phong-40", mistake=law))
-            if law == "light-dir-unnormalized":
-                ctx.facts["light_dir_unnormalized"] = True
+            falloff = ctx.facts.get("diffuse_finding")
+            if law == "light-dir-unnormalized" and falloff is not None:
+                falloff.mistake = law  # the 1/d falloff and this lobe: one mistake
+                falloff.sentence = CATALOGUE[law].summary + " (fitted: " + falloff.sentence + ")"
+            elif law != "light-dir-unnormalized":
+                out.append(Finding(Rule.SPECULAR, CATALOGUE[law].summary + " (fitted lobe)",
+                                   measured, "specular-phong-40", mistake=law))
         else:
             out.append(Finding(Rule.SPECULAR, f"your highlight is as wide as an exponent "
                                f"{_f(2 ** step)} times the material's phong ({law} lobe)",
@@ -75,7 +79,8 @@ def fit_specular(ctx):
         out.append(Finding(Rule.SPECULAR, "your highlight on a flat quad fits no Blinn-Phong "
                            f"lobe (off by {_f(rms, 1)} levels at best): ks * max(0, n.h)^phong "
                            "* I / d^2 with h = normalize(l + wo)", measured, "specular-phong-40"))
-    out += _gates(ctx)
+    if not ctx.facts["specular_off"]:
+        out += _gates(ctx)
     return out
 
 
@@ -239,7 +244,9 @@ def fit_mirrors(ctx):
 
 def _highlight(ctx):
     name = "mirror-highlight"
-    s, o = ctx.student(name)[..., 1].astype(float), ctx.ours(name)[..., 1].astype(float)
+    known = ctx.facts.get("diffuse_finding")
+    ids = (known.mistake,) if known is not None and known.mistake else ()
+    s, o = ctx.student(name)[..., 1].astype(float), ctx.variant(name, ids)[..., 1].astype(float)
     region = (o > 5) | (s > 5)
     if region.sum() < 5 or ctx.facts.get("specular_off") or not _geometry_ok(ctx):
         return []
