@@ -82,7 +82,8 @@ def native_variant(native_root, mistakes):
     native_root = Path(native_root)
     target = f"build/mistakes/{variant_name(mistakes)}"
     exe = native_root / target
-    if exe not in _MADE:  # once per process: make rebuilds a variant older than native/
+    if exe not in _MADE and not _newer_than_sources(exe, native_root):
+        # once per process: make rebuilds a variant older than native/
         proc = subprocess.run(["make", "-s", "-C", str(native_root), target],
                               capture_output=True, text=True)
         if proc.returncode != 0 or not exe.exists():
@@ -90,3 +91,12 @@ def native_variant(native_root, mistakes):
             raise UserError(f"cannot build {target}: {tail[0]}")
         _MADE.add(exe)
     return exe
+
+
+def _newer_than_sources(exe, native_root):
+    """The variant exists and is newer than native/ and the Makefile (make -s would do nothing;
+    it costs ~0.2 s a call on a loaded machine, the check-up asks for ~20 variants)."""
+    if not exe.is_file():
+        return False
+    sources = [native_root / "Makefile", *(native_root / "native").glob("*.[ch]*")]
+    return exe.stat().st_mtime > max(p.stat().st_mtime for p in sources if p.exists())

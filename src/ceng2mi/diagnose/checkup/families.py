@@ -96,9 +96,9 @@ def shadows():
     p = Probe()
     _floor(p, p.material(Material(diffuse=(0, 0.5, 0.5))))
     occluder = p.material(Material(diffuse=(0, 0.5, 0.5)))
-    p.lights = [((-0.5, 0.5, 1.0), (0, 1500, 0)), ((3.0, 0.5, 1.0), (0, 0, 1500))]
-    p.sphere(occluder, (-0.1, 0.5, -0.5), 0.5)
-    p.sphere(occluder, (4.5, 0.5, 3.25), 0.8)  # beyond light 2, out of view
+    p.lights = [((-1.5, 0.5, 1.0), (0, 1500, 0)), ((3.0, 0.5, 1.0), (0, 0, 1500))]
+    p.sphere(occluder, (-1.1, 0.5, -0.5), 0.5)  # light 1's shadow: x in -1.7..0.3
+    p.sphere(occluder, (3.4, 0.5, 3.4), 0.5)  # beyond light 2, out of view: x in 1.9..3.1
     out = {"shadows-two-lights": p}
     q = Probe(epsilon=0.5)
     _floor(q, q.material(Material(diffuse=(0, 0.5, 0))))
@@ -118,30 +118,34 @@ def without_last_shape(probe):
     return q
 
 
-TILT = np.radians(15)
+TILT = np.radians(30)
 MIRROR_LOCAL = 400.0  # the second mirror's own red (ka * Ia), over 255 on purpose
 BACKGROUND_BLUE = 200.0
+SECOND_MIRROR = ((10.0, 0.5, 4.0), (0, 0, 12), (0, 12, 0))  # x = 10 facing -x, z in -8..16
+
+
+def _mirror_pair(p, first, second):
+    """The first mirror, tilted 30 degrees before the camera, and the second, off to the side
+    (out of view, and out of reach of the primary rays behind the camera)."""
+    t1 = (8 * np.cos(TILT), 0, -8 * np.sin(TILT))
+    p.quad(p.material(first), FOOT, t1, (0, 8, 0))
+    p.quad(p.material(second), *SECOND_MIRROR)
 
 
 def mirrors():
-    """A mirror tilted 15 degrees before the camera reflects every primary ray onto a second
-    mirror behind the camera (red ambient 400), whose reflection leaves to the background
-    (blue 200): depth 0, 1 and 2 read as (0, 0), (200, 0) and (200, 50). Then a highlight seen
-    only in the first mirror."""
+    """Every primary ray of the centre reflects off the first mirror onto the second (red
+    ambient 400), whose reflection leaves to the background (blue 200): depth 0, 1 and 2 read
+    as (0, 0), (200, 0) and (200, 50). Then a highlight seen only in the first mirror."""
     out = {}
-    t1 = (6 * np.cos(TILT), 0, -6 * np.sin(TILT))
+    mirror = Material(mirror=(0.5, 0.5, 0.5))
     for depth in (0, 1, 2):
         p = Probe(depth=depth, background=(0, 0, BACKGROUND_BLUE), ambient=(MIRROR_LOCAL, 0, 0))
         p.lights.append(((1, 0.5, 3), (0, 0, 0)))  # a light that adds nothing (ambient per light)
-        p.quad(p.material(Material(mirror=(0.5, 0.5, 0.5))), FOOT, t1, (0, 6, 0))
-        p.quad(p.material(Material(ambient=(1, 0, 0), mirror=(0.5, 0.5, 0.5))), (1, 0.5, 10),
-               (0, 30, 0), (30, 0, 0))
+        _mirror_pair(p, mirror, Material(ambient=(1, 0, 0), mirror=(0.5, 0.5, 0.5)))
         out[f"mirror-depth-{depth}"] = p
     p = Probe(depth=1)
-    p.quad(p.material(Material(mirror=(0.5, 0.5, 0.5))), FOOT, t1, (0, 6, 0))
-    p.quad(p.material(Material(specular=(0, 0.5, 0), phong=20)), (1, 0.5, 10), (0, 30, 0),
-           (30, 0, 0))
-    p.lights.append(((5.9, 0.5, 6.5), (0, 4800, 0)))
+    _mirror_pair(p, mirror, Material(specular=(0, 0.5, 0), phong=20))
+    p.lights.append(((6.5, 0.5, 5.2), (0, 4800, 0)))
     out["mirror-highlight"] = p
     return out
 
@@ -206,18 +210,35 @@ RAMPS = {
 RAMP_CAMERA = Camera(plane=(-0.5, 0.5, -0.125, 0.125), size=(64, 16))
 
 
+RAMP_LIGHT = 1024.0  # the diffuse ramps' light, this far above the strips: d^2 varies < 2e-5
+
+
 def output():
     """Eight strips per probe with ka * Ia = the listed values (binary fractions: exact), and one
-    light that adds nothing. Column 8i+2..8i+5 reads strip i."""
+    light that adds nothing. Column 8i+2..8i+5 reads strip i. The same values once more from
+    kd * I / d^2 with a far light straight above (for a tracer whose ambient term is wrong)."""
     out = {}
     for name, values in RAMPS.items():
         p = Probe(camera=RAMP_CAMERA, ambient=(256, 256, 256))
         p.lights.append(((1, 0.5, 3), (0, 0, 0)))
+        q = Probe(camera=RAMP_CAMERA)
+        q.lights.append(((1, 0.5, Z + RAMP_LIGHT), (RAMP_LIGHT ** 2,) * 3))
         for i, v in enumerate(values):
-            m = p.material(Material(ambient=(v / 256,) * 3))
-            p.quad(m, (-2.5 + i, 0.5, Z), (0.5, 0, 0), (0, 1.5, 0))
+            p.quad(p.material(Material(ambient=(v / 256,) * 3)), (-2.5 + i, 0.5, Z),
+                   (0.5, 0, 0), (0, 1.5, 0))
+            q.quad(q.material(Material(diffuse=(v,) * 3)), (-2.5 + i, 0.5, Z), (0.5, 0, 0),
+                   (0, 1.5, 0))
         out[name] = p
+        out[name + "-diffuse"] = q
     return out
+
+
+def inputs():
+    """A probe with every kind of tag, for the input-side rewrites (inputs.check_inputs)."""
+    p = shadows()["shadows-two-lights"]
+    kind, m, faces = "mesh", 1, [s[2] for s in p.shapes if s[0] == "triangle"]
+    p.shapes = [(kind, m, faces)] + [s for s in p.shapes if s[0] == "sphere"]
+    return {"inputs-every-tag": p}
 
 
 FAR = np.array((2.7e4, -1.3e4, 0.9e4))

@@ -218,6 +218,7 @@ def fit_diffuse(ctx):
     elif abs(gain - 1) > 0.05:
         out.append(Finding(Rule.DIFFUSE, f"your diffuse term is {_f(gain)} times kd * I * "
                            "max(0, n.l) / d^2", measured, "diffuse-at-1"))
+    ctx.facts["diffuse_ok"] = not out and abs(k - 2) < 0.02 and abs(gain - 1) < 0.02
     ratio = sphere / gain if gain else 0
     if abs(ratio - 1) > 0.08:
         mistake = "sphere-normal-unnormalized" if abs(ratio - 2) < 0.15 else None

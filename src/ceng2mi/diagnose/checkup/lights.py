@@ -180,6 +180,8 @@ def _mirror_model(depth, shift=0, limit_bg=False, miss_black=False, refl_ambient
 
 
 def fit_mirrors(ctx):
+    if ctx.facts.get("hit_ids"):  # the bounce model assumes RULES.md's hits: compare with ours
+        return _mirrors_as_ours(ctx)
     seen = {}
     for depth in (0, 1, 2):
         img = ctx.student(f"mirror-depth-{depth}")
@@ -240,6 +242,19 @@ def fit_mirrors(ctx):
                            "as 127, not 200: the colour is clamped at every bounce", measured,
                            name, mistake="clamp-per-bounce"))
     return out + _highlight(ctx)
+
+
+def _mirrors_as_ours(ctx):
+    for depth in (0, 1, 2):
+        name = f"mirror-depth-{depth}"
+        s, o = ctx.student(name), ctx.ours(name)
+        h, w, _ = s.shape
+        centre = (slice(h // 4, 3 * h // 4), slice(w // 4, 3 * w // 4))
+        if np.abs(s[centre].astype(int) - o[centre]).max() > 1:
+            ctx.skip("mirrors", f"{name} differs from ours with {', '.join(sorted(ctx.facts['hit_ids']))} "
+                                "(found above), which the bounce model cannot separate")
+            return []
+    return _highlight(ctx)
 
 
 def _highlight(ctx):

@@ -26,16 +26,22 @@ from .finding import Checkup
 # measured (ctx.facts).
 FAMILIES = (
     ("camera", F.camera, fits.fit_camera),
+    ("nearest", F.nearest, shapes.fit_nearest),
+    ("backfaces", F.backfaces, shapes.fit_backfaces),
     ("ambient", F.ambient, fits.fit_ambient),
     ("diffuse", F.diffuse, fits.fit_diffuse),
     ("specular", F.specular, lights.fit_specular),
     ("shadows", F.shadows, lights.fit_shadows),
     ("mirrors", F.mirrors, lights.fit_mirrors),
-    ("nearest", F.nearest, shapes.fit_nearest),
-    ("backfaces", F.backfaces, shapes.fit_backfaces),
     ("output", F.output, shapes.fit_output),
     ("precision", lambda: F.precision(F.shadows()["shadows-two-lights"]), shapes.fit_precision),
+    ("inputs", F.inputs, shapes.fit_inputs),
 )
+
+
+# Found by the nearest and back-face families, these change every ray of a later probe: later
+# families compare with ours rendered with them.
+HIT_IDS = {"hits-behind-origin", "nearest-not-taken", "backface-culling"}
 
 
 def all_probes():
@@ -44,8 +50,9 @@ def all_probes():
 
 
 class Context:
-    def __init__(self, folder, student_images, probes, native_root=REPO):
+    def __init__(self, folder, student_images, probes, native_root=REPO, tracer=None, bases=None):
         self.folder, self.native_root = Path(folder), native_root
+        self.tracer, self.bases = tracer, bases or {}  # bases: probes read in the sample layout
         self.images, self.probes = student_images, probes
         self.facts = {}
         self.skipped = {}
@@ -75,12 +82,23 @@ class Context:
     def variant(self, name, ids):
         """Ours with these catalogue ids, and the camera's found so far."""
         camera = self.facts.get("camera_ids", frozenset())
-        geometric = frozenset(ids) | (camera & set(fits.GEOMETRIC_CAMERA))
+        geometric = frozenset(ids) | self.reference_ids
         key = (name, geometric)
         if key not in self._ours:
-            self._ours[key] = self._render(self.folder / f"{name}.txt", geometric)
+            path = self.folder / f"{name}.txt"
+            if name in self.bases:  # the student's image is of the sample layout: so is ours
+                path = self.folder / f"{name}.sample-layout.txt"
+                path.write_text(self.bases[name])
+            self._ours[key] = self._render(path, geometric)
         return fits._index_ops(self._ours[key], "image-flipped" in camera,
                                "image-mirrored" in camera)
+
+    @property
+    def reference_ids(self):
+        """The mistakes found so far that every later probe's ours is rendered with: the
+        camera's (pixel for pixel) and which hit wins (every ray a later probe casts)."""
+        camera = self.facts.get("camera_ids", frozenset())
+        return (camera & set(fits.GEOMETRIC_CAMERA)) | self.facts.get("hit_ids", frozenset())
 
     def ours(self, name):
         return self.variant(name, ())
@@ -89,7 +107,7 @@ class Context:
         path = self.folder / f"aux-{len(self._ours)}.txt"
         path.write_text(probe.text())
         camera = self.facts.get("camera_ids", frozenset())
-        image = self._render(path, camera & set(fits.GEOMETRIC_CAMERA))
+        image = self._render(path, self.reference_ids)
         return fits._index_ops(image, "image-flipped" in camera, "image-mirrored" in camera)
 
 
@@ -106,20 +124,22 @@ def run_checkup(tracer, *, progress=None, native_root=REPO):
     result = Checkup()
     with tempfile.TemporaryDirectory(prefix="ceng2mi-checkup-") as folder:
         folder = Path(folder)
-        images, failures = {}, {}
+        images, failures, bases = {}, {}, {}
         t0 = time.perf_counter()
         named = {n: p for family in probes.values() for n, p in family.items()}
         for i, (name, probe) in enumerate(named.items(), 1):
             path = folder / f"{name}.txt"
             path.write_text(probe.text())
             progress(f"check-up [{i}/{len(named)}] {name}")
-            run, _ = student_image(tracer, path)
+            run, base = student_image(tracer, path)
             if run.ok:
                 images[name] = run.image
+                if base is not None:
+                    bases[name] = base
             else:
                 failures[name] = run.failure
-        result.seconds["student"] = time.perf_counter() - t0
-        ctx = Context(folder, images, named, native_root)
+        student_s = time.perf_counter() - t0
+        ctx = Context(folder, images, named, native_root, tracer, bases)
         t0 = time.perf_counter()
         for family, _, fit in FAMILIES:
             try:
@@ -127,12 +147,19 @@ def run_checkup(tracer, *, progress=None, native_root=REPO):
                        ctx.images[n].shape != ctx.ours(n).shape for n in probes[family]):
                     ctx.skip(family, "your image has another size than the probe's")
                     continue
-                result.findings += fit(ctx)
+                found = fit(ctx)
+                result.findings += found
+                if family in ("nearest", "backfaces"):
+                    hits = {f.mistake for f in found if f.mistake in HIT_IDS}
+                    ctx.facts["hit_ids"] = ctx.facts.get("hit_ids", frozenset()) | hits
             except _NoImage as e:
                 ctx.skip(family, f"your tracer gave no image of {e.args[0]}: "
                                  f"{failures.get(e.args[0], 'no image')}")
+        # the input family's rewrites are the student's runs too
+        inputs_s = getattr(ctx, "inputs_seconds", 0.0)
+        result.seconds["student"] = student_s + inputs_s
         result.seconds["ours"] = ctx.ours_seconds
-        result.seconds["fits"] = time.perf_counter() - t0 - ctx.ours_seconds
+        result.seconds["fits"] = time.perf_counter() - t0 - ctx.ours_seconds - inputs_s
         result.skipped = ctx.skipped
         result.camera_ids = ctx.facts.get("camera_ids", frozenset())
         for f in result.findings:

@@ -6,7 +6,7 @@ import numpy as np
 from ..rules import Rule
 from . import families as F
 from .finding import Finding
-from .fits import _f
+from .fits import _f, _index_ops
 
 
 def _nearer(student, a, b, region):
@@ -105,20 +105,32 @@ def fit_backfaces(ctx):
 
 
 def fit_output(ctx):
-    if ctx.facts.get("ambient_factor") is None or abs(ctx.facts["ambient_factor"] - 1) > 0.01:
-        ctx.skip("output", "the ambient term the ramps are made of is not right yet")
+    """The ramps made of the ambient term where it is right, else of the diffuse term."""
+    factor = ctx.facts.get("ambient_factor")
+    if factor is not None and abs(factor - 1) <= 0.01:
+        suffix = ""
+    elif ctx.facts.get("diffuse_ok"):
+        suffix = "-diffuse"
+    else:
+        ctx.skip("output", "neither the ambient nor the diffuse term the ramps are made of is "
+                           "right yet")
         return []
+    ids = ctx.facts.get("camera_ids", frozenset())
     out = []
-    for name, values in F.RAMPS.items():
-        img = ctx.student(name).astype(int)
+    for ramp, values in F.RAMPS.items():
+        name = ramp + suffix
+        img = _index_ops(ctx.student(name), "image-flipped" in ids,
+                         "image-mirrored" in ids).astype(int)
         got = [int(np.median(img[4:12, 8 * i + 2:8 * i + 6])) for i in range(len(values))]
         want = [min(int(np.floor(v)), 255) for v in values]
         if got == want:
             continue
         measured = {"values": list(values), "yours": got, "expected": want}
-        if name == "output-fractions":
-            rounded = [int(np.floor(v + 0.5)) for v in values]
-            if got == rounded:
+        if ramp == "output-fractions":
+            # (the diffuse ramp's values sit a hair below v: x.5 may round either way)
+            rounded = all(g == np.floor(v + 0.5) or (v % 1 == 0.5 and g == np.floor(v))
+                          for g, v in zip(got, values))
+            if rounded and got != want:
                 out.append(Finding(Rule.OUTPUT, "your values are rounded (100.75 -> 101, 50.5 "
                                    "-> 51); truncate: floor(c)", measured, name,
                                    mistake="round-not-truncate"))
@@ -156,3 +168,27 @@ def fit_precision(ctx):
                         "from the origin: compute in double, offset by the epsilon along the ray",
                         {"changed": theirs, "ours_changed": ours}, "precision-far")]
     return []
+
+
+def fit_inputs(ctx):
+    """The input-side rewrites (CRLF, tabs, tag order, ...) of a probe with every kind of tag."""
+    from ..inputs import check_inputs
+    from ..rules import RULE_OF_MISTAKE
+
+    import time
+
+    name = "inputs-every-tag"
+    image = ctx.student(name)
+    t0 = time.perf_counter()
+    found = check_inputs(ctx.folder / f"{name}.txt", ctx.tracer, image, ctx.bases.get(name))
+    ctx.inputs_seconds = time.perf_counter() - t0
+    out = [Finding(RULE_OF_MISTAKE[f.id], f"with {f.rewrite} your tracer {f.outcome}",
+                   {"rewrite": f.rewrite, "outcome": f.outcome}, name, mistake=f.id)
+           for f in found]
+    if ctx.bases and not any(f.mistake == "tags-in-order" for f in out):
+        out.append(Finding(Rule.INPUT, f"your tracer gives no image of {len(ctx.bases)} probes "
+                           "as written (tags in another order than the sample files'); it "
+                           "reads them in the sample files' layout",
+                           {"probes": sorted(ctx.bases)}, sorted(ctx.bases)[0],
+                           mistake="tags-in-order"))
+    return out
