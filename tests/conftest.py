@@ -46,3 +46,13 @@ def graded_class(tmp_path_factory, ceng2mi_cmd):
     proc = grade_class.grade(ceng2mi_cmd, submissions, scenes, out, "--workers", "2")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return submissions, scenes, out, proc
+
+
+@pytest.fixture(scope="session")
+def student_tracers():
+    """The student-style tracers of tests/student_tracers/ (native/ with a patch each), built
+    once (cached in build/students/): {name: binary}."""
+    sys.path.insert(0, str(REPO / "tests" / "student_tracers"))
+    import students
+
+    return students.build_all(jobs=2)
