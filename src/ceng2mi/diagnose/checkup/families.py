@@ -16,8 +16,8 @@ AMBIENT_VALUE = 120.25  # ka * Ia in red: truncation and rounding both give 120
 PEAK = 60.25  # the diffuse and specular probes' value at the foot of the light
 
 
-def _floor(probe, material):
-    probe.quad(material, FOOT, (9, 0, 0), (0, 9, 0))
+def _floor(probe, material, z=Z):
+    probe.quad(material, (FOOT[0], FOOT[1], z), (9, 0, 0), (0, 9, 0))
 
 
 def camera():
@@ -25,7 +25,7 @@ def camera():
     neither unit length nor perpendicular to the gaze, and the camera away from the origin."""
     cam = Camera(position=(0.7, 1.3, 7.0), up=(0.3, 2.0, -0.5), plane=(-0.6, 0.6, -0.32, 0.32),
                  size=(96, 64))
-    p = Probe(camera=cam, ambient=(200, 200, 200))
+    p = Probe(camera=cam, ambient=(200, 200, 200), origin=(0, 0, 0))  # off the origin
     p.lights.append((cam.position, (9800, 9800, 9800)))
     hues = [(1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 0), (1, 0, 1)]
     spots = [(-2.5, 1.2), (2.8, 0.9), (-1.2, -1.4), (1.5, -1.1), (0.3, 0.2)]
@@ -33,19 +33,25 @@ def camera():
         m = p.material(Material(ambient=tuple(0.5 * c for c in hue),
                                 diffuse=tuple(0.5 * c for c in hue)))
         p.sphere(m, (0.7 + x, 1.3 + y, 0.0), 0.35)
-    return {"camera-markers": p}
+    at_origin = Probe(**{**p.__dict__, "origin": cam.position})
+    return {"camera-markers": p, "camera-markers-origin": at_origin}
 
 
 MARKER_HUES = ((1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 0), (1, 0, 1))
 
 
+AMBIENT_Z = Camera().position[2] - 1.5  # the ambient probes' quad, 1.5 before the camera
+
+
 def ambient():
-    """A flat quad with ka in red only, under 0, 1 and 2 lights that add only green."""
+    """A flat quad 1.5 before the camera (the file's origin) with ka 0.5 and kd 0.25 in red, under
+    0, 1 and 2 lights that add only green: red is ka * Ia = 120.25 everywhere; kd * Ia is 60.1;
+    Ia taken for a point light at (0, 0, 0) gives 26.7 * cos^3 of the view angle."""
     out = {}
     for n in (0, 1, 2):
         p = Probe(ambient=(240.5, 0, 0))
-        _floor(p, p.material(Material(ambient=(0.5, 0, 0), diffuse=(0, 0.5, 0))))
-        p.lights = [((1, 0.5, 2), (0, 100, 0)), ((-1, 2, 1), (0, 100, 0))][:n]
+        _floor(p, p.material(Material(ambient=(0.5, 0, 0), diffuse=(0.25, 0.5, 0))), AMBIENT_Z)
+        p.lights = [((1, 0.5, 5.5), (0, 60, 0)), ((0, 1.5, 5.5), (0, 60, 0))][:n]
         out[f"ambient-{n}-lights"] = p
     return out
 
@@ -104,10 +110,46 @@ def shadows():
     _floor(q, q.material(Material(diffuse=(0, 0.5, 0))))
     q.lights = [((3.0, 0.5, Z + 3), (0, 1500, 0))]
     # facing the quad: a shadow ray meets its front (back-face culling leaves it a shadow)
-    q.quad(q.material(Material(diffuse=(0, 0.5, 0))), (1.5, 0.5, Z + 0.75), (0, 0.6, 0),
+    q.quad(q.material(Material(diffuse=(0, 0.5, 0))), (1.5, 0.5, Z + 0.6), (0, 0.6, 0),
            (0.6, 0, 0))
     out["shadows-epsilon-0.5"] = q
+    r = Probe(epsilon=0.15)  # a sphere 0.05 above the floor, a grazing light (offsets.txt's idea)
+    _floor(r, r.material(Material(diffuse=(0, 0.6, 0))))
+    r.sphere(r.material(Material(diffuse=(0, 0.6, 0))), (1.0, 0.5, Z + 0.55), 0.5)
+    r.lights = [((-3.0, 0.5, Z + 0.6), (0, 3000, 0))]
+    out["shadows-grazing-eps-0.15"] = r
     return out
+
+
+def offsets():
+    """A mirror wall with a sphere 0.05 before it, ShadowRayEpsilon 0.15: a reflected ray that
+    starts along the normal starts inside the sphere's reflection."""
+    cam = Camera(position=(5.0, 0.5, Z + 3), gaze=(-4.0, 0.0, -3.0))  # oblique: the gap shows
+    p = Probe(camera=cam, epsilon=0.15, depth=1, background=(0, 0, 120), ambient=(60, 60, 60))
+    p.quad(p.material(Material(ambient=(0.2, 0.2, 0.2), mirror=(0.8, 0.8, 0.8))), FOOT,
+           (6, 0, 0), (0, 6, 0))
+    p.sphere(p.material(Material(ambient=(1, 0, 0), diffuse=(0.6, 0, 0))),
+             (1.2, 0.5, Z + 0.55), 0.5)
+    p.lights = [((3.0, 3.0, 3.0), (3000, 3000, 3000))]
+    return {"reflection-offset": p}
+
+
+class FileProbe:
+    """A probe kept as a file of scenes/probes/ (its text is the file's)."""
+
+    def __init__(self, path):
+        self.path = path
+        self.camera = None
+
+    def text(self):
+        return self.path.read_text()
+
+
+def cracks():
+    """scenes/probes/cracks.txt: a floor of quads whose diagonals run through pixel centres."""
+    from ... import REPO
+
+    return {"cracks": FileProbe(REPO / "scenes" / "probes" / "cracks.txt")}
 
 
 def without_last_shape(probe):
@@ -241,14 +283,16 @@ def inputs():
     return {"inputs-every-tag": p}
 
 
-FAR = np.array((2.7e4, -1.3e4, 0.9e4))
+FAR = np.array((1.1e5, -0.7e5, 0.9e5))  # float32 steps there: 8e-3, eight epsilons
 
 
-def precision(shadow_probe):
-    """The two-light shadow probe and the same scene moved FAR from the origin."""
-    p = shadow_probe
-    q = Probe(**{**p.__dict__})
-    q.camera = Camera(**{**p.camera.__dict__, "position": tuple(FAR + p.camera.position)})
-    q.vertices = [tuple(FAR + v) for v in p.vertices]
-    q.lights = [(tuple(FAR + pos), i) for pos, i in p.lights]
-    return {"precision-near": p, "precision-far": q}
+FAR_PROBES = ("diffuse-sphere-r2", "nearest-sphere-first", "reflection-offset")
+
+
+def precision():
+    """Three probes with spheres (float's sphere test suffers most) moved FAR from the origin;
+    their images near the origin come from their own families."""
+    near = {**diffuse(), **nearest(), **offsets()}
+    return {f"{name}-far": Probe(**{**near[name].__dict__,
+                                    "origin": tuple(np.asarray(near[name].origin) - FAR)})
+            for name in FAR_PROBES}

@@ -43,37 +43,58 @@ def _index_ops(image, flipped, mirrored):
     return image[:, ::-1] if mirrored else image
 
 
-def fit_camera(ctx):
-    name = "camera-markers"
-    student = ctx.student(name)
-    seen = _centroids(student)
+def _camera_model(ctx, name):
+    """(the smallest set of camera ids whose markers land within MARKER_TOLERANCE of the
+    student's, largest error) or None; the student's and our centroids."""
+    seen = _centroids(ctx.student(name))
     ours = _centroids(ctx.variant(name, ()))
-    ctx.facts["camera_known"] = False
     if len(seen) < 3:
-        return [Finding(Rule.CAMERA, f"only {len(seen)} of the 5 coloured markers show in your "
-                        "image of the camera probe: the primary rays miss them",
-                        {"markers_found": len(seen)}, name)]
-    best = None
+        return None, seen, ours
     for size in range(0, 4):
+        best = None
         for geo in itertools.combinations(GEOMETRIC_CAMERA, size):
             base = ctx.variant(name, geo)
             for flipped, mirrored in itertools.product((False, True), repeat=2):
                 pred = _centroids(_index_ops(base, flipped, mirrored))
-                common = seen.keys() & pred.keys()
-                if len(common) < len(seen):
+                if not seen.keys() <= pred.keys():
                     continue
-                err = max(np.hypot(*np.subtract(seen[k], pred[k])) for k in common)
-                ids = set(geo) | {"image-flipped"} - {None if flipped else "image-flipped"} \
-                    | {"image-mirrored"} - {None if mirrored else "image-mirrored"}
+                err = max(np.hypot(*np.subtract(seen[k], pred[k])) for k in seen)
+                ids = set(geo) | ({"image-flipped"} if flipped else set()) \
+                    | ({"image-mirrored"} if mirrored else set())
                 if err <= MARKER_TOLERANCE and (best is None or len(ids) < len(best[0])):
-                    best = (ids, err)
+                    best = (frozenset(ids), err)
         if best is not None:
-            break
-    if best is not None:
-        ids, err = best
+            return best, seen, ours
+    return None, seen, ours
+
+
+def fit_camera(ctx):
+    """The markers seen from a camera at the file's origin (every later probe's camera), then
+    from one off the origin (a camera position added twice moves only those)."""
+    ctx.facts["camera_known"] = False
+    model, seen, ours = _camera_model(ctx, "camera-markers-origin")
+    if model is None:
+        ctx.facts["camera_ids"] = None
+        return [_camera_unplaced("camera-markers-origin", seen, ours)]
+    ids, err = model
+    ctx.facts["camera_ids"] = ids
+    out = [_camera_finding(m, err, "camera-markers-origin") for m in sorted(ids)]
+    away, seen, ours = _camera_model(ctx, "camera-markers")
+    if away is not None and away[0] == ids:
         ctx.facts["camera_known"] = True
-        ctx.facts["camera_ids"] = frozenset(ids)
-        return [_camera_finding(m, err, name) for m in sorted(ids)]
+        return out
+    finding = _camera_unplaced("camera-markers", seen, ours)
+    finding.sentence = ("with the camera at the origin your markers land right, with the camera "
+                        "at (0.7, 1.3, 7) " + finding.sentence + ": the camera position is "
+                        "added twice, or the rays do not start at e")
+    return out + [finding]
+
+
+def _camera_unplaced(name, seen, ours):
+    if len(seen) < 3:
+        return Finding(Rule.CAMERA, f"only {len(seen)} of the 5 coloured markers show in your "
+                       "image of the camera probe: the primary rays miss them",
+                       {"markers_found": len(seen)}, name)
     common = sorted(seen.keys() & ours.keys())
     o = np.array([ours[k] for k in common])
     s = np.array([seen[k] for k in common])
@@ -82,11 +103,10 @@ def fit_camera(ctx):
         a, b = np.polyfit(o[:, axis], s[:, axis], 1)
         fit[f"scale_{label}"], fit[f"offset_{label}_px"] = _f(a, 3), _f(b, 1)
     shift = _f(np.abs(s - o).max(), 1)
-    return [Finding(Rule.CAMERA, f"the markers of the camera probe land up to {shift} px from "
-                    f"where they should (fitted: x scaled {fit['scale_x']}, y scaled "
-                    f"{fit['scale_y']}): check the basis u, v, w, the image plane's corner "
-                    "q = m + l*u + t*v and that the camera transform is applied once",
-                    {**fit, "largest_shift_px": shift}, name)]
+    return Finding(Rule.CAMERA, f"the markers land up to {shift} px from where they should "
+                   f"(fitted: x scaled {fit['scale_x']}, y scaled {fit['scale_y']}): check the "
+                   "basis u, v, w and the image plane's corner q = m + l*u + t*v",
+                   {**fit, "largest_shift_px": shift}, name)
 
 
 _CAMERA_SENTENCES = {
@@ -110,14 +130,15 @@ def _camera_finding(m, err, name):
 # ---- helpers -----------------------------------------------------------------------------
 
 def _geometry_ok(ctx):
-    """Per-pixel geometry of the flat probes is known: the camera is right or only flipped."""
-    ids = ctx.facts.get("camera_ids", frozenset())
-    return ctx.facts.get("camera_known") and not ids & set(GEOMETRIC_CAMERA)
+    """Per-pixel geometry of the flat probes (camera at the origin) is known: the camera is
+    right there, or only flipped or mirrored."""
+    ids = ctx.facts.get("camera_ids")
+    return ids is not None and not ids & set(GEOMETRIC_CAMERA)
 
 
 def _flat(ctx, values):
     """A (ny, nx) array of the correct camera laid out as the student's tracer lays it out."""
-    ids = ctx.facts.get("camera_ids", frozenset())
+    ids = ctx.facts.get("camera_ids") or frozenset()
     return _index_ops(values, "image-flipped" in ids, "image-mirrored" in ids)
 
 
@@ -127,6 +148,20 @@ def _fit_gain(model, data, mask):
         return 0.0, np.inf
     g = (m * d).sum() / (m * m).sum()
     return g, float(np.sqrt(np.mean((g * m - d) ** 2)))
+
+
+def confirms(student, ours, variant, region=None):
+    """Does the student's image show what a catalogue variant changes? Over the pixels the
+    variant changes (within region): at least 80 % nearer the variant than ours, and on average
+    at most half as far from it (other mistakes may move those pixels too: then no name)."""
+    changed = (variant != ours).any(axis=2)
+    if region is not None:
+        changed &= region
+    if changed.sum() < 5:
+        return False
+    s, v, o = (x[changed].astype(float) for x in (student, variant, ours))
+    to_v, to_o = np.abs(s - v).sum(axis=1), np.abs(s - o).sum(axis=1)
+    return bool(np.mean(to_v < to_o) >= 0.8 and to_v.mean() <= 0.5 * to_o.mean())
 
 
 # ---- ambient -----------------------------------------------------------------------------
@@ -170,19 +205,20 @@ def fit_ambient(ctx):
 
 def _ambient_as_light(ctx, red):
     """(where, law) of the point light the student's ambient falls off from, or None."""
-    cam = ctx.probes["ambient-0-lights"].camera
-    p, _ = plane_hits(cam, F.Z)
+    probe = ctx.probes["ambient-0-lights"]
+    cam, origin = probe.camera, np.asarray(probe.origin)
+    p, _ = plane_hits(cam, F.AMBIENT_Z)
     mask = (red > 1) & (red < 250)
     best = None
-    for where in ((0.0, 0.0, 0.0), cam.position):
+    for where in (origin, np.zeros(3)):  # the file's (0, 0, 0) (the camera), and the quad's
         to = np.asarray(where) - p
         d = np.linalg.norm(to, axis=2)
-        cos = np.clip(to[..., 2] / d, 0, None)
+        cos = np.clip(to[..., 2] / d, 0, None)  # the quad's normal is +z
         for law, model in (("cos/d^2", cos / d ** 2), ("1/d^2", 1 / d ** 2), ("cos/d", cos / d),
                            ("cos", cos)):
             g, rms = _fit_gain(_flat(ctx, model), red, mask)
             if rms < 3 and (best is None or rms < best[0]):
-                best = (rms, tuple(_f(x, 1) for x in where), law)
+                best = (rms, tuple(_f(x, 1) for x in where - origin), law)
     return best[1:] if best else None
 
 

@@ -8,7 +8,7 @@ import numpy as np
 from ..rules import Rule
 from . import families as F
 from .finding import Finding
-from .fits import _f, _fit_gain, _flat, _geometry_ok
+from .fits import _f, _fit_gain, _flat, _geometry_ok, confirms
 from .scenes import plane_hits
 
 LOBES = ("blinn", "half-vector-unnormalized", "light-dir-unnormalized", "phong-reflection-vector")
@@ -45,6 +45,8 @@ def fit_specular(ctx):
         name = f"specular-phong-{phong}"
         blue = ctx.student(name)[..., 2].astype(float)
         mask = blue < 250
+        if ctx.facts.get("shadow_ids"):
+            mask &= ~(ctx.variant(name, tuple(ctx.facts["shadow_ids"])) != ctx.ours(name)).any(axis=2)
         for law in LOBES:
             nh, _, att = _lobe(ctx, name, F.SPECULAR_LIGHT, law, phong)
             for step in np.arange(-2, 2.01, 0.25):
@@ -79,8 +81,8 @@ def fit_specular(ctx):
         out.append(Finding(Rule.SPECULAR, "your highlight on a flat quad fits no Blinn-Phong "
                            f"lobe (off by {_f(rms, 1)} levels at best): ks * max(0, n.h)^phong "
                            "* I / d^2 with h = normalize(l + wo)", measured, "specular-phong-40"))
-    if not ctx.facts["specular_off"]:
-        out += _gates(ctx)
+    if not ctx.facts["specular_off"] and not ctx.facts.get("shadow_ids"):
+        out += _gates(ctx)  # (a light below the surface, seen through a shadow ray offset)
     return out
 
 
@@ -142,6 +144,10 @@ def fit_shadows(ctx):
             out.append(Finding(Rule.SHADOWS, "a sphere beyond light 2 casts a shadow: cut the "
                                "shadow ray at the light (0 < t < dist)", {"dark_share": _f(dark)},
                                name, mistake="shadow-beyond-light"))
+    offsets = _offsets(ctx)
+    out += offsets
+    if offsets:
+        return out  # the epsilon probe's occluder reads an offset, not a t <= eps test
     name = "shadows-epsilon-0.5"
     student, ours = ctx.student(name)[..., 1].astype(float), ctx.ours(name)[..., 1].astype(float)
     open_ = ctx.ours_of(F.without_last_shape(ctx.probes[name]))[..., 1].astype(float)
@@ -154,6 +160,53 @@ def fit_shadows(ctx):
                                "count every hit 0 < t < dist from the offset origin; do not "
                                "also skip t <= eps", {"lit_share": _f(lit)}, name))
     return out
+
+
+_OFFSET_SENTENCES = {
+    "shadow-offset-normal": "your shadow rays start at p + n*eps (along the normal): the shadows "
+                            "of a sphere 0.05 above the floor under a grazing light move; start "
+                            "at p + l*eps",
+    "no-shadow-offset": "your shadow rays start at p itself: surfaces shadow themselves (acne); "
+                        "start at p + l*eps",
+}
+
+
+def _offsets(ctx):
+    out = []
+    for name in ("shadows-grazing-eps-0.15", "shadows-two-lights"):
+        for m in ("shadow-offset-normal", "no-shadow-offset"):
+            if any(f.mistake == m for f in out):
+                continue
+            if confirms(ctx.student(name), ctx.ours(name), ctx.variant(name, (m,))):
+                out.append(Finding(Rule.SHADOWS, _OFFSET_SENTENCES[m], {"probe": name}, name,
+                                   mistake=m))
+    ctx.facts["shadow_ids"] = frozenset(f.mistake for f in out)
+    return out
+
+
+def fit_offsets(ctx):
+    name = "reflection-offset"
+    m = "reflection-offset-normal"
+    shadow = tuple(ctx.facts.get("shadow_ids", ()))
+    variant = ctx.variant(name, (m, *shadow))
+    if confirms(ctx.student(name), ctx.variant(name, shadow), variant):
+        return [Finding(Rule.MIRRORS, "your reflected rays start at p + n*eps (along the "
+                        "normal): a sphere 0.05 before a mirror shows wrongly in it; start at "
+                        "p + r*eps", {"probe": name}, name, mistake=m)]
+    return []
+
+
+def fit_cracks(ctx):
+    name = "cracks"
+    if not ctx.facts.get("camera_known"):  # (the file's camera is off the origin)
+        ctx.skip("cracks", "the camera is not understood yet")
+        return []
+    if confirms(ctx.student(name), ctx.ours(name), ctx.variant(name, ("not-watertight",))):
+        return [Finding(Rule.NEAREST_HIT, "background shows through the shared edges of a "
+                        "floor of triangles: the triangle test is not watertight (use Woop, "
+                        "Benthin and Wald's test, reject only det == 0)", {"probe": name}, name,
+                        mistake="not-watertight")]
+    return []
 
 
 # ---- mirrors -----------------------------------------------------------------------------

@@ -20,24 +20,29 @@ from ...compare.native_runner import run_native
 from ...scene.errors import UserError
 from . import families as F
 from . import fits, lights, shapes
-from .finding import Checkup
+from ..rules import Rule
+from .finding import Checkup, Finding
 
 # (family, its probes, its fit) in the order the fits run: each may read what those before it
 # measured (ctx.facts).
 FAMILIES = (
     ("camera", F.camera, fits.fit_camera),
     ("nearest", F.nearest, shapes.fit_nearest),
+    ("cracks", F.cracks, lights.fit_cracks),
     ("backfaces", F.backfaces, shapes.fit_backfaces),
     ("ambient", F.ambient, fits.fit_ambient),
     ("diffuse", F.diffuse, fits.fit_diffuse),
-    ("specular", F.specular, lights.fit_specular),
     ("shadows", F.shadows, lights.fit_shadows),
+    ("specular", F.specular, lights.fit_specular),
     ("mirrors", F.mirrors, lights.fit_mirrors),
+    ("offsets", F.offsets, lights.fit_offsets),
     ("output", F.output, shapes.fit_output),
-    ("precision", lambda: F.precision(F.shadows()["shadows-two-lights"]), shapes.fit_precision),
+    ("precision", F.precision, shapes.fit_precision),
     ("inputs", F.inputs, shapes.fit_inputs),
 )
 
+# Families that read levels, not positions: measured even where the camera is not understood.
+POSITION_FREE = {"camera", "ambient", "diffuse", "mirrors", "inputs"}
 
 # Found by the nearest and back-face families, these change every ray of a later probe: later
 # families compare with ours rendered with them.
@@ -81,7 +86,7 @@ class Context:
 
     def variant(self, name, ids):
         """Ours with these catalogue ids, and the camera's found so far."""
-        camera = self.facts.get("camera_ids", frozenset())
+        camera = self.facts.get("camera_ids") or frozenset()
         geometric = frozenset(ids) | self.reference_ids
         key = (name, geometric)
         if key not in self._ours:
@@ -97,7 +102,7 @@ class Context:
     def reference_ids(self):
         """The mistakes found so far that every later probe's ours is rendered with: the
         camera's (pixel for pixel) and which hit wins (every ray a later probe casts)."""
-        camera = self.facts.get("camera_ids", frozenset())
+        camera = self.facts.get("camera_ids") or frozenset()
         return (camera & set(fits.GEOMETRIC_CAMERA)) | self.facts.get("hit_ids", frozenset())
 
     def ours(self, name):
@@ -106,7 +111,7 @@ class Context:
     def ours_of(self, probe):
         path = self.folder / f"aux-{len(self._ours)}.txt"
         path.write_text(probe.text())
-        camera = self.facts.get("camera_ids", frozenset())
+        camera = self.facts.get("camera_ids") or frozenset()
         image = self._render(path, self.reference_ids)
         return fits._index_ops(image, "image-flipped" in camera, "image-mirrored" in camera)
 
@@ -124,7 +129,7 @@ def run_checkup(tracer, *, progress=None, native_root=REPO):
     result = Checkup()
     with tempfile.TemporaryDirectory(prefix="ceng2mi-checkup-") as folder:
         folder = Path(folder)
-        images, failures, bases = {}, {}, {}
+        images, failures, bases, written = {}, {}, {}, set()
         t0 = time.perf_counter()
         named = {n: p for family in probes.values() for n, p in family.items()}
         for i, (name, probe) in enumerate(named.items(), 1):
@@ -134,6 +139,7 @@ def run_checkup(tracer, *, progress=None, native_root=REPO):
             run, base = student_image(tracer, path)
             if run.ok:
                 images[name] = run.image
+                written.add(run.output_name)
                 if base is not None:
                     bases[name] = base
             else:
@@ -142,6 +148,10 @@ def run_checkup(tracer, *, progress=None, native_root=REPO):
         ctx = Context(folder, images, named, native_root, tracer, bases)
         t0 = time.perf_counter()
         for family, _, fit in FAMILIES:
+            if family not in POSITION_FREE and "camera_ids" in ctx.facts and ctx.facts["camera_ids"] is None:
+                ctx.skip(family, "your markers land where no camera model puts them: fix the "
+                                 "camera first (this probe compares pixel for pixel)")
+                continue
             try:
                 if any(ctx.images.get(n) is not None and
                        ctx.images[n].shape != ctx.ours(n).shape for n in probes[family]):
@@ -149,7 +159,7 @@ def run_checkup(tracer, *, progress=None, native_root=REPO):
                     continue
                 found = fit(ctx)
                 result.findings += found
-                if family in ("nearest", "backfaces"):
+                if family in ("nearest", "cracks", "backfaces"):
                     hits = {f.mistake for f in found if f.mistake in HIT_IDS}
                     ctx.facts["hit_ids"] = ctx.facts.get("hit_ids", frozenset()) | hits
             except _NoImage as e:
@@ -158,10 +168,15 @@ def run_checkup(tracer, *, progress=None, native_root=REPO):
         # the input family's rewrites are the student's runs too
         inputs_s = getattr(ctx, "inputs_seconds", 0.0)
         result.seconds["student"] = student_s + inputs_s
+        if written - {"output.ppm"}:
+            result.findings.append(Finding(
+                Rule.OUTPUT, f"your tracer writes {', '.join(sorted(written - {'output.ppm'}))}, "
+                "not output.ppm in the folder it runs in", {"files": sorted(written)},
+                next(iter(images))))
         result.seconds["ours"] = ctx.ours_seconds
         result.seconds["fits"] = time.perf_counter() - t0 - ctx.ours_seconds - inputs_s
         result.skipped = ctx.skipped
-        result.camera_ids = ctx.facts.get("camera_ids", frozenset())
+        result.camera_ids = ctx.facts.get("camera_ids") or frozenset()
         for f in result.findings:
             if f.probe in images:
                 result.images[f.probe] = (images[f.probe], ctx.ours(f.probe))

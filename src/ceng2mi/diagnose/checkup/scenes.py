@@ -32,6 +32,9 @@ class Material:
 @dataclass
 class Probe:
     camera: Camera = field(default_factory=Camera)
+    # Written at position - origin: the file's camera sits at (0, 0, 0), so a tracer that adds
+    # the camera position twice still sees every probe but the camera family's.
+    origin: tuple = Camera().position
     background: tuple = (0, 0, 0)
     ambient: tuple = (0, 0, 0)
     depth: int = 0
@@ -78,19 +81,22 @@ class Probe:
         def vec(v):
             return " ".join(repr(float(x)) for x in v)
 
+        def at(v):
+            return vec(np.asarray(v, float) - self.origin)
+
         cam = self.camera
         block("BackgroundColor", vec(self.background))
         block("MaxRecursionDepth", str(self.depth))
         block("ShadowRayEpsilon", repr(float(self.epsilon)))
-        block("Camera", vec(cam.position), vec(cam.gaze), vec(cam.up), vec(cam.plane),
+        block("Camera", at(cam.position), vec(cam.gaze), vec(cam.up), vec(cam.plane),
               repr(float(cam.near)), f"{cam.size[0]} {cam.size[1]}")
         for i, m in enumerate(self.materials, 1):
             block("Material", str(i), vec(m.ambient), vec(m.diffuse), vec(m.specular),
                   repr(float(m.phong)), vec(m.mirror))
         block("AmbientLight", vec(self.ambient))
         for i, (pos, intensity) in enumerate(self.lights, 1):
-            block("PointLight", str(i), vec(pos), vec(intensity))
-        block("VertexList", *(vec(v) for v in self.vertices))
+            block("PointLight", str(i), at(pos), vec(intensity))
+        block("VertexList", *(at(v) for v in self.vertices))
         counts = {}
         for shape in self.shapes:  # in the file order the shapes were added
             kind = shape[0]

@@ -115,7 +115,7 @@ def fit_output(ctx):
         ctx.skip("output", "neither the ambient nor the diffuse term the ramps are made of is "
                            "right yet")
         return []
-    ids = ctx.facts.get("camera_ids", frozenset())
+    ids = ctx.facts.get("camera_ids") or frozenset()
     out = []
     for ramp, values in F.RAMPS.items():
         name = ramp + suffix
@@ -158,15 +158,19 @@ def fit_precision(ctx):
     if not ctx.facts.get("camera_known"):
         ctx.skip("precision", "the camera is not understood (moving the scene moves the rays)")
         return []
-    a, b = ctx.student("precision-near"), ctx.student("precision-far")
-    oa, ob = ctx.ours("precision-near"), ctx.ours("precision-far")
-    theirs = int((np.abs(a.astype(int) - b).max(axis=2) > 2).sum())
-    ours = int((np.abs(oa.astype(int) - ob).max(axis=2) > 2).sum())
-    if theirs > ours + max(3, 0.005 * a.shape[0] * a.shape[1]):
-        return [Finding(Rule.PRECISION, f"{theirs} of {a.shape[0] * a.shape[1]} pixels change "
-                        f"(ours: {ours}) when the scene moves {int(np.linalg.norm(F.FAR)):,} "
-                        "from the origin: compute in double, offset by the epsilon along the ray",
-                        {"changed": theirs, "ours_changed": ours}, "precision-far")]
+    found = tuple(ctx.facts.get("shadow_ids", ()))  # acne of a missing offset moves too
+    theirs = ours = pixels = 0
+    for name in F.FAR_PROBES:
+        a, b = ctx.student(name), ctx.student(f"{name}-far")
+        oa, ob = ctx.variant(name, found), ctx.variant(f"{name}-far", found)
+        theirs += int((np.abs(a.astype(int) - b).max(axis=2) > 2).sum())
+        ours += int((np.abs(oa.astype(int) - ob).max(axis=2) > 2).sum())
+        pixels += a.shape[0] * a.shape[1]
+    if theirs > ours + max(5, 0.005 * pixels):
+        return [Finding(Rule.PRECISION, f"{theirs} of {pixels} pixels change (ours: {ours}) "
+                        f"when three probes move {int(np.linalg.norm(F.FAR)):,} from the "
+                        "origin: compute in double", {"changed": theirs, "ours_changed": ours},
+                        f"{F.FAR_PROBES[0]}-far")]
     return []
 
 
