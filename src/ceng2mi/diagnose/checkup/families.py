@@ -287,12 +287,21 @@ FAR = np.array((1.1e5, -0.7e5, 0.9e5))  # float32 steps there: 8e-3, eight epsil
 
 
 FAR_PROBES = ("diffuse-sphere-r2", "nearest-sphere-first", "reflection-offset")
+UNLIT_PROBES = ("camera-markers-origin", "reflection-offset")
+
+
+def _moved(probe):
+    return Probe(**{**probe.__dict__, "origin": tuple(np.asarray(probe.origin) - FAR)})
 
 
 def precision():
-    """Three probes with spheres (float's sphere test suffers most) moved FAR from the origin;
-    their images near the origin come from their own families."""
-    near = {**diffuse(), **nearest(), **offsets()}
-    return {f"{name}-far": Probe(**{**near[name].__dict__,
-                                    "origin": tuple(np.asarray(near[name].origin) - FAR)})
-            for name in FAR_PROBES}
+    """Probes with spheres (float's sphere test suffers most) moved FAR from the origin (their
+    images near it come from their own families), and two without lights, near and far: float
+    moves silhouettes there, a missing shadow offset changes nothing without shadow rays."""
+    near = {**camera(), **diffuse(), **nearest(), **offsets()}
+    out = {f"{name}-far": _moved(near[name]) for name in FAR_PROBES}
+    for name in UNLIT_PROBES:
+        unlit = Probe(**{**near[name].__dict__, "lights": [], "ambient": (200, 200, 200)})
+        out[f"{name}-unlit"] = unlit
+        out[f"{name}-unlit-far"] = _moved(unlit)
+    return out

@@ -73,13 +73,14 @@ def fit_camera(ctx):
     from one off the origin (a camera position added twice moves only those)."""
     ctx.facts["camera_known"] = False
     model, seen, ours = _camera_model(ctx, "camera-markers-origin")
+    away, seen_away, ours_away = _camera_model(ctx, "camera-markers")  # (before camera_ids)
     if model is None:
         ctx.facts["camera_ids"] = None
         return [_camera_unplaced("camera-markers-origin", seen, ours)]
     ids, err = model
     ctx.facts["camera_ids"] = ids
     out = [_camera_finding(m, err, "camera-markers-origin") for m in sorted(ids)]
-    away, seen, ours = _camera_model(ctx, "camera-markers")
+    seen, ours = seen_away, ours_away
     if away is not None and away[0] == ids:
         ctx.facts["camera_known"] = True
         return out
@@ -130,10 +131,15 @@ def _camera_finding(m, err, name):
 # ---- helpers -----------------------------------------------------------------------------
 
 def _geometry_ok(ctx):
-    """Per-pixel geometry of the flat probes (camera at the origin) is known: the camera is
-    right there, or only flipped or mirrored."""
-    ids = ctx.facts.get("camera_ids")
-    return ids is not None and not ids & set(GEOMETRIC_CAMERA)
+    """Per-pixel geometry of the flat probes (camera at the origin) is known: the camera there
+    is RULES.md's or a combination of catalogue camera mistakes (scenes.pixel_rays models
+    them)."""
+    return ctx.facts.get("camera_ids", frozenset()) is not None
+
+
+def hits(ctx, name, z):
+    """plane_hits of a flat probe as the student's camera casts them."""
+    return plane_hits(ctx.probes[name].camera, z, ctx.facts.get("camera_ids") or frozenset())
 
 
 def _flat(ctx, values):
@@ -207,7 +213,7 @@ def _ambient_as_light(ctx, red):
     """(where, law) of the point light the student's ambient falls off from, or None."""
     probe = ctx.probes["ambient-0-lights"]
     cam, origin = probe.camera, np.asarray(probe.origin)
-    p, _ = plane_hits(cam, F.AMBIENT_Z)
+    p, _ = hits(ctx, "ambient-0-lights", F.AMBIENT_Z)
     mask = (red > 1) & (red < 250)
     best = None
     for where in (origin, np.zeros(3)):  # the file's (0, 0, 0) (the camera), and the quad's

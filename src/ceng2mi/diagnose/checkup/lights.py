@@ -8,15 +8,19 @@ import numpy as np
 from ..rules import Rule
 from . import families as F
 from .finding import Finding
-from .fits import _f, _fit_gain, _flat, _geometry_ok, confirms
-from .scenes import plane_hits
+from .fits import _f, _fit_gain, _flat, _geometry_ok, confirms, hits
 
-LOBES = ("blinn", "half-vector-unnormalized", "light-dir-unnormalized", "phong-reflection-vector")
+LOBES = ("blinn", "half-vector-unnormalized", "light-dir-unnormalized", "phong-reflection-vector",
+         "half-vector-halved")
+_LOBE_SENTENCES = {  # the lobes no catalogue mistake renders
+    "half-vector-halved": "your half vector is (l + wo) / 2, not normalised: n.h is too small; "
+                          "use h = normalize(l + wo)",
+}
 
 
 def _lobe(ctx, name, light, law, phong):
     """The specular lobe ks-free, per pixel of a flat probe, under one hypothesis."""
-    p, wo = plane_hits(ctx.probes[name].camera, F.Z)
+    p, wo = hits(ctx, name, F.Z)
     to = np.asarray(light) - p
     d = np.linalg.norm(to, axis=2, keepdims=True)
     l = to / d
@@ -26,6 +30,8 @@ def _lobe(ctx, name, light, law, phong):
         nh = (h @ n) / np.linalg.norm(h, axis=2)
     elif law == "half-vector-unnormalized":
         nh = (l + wo) @ n
+    elif law == "half-vector-halved":
+        nh = ((l + wo) @ n) / 2
     elif law == "light-dir-unnormalized":
         h = to + wo
         nh = (h @ n) / np.linalg.norm(h, axis=2)
@@ -39,7 +45,23 @@ def _lobe(ctx, name, light, law, phong):
 
 def fit_specular(ctx):
     if not _geometry_ok(ctx):
+        _unconfirmed_falloff(ctx)
         return []
+    out = _lobes(ctx)
+    if ctx.facts.get("lobe") != "blinn":
+        _unconfirmed_falloff(ctx)
+    return out
+
+
+def _unconfirmed_falloff(ctx):
+    """A 1/d falloff is inverse-distance only beside a Blinn lobe (light-dir-unnormalized's
+    falloff is 1/d too, and moves the lobe)."""
+    falloff = ctx.facts.get("diffuse_finding")
+    if falloff is not None and falloff.mistake == "inverse-distance":
+        falloff.mistake = None
+
+
+def _lobes(ctx):
     fits = {}
     for phong in (5, 40):
         name = f"specular-phong-{phong}"
@@ -57,12 +79,31 @@ def fit_specular(ctx):
                 fits.setdefault(key, []).append((g, rms))
     (law, step), parts = min(fits.items(), key=lambda kv: sum(r for _, r in kv[1]))
     rms = max(r for _, r in parts)
+    ctx.facts["lobe"] = law if rms < 2.0 else None
     blinn = fits[("blinn", 0.0)]
     measured = {"lobe": law, "exponent_factor": _f(2 ** step), "rms": _f(rms),
                 "rms_blinn": _f(max(r for _, r in blinn))}
+    ctx.facts["lobe_fit"] = measured
     out = []
-    ctx.facts["specular_off"] = max(r for _, r in blinn) > 2.0
-    if max(r for _, r in blinn) > 2.0 and rms < 2.0 and rms < 0.5 * max(r for _, r in blinn):
+    rms_blinn = max(r for _, r in blinn)
+    gain = float(np.mean([g for g, _ in blinn])) / (F.PEAK * 4)  # the model leaves out ks * I
+    peak = max(ctx.ours(f"specular-phong-{p}")[..., 2].max() for p in (5, 40))
+    seen = max(ctx.student(f"specular-phong-{p}")[..., 2].max() for p in (5, 40))
+    ctx.facts["specular_off"] = rms_blinn > 1.0 or seen < 3
+    if seen < 3 <= peak:
+        ctx.facts["specular_off"] = True
+        return [Finding(Rule.SPECULAR, f"your highlight is missing on a flat quad lit from 2 "
+                        f"above (ours peaks at {int(peak)}): ks * max(0, n.h)^phong * I / d^2 "
+                        "with h = normalize(l + wo), wo = -dir", {"peak_ours": int(peak),
+                                                                   "peak_yours": int(seen)},
+                        "specular-phong-40")]
+    if rms_blinn <= 1.0 and abs(gain - 1) > 0.1 and ctx.facts.get("diffuse_ok"):
+        ctx.facts["specular_off"] = True
+        return [Finding(Rule.SPECULAR, f"your highlight has the right shape but {_f(gain)} "
+                        "times its height: ks * max(0, n.h)^phong * I / d^2", {**measured,
+                                                                               "gain": _f(gain)},
+                        "specular-phong-40")]
+    if rms_blinn > 1.0 and rms < 2.0 and rms < 0.5 * rms_blinn:
         if law != "blinn" and step == 0:
             from ..catalogue import CATALOGUE
 
@@ -70,6 +111,9 @@ def fit_specular(ctx):
             if law == "light-dir-unnormalized" and falloff is not None:
                 falloff.mistake = law  # the 1/d falloff and this lobe: one mistake
                 falloff.sentence = CATALOGUE[law].summary + " (fitted: " + falloff.sentence + ")"
+            elif law in _LOBE_SENTENCES:
+                out.append(Finding(Rule.SPECULAR, _LOBE_SENTENCES[law] + " (fitted lobe)",
+                                   measured, "specular-phong-40"))
             elif law != "light-dir-unnormalized":
                 out.append(Finding(Rule.SPECULAR, CATALOGUE[law].summary + " (fitted lobe)",
                                    measured, "specular-phong-40", mistake=law))
@@ -77,7 +121,7 @@ def fit_specular(ctx):
             out.append(Finding(Rule.SPECULAR, f"your highlight is as wide as an exponent "
                                f"{_f(2 ** step)} times the material's phong ({law} lobe)",
                                measured, "specular-phong-40"))
-    elif max(r for _, r in blinn) > 4.0:
+    elif rms_blinn > 4.0:
         out.append(Finding(Rule.SPECULAR, "your highlight on a flat quad fits no Blinn-Phong "
                            f"lobe (off by {_f(rms, 1)} levels at best): ks * max(0, n.h)^phong "
                            "* I / d^2 with h = normalize(l + wo)", measured, "specular-phong-40"))
@@ -180,8 +224,34 @@ def _offsets(ctx):
             if confirms(ctx.student(name), ctx.ours(name), ctx.variant(name, (m,))):
                 out.append(Finding(Rule.SHADOWS, _OFFSET_SENTENCES[m], {"probe": name}, name,
                                    mistake=m))
-    ctx.facts["shadow_ids"] = frozenset(f.mistake for f in out)
+    if not any(f.mistake == "no-shadow-offset" for f in out):
+        out += _acne(ctx)
+    ctx.facts["shadow_ids"] = frozenset(f.mistake for f in out if f.mistake)
     return out
+
+
+def _acne(ctx):
+    """Dark speckles on lit surfaces near the origin, at least a third as many as the variant
+    without a shadow offset shows (its exact pixels depend on the rounding of each tracer)."""
+    name = "shadows-two-lights"
+    student, ours = ctx.student(name).astype(float), ctx.ours(name).astype(float)
+    variant = ctx.variant(name, ("no-shadow-offset",)).astype(float)
+    lit = (ours[..., 1] > 20) & (ours[..., 2] > 20)
+    if lit.sum() < 20:
+        return []
+    gain = np.median(student[..., 1][lit] / ours[..., 1][lit])
+
+    def speckles(image):
+        return float(np.mean(image[..., 1][lit] < 0.5 * gain * ours[..., 1][lit]))
+
+    theirs, acne = speckles(student), speckles(variant) if gain > 0 else 0.0
+    if acne > 0.02 and theirs >= max(0.02, acne / 3):
+        ctx.facts["acne"] = theirs
+        return [Finding(Rule.SHADOWS, f"{_f(100 * theirs, 1)}% of the lit pixels of a flat "
+                        "quad are dark speckles: the surface shadows itself; start the shadow "
+                        "ray at p + l*eps", {"speckled_share": _f(theirs, 3),
+                                             "without_offset": _f(acne, 3)}, name)]
+    return []
 
 
 def fit_offsets(ctx):
@@ -200,6 +270,9 @@ def fit_cracks(ctx):
     name = "cracks"
     if not ctx.facts.get("camera_known"):  # (the file's camera is off the origin)
         ctx.skip("cracks", "the camera is not understood yet")
+        return []
+    if ctx.facts.get("nearest_found"):  # the rule is named already; its variants would guess
+        ctx.skip("cracks", "which hit wins is wrong already (see above)")
         return []
     if confirms(ctx.student(name), ctx.ours(name), ctx.variant(name, ("not-watertight",))):
         return [Finding(Rule.NEAREST_HIT, "background shows through the shared edges of a "
@@ -233,17 +306,19 @@ def _mirror_model(depth, shift=0, limit_bg=False, miss_black=False, refl_ambient
 
 
 def fit_mirrors(ctx):
-    if ctx.facts.get("hit_ids"):  # the bounce model assumes RULES.md's hits: compare with ours
-        return _mirrors_as_ours(ctx)
+    if "hits-behind-origin" in ctx.facts.get("hit_ids", ()):  # reflected rays hit their own
+        return _mirrors_as_ours(ctx)                           # mirror behind their origin
     seen = {}
     for depth in (0, 1, 2):
         img = ctx.student(f"mirror-depth-{depth}")
         h, w, _ = img.shape
         seen[depth] = np.median(img[h // 4:3 * h // 4, w // 4:3 * w // 4][..., [0, 2]]
                                 .reshape(-1, 2), axis=0)
+    # The second mirror's red is its ka * Ia: read only where the ambient family found ka * Ia
+    # itself (a kd * Ia ambient measures 0.5 there and 0 here)
     factor = ctx.facts.get("ambient_factor")
-    use_red = factor is not None
-    factor = 1.0 if factor is None else factor
+    use_red = factor is not None and abs(factor - 1) < 0.02
+    factor = 1.0
     correct = {d: _mirror_model(d, refl_ambient=factor) for d in seen}
 
     def close(model):

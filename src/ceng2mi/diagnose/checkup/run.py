@@ -159,6 +159,8 @@ def run_checkup(tracer, *, progress=None, native_root=REPO):
                     continue
                 found = fit(ctx)
                 result.findings += found
+                if family == "nearest" and found:
+                    ctx.facts["nearest_found"] = True
                 if family in ("nearest", "cracks", "backfaces"):
                     hits = {f.mistake for f in found if f.mistake in HIT_IDS}
                     ctx.facts["hit_ids"] = ctx.facts.get("hit_ids", frozenset()) | hits

@@ -111,25 +111,29 @@ class Probe:
         return "\n".join(out)
 
 
-def pixel_rays(cam):
-    """(origins (3,), directions (ny, nx, 3)) of RULES.md's primary rays."""
+def pixel_rays(cam, mistakes=frozenset()):
+    """(origin (3,), directions (ny, nx, 3)) of RULES.md's primary rays, or of a tracer with
+    these geometric camera mistakes (no-pixel-half, square-pixels, basis-unnormalized)."""
     e = np.asarray(cam.position, float)
     w = -np.asarray(cam.gaze, float) / np.linalg.norm(cam.gaze)
     u = np.cross(cam.up, w)
-    u /= np.linalg.norm(u)
+    if "basis-unnormalized" not in mistakes:
+        u /= np.linalg.norm(u)
     v = np.cross(w, u)
     left, right, bottom, top = cam.plane
     nx, ny = cam.size
     q = e - w * cam.near + u * left + v * top
-    su = (np.arange(nx) + 0.5) * (right - left) / nx
-    sv = (np.arange(ny) + 0.5) * (top - bottom) / ny
+    centre = 0.0 if "no-pixel-half" in mistakes else 0.5
+    row = (right - left) / nx if "square-pixels" in mistakes else (top - bottom) / ny
+    su = (np.arange(nx) + centre) * (right - left) / nx
+    sv = (np.arange(ny) + centre) * row
     s = q + su[None, :, None] * u - sv[:, None, None] * v
     d = s - e
     return e, d / np.linalg.norm(d, axis=2, keepdims=True)
 
 
-def plane_hits(cam, z):
+def plane_hits(cam, z, mistakes=frozenset()):
     """(points (ny, nx, 3), view vectors wo) where the primary rays meet the plane z = const."""
-    e, d = pixel_rays(cam)
+    e, d = pixel_rays(cam, mistakes)
     t = (z - e[2]) / d[..., 2]
     return e + d * t[..., None], -d

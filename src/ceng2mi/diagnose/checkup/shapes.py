@@ -154,22 +154,38 @@ def fit_output(ctx):
     return out
 
 
+def _moved_pixels(ctx, pairs, found=()):
+    """(pixels more than 2 levels apart between each near and far image: the student's, ours,
+    all pixels) over the (near, far) probe pairs."""
+    theirs = ours = pixels = 0
+    for near, far in pairs:
+        a, b = ctx.student(near), ctx.student(far)
+        oa, ob = ctx.variant(near, found), ctx.variant(far, found)
+        theirs += int((np.abs(a.astype(int) - b).max(axis=2) > 2).sum())
+        ours += int((np.abs(oa.astype(int) - ob).max(axis=2) > 2).sum())
+        pixels += a.shape[0] * a.shape[1]
+    return theirs, ours, pixels
+
+
 def fit_precision(ctx):
     if not ctx.facts.get("camera_known"):
         ctx.skip("precision", "the camera is not understood (moving the scene moves the rays)")
         return []
+    distance = f"{int(np.linalg.norm(F.FAR)):,}"
     found = tuple(ctx.facts.get("shadow_ids", ()))  # acne of a missing offset moves too
-    theirs = ours = pixels = 0
-    for name in F.FAR_PROBES:
-        a, b = ctx.student(name), ctx.student(f"{name}-far")
-        oa, ob = ctx.variant(name, found), ctx.variant(f"{name}-far", found)
-        theirs += int((np.abs(a.astype(int) - b).max(axis=2) > 2).sum())
-        ours += int((np.abs(oa.astype(int) - ob).max(axis=2) > 2).sum())
-        pixels += a.shape[0] * a.shape[1]
-    if theirs > ours + max(5, 0.005 * pixels):
-        return [Finding(Rule.PRECISION, f"{theirs} of {pixels} pixels change (ours: {ours}) "
-                        f"when three probes move {int(np.linalg.norm(F.FAR)):,} from the "
-                        "origin: compute in double", {"changed": theirs, "ours_changed": ours},
+    unlit = _moved_pixels(ctx, [(f"{n}-unlit", f"{n}-unlit-far") for n in F.UNLIT_PROBES], found)
+    if unlit[0] > unlit[1] + 5:
+        return [Finding(Rule.PRECISION, f"{unlit[0]} of {unlit[2]} pixels of two unlit probes "
+                        f"change (ours: {unlit[1]}) when they move {distance} from the origin: "
+                        "hits and silhouettes move, compute in double",
+                        {"changed": unlit[0], "ours_changed": unlit[1]},
+                        f"{F.UNLIT_PROBES[0]}-unlit-far")]
+    lit = _moved_pixels(ctx, [(n, f"{n}-far") for n in F.FAR_PROBES], found)
+    if lit[0] > lit[1] + max(5, 0.005 * lit[2]):
+        return [Finding(Rule.SHADOWS, f"{lit[0]} of {lit[2]} lit pixels change (ours: {lit[1]}) "
+                        f"when three probes move {distance} from the origin, none without "
+                        "lights: far from the origin your surfaces shadow themselves; start the "
+                        "shadow ray at p + l*eps", {"changed": lit[0], "ours_changed": lit[1]},
                         f"{F.FAR_PROBES[0]}-far")]
     return []
 
