@@ -106,11 +106,13 @@ def shadows():
     p.sphere(occluder, (-1.1, 0.5, -0.5), 0.5)  # light 1's shadow: x in -1.7..0.3
     p.sphere(occluder, (3.4, 0.5, 3.4), 0.5)  # beyond light 2, out of view: x in 1.9..3.1
     out = {"shadows-two-lights": p}
-    q = Probe(epsilon=0.5)
+    side = Camera(position=(5.0, 0.5, Z + 3), gaze=(-4.0, 0.0, -3.0))  # sees under the occluder
+    q = Probe(camera=side, origin=side.position, epsilon=0.5, ambient=(100, 0, 0))
     _floor(q, q.material(Material(diffuse=(0, 0.5, 0))))
-    q.lights = [((3.0, 0.5, Z + 3), (0, 1500, 0))]
-    # facing the quad: a shadow ray meets its front (back-face culling leaves it a shadow)
-    q.quad(q.material(Material(diffuse=(0, 0.5, 0))), (1.5, 0.5, Z + 0.6), (0, 0.6, 0),
+    q.lights = [((1.5, 0.5, Z + 3), (0, 1500, 0))]
+    # red (ambient only), facing the floor: a shadow ray meets its front (back-face culling
+    # leaves its shadow), 0.1-0.35 past the shadow rays' origins
+    q.quad(q.material(Material(ambient=(1, 0, 0))), (1.5, 0.5, Z + 0.6), (0, 0.6, 0),
            (0.6, 0, 0))
     out["shadows-epsilon-0.5"] = q
     r = Probe(epsilon=0.15)  # a sphere 0.05 above the floor, a grazing light (offsets.txt's idea)
@@ -125,7 +127,7 @@ def offsets():
     """A mirror wall with a sphere 0.05 before it, ShadowRayEpsilon 0.15: a reflected ray that
     starts along the normal starts inside the sphere's reflection."""
     cam = Camera(position=(5.0, 0.5, Z + 3), gaze=(-4.0, 0.0, -3.0))  # oblique: the gap shows
-    p = Probe(camera=cam, epsilon=0.15, depth=1, background=(0, 0, 120), ambient=(60, 60, 60))
+    p = Probe(camera=cam, origin=cam.position, epsilon=0.15, depth=1, background=(0, 0, 120), ambient=(60, 60, 60))
     p.quad(p.material(Material(ambient=(0.2, 0.2, 0.2), mirror=(0.8, 0.8, 0.8))), FOOT,
            (6, 0, 0), (0, 6, 0))
     p.sphere(p.material(Material(ambient=(1, 0, 0), diffuse=(0.6, 0, 0))),
@@ -185,6 +187,10 @@ def mirrors():
         p.lights.append(((1, 0.5, 3), (0, 0, 0)))  # a light that adds nothing (ambient per light)
         _mirror_pair(p, mirror, Material(ambient=(1, 0, 0), mirror=(0.5, 0.5, 0.5)))
         out[f"mirror-depth-{depth}"] = p
+    p = Probe(depth=1)  # the second mirror lit to 400 in green by one far light: 200 seen
+    _mirror_pair(p, mirror, Material(diffuse=(0, 1, 0)))
+    p.lights.append(((-40.0, 0.5, 3.2), (0, 400 * 2500, 0)))
+    out["mirror-lit-400"] = p
     p = Probe(depth=1)
     _mirror_pair(p, mirror, Material(specular=(0, 0.5, 0), phong=20))
     p.lights.append(((6.5, 0.5, 5.2), (0, 4800, 0)))
@@ -301,7 +307,8 @@ def precision():
     near = {**camera(), **diffuse(), **nearest(), **offsets()}
     out = {f"{name}-far": _moved(near[name]) for name in FAR_PROBES}
     for name in UNLIT_PROBES:
-        unlit = Probe(**{**near[name].__dict__, "lights": [], "ambient": (200, 200, 200)})
+        unlit = Probe(**{**near[name].__dict__, "lights": [], "ambient": (0, 0, 0),
+                         "background": (0, 0, 160)})  # black silhouettes on blue
         out[f"{name}-unlit"] = unlit
         out[f"{name}-unlit-far"] = _moved(unlit)
     return out

@@ -193,9 +193,10 @@ def fit_shadows(ctx):
     if offsets:
         return out  # the epsilon probe's occluder reads an offset, not a t <= eps test
     name = "shadows-epsilon-0.5"
+    floor = ctx.ours(name)[..., 0] == 0  # (the occluder is red)
     student, ours = ctx.student(name)[..., 1].astype(float), ctx.ours(name)[..., 1].astype(float)
     open_ = ctx.ours_of(F.without_last_shape(ctx.probes[name]))[..., 1].astype(float)
-    region = open_ - ours > 8
+    region = (open_ - ours > 8) & floor
     if region.sum() >= 5 and not any(f.measured.get("lit_share", 0) > 0.8 for f in out):
         lit = _lit_share(student, open_, ours, region)
         if lit > 0.8:
@@ -327,7 +328,7 @@ def fit_mirrors(ctx):
 
     measured = {f"depth_{d}": [float(x) for x in v] for d, v in seen.items()}
     if close(lambda d: correct[d]):
-        return _highlight(ctx)
+        return _highlight(ctx) + _clamp_per_light(ctx, [])
     best = None
     for shift, limit_bg, black, no_amb, clamp in itertools.product((0, 1, -1), (False, True),
                                                                   (False, True), (False, True),
@@ -345,7 +346,7 @@ def fit_mirrors(ctx):
         return [Finding(Rule.MIRRORS, "your mirrors at depth 0, 1 and 2 show (red, blue) "
                         f"{', '.join(str(tuple(int(x) for x in seen[d])) for d in seen)}; "
                         f"expected {', '.join(str(tuple(int(x) for x in correct[d])) for d in seen)}",
-                        measured, name)] + _highlight(ctx)
+                        measured, name)] + _highlight(ctx)  # (the levels are off already)
     _, shift, limit_bg, black, no_amb, clamp = best
     if shift == 1:
         out.append(Finding(Rule.MIRRORS, "your mirrors reflect one bounce more than "
@@ -369,7 +370,25 @@ def fit_mirrors(ctx):
         out.append(Finding(Rule.MIRRORS, "a red of 400 seen in a mirror of km 0.5 comes out "
                            "as 127, not 200: the colour is clamped at every bounce", measured,
                            name, mistake="clamp-per-bounce"))
-    return out + _highlight(ctx)
+    return out + _highlight(ctx) + _clamp_per_light(ctx, out)
+
+
+def _clamp_per_light(ctx, found):
+    """A surface lit to 400 by one light, seen in a km 0.5 mirror: 200, or 127 when each light's
+    term is clamped at 255 (clamping per bounce does the same: then this cannot tell)."""
+    if any(f.mistake == "clamp-per-bounce" for f in found):
+        return []
+    name = "mirror-lit-400"
+    s, o = ctx.student(name), ctx.ours(name)
+    h, w, _ = s.shape
+    centre = (slice(h // 4, 3 * h // 4), slice(w // 4, 3 * w // 4), 1)
+    yours, ours = float(np.median(s[centre])), float(np.median(o[centre]))
+    if abs(yours - 127) <= 2 and ours > 150:
+        return [Finding(Rule.OUTPUT, f"a surface lit to 400 by one light shows as {int(yours)} "
+                        f"in a mirror of km 0.5 (ours {int(ours)}): each light's term is clamped "
+                        "at 255 before the sum; clamp only the final pixel",
+                        {"yours": yours, "ours": ours}, name, mistake="clamp-per-light")]
+    return []
 
 
 def _mirrors_as_ours(ctx):

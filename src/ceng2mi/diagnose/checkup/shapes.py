@@ -180,10 +180,14 @@ def fit_precision(ctx):
                         "hits and silhouettes move, compute in double",
                         {"changed": unlit[0], "ours_changed": unlit[1]},
                         f"{F.UNLIT_PROBES[0]}-unlit-far")]
-    lit = _moved_pixels(ctx, [(n, f"{n}-far") for n in F.FAR_PROBES], found)
+    # (an ambient term that is not constant may come from a point at the file's origin: it
+    # would move with the scene; only the probes without ambient light are moved then)
+    keep = [n for n in F.FAR_PROBES if ctx.facts.get("ambient_factor") is not None
+            or not any(ctx.probes[n].ambient)]
+    lit = _moved_pixels(ctx, [(n, f"{n}-far") for n in keep], found)
     if lit[0] > lit[1] + max(5, 0.005 * lit[2]):
         return [Finding(Rule.SHADOWS, f"{lit[0]} of {lit[2]} lit pixels change (ours: {lit[1]}) "
-                        f"when three probes move {distance} from the origin, none without "
+                        f"when {len(keep)} probe(s) move {distance} from the origin, none without "
                         "lights: far from the origin your surfaces shadow themselves; start the "
                         "shadow ray at p + l*eps", {"changed": lit[0], "ours_changed": lit[1]},
                         f"{F.FAR_PROBES[0]}-far")]
