@@ -5,6 +5,8 @@ against the rules the check-up names; a catalogue id named that the tracer does 
 wrong name too.
 """
 
+import sys
+
 import pytest
 
 from ceng2mi.compare.native_runner import run_native
@@ -64,3 +66,40 @@ def test_scene_explained_by_the_checkup_findings():
     d = diagnose_scene(DEMO, run_native(exe, DEMO).image, checkup)
     assert d.verdict == "explained", d.to_json()
     assert {f.id for f in d.findings} <= ids and d.unexplained <= 0.05 * d.differing
+
+
+STUDENT_SCENE = REPO / "scenes" / "shared-materials.txt"  # sample tag order: every tracer reads it
+
+
+def named_by(checkup, diagnosis):
+    """Rule ids and catalogue ids the check-up and the scene's diagnosis name."""
+    named = {f.rule.value for f in checkup.findings if f.trusted} | checkup.mistakes
+    if diagnosis is not None:
+        named |= {f.id for f in diagnosis.findings} | {f.id for f in diagnosis.inputs}
+    return named
+
+
+@pytest.mark.slow
+def test_student_style_tracers_recall_and_no_wrong_names(student_tracers):
+    """Tracers written apart from the catalogue (tests/student_tracers/, branch i16a): at least
+    80 % of their mistakes' rules named, no wrong name, nothing for the correct one."""
+    sys.path.insert(0, str(REPO / "tests" / "student_tracers"))
+    import students
+
+    found = total = 0
+    wrong, report = [], []
+    for name, manifest in students.manifests().items():
+        exe = student_tracers[name]
+        checkup = checkup_of(exe)
+        run = run_native(exe, STUDENT_SCENE)
+        d = diagnose_scene(STUDENT_SCENE, run.image, checkup) if run.ok else None
+        score = students.score(named_by(checkup, d), manifest)
+        found += len(score["found"])
+        total += len(manifest["mistakes"])
+        wrong += [(name, w) for w in score["wrong"]]
+        report.append(f"{name}: {len(score['found'])}/{len(manifest['mistakes'])} "
+                      f"wrong {score['wrong']} missed {score['missed']}")
+        if not manifest["mistakes"]:
+            assert checkup.findings == [] and (d is None or d.verdict == "no mistake found")
+    assert wrong == [], "\n".join(report)
+    assert found >= 0.8 * total, "\n".join(report)

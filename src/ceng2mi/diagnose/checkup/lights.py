@@ -275,7 +275,14 @@ def fit_cracks(ctx):
     if ctx.facts.get("nearest_found"):  # the rule is named already; its variants would guess
         ctx.skip("cracks", "which hit wins is wrong already (see above)")
         return []
-    if confirms(ctx.student(name), ctx.ours(name), ctx.variant(name, ("not-watertight",))):
+    student, ours = ctx.student(name), ctx.ours(name)
+    variant = ctx.variant(name, ("not-watertight",))
+    rest = ~(variant != ours).any(axis=2)
+    if np.mean(np.abs(student[rest].astype(int) - ours[rest]).max(axis=1) <= 2) < 0.95:
+        ctx.skip("cracks", "the floor's shading differs from ours already (a dark floor would "
+                           "pass for the background through a crack)")
+        return []
+    if confirms(student, ours, variant):
         return [Finding(Rule.NEAREST_HIT, "background shows through the shared edges of a "
                         "floor of triangles: the triangle test is not watertight (use Woop, "
                         "Benthin and Wald's test, reject only det == 0)", {"probe": name}, name,
