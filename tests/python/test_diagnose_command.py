@@ -101,3 +101,24 @@ def test_a_report_folder_that_cannot_be_made_is_one_line_exit_2(ceng2mi_cmd, tmp
     assert proc.returncode == 2
     assert proc.stderr.strip() == \
         f"ceng2mi: --report {report}: cannot create the folder: Not a directory"
+
+
+def test_checkup_for_a_tracer_names_rules_with_pictures(ceng2mi_cmd, ambient_missing, tmp_path):
+    report = tmp_path / "report"
+    proc = run(ceng2mi_cmd, "diagnose", "--native", ambient_missing, "--json", "--report", report)
+    assert proc.returncode == 1, proc.stderr
+    findings = json.loads(proc.stdout)["checkup"]["findings"]
+    assert [(f["rule"], f["mistake"]) for f in findings] == [("ambient", "ambient-missing")]
+    assert "ka * Ia" in findings[0]["sentence"]
+    saved = json.loads((report / "diagnosis.json").read_text())
+    (finding,) = saved["checkup"]["findings"]
+    picture = matplotlib.image.imread(report / finding["measured"]["picture"])
+    # Title band, label band, three panels (the probe's name and your image, ours, the
+    # differing pixels) of a 32x32 probe scaled to >= 240 wide.
+    assert picture.shape[0] == 2 * LABEL_HEIGHT + 256 and picture.shape[1] >= 3 * 256
+
+
+def test_checkup_of_the_correct_tracer_names_nothing(ceng2mi_cmd, raytracer):
+    proc = run(ceng2mi_cmd, "diagnose", "--native", raytracer)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "every rule measured as RULES.md says" in proc.stdout
