@@ -2,7 +2,7 @@
 
 The catalogue mistakes the check-up measured are rendered together by their native variant
 (``build/mistakes/Raytracer-<ids>``): a differing pixel is explained where that image equals the
-student's. Each mistake is credited with the pixels the set without it does not explain.
+student's. Each mistake is credited with the explained pixels it changes on its own.
 Findings without a catalogue id (a rule broken in a way no variant renders) are listed as what
 may account for the rest. A tracer with nothing found costs one run of ``./Raytracer``.
 """
@@ -64,19 +64,16 @@ def diagnose_scene(scene, student, checkup, *, native_root=REPO):
         full = _render(ids, scene, native_root)
     except UserError:  # a set native/ refuses to build together: each one alone
         full = None
-    matches = {}
-
-    def explained(subset):
-        if subset not in matches:
-            image = full if subset == ids and full is not None else _render(subset, scene,
-                                                                            native_root)
-            matches[subset] = (image == student).all(axis=2) & differs
-        return matches[subset]
-
-    everything = explained(ids) if full is not None else np.zeros_like(differs)
+    everything = (full == student).all(axis=2) & differs if full is not None \
+        else np.zeros_like(differs)
     for m in sorted(ids):
-        own = everything & ~explained(ids - {m}) if full is not None and len(ids) > 1 \
-            else explained(frozenset({m}))
+        # credited with the explained pixels it changes alone (one build per tracer: the set;
+        # the single variants are shared by every tracer)
+        alone = _render(frozenset({m}), scene, native_root)
+        own = (everything & (alone != correct).any(axis=2)) if len(ids) > 1 or full is None \
+            else everything
+        if full is None:
+            own = (alone == student).all(axis=2) & differs
         if own.sum():
             d.findings.append(Finding(m, int(own.sum()), float(own.sum()) / d.differing))
             d.explained_masks[m] = own

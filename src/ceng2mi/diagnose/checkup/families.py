@@ -127,7 +127,8 @@ def offsets():
     """A mirror wall with a sphere 0.05 before it, ShadowRayEpsilon 0.15: a reflected ray that
     starts along the normal starts inside the sphere's reflection."""
     cam = Camera(position=(5.0, 0.5, Z + 3), gaze=(-4.0, 0.0, -3.0))  # oblique: the gap shows
-    p = Probe(camera=cam, origin=cam.position, epsilon=0.15, depth=1, background=(0, 0, 120), ambient=(60, 60, 60))
+    p = Probe(camera=cam, origin=cam.position, epsilon=0.15, depth=1, background=(0, 0, 120),
+              ambient=(60, 60, 60))
     p.quad(p.material(Material(ambient=(0.2, 0.2, 0.2), mirror=(0.8, 0.8, 0.8))), FOOT,
            (6, 0, 0), (0, 6, 0))
     p.sphere(p.material(Material(ambient=(1, 0, 0), diffuse=(0.6, 0, 0))),

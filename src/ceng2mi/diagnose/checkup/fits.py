@@ -190,7 +190,8 @@ def fit_ambient(ctx):
         if factor[0] < 0.02 and abs(factor[1] - 1) < 0.03 and abs(factor[2] - 2) < 0.05:
             return [Finding(Rule.AMBIENT, "your ambient term is added once per light (0, 1 and "
                             "2 times ka * Ia with 0, 1 and 2 lights): add it once, before the "
-                            "light loop", measured, "ambient-2-lights", mistake="ambient-per-light")]
+                            "light loop", measured, "ambient-2-lights",
+                            mistake="ambient-per-light")]
         return [Finding(Rule.AMBIENT, f"your ambient term is {_f(factor[0])}, {_f(factor[1])} "
                         f"and {_f(factor[2])} times ka * Ia with 0, 1 and 2 lights: it should be "
                         "ka * Ia once per hit", measured, name)]

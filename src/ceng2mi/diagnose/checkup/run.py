@@ -19,7 +19,7 @@ from ... import REPO
 from ...compare.native_runner import run_native
 from ...scene.errors import UserError
 from . import families as F
-from . import fits, lights, shapes
+from . import fits, lights, shadows, shapes
 from ..rules import Rule
 from .finding import Checkup, Finding
 
@@ -28,14 +28,14 @@ from .finding import Checkup, Finding
 FAMILIES = (
     ("camera", F.camera, fits.fit_camera),
     ("nearest", F.nearest, shapes.fit_nearest),
-    ("cracks", F.cracks, lights.fit_cracks),
+    ("cracks", F.cracks, shadows.fit_cracks),
     ("backfaces", F.backfaces, shapes.fit_backfaces),
     ("ambient", F.ambient, fits.fit_ambient),
     ("diffuse", F.diffuse, fits.fit_diffuse),
-    ("shadows", F.shadows, lights.fit_shadows),
+    ("shadows", F.shadows, shadows.fit_shadows),
     ("specular", F.specular, lights.fit_specular),
     ("mirrors", F.mirrors, lights.fit_mirrors),
-    ("offsets", F.offsets, lights.fit_offsets),
+    ("offsets", F.offsets, shadows.fit_offsets),
     ("output", F.output, shapes.fit_output),
     ("precision", F.precision, shapes.fit_precision),
     ("inputs", F.inputs, shapes.fit_inputs),
@@ -148,7 +148,8 @@ def run_checkup(tracer, *, progress=None, native_root=REPO):
         ctx = Context(folder, images, named, native_root, tracer, bases)
         t0 = time.perf_counter()
         for family, _, fit in FAMILIES:
-            if family not in POSITION_FREE and "camera_ids" in ctx.facts and ctx.facts["camera_ids"] is None:
+            unplaced = "camera_ids" in ctx.facts and ctx.facts["camera_ids"] is None
+            if family not in POSITION_FREE and unplaced:
                 ctx.skip(family, "your markers land where no camera model puts them: fix the "
                                  "camera first (this probe compares pixel for pixel)")
                 continue

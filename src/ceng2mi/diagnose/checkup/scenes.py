@@ -102,7 +102,8 @@ class Probe:
             kind = shape[0]
             counts[kind] = counts.get(kind, 0) + 1
             if kind == "sphere":
-                block("Sphere", str(counts[kind]), str(shape[1]), str(shape[2]), repr(float(shape[3])))
+                block("Sphere", str(counts[kind]), str(shape[1]), str(shape[2]),
+                      repr(float(shape[3])))
             elif kind == "triangle":
                 block("Triangle", str(counts[kind]), str(shape[1]), " ".join(map(str, shape[2])))
             else:
