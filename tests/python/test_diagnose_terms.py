@@ -44,4 +44,4 @@ def test_missing_ambient_is_named(tmp_path):
                        check=True)
     notes = fit_terms(SHADING, run_native(exe, SHADING).image, threads=1)
     assert notes and all(n.term == "ambient" and n.weight < 0.3 for n in notes)
-    assert "the ambient term is missing" in " ".join(n.text for n in notes)
+    assert "your image has no ambient term" in " ".join(n.text for n in notes)

@@ -32,9 +32,11 @@ class TermNote:
 
     @property
     def text(self):
-        what = (f"the {self.term} term is missing" if abs(self.weight) < 0.05 else
-                f"the {self.term} term has weight {self.weight:.2f} (1 is correct)")
-        return f"{what} on {self.object}"
+        # a sentence a student can act on, not a weight listing (issue 16)
+        if self.weight < 0.05:  # (small negative weights are the fit's noise around 0)
+            return f"on {self.object} your image has no {self.term} term"
+        return (f"on {self.object} your {self.term} term is {self.weight:.2f} times what "
+                "RULES.md gives")
 
     def to_json(self):
         return {"object": self.object, "term": self.term, "weight": self.weight,
