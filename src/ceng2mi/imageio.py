@@ -6,6 +6,7 @@ only once complete, so a failed run never leaves a partial file or clobbers an o
 
 import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -72,55 +73,123 @@ def _ppm_tokens(data):
             i = j
 
 
-class PixelRangeError(ValueError):
-    """A PPM whose pixel values lie outside 0..maxval: a tracer that wrote its values without
-    clamping them. Reported, never clipped: clipping would hide the very mistake."""
+@dataclass(frozen=True)
+class PpmFile:
+    """What a PPM file held. ``pixels`` is the image clamped to 0..maxval and scaled to
+    0..255; the counts say how many channel values lay outside 0..maxval before the clamp (a
+    tracer that wrote its values without clamping them: P3 holds any integer, P6 with a
+    maxval below 255 or 65535 can hold bytes above it)."""
 
-    def __init__(self, value, row, column, maxval):
-        self.value, self.row, self.column, self.maxval = value, row, column, maxval
-        super().__init__(f"pixel value {value} at row {row}, column {column} is outside "
-                         f"0..{maxval} (values written without clamping)")
+    pixels: np.ndarray  # HxWx3 uint8
+    format: str  # "P3" or "P6"
+    maxval: int
+    largest: int  # the largest value in the file (above maxval: the missing clamp)
+    smallest: int  # the smallest (below 0: the missing clamp at 0, P3 only)
+    over_maxval: int  # how many channel values exceed maxval
+    below_zero: int  # how many are negative
+
+    @property
+    def out_of_range(self):
+        return self.over_maxval + self.below_zero
+
+    @property
+    def clamp_finding(self):
+        """The missing clamp as a sentence a student can act on, or None when every value
+        lies in 0..maxval."""
+        if not self.out_of_range:
+            return None
+        parts = []
+        if self.over_maxval:
+            parts.append(f"{self.over_maxval} channel values above the maxval {self.maxval} "
+                         f"(the largest is {self.largest})")
+        if self.below_zero:
+            parts.append(f"{self.below_zero} below 0 (the smallest is {self.smallest})")
+        return (f"your {self.format} file has {' and '.join(parts)}: the values are written "
+                f"without clamping; write floor(min(max(c, 0), 255)) per channel (RULES.md, "
+                f"Output). The rest is compared on the image clamped to 0..{self.maxval}.")
+
+    def to_json(self):
+        return {"format": self.format, "maxval": self.maxval, "largest": self.largest,
+                "smallest": self.smallest, "over_maxval": self.over_maxval,
+                "below_zero": self.below_zero, "finding": self.clamp_finding}
 
 
 def read_ppm(path):
-    """Read a P3 or P6 PPM (any maxval, '#' comments) into an HxWx3 uint8 array (0..255).
+    """Read a P3 or P6 PPM into an HxWx3 uint8 array (0..255): ``read_ppm_file``'s pixels."""
+    return read_ppm_file(path).pixels
 
-    A value outside 0..maxval raises PixelRangeError (P3 can hold any integer; P6 with a
-    maxval below 255 or 65535 can hold bytes above it). ``path`` may also be the file's
-    bytes (read back safely from a sandboxed run)."""
+
+def read_ppm_file(path):
+    """Read a P3 or P6 PPM (any maxval, '#' comments) into a ``PpmFile``.
+
+    Values outside 0..maxval are kept, counted and clamped (``PpmFile.clamp_finding``); a file
+    that is no PPM, or a truncated or garbled one, raises ValueError saying what is wrong and
+    where. ``path`` may also be the file's bytes (read back safely from a sandboxed run)."""
     data = bytes(path) if isinstance(path, (bytes, bytearray)) else Path(path).read_bytes()
+    if not data:
+        raise ValueError("empty file")
     tokens = _ppm_tokens(data)
-    try:
-        magic, _ = next(tokens)
-        if magic not in (b"P3", b"P6"):
-            raise ValueError(f"not a P3/P6 PPM (magic {magic[:8]!r})")
-        header = [next(tokens) for _ in range(3)]
-        w, h, maxval = (int(tok) for tok, _ in header)
-    except StopIteration:
-        raise ValueError("truncated PPM header") from None
+    magic, _ = next(tokens, (None, None))
+    if magic is None:
+        raise ValueError("no PPM header (only whitespace and comments)")
+    if magic not in (b"P3", b"P6"):
+        raise ValueError(f"not a P3/P6 PPM (magic {magic[:8]!r})")
+    header = []
+    for name in ("width", "height", "maxval"):
+        token, end = next(tokens, (None, None))
+        if token is None:
+            raise ValueError(f"truncated PPM header: no {name}")
+        header.append((_header_int(token, name), end))
+    (w, _), (h, _), (maxval, maxval_end) = header
     if w <= 0 or h <= 0 or not 0 < maxval < 65536:
         raise ValueError(f"bad PPM size {w}x{h} maxval {maxval}")
     count = w * h * 3
     if magic == b"P6":
         # The binary data starts after exactly one whitespace byte following maxval.
-        offset = header[-1][1] + 1
+        offset = maxval_end + 1
         dtype = np.dtype(np.uint8) if maxval < 256 else np.dtype(">u2")
-        if len(data) < offset + count * dtype.itemsize:
-            raise ValueError("truncated P6 pixel data")
-        pixels = np.frombuffer(data, dtype=dtype, count=count, offset=offset)
+        have = max(0, len(data) - offset) // dtype.itemsize
+        if have < count:
+            raise ValueError(f"truncated P6 pixel data: {have} of {count} values "
+                             f"({w}x{h}x3)")
+        pixels = np.frombuffer(data, dtype=dtype, count=count, offset=offset).astype(np.int64)
     else:
-        values = [int(tok) for tok, _ in tokens][:count]
-        if len(values) < count:
-            raise ValueError("truncated P3 pixel data")
-        pixels = np.array(values, dtype=np.int64)
+        pixels = _p3_values(tokens, count, w, h)
     pixels = pixels.reshape(h, w, 3)
-    bad = (pixels < 0) | (pixels > maxval)
-    if bad.any():
-        row, column, channel = (int(k) for k in np.argwhere(bad)[0])
-        raise PixelRangeError(int(pixels[row, column, channel]), row, column, maxval)
-    if maxval == 255:
-        return pixels.astype(np.uint8)
-    return np.round(pixels * (255.0 / maxval)).astype(np.uint8)
+    over, under = int((pixels > maxval).sum()), int((pixels < 0).sum())
+    largest, smallest = int(pixels.max()), int(pixels.min())
+    if over or under:
+        pixels = np.clip(pixels, 0, maxval)
+    rgb8 = (pixels.astype(np.uint8) if maxval == 255 else
+            np.round(pixels * 255 / maxval).astype(np.uint8))  # v * 255 exact: ties are ties
+    return PpmFile(rgb8, magic.decode(), maxval, largest, smallest, over, under)
+
+
+def _header_int(token, name):
+    try:
+        return int(token)
+    except ValueError:
+        raise ValueError(f"PPM header: {name} {token[:20].decode(errors='replace')!r} is not "
+                         f"an integer") from None
+
+
+def _p3_values(tokens, count, w, h):
+    values = []
+    for token, _ in tokens:
+        if len(values) == count:
+            break
+        try:
+            values.append(int(token))
+        except ValueError:
+            raise ValueError(f"P3 pixel data: value {len(values) + 1} "
+                             f"({token[:20].decode(errors='replace')!r}) is not an integer") from None
+    if len(values) < count:
+        raise ValueError(f"truncated P3 pixel data: {len(values)} of {count} values "
+                         f"({w}x{h}x3)")
+    try:
+        return np.array(values, dtype=np.int64)
+    except OverflowError:
+        raise ValueError("P3 pixel data: a value does not fit in 64 bits") from None
 
 
 def write_exr(path, rgb):

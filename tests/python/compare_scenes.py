@@ -65,6 +65,10 @@ LIT_SPHERE = CAMERA_AHEAD + """
 1.5
 """
 
+# The lit sphere under a light bright enough that ./Raytracer clamps 1366 channels to 255 (a
+# tracer that does not clamp writes values above 255 there).
+BRIGHT_SPHERE = LIT_SPHERE.replace("5000 5000 5000", "60000 60000 60000")
+
 # Shadow rays offset along l, not n: light at a low angle (14 degrees) from +x, a plate 0.2
 # above the floor and a large epsilon (0.5). Offset along l, a floor point left of the plate
 # starts its shadow ray 0.12 up, below the plate, and hits it: a shadow strip. Offset along the

@@ -127,3 +127,16 @@ def test_the_one_ppm_may_be_in_a_subfolder(tmp_path, scene):
     run = run_native(exe, scene)
     assert run.ok and run.output_name == "out/Input.PPM"
     assert np.array_equal(run.image, [[[1, 2, 3]]])
+
+
+def test_values_above_maxval_are_read_clamped_and_counted(raytracer, tmp_path):
+    from compare_scenes import BRIGHT_SPHERE, write_scene
+
+    scene = write_scene(tmp_path, "bright", BRIGHT_SPHERE)
+    correct = run_native(raytracer, scene)
+    run = run_native(FAKES / "unclamped_p3.sh", scene)
+    assert run.ok and run.ppm.format == "P3" and run.ppm.largest == 529
+    assert run.ppm.over_maxval == int((correct.image == 255).sum()) > 1000
+    assert np.array_equal(run.image, correct.image)  # 529 clamps to 255
+    assert run.to_dict()["output_file_values"]["over_maxval"] == run.ppm.over_maxval
+    assert correct.ppm.out_of_range == 0 and correct.ppm.format == "P6"

@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..imageio import read_ppm
+from ..imageio import read_ppm_file
 
 DEFAULT_TIMEOUT_S = 15 * 60
 TAIL_LINES = 20
@@ -26,7 +26,7 @@ TAIL_CHARS = 4000
 class NativeRun:
     """What one run gave: an image, or ``failure`` saying why there is none to compare."""
 
-    image: object  # HxWx3 uint8 array, or None
+    image: object  # HxWx3 uint8 array (clamped to 0..255), or None
     wall_s: float
     failure: str = None  # None when the run succeeded and its image was read
     output_name: str = None  # the file the image came from, relative to the run folder
@@ -34,6 +34,7 @@ class NativeRun:
     timed_out: bool = False
     stderr_tail: str = ""
     stdout_tail: str = ""
+    ppm: object = None  # imageio.PpmFile: what the file held (values above maxval, ...)
 
     @property
     def ok(self):
@@ -48,6 +49,7 @@ class NativeRun:
             "timed_out": self.timed_out,
             "stderr_tail": self.stderr_tail,
             "stdout_tail": self.stdout_tail,
+            "output_file_values": self.ppm.to_json() if self.ppm else None,
         }
 
 
@@ -67,10 +69,10 @@ def run_native(exe, scene, timeout_s=DEFAULT_TIMEOUT_S, sandbox=None):
         shutil.copyfile(scene, work / "input.txt")
         if sandbox is None:
             run = _run_here(exe, work, Path(root), timeout_s)
-            read = read_ppm
+            read = read_ppm_file
         else:
             run = _run_sandboxed(sandbox, exe, work, timeout_s)
-            read = lambda path: read_ppm(sandbox.read_output(work, path.relative_to(work)))
+            read = lambda path: read_ppm_file(sandbox.read_output(work, path.relative_to(work)))
         if run.failure or run.timed_out:
             return run
         image_path, problem = _find_image(work, links=sandbox is not None)
@@ -84,7 +86,8 @@ def run_native(exe, scene, timeout_s=DEFAULT_TIMEOUT_S, sandbox=None):
             return run
         run.output_name = str(image_path.relative_to(work))
         try:
-            run.image = read(image_path)
+            run.ppm = read(image_path)
+            run.image = run.ppm.pixels
         except (ValueError, OSError) as e:
             run.failure = f"{run.output_name} is not a readable PPM: {e}"
         return run
