@@ -1,6 +1,7 @@
 """`ceng2mi compare` end to end: the real command, the real ./Raytracer, the fake tracers."""
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -9,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from compare_scenes import LIT_SPHERE, MIRROR_SPHERE, write_scene
+from compare_scenes import BRIGHT_SPHERE, LIT_SPHERE, MIRROR_SPHERE, write_scene
 
 FAKES = Path(__file__).resolve().parent.parent / "fake_tracers"
 
@@ -210,3 +211,50 @@ def test_a_report_folder_that_cannot_be_made_is_one_line_exit_2(ceng2mi_cmd, tmp
     rc, out, err = compare(ceng2mi_cmd, sphere, "--report", report)
     assert rc == 2
     assert err.strip() == f"ceng2mi: --report {report}: cannot create the folder: Not a directory"
+
+
+
+def _clamped_channels(raytracer, scene, tmp_path):
+    """How many channels ./Raytracer's own image of the scene has at 255 (run by hand)."""
+    out = tmp_path / "by_hand.ppm"
+    subprocess.run([str(raytracer), "-q", "-o", str(out), str(scene)], check=True)
+    return int((_p6_pixels(out.read_bytes())[2] == 255).sum())
+
+
+def test_values_above_maxval_fail_as_the_missing_clamp_and_the_rest_is_compared(
+        ceng2mi_cmd, raytracer, tmp_path):
+    scene = write_scene(tmp_path, "bright", BRIGHT_SPHERE)
+    over = _clamped_channels(raytracer, scene, tmp_path)  # the fake writes each as 529
+    assert over > 1000
+    report = tmp_path / "report"
+    rc, out, err = compare(ceng2mi_cmd, scene, "--native", FAKES / "unclamped_p3.sh",
+                           "--report", report)
+    assert rc == 1, out + err
+    finding = (f"your P3 file has {over} channel values above the maxval 255 (the largest is "
+               f"529): the values are written without clamping")
+    assert f"  output: {finding}" in out
+    assert (f"FAIL: values written without clamping ({over} above maxval 255, the largest "
+            f"529)") in out
+    # Clamped, the image is ./Raytracer's: nothing else differs, and the diagnosis says so.
+    assert "diagnosis: 0 of 3072 pixels differ: explained" in out
+    assert f"    output: {finding}" in out
+    data = json.loads((report / "bright.json").read_text())
+    assert data["verdict"] == "FAIL" and data["diff"]["off_by_more"] == 0
+    values = data["native"]["output_file_values"]
+    assert (values["format"], values["maxval"], values["largest"]) == ("P3", 255, 529)
+    assert (values["over_maxval"], values["below_zero"]) == (over, 0)
+    assert values["finding"].startswith(finding)
+
+
+def test_a_given_p3_above_maxval_fails_as_the_missing_clamp(ceng2mi_cmd, tmp_path, native_ppm,
+                                                           sphere):
+    w, h, pixels = _p6_pixels(native_ppm)
+    bumped = pixels.astype(int)
+    bumped[0, 0] = [300, 529, 256]  # a background pixel: clamped it no longer matches
+    image = tmp_path / "given.ppm"
+    image.write_bytes(_as_p3_with_comments(w, h, bumped))
+    rc, out, err = compare(ceng2mi_cmd, sphere, "--image", image, "--no-diagnose")
+    assert rc == 1, out + err
+    assert "your P3 file has 3 channel values above the maxval 255 (the largest is 529)" in out
+    assert "FAIL: values written without clamping (3 above maxval 255, the largest 529)" in out
+    assert re.search(r"off by more than 1 +1 ", out)  # the one bumped pixel, clamped

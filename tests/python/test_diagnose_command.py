@@ -101,3 +101,21 @@ def test_a_report_folder_that_cannot_be_made_is_one_line_exit_2(ceng2mi_cmd, tmp
     assert proc.returncode == 2
     assert proc.stderr.strip() == \
         f"ceng2mi: --report {report}: cannot create the folder: Not a directory"
+
+
+def test_values_above_maxval_are_the_missing_clamp_and_the_clamped_image_is_diagnosed(
+        ceng2mi_cmd, raytracer, tmp_path):
+    from compare_scenes import BRIGHT_SPHERE, write_scene
+
+    scene = write_scene(tmp_path, "bright", BRIGHT_SPHERE)
+    over = int((run_native(raytracer, scene).image == 255).sum())  # the fake writes 529 there
+    fake = REPO / "tests" / "fake_tracers" / "unclamped_p3.sh"
+    proc = run(ceng2mi_cmd, "diagnose", scene, "--native", fake, "--json", "--no-inputs")
+    assert proc.returncode == 1, proc.stdout + proc.stderr  # a mistake shows
+    (d,) = json.loads(proc.stdout)["scenes"]
+    assert d["verdict"] == "explained" and d["differing"] == 0
+    assert d["output_file"]["over_maxval"] == over and d["output_file"]["largest"] == 529
+    proc = run(ceng2mi_cmd, "diagnose", scene, "--native", fake, "--no-inputs")
+    assert "3072 pixels differ: explained" in proc.stdout
+    assert (f"  output: your P3 file has {over} channel values above the maxval 255 (the "
+            f"largest is 529)") in proc.stdout

@@ -191,3 +191,31 @@ def test_an_output_folder_that_cannot_be_made_is_one_line_exit_2(ceng2mi_cmd, tm
     proc = grade(ceng2mi_cmd, submissions, [scene], out, "--no-sandbox")
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.strip() == f"ceng2mi: -o {out}: cannot create the folder: Not a directory"
+
+
+def test_a_run_writing_values_above_maxval_is_a_fail_with_its_diagnosis(raytracer, tmp_path):
+    # The run job itself, on a tracer that writes P3 without its clamp (unsandboxed: the fake
+    # runs the real ./Raytracer, outside any sandbox's view).
+    from compare_scenes import BRIGHT_SPHERE, write_scene
+
+    from ceng2mi.grade.jobs import run_job
+
+    scene = write_scene(tmp_path, "bright", BRIGHT_SPHERE)
+    expected = tmp_path / "expected.ppm"
+    subprocess.run([str(raytracer), "-q", "-o", str(expected), str(scene)], check=True)
+    over = int((read_ppm(expected) == 255).sum())  # each written as 529 by the fake
+    work = tmp_path / "gradebook" / "work"
+    work.mkdir(parents=True)
+    build = {"submission": "no-clamp", "status": "built", "reason": "",
+             "exe": str(grade_class.FAKES / "unclamped_p3.sh")}
+    result = run_job(build, str(scene), "bright", expected, work, timeout_s=120,
+                     memory_bytes=4 << 30, sandboxed=False, tolerance=0.05,
+                     tolerance_off_by_1=1.0)
+    assert result["status"] == "fail", result
+    assert result["reason"] == (f"values written without clamping ({over} above maxval 255, "
+                                f"the largest 529)")
+    assert result["run"]["output_file_values"]["over_maxval"] == over
+    diagnosis = result["diagnosis"]
+    assert diagnosis["verdict"] == "explained" and diagnosis["differing"] == 0
+    assert diagnosis["output_file"]["largest"] == 529
+    assert diagnosis["output_file"]["finding"].startswith(f"your P3 file has {over} channel")

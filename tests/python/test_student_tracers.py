@@ -83,9 +83,7 @@ def test_every_patch_builds_and_changes_the_image_except_the_correct_one(student
     assert set(student_tracers) == set(students.names())
     for name, exe in student_tracers.items():
         run = run_native(exe, SCENE)
-        if not run.ok:  # the unclamped P3 tracer, until the reader keeps values above maxval
-            assert "without clamping" in run.failure, (name, run.failure)
-            continue
+        assert run.ok, (name, run.failure)  # s01's P3 above maxval too: read, clamped
         changed = int((run.image != reference.image).any(axis=2).sum())
         if name == CORRECT:
             assert changed == 0

@@ -17,7 +17,7 @@ from .. import REPO
 from . import image_diff
 from . import native_runner
 from ..scene.errors import UserError, make_output_folder
-from ..imageio import read_ppm, to_8bit, write_ppm
+from ..imageio import read_ppm_file, to_8bit, write_ppm
 
 DEFAULT_TOLERANCE_PCT = 0.05
 # Rounding instead of truncating moves about half the channels of every lit pixel up by one
@@ -73,6 +73,7 @@ class SceneResult:
     ceng2mi_timings: dict = None  # render_file's: parse, load, render, total
     ours: object = None  # ceng2mi's HxWx3 uint8 image
     theirs: object = None  # the native image, None when there is none
+    theirs_file: object = None  # imageio.PpmFile it was read from (values above maxval, ...)
     report: dict = field(default_factory=dict)  # kind -> file name in the report folder
 
 
@@ -96,7 +97,7 @@ def run(args):
         result = compare_scene(scene, args, native, model, given)
         print_scene(result, args)
         if args.diagnose and not result.passed and result.stats is not None and model:
-            print_diagnosis(scene, result.theirs, native, args)
+            print_diagnosis(scene, result.theirs, native, args, result.theirs_file)
         if report_dir:
             write_report(report_dir, stems[index - 1], result, args, native)
         results.append(result)
@@ -169,28 +170,39 @@ def compare_scene(scene, args, native, model=None, given=None):
     result.ours, result.ceng2mi_s, result.ceng2mi_timings = render_ceng2mi(scene, args, model)
     ours = result.ours
     if given is not None:
-        theirs = given
+        result.theirs_file = given
     else:
         run_ = native_runner.run_native(native, scene, timeout_s=args.timeout)
         result.native_run, result.native_s = run_, run_.wall_s
         if not run_.ok:
             result.reason = f"native tracer {run_.failure}"
             return result
-        theirs = run_.image
-    result.theirs = theirs
-    result.passed, result.reason, result.stats = judge(ours, theirs, args.tolerance,
-                                                       args.tolerance_off_by_1)
+        result.theirs_file = run_.ppm
+    result.theirs = result.theirs_file.pixels
+    result.passed, result.reason, result.stats = judge(ours, result.theirs, args.tolerance,
+                                                       args.tolerance_off_by_1,
+                                                       result.theirs_file)
     return result
 
 
-def judge(ours, theirs, tolerance=DEFAULT_TOLERANCE_PCT, tolerance_off_by_1=DEFAULT_OFF_BY_1_PCT):
-    """The pass rule: (passed, one-line reason, DiffStats or None when the sizes differ)."""
+def judge(ours, theirs, tolerance=DEFAULT_TOLERANCE_PCT, tolerance_off_by_1=DEFAULT_OFF_BY_1_PCT,
+          theirs_file=None):
+    """The pass rule: (passed, one-line reason, DiffStats or None when the sizes differ).
+    ``theirs_file`` (imageio.PpmFile), the file ``theirs`` was read from: values outside
+    0..maxval in it fail the scene (the missing clamp) whatever the clamped image shows."""
+    unclamped = []
+    if theirs_file is not None and theirs_file.out_of_range:
+        f = theirs_file
+        below = f", {f.below_zero} below 0" if f.below_zero else ""
+        unclamped.append(f"values written without clamping ({f.over_maxval} above maxval "
+                         f"{f.maxval}, the largest {f.largest}{below})")
     if ours.shape != theirs.shape:
-        return False, (f"image sizes differ: ceng2mi {image_diff.size_text(ours)}, "
-                       f"native {image_diff.size_text(theirs)}"), None
+        sizes = (f"image sizes differ: ceng2mi {image_diff.size_text(ours)}, "
+                 f"native {image_diff.size_text(theirs)}")
+        return False, "; ".join(unclamped + [sizes]), None
     stats = image_diff.diff_stats(ours, theirs)
     more, one = stats.pct(stats.off_by_more), stats.pct(stats.off_by_1)
-    failures = []
+    failures = list(unclamped)
     if more > tolerance:
         failures.append(f"{more:.4g}% of pixels off by more than 1 (tolerance {tolerance:g}%)")
     if one > tolerance_off_by_1:
@@ -216,7 +228,7 @@ def render_ceng2mi(scene, args, model=None):
 
 def _read_given_image(path):
     try:
-        return read_ppm(path)
+        return read_ppm_file(path)
     except (ValueError, OSError) as e:
         raise UserError(f"{path}: not a readable PPM: {e}") from None
 
@@ -254,11 +266,13 @@ def print_scene(result, args):
                f"{native_label} {_fmt_s(result.native_s)}")
     if run_ is not None and run_.output_name != "output.ppm":
         out.append(f"  (the native tracer wrote {run_.output_name}, not output.ppm)")
+    if result.theirs_file is not None and result.theirs_file.clamp_finding:
+        out.append(f"  output: {result.theirs_file.clamp_finding}")
     out.append(f"  {'PASS' if result.passed else 'FAIL'}: {result.reason}")
     print("\n".join(out), flush=True)
 
 
-def print_diagnosis(scene, theirs, native, args):
+def print_diagnosis(scene, theirs, native, args, theirs_file=None):
     """Under a failing scene: which catalogued mistakes explain its pixels (ceng2mi diagnose)."""
     from ..diagnose.text import format_diagnosis, headline
     from ..diagnose.search import default_renderer, diagnose
@@ -270,6 +284,7 @@ def print_diagnosis(scene, theirs, native, args):
     print(f"{scene}: diagnosing (ceng2mi diagnose)", file=sys.stderr, flush=True)
     d = diagnose(scene, theirs, renderer=default_renderer(scene, threads=args.threads),
                  tracer=tracer)
+    d.output_file = theirs_file
     lines = format_diagnosis(d, scene)[1:]
     print("\n".join([f"  diagnosis: {headline(d)}"] + ["  " + line for line in lines]),
           flush=True)
@@ -344,7 +359,8 @@ def _native_json(result, args, native):
     theirs = result.theirs
     size = None if theirs is None else list(theirs.shape[1::-1])
     if args.image:
-        return {"image": str(args.image), "size": size}
+        values = result.theirs_file.to_json() if result.theirs_file else None
+        return {"image": str(args.image), "size": size, "output_file_values": values}
     return {"path": str(native), "size": size, "timeout_s": args.timeout,
             **result.native_run.to_dict()}
 

@@ -63,20 +63,24 @@ def run(args):
     native = None
     bases = [None] * len(scenes)
     if args.image:
-        given = [_read_image(args.image)]
+        files = [_read_image(args.image)]
     else:
         from ..compare.command import find_native
 
         native = find_native(args.native)
         runs = [_run_tracer(native, scene, args, i, len(scenes))
                 for i, scene in enumerate(scenes, 1)]
-        given, bases = [image for image, _ in runs], [base for _, base in runs]
+        files, bases = [file for file, _ in runs], [base for _, base in runs]
+    given = [f if isinstance(f, str) else f.pixels for f in files]
     tracer = None
     if native is not None and not args.no_inputs:
         def tracer(path):
             return native_runner.run_native(native, path, timeout_s=args.timeout)
 
     diagnoses = diagnose_images(scenes, given, bases, tracer=tracer, threads=args.threads)
+    for d, file in zip(diagnoses, files):
+        if d is not None:
+            d.output_file = file
     if args.json:
         print(json.dumps(suite_json(diagnoses, given), indent=2))
     else:
@@ -111,16 +115,16 @@ def _check_usage(args, scenes):
 
 
 def _read_image(path):
-    from ..imageio import read_ppm
+    from ..imageio import read_ppm_file
 
     try:
-        return read_ppm(path)
+        return read_ppm_file(path)
     except (ValueError, OSError) as e:
         raise UserError(f"{path}: not a readable PPM: {e}") from None
 
 
 def _run_tracer(native, scene, args, index, count):
-    """(image, base) of the tracer on the scene, or (why there is none, None)."""
+    """(imageio.PpmFile, base) of the tracer on the scene, or (why there is none, None)."""
     from .inputs import student_image
 
     print(f"[{index}/{count}] {scene}: running {native}", file=sys.stderr, flush=True)
@@ -129,7 +133,7 @@ def _run_tracer(native, scene, args, index, count):
     if base is not None:
         print(f"{scene}: the tracer gave no image of the scene as written; its image of the "
               f"scene in the sample files' layout is diagnosed", file=sys.stderr)
-    return (run_.image, base) if run_.ok else (run_.failure, None)
+    return (run_.ppm, base) if run_.ok else (run_.failure, None)
 
 
 def diagnose_images(scenes, given, bases, *, tracer=None, threads=None):

@@ -54,6 +54,7 @@ class Diagnosis:
     inputs: list = field(default_factory=list)  # [inputs.InputFinding]
     terms: list = field(default_factory=list)  # [terms.TermNote], where pixels stay unexplained
     note: str = ""  # why nothing could be searched (image size differs, ...)
+    output_file: object = None  # imageio.PpmFile the image was read from (the missing clamp)
     # Pictures for the report (not in JSON): the correct and the student's image, per finding
     # the correct scene rendered with that mistake alone and the mask of pixels it explains.
     correct: np.ndarray = field(default=None, repr=False)
@@ -79,7 +80,8 @@ class Diagnosis:
         if self.note:
             return "unexplained"
         noise = self.unexplained <= NOISE_SHARE * self.pixels
-        if not self.mistakes:
+        unclamped = self.output_file is not None and self.output_file.out_of_range
+        if not self.mistakes and not unclamped:
             return "no mistake found" if noise else "unexplained"
         return "explained" if noise else "partly explained"
 
@@ -98,6 +100,7 @@ class Diagnosis:
             "unexplained_share": self.unexplained / self.differing if self.differing else 0.0,
             "terms": [t.to_json() for t in self.terms],
             "note": self.note,
+            "output_file": self.output_file.to_json() if self.output_file else None,
         }
 
 

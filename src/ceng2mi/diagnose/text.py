@@ -11,6 +11,8 @@ def format_diagnosis(d, scene, image=None):
     if d is None:
         return [f"{scene}", f"  no diagnosis: the tracer {image}"]
     out = [f"{scene}: {headline(d)}"]
+    if d.output_file is not None and d.output_file.clamp_finding:
+        out.append(f"  output: {d.output_file.clamp_finding}")
     if d.note:
         out.append(f"  {d.note}")
     if d.findings:

@@ -108,14 +108,14 @@ def run_job(build, scene, stem, expected, work, *, timeout_s, memory_bytes, sand
     write_ppm(image_path, run.image)
     result["image"] = str(image_path.relative_to(folder))  # the gradebook may move
     ours = read_ppm(expected)
-    passed, reason, stats = judge(ours, run.image, tolerance, tolerance_off_by_1)
+    passed, reason, stats = judge(ours, run.image, tolerance, tolerance_off_by_1, run.ppm)
     result.update(status="pass" if passed else "fail", reason=reason,
                   stats=stats.to_dict() if stats else None)
     # The gradebook's pictures of this run, made here on the worker, not all at the end.
     gradebook.run_images(Path(work).parent, student, stem, run.image, ours,
                          gradebook.heatmap_title(student, Path(scene).name), not passed)
     if not passed and stats is not None:
-        result["diagnosis"] = _diagnose(scene, run.image, build["exe"], timeout_s, sandbox)
+        result["diagnosis"] = _diagnose(scene, run, build["exe"], timeout_s, sandbox)
     return _finish(folder, key, result)
 
 
@@ -134,7 +134,7 @@ def _failure_status(run):
 _renderers = {}  # scene -> VariantRenderer: a worker keeps its renders for the next student
 
 
-def _diagnose(scene, image, exe, timeout_s, sandbox):
+def _diagnose(scene, run, exe, timeout_s, sandbox):
     """diagnose()'s findings as JSON, or why there are none: never a guess of ours."""
     try:
         from ..diagnose.search import diagnose
@@ -148,7 +148,9 @@ def _diagnose(scene, image, exe, timeout_s, sandbox):
     try:
         if scene not in _renderers:
             _renderers[scene] = VariantRenderer(scene, threads=1)
-        return diagnose(scene, image, renderer=_renderers[scene], tracer=tracer).to_json()
+        d = diagnose(scene, run.image, renderer=_renderers[scene], tracer=tracer)
+        d.output_file = run.ppm
+        return d.to_json()
     except Exception as e:  # a bug in diagnose must not lose the run's verdict
         return {"unavailable": f"{DIAGNOSIS_UNAVAILABLE}: diagnose failed: "
                                f"{type(e).__name__}: {e}"}
