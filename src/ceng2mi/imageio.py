@@ -6,7 +6,7 @@ only once complete, so a failed run never leaves a partial file or clobbers an o
 
 import os
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -87,10 +87,21 @@ class PpmFile:
     smallest: int  # the smallest (below 0: the missing clamp at 0, P3 only)
     over_maxval: int  # how many channel values exceed maxval
     below_zero: int  # how many are negative
+    unclamped: np.ndarray = field(default=None, repr=False, compare=False)  # HxW bool: a
+    # channel of the pixel lay outside 0..maxval
 
     @property
     def out_of_range(self):
         return self.over_maxval + self.below_zero
+
+    @property
+    def short_finding(self):
+        """The missing clamp in a few words (a title, a verdict's reason), or None."""
+        if not self.out_of_range:
+            return None
+        below = f", {self.below_zero} below 0" if self.below_zero else ""
+        return (f"values written without clamping ({self.over_maxval} above maxval "
+                f"{self.maxval}, the largest {self.largest}{below})")
 
     @property
     def clamp_finding(self):
@@ -158,11 +169,12 @@ def read_ppm_file(path):
     pixels = pixels.reshape(h, w, 3)
     over, under = int((pixels > maxval).sum()), int((pixels < 0).sum())
     largest, smallest = int(pixels.max()), int(pixels.min())
+    unclamped = ((pixels > maxval) | (pixels < 0)).any(axis=2)
     if over or under:
         pixels = np.clip(pixels, 0, maxval)
     rgb8 = (pixels.astype(np.uint8) if maxval == 255 else
             np.round(pixels * 255 / maxval).astype(np.uint8))  # v * 255 exact: ties are ties
-    return PpmFile(rgb8, magic.decode(), maxval, largest, smallest, over, under)
+    return PpmFile(rgb8, magic.decode(), maxval, largest, smallest, over, under, unclamped)
 
 
 def _header_int(token, name):

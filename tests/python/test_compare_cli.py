@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import matplotlib.image
 import numpy as np
 import pytest
 
@@ -244,6 +245,8 @@ def test_values_above_maxval_fail_as_the_missing_clamp_and_the_rest_is_compared(
     assert (values["format"], values["maxval"], values["largest"]) == ("P3", 255, 529)
     assert (values["over_maxval"], values["below_zero"]) == (over, 0)
     assert values["finding"].startswith(finding)
+    picture = matplotlib.image.imread(report / data["files"]["unclamped"])
+    assert picture.shape[1] >= 2 * 64  # the image and the mask of the 481 unclamped pixels
 
 
 def test_a_given_p3_above_maxval_fails_as_the_missing_clamp(ceng2mi_cmd, tmp_path, native_ppm,

@@ -115,7 +115,11 @@ def test_values_above_maxval_are_the_missing_clamp_and_the_clamped_image_is_diag
     (d,) = json.loads(proc.stdout)["scenes"]
     assert d["verdict"] == "explained" and d["differing"] == 0
     assert d["output_file"]["over_maxval"] == over and d["output_file"]["largest"] == 529
-    proc = run(ceng2mi_cmd, "diagnose", scene, "--native", fake, "--no-inputs")
+    report = tmp_path / "report"
+    proc = run(ceng2mi_cmd, "diagnose", scene, "--native", fake, "--no-inputs", "--report", report)
     assert "3072 pixels differ: explained" in proc.stdout
+    (row,) = json.loads((report / "diagnosis.json").read_text())["scenes"]
+    assert row["files"] == ["bright-unclamped.png"]
+    assert matplotlib.image.imread(report / "bright-unclamped.png").shape[1] >= 2 * 64
     assert (f"  output: your P3 file has {over} channel values above the maxval 255 (the "
             f"largest is 529)") in proc.stdout

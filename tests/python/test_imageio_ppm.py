@@ -53,6 +53,8 @@ def test_the_missing_clamp_is_one_sentence_with_the_largest_value(tmp_path):
                                       "clamping")
     assert f.to_json() == {"format": "P3", "maxval": 255, "largest": 529, "smallest": 0,
                            "over_maxval": 2, "below_zero": 0, "finding": f.clamp_finding}
+    assert f.unclamped.tolist() == [[True, True, False]]  # pixels with a value above 255
+    assert f.short_finding == "values written without clamping (2 above maxval 255, the largest 529)"
     ok = read_ppm_file(write(tmp_path, b"P3\n1 1\n255\n0 255 7\n"))
     assert ok.clamp_finding is None and ok.out_of_range == 0 and ok.largest == 255
 

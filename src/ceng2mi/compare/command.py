@@ -190,12 +190,7 @@ def judge(ours, theirs, tolerance=DEFAULT_TOLERANCE_PCT, tolerance_off_by_1=DEFA
     """The pass rule: (passed, one-line reason, DiffStats or None when the sizes differ).
     ``theirs_file`` (imageio.PpmFile), the file ``theirs`` was read from: values outside
     0..maxval in it fail the scene (the missing clamp) whatever the clamped image shows."""
-    unclamped = []
-    if theirs_file is not None and theirs_file.out_of_range:
-        f = theirs_file
-        below = f", {f.below_zero} below 0" if f.below_zero else ""
-        unclamped.append(f"values written without clamping ({f.over_maxval} above maxval "
-                         f"{f.maxval}, the largest {f.largest}{below})")
+    unclamped = [theirs_file.short_finding] if theirs_file and theirs_file.out_of_range else []
     if ours.shape != theirs.shape:
         sizes = (f"image sizes differ: ceng2mi {image_diff.size_text(ours)}, "
                  f"native {image_diff.size_text(theirs)}")
@@ -337,6 +332,10 @@ def write_report(folder, stem, result, args, native):
         result.report["native_ppm"] = f"{stem}-native.ppm"
         title = f"{Path(result.scene).name}: |native - ceng2mi|"
         result.report.update(image_diff.write_report_images(folder, stem, ours, theirs, title))
+    if result.theirs_file is not None and result.theirs_file.out_of_range:
+        result.report["unclamped"] = f"{stem}-unclamped.png"
+        image_diff.write_unclamped(folder / result.report["unclamped"], result.theirs_file,
+                                   f"{Path(result.scene).name}: native")
     data = {
         "scene": result.scene,
         "verdict": "PASS" if result.passed else "FAIL",

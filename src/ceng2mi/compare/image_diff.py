@@ -157,6 +157,15 @@ def mask_off_by_more(ref, other):
     return np.repeat((off * 255).astype(np.uint8)[:, :, None], 3, axis=2)
 
 
+def write_unclamped(path, ppm, label):
+    """PNG of the missing clamp: the image as read (clamped) beside a mask of the pixels with
+    a value outside 0..maxval (``ppm``: imageio.PpmFile), titled with the largest value."""
+    mask = np.repeat((ppm.unclamped * 255).astype(np.uint8)[:, :, None], 3, axis=2)
+    write_panels(path, [(f"{label} (clamped)", ppm.pixels),
+                        (f"white: values outside 0..{ppm.maxval}", mask)],
+                 title=ppm.short_finding)
+
+
 def write_heatmap(path, ref, other, title):
     """PNG of the per-pixel difference with a colour bar; 0 is black, so every pixel that
     differs at all stands out."""

@@ -203,7 +203,7 @@ def suite_json(diagnoses, given):
 # ---- report folder -----------------------------------------------------------------------
 
 def write_report(folder, diagnoses, given):
-    from ..compare.image_diff import write_panels
+    from ..compare.image_diff import write_panels, write_unclamped
     from ..imageio import atomic_write
 
     stems = [Path(d.scene).stem if d else f"scene-{i}" for i, d in enumerate(diagnoses, 1)]
@@ -221,6 +221,9 @@ def write_report(folder, diagnoses, given):
             ], title=f"{Path(d.scene).name}: {f.id} explains {100 * f.share:.1f}% of the "
                      f"{d.differing} differing pixels")
             files.append(name)
+        if d.output_file is not None and d.output_file.out_of_range:
+            files.append(f"{stem}-unclamped.png")
+            write_unclamped(folder / files[-1], d.output_file, "your image")
         if not d.findings and d.differing:
             name = f"{stem}-unexplained.png"
             panels = [("your image", d.student), ("expected", d.correct)]
