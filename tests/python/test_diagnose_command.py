@@ -122,3 +122,25 @@ def test_checkup_of_the_correct_tracer_names_nothing(ceng2mi_cmd, raytracer):
     proc = run(ceng2mi_cmd, "diagnose", "--native", raytracer)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "every rule measured as RULES.md says" in proc.stdout
+
+
+def test_values_above_maxval_are_the_missing_clamp_and_the_clamped_image_is_diagnosed(
+        ceng2mi_cmd, raytracer, tmp_path):
+    from compare_scenes import BRIGHT_SPHERE, write_scene
+
+    scene = write_scene(tmp_path, "bright", BRIGHT_SPHERE)
+    over = int((run_native(raytracer, scene).image == 255).sum())  # the fake writes 529 there
+    fake = REPO / "tests" / "fake_tracers" / "unclamped_p3.sh"
+    proc = run(ceng2mi_cmd, "diagnose", scene, "--native", fake, "--json", "--no-inputs")
+    assert proc.returncode == 1, proc.stdout + proc.stderr  # a mistake shows
+    (d,) = json.loads(proc.stdout)["scenes"]
+    assert d["verdict"] == "explained" and d["differing"] == 0
+    assert d["output_file"]["over_maxval"] == over and d["output_file"]["largest"] == 529
+    report = tmp_path / "report"
+    proc = run(ceng2mi_cmd, "diagnose", scene, "--native", fake, "--no-inputs", "--report", report)
+    assert "3072 pixels differ: explained" in proc.stdout
+    (row,) = json.loads((report / "diagnosis.json").read_text())["scenes"]
+    assert row["files"] == ["bright-unclamped.png"]
+    assert matplotlib.image.imread(report / "bright-unclamped.png").shape[1] >= 2 * 64
+    assert (f"  output: your P3 file has {over} channel values above the maxval 255 (the "
+            f"largest is 529)") in proc.stdout

@@ -66,14 +66,15 @@ def run(args):
     native = None
     bases = [None] * len(scenes)
     if args.image:
-        given = [_read_image(args.image)]
+        files = [_read_image(args.image)]
     else:
         from ..compare.command import find_native
 
         native = find_native(args.native)
         runs = [_run_tracer(native, scene, args, i, len(scenes))
                 for i, scene in enumerate(scenes, 1)]
-        given, bases = [image for image, _ in runs], [base for _, base in runs]
+        files, bases = [file for file, _ in runs], [base for _, base in runs]
+    given = [f if isinstance(f, str) else f.pixels for f in files]
     tracer = None
     if native is not None and not args.no_inputs:
         def tracer(path):
@@ -82,10 +83,14 @@ def run(args):
     checkup = None
     if native is not None and not args.probes:
         checkup = _checkup(native, args)
-        diagnoses = [None if isinstance(image, str) else _explain(scene, image, checkup, tracer, base)
+        diagnoses = [None if isinstance(image, str) else
+                     _explain(scene, image, checkup, tracer, base)
                      for scene, image, base in zip(scenes, given, bases)]
     else:
         diagnoses = diagnose_images(scenes, given, bases, tracer=tracer, threads=args.threads)
+    for d, file in zip(diagnoses, files):
+        if d is not None:
+            d.output_file = file
     if report_dir and checkup is not None:
         from .checkup.run import write_pictures
 
@@ -167,16 +172,16 @@ def _check_usage(args, scenes):
 
 
 def _read_image(path):
-    from ..imageio import read_ppm
+    from ..imageio import read_ppm_file
 
     try:
-        return read_ppm(path)
+        return read_ppm_file(path)
     except (ValueError, OSError) as e:
         raise UserError(f"{path}: not a readable PPM: {e}") from None
 
 
 def _run_tracer(native, scene, args, index, count):
-    """(image, base) of the tracer on the scene, or (why there is none, None)."""
+    """(imageio.PpmFile, base) of the tracer on the scene, or (why there is none, None)."""
     from .inputs import student_image
 
     print(f"[{index}/{count}] {scene}: running {native}", file=sys.stderr, flush=True)
@@ -185,7 +190,7 @@ def _run_tracer(native, scene, args, index, count):
     if base is not None:
         print(f"{scene}: the tracer gave no image of the scene as written; its image of the "
               f"scene in the sample files' layout is diagnosed", file=sys.stderr)
-    return (run_.image, base) if run_.ok else (run_.failure, None)
+    return (run_.ppm, base) if run_.ok else (run_.failure, None)
 
 
 def diagnose_images(scenes, given, bases, *, tracer=None, threads=None):
@@ -255,7 +260,7 @@ def suite_json(diagnoses, given):
 # ---- report folder -----------------------------------------------------------------------
 
 def write_report(folder, diagnoses, given, checkup=None):
-    from ..compare.image_diff import write_panels
+    from ..compare.image_diff import write_panels, write_unclamped
     from ..imageio import atomic_write
 
     stems = [Path(d.scene).stem if d else f"scene-{i}" for i, d in enumerate(diagnoses, 1)]
@@ -272,6 +277,9 @@ def write_report(folder, diagnoses, given, checkup=None):
             write_panels(folder / name, panels, title=f"{Path(d.scene).name}: {f.id} explains {100 * f.share:.1f}% of the "
                      f"{d.differing} differing pixels")
             files.append(name)
+        if d.output_file is not None and d.output_file.out_of_range:
+            files.append(f"{stem}-unclamped.png")
+            write_unclamped(folder / files[-1], d.output_file, "your image")
         if not d.findings and d.differing:
             name = f"{stem}-unexplained.png"
             panels = [("your image", d.student), ("expected", d.correct)]

@@ -59,6 +59,7 @@ class Diagnosis:
     # verdict is "explained" only when the named mistakes reproduce EXPLAINED_SHARE of the
     # differing pixels.
     checkup: list = None
+    output_file: object = None  # imageio.PpmFile the image was read from (the missing clamp)
     # Pictures for the report (not in JSON): the correct and the student's image, per finding
     # the correct scene rendered with that mistake alone and the mask of pixels it explains.
     correct: np.ndarray = field(default=None, repr=False)
@@ -86,13 +87,15 @@ class Diagnosis:
         if self.checkup is not None:
             return self._checkup_verdict()
         noise = self.unexplained <= NOISE_SHARE * self.pixels
-        if not self.mistakes:
+        unclamped = self.output_file is not None and self.output_file.out_of_range
+        if not self.mistakes and not unclamped:
             return "no mistake found" if noise else "unexplained"
         return "explained" if noise else "partly explained"
 
     def _checkup_verdict(self):
+        unclamped = self.output_file is not None and self.output_file.out_of_range
         if self.unexplained <= NOISE_SHARE * self.pixels:
-            return "explained" if self.findings else "no mistake found"
+            return "explained" if self.findings or unclamped else "no mistake found"
         share = 1 - self.unexplained / self.differing
         if share >= EXPLAINED_SHARE:
             return "explained"
@@ -114,6 +117,7 @@ class Diagnosis:
             "unexplained_share": self.unexplained / self.differing if self.differing else 0.0,
             "terms": [t.to_json() for t in self.terms],
             "note": self.note,
+            "output_file": self.output_file.to_json() if self.output_file else None,
         }
 
 

@@ -130,6 +130,7 @@ def run_checkup(tracer, *, progress=None, native_root=REPO):
     with tempfile.TemporaryDirectory(prefix="ceng2mi-checkup-") as folder:
         folder = Path(folder)
         images, failures, bases, written = {}, {}, {}, set()
+        unclamped = None  # (probe, imageio.PpmFile) of the first file with values out of range
         t0 = time.perf_counter()
         named = {n: p for family in probes.values() for n, p in family.items()}
         for i, (name, probe) in enumerate(named.items(), 1):
@@ -140,6 +141,8 @@ def run_checkup(tracer, *, progress=None, native_root=REPO):
             if run.ok:
                 images[name] = run.image
                 written.add(run.output_name)
+                if run.ppm is not None and run.ppm.out_of_range and unclamped is None:
+                    unclamped = (name, run.ppm)
                 if base is not None:
                     bases[name] = base
             else:
@@ -171,6 +174,12 @@ def run_checkup(tracer, *, progress=None, native_root=REPO):
         # the input family's rewrites are the student's runs too
         inputs_s = getattr(ctx, "inputs_seconds", 0.0)
         result.seconds["student"] = student_s + inputs_s
+        if unclamped is not None:  # the image as read is clamped: the fits measure the rest
+            name, ppm = unclamped
+            result.findings.append(Finding(
+                Rule.OUTPUT, f"{ppm.clamp_finding}: clamp each channel to 0..255 before "
+                "writing", {"largest": ppm.largest, "smallest": ppm.smallest,
+                            "over_maxval": ppm.over_maxval}, name))
         if written - {"output.ppm"}:
             result.findings.append(Finding(
                 Rule.OUTPUT, f"your tracer writes {', '.join(sorted(written - {'output.ppm'}))}, "
