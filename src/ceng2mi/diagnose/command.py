@@ -99,6 +99,7 @@ def run(args):
         data = suite_json(diagnoses, given)
         if checkup is not None:
             data["checkup"] = checkup.to_json()
+            data["mistakes"] = sorted(set(data["mistakes"]) | checkup.mistakes)
         print(json.dumps(data, indent=2))
     else:
         if checkup is not None:

@@ -104,7 +104,7 @@ class Diagnosis:
     def to_json(self):
         return {
             "scene": self.scene,
-            "checkup": [f.to_json() for f in self.checkup or ()],
+            "rules": [f.to_json() for f in self.checkup or ()],  # what the check-up measured
             "verdict": self.verdict,
             "pixels": self.pixels,
             "differing": self.differing,
