@@ -185,8 +185,10 @@ def mirrors():
     mirror = Material(mirror=(0.5, 0.5, 0.5))
     for depth in (0, 1, 2):
         p = Probe(depth=depth, background=(0, 0, BACKGROUND_BLUE), ambient=(MIRROR_LOCAL, 0, 0))
-        p.lights.append(((1, 0.5, 3), (0, 0, 0)))  # a light that adds nothing (ambient per light)
-        _mirror_pair(p, mirror, Material(ambient=(1, 0, 0), mirror=(0.5, 0.5, 0.5)))
+        # one far light: the second mirror's green is kd * I / d^2 (~160, the ambient aside)
+        p.lights.append(((-40.0, 0.5, 3.2), (0, 160 * 2500, 0)))
+        _mirror_pair(p, mirror, Material(ambient=(1, 0, 0), diffuse=(0, 1, 0),
+                                         mirror=(0.5, 0.5, 0.5)))
         out[f"mirror-depth-{depth}"] = p
     p = Probe(depth=1)  # the second mirror lit to 400 in green by one far light: 200 seen
     _mirror_pair(p, mirror, Material(diffuse=(0, 1, 0)))

@@ -158,10 +158,11 @@ def _gates(ctx):
 # ---- mirrors -----------------------------------------------------------------------------
 
 def _mirror_model(depth, shift=0, limit_bg=False, miss_black=False, refl_ambient=1.0,
-                  clamp=False):
-    """(red, blue) of the centre of the mirror probe under a student's mirror rules."""
-    bg = np.array([0.0, F.BACKGROUND_BLUE])
-    miss = np.zeros(2) if miss_black else bg
+                  clamp=False, green=0.0):
+    """(red, green, blue) of the centre of the mirror probe under a student's mirror rules;
+    green: the second mirror's own diffuse green."""
+    bg = np.array([0.0, 0.0, F.BACKGROUND_BLUE])
+    miss = np.zeros(3) if miss_black else bg
     limit = depth + shift
 
     def hit(k, local, nxt):
@@ -173,9 +174,9 @@ def _mirror_model(depth, shift=0, limit_bg=False, miss_black=False, refl_ambient
         return np.clip(c, 0, 255) if clamp else c
 
     def second(k):
-        return hit(k, np.array([F.MIRROR_LOCAL * refl_ambient, 0.0]), lambda _: miss)
+        return hit(k, np.array([F.MIRROR_LOCAL * refl_ambient, green, 0.0]), lambda _: miss)
 
-    return np.floor(np.clip(hit(0, np.zeros(2), second), 0, 255))
+    return np.floor(np.clip(hit(0, np.zeros(3), second), 0, 255))
 
 
 def fit_mirrors(ctx):
@@ -185,17 +186,23 @@ def fit_mirrors(ctx):
     for depth in (0, 1, 2):
         img = ctx.student(f"mirror-depth-{depth}")
         h, w, _ = img.shape
-        seen[depth] = np.median(img[h // 4:3 * h // 4, w // 4:3 * w // 4][..., [0, 2]]
-                                .reshape(-1, 2), axis=0)
+        seen[depth] = np.median(img[h // 4:3 * h // 4, w // 4:3 * w // 4].reshape(-1, 3),
+                                axis=0)
     # The second mirror's red is its ka * Ia: read only where the ambient family found ka * Ia
     # itself (a kd * Ia ambient measures 0.5 there and 0 here)
     factor = ctx.facts.get("ambient_factor")
     use_red = factor is not None and abs(factor - 1) < 0.02
     factor = 1.0
-    correct = {d: _mirror_model(d, refl_ambient=factor) for d in seen}
+    # the second mirror's green (its diffuse, ~160): ours at depth 1 shows half of it; read
+    # where the diffuse family found kd * I / d^2 itself
+    use_green = bool(ctx.facts.get("diffuse_ok"))
+    o = ctx.ours("mirror-depth-1")
+    h, w, _ = o.shape
+    green = 2 * float(np.median(o[h // 4:3 * h // 4, w // 4:3 * w // 4, 1])) + 1
+    correct = {d: _mirror_model(d, refl_ambient=factor, green=green) for d in seen}
+    cols = [2] + [0] * use_red + [1] * use_green
 
     def close(model):
-        cols = [0, 1] if use_red else [1]
         return all(np.abs(model(d)[cols] - seen[d][cols]).max() <= 1.5 for d in seen)
 
     measured = {f"depth_{d}": [float(x) for x in v] for d, v in seen.items()}
@@ -208,7 +215,7 @@ def fit_mirrors(ctx):
         if no_amb and (not use_red or factor < 0.05):
             continue
         amb = 0.0 if no_amb else factor
-        if close(lambda d: _mirror_model(d, shift, limit_bg, black, amb, clamp)):
+        if close(lambda d: _mirror_model(d, shift, limit_bg, black, amb, clamp, green)):
             cost = (shift != 0) + limit_bg + black + no_amb + clamp
             if best is None or cost < best[0]:
                 best = (cost, shift, limit_bg, black, no_amb, clamp)
@@ -218,7 +225,7 @@ def fit_mirrors(ctx):
         def levels(values):
             return ", ".join(str(tuple(int(x) for x in values[d])) for d in seen)
 
-        return [Finding(Rule.MIRRORS, "your mirrors at depth 0, 1 and 2 show (red, blue) "
+        return [Finding(Rule.MIRRORS, "your mirrors at depth 0, 1 and 2 show (red, green, blue) "
                         f"{levels(seen)}; expected {levels(correct)}", measured, name)] \
             + _highlight(ctx)
     _, shift, limit_bg, black, no_amb, clamp = best
