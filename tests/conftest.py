@@ -67,6 +67,16 @@ def graded_class(tmp_path_factory, ceng2mi_cmd):
     return submissions, scenes, out, proc
 
 
+@pytest.fixture(scope="session")
+def student_tracers():
+    """The student-style tracers of tests/student_tracers/ (native/ with a patch each), built
+    once (cached in build/students/): {name: binary}."""
+    sys.path.insert(0, str(REPO / "tests" / "student_tracers"))
+    import students
+
+    return students.build_all(jobs=2)
+
+
 # CENG2MI_TEST_PROFILE=FILE: per test, the Dr.Jit kernels it compiled (new files in the kernel
 # cache) and its set-up/call/teardown seconds, written as JSON at the end (docs/testing.md).
 _PROFILE = {}

@@ -68,7 +68,7 @@ def test_given_image_json_and_report(ceng2mi_cmd, tmp_path, ambient_missing):
 
 
 def test_probe_suite_table_for_a_tracer(ceng2mi_cmd, ambient_missing):
-    proc = run(ceng2mi_cmd, "diagnose", "--native", ambient_missing, "--threads", "1")
+    proc = run(ceng2mi_cmd, "diagnose", "--probes", "--native", ambient_missing, "--threads", "1")
     assert proc.returncode == 1, proc.stderr
     assert "shading.txt" in proc.stdout and "ambient-missing" in proc.stdout
     summary = proc.stdout[proc.stdout.index("\nsummary"):]
@@ -101,3 +101,46 @@ def test_a_report_folder_that_cannot_be_made_is_one_line_exit_2(ceng2mi_cmd, tmp
     assert proc.returncode == 2
     assert proc.stderr.strip() == \
         f"ceng2mi: --report {report}: cannot create the folder: Not a directory"
+
+
+def test_checkup_for_a_tracer_names_rules_with_pictures(ceng2mi_cmd, ambient_missing, tmp_path):
+    report = tmp_path / "report"
+    proc = run(ceng2mi_cmd, "diagnose", "--native", ambient_missing, "--json", "--report", report)
+    assert proc.returncode == 1, proc.stderr
+    findings = json.loads(proc.stdout)["checkup"]["findings"]
+    assert [(f["rule"], f["mistake"]) for f in findings] == [("ambient", "ambient-missing")]
+    assert "ka * Ia" in findings[0]["sentence"]
+    saved = json.loads((report / "diagnosis.json").read_text())
+    (finding,) = saved["checkup"]["findings"]
+    picture = matplotlib.image.imread(report / finding["measured"]["picture"])
+    # Title band, label band, three panels (the probe's name and your image, ours, the
+    # differing pixels) of a 32x32 probe scaled to >= 240 wide.
+    assert picture.shape[0] == 2 * LABEL_HEIGHT + 256 and picture.shape[1] >= 3 * 256
+
+
+def test_checkup_of_the_correct_tracer_names_nothing(ceng2mi_cmd, raytracer):
+    proc = run(ceng2mi_cmd, "diagnose", "--native", raytracer)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "every rule measured as RULES.md says" in proc.stdout
+
+
+def test_values_above_maxval_are_the_missing_clamp_and_the_clamped_image_is_diagnosed(
+        ceng2mi_cmd, raytracer, tmp_path):
+    from compare_scenes import BRIGHT_SPHERE, write_scene
+
+    scene = write_scene(tmp_path, "bright", BRIGHT_SPHERE)
+    over = int((run_native(raytracer, scene).image == 255).sum())  # the fake writes 529 there
+    fake = REPO / "tests" / "fake_tracers" / "unclamped_p3.sh"
+    proc = run(ceng2mi_cmd, "diagnose", scene, "--native", fake, "--json", "--no-inputs")
+    assert proc.returncode == 1, proc.stdout + proc.stderr  # a mistake shows
+    (d,) = json.loads(proc.stdout)["scenes"]
+    assert d["verdict"] == "explained" and d["differing"] == 0
+    assert d["output_file"]["over_maxval"] == over and d["output_file"]["largest"] == 529
+    report = tmp_path / "report"
+    proc = run(ceng2mi_cmd, "diagnose", scene, "--native", fake, "--no-inputs", "--report", report)
+    assert "3072 pixels differ: explained" in proc.stdout
+    (row,) = json.loads((report / "diagnosis.json").read_text())["scenes"]
+    assert row["files"] == ["bright-unclamped.png"]
+    assert matplotlib.image.imread(report / "bright-unclamped.png").shape[1] >= 2 * 64
+    assert (f"  output: your P3 file has {over} channel values above the maxval 255 (the "
+            f"largest is 529)") in proc.stdout

@@ -38,6 +38,9 @@ def add_arguments(parser):
                         help="write a picture per finding (your image, the expected one, the "
                              "expected one with that mistake, the pixels it explains) and "
                              "diagnosis.json")
+    parser.add_argument("--probes", action="store_true",
+                        help="search the catalogue over the dense probe suite scenes/probes/ "
+                             "instead of running the check-up")
     parser.add_argument("--no-inputs", action="store_true", dest="no_inputs",
                         help="skip running the tracer on rewritten scenes")
     parser.add_argument("--timeout", metavar="S", type=float,
@@ -63,35 +66,94 @@ def run(args):
     native = None
     bases = [None] * len(scenes)
     if args.image:
-        given = [_read_image(args.image)]
+        files = [_read_image(args.image)]
     else:
         from ..compare.command import find_native
 
         native = find_native(args.native)
         runs = [_run_tracer(native, scene, args, i, len(scenes))
                 for i, scene in enumerate(scenes, 1)]
-        given, bases = [image for image, _ in runs], [base for _, base in runs]
+        files, bases = [file for file, _ in runs], [base for _, base in runs]
+    given = [f if isinstance(f, str) else f.pixels for f in files]
     tracer = None
     if native is not None and not args.no_inputs:
         def tracer(path):
             return native_runner.run_native(native, path, timeout_s=args.timeout)
 
-    diagnoses = diagnose_images(scenes, given, bases, tracer=tracer, threads=args.threads)
-    if args.json:
-        print(json.dumps(suite_json(diagnoses, given), indent=2))
+    checkup = None
+    if native is not None and not args.probes:
+        checkup = _checkup(native, args)
+        diagnoses = [None if isinstance(image, str) else
+                     _explain(scene, image, checkup, tracer, base)
+                     for scene, image, base in zip(scenes, given, bases)]
     else:
+        diagnoses = diagnose_images(scenes, given, bases, tracer=tracer, threads=args.threads)
+    for d, file in zip(diagnoses, files):
+        if d is not None:
+            d.output_file = file
+    if report_dir and checkup is not None:
+        from .checkup.run import write_pictures
+
+        write_pictures(report_dir, checkup)
+    if args.json:
+        data = suite_json(diagnoses, given)
+        if checkup is not None:
+            data["checkup"] = checkup.to_json()
+            data["mistakes"] = sorted(set(data["mistakes"]) | checkup.mistakes)
+        print(json.dumps(data, indent=2))
+    else:
+        if checkup is not None:
+            print("\n".join(format_checkup(checkup)), flush=True)
         for scene, image, d in zip(scenes, given, diagnoses):
             print("\n".join(format_diagnosis(d, scene, image)), flush=True)
         if len(scenes) > 1:
             print("\n".join(format_summary(diagnoses)))
     if report_dir:
-        write_report(report_dir, diagnoses, given)
-    return 0 if all(d is not None and d.verdict == "no mistake found" for d in diagnoses) else 1
+        write_report(report_dir, diagnoses, given, checkup)
+    clean = checkup is None or not checkup.findings
+    return 0 if clean and all(d is not None and d.verdict == "no mistake found"
+                              for d in diagnoses) else 1
+
+
+def _checkup(native, args):
+    from .checkup.explain import checkup_for
+
+    def tracer(path):
+        return native_runner.run_native(native, path, timeout_s=args.timeout)
+
+    return checkup_for(native, tracer,
+                       progress=lambda line: print(line, file=sys.stderr, flush=True))
+
+
+def _explain(scene, image, checkup, tracer, base):
+    from .checkup.explain import diagnose_scene
+
+    d = diagnose_scene(scene, image, checkup)
+    if tracer is not None:
+        from .inputs import check_inputs
+
+        d.inputs = check_inputs(scene, tracer, image, base)
+    return d
+
+
+def format_checkup(checkup):
+    """The check-up's findings: one rule each, what was measured, what to do."""
+    lines = ["check-up (one probe family per rule)"]
+    for f in checkup.findings:
+        named = f" [{f.mistake}]" if f.mistake else ""
+        lines.append(f"  {f.rule.title}{named}: {f.sentence}")
+    for family, why in checkup.skipped.items():
+        lines.append(f"  not measured: {family}: {why}")
+    if not checkup.findings:
+        lines.append("  every rule measured as RULES.md says")
+    return lines
 
 
 def _scenes(args):
     if args.scenes:
         return list(args.scenes)
+    if not args.probes and not args.image:
+        return []  # the check-up alone
     probes = sorted(str(p) for p in PROBES.glob("*.txt"))
     if not probes:
         raise UserError(f"no scene given and no probe scenes in {PROBES}")
@@ -111,16 +173,16 @@ def _check_usage(args, scenes):
 
 
 def _read_image(path):
-    from ..imageio import read_ppm
+    from ..imageio import read_ppm_file
 
     try:
-        return read_ppm(path)
+        return read_ppm_file(path)
     except (ValueError, OSError) as e:
         raise UserError(f"{path}: not a readable PPM: {e}") from None
 
 
 def _run_tracer(native, scene, args, index, count):
-    """(image, base) of the tracer on the scene, or (why there is none, None)."""
+    """(imageio.PpmFile, base) of the tracer on the scene, or (why there is none, None)."""
     from .inputs import student_image
 
     print(f"[{index}/{count}] {scene}: running {native}", file=sys.stderr, flush=True)
@@ -129,7 +191,7 @@ def _run_tracer(native, scene, args, index, count):
     if base is not None:
         print(f"{scene}: the tracer gave no image of the scene as written; its image of the "
               f"scene in the sample files' layout is diagnosed", file=sys.stderr)
-    return (run_.image, base) if run_.ok else (run_.failure, None)
+    return (run_.ppm, base) if run_.ok else (run_.failure, None)
 
 
 def diagnose_images(scenes, given, bases, *, tracer=None, threads=None):
@@ -198,8 +260,8 @@ def suite_json(diagnoses, given):
 
 # ---- report folder -----------------------------------------------------------------------
 
-def write_report(folder, diagnoses, given):
-    from ..compare.image_diff import write_panels
+def write_report(folder, diagnoses, given, checkup=None):
+    from ..compare.image_diff import write_panels, write_unclamped
     from ..imageio import atomic_write
 
     stems = [Path(d.scene).stem if d else f"scene-{i}" for i, d in enumerate(diagnoses, 1)]
@@ -209,14 +271,16 @@ def write_report(folder, diagnoses, given):
         files = []
         for f in d.findings:
             name = f"{stem}-{f.id}.png"
-            write_panels(folder / name, [
-                ("your image", d.student),
-                ("expected", d.correct),
-                (f"expected with {f.id}", d.variant_images[f.id]),
-                (f"pixels {f.id} explains ({f.pixels})", d.explained_masks[f.id]),
-            ], title=f"{Path(d.scene).name}: {f.id} explains {100 * f.share:.1f}% of the "
+            panels = [("your image", d.student), ("expected", d.correct)]
+            if f.id in d.variant_images:
+                panels.append((f"expected with {f.id}", d.variant_images[f.id]))
+            panels.append((f"pixels {f.id} explains ({f.pixels})", d.explained_masks[f.id]))
+            write_panels(folder / name, panels, title=f"{Path(d.scene).name}: {f.id} explains {100 * f.share:.1f}% of the "
                      f"{d.differing} differing pixels")
             files.append(name)
+        if d.output_file is not None and d.output_file.out_of_range:
+            files.append(f"{stem}-unclamped.png")
+            write_unclamped(folder / files[-1], d.output_file, "your image")
         if not d.findings and d.differing:
             name = f"{stem}-unexplained.png"
             panels = [("your image", d.student), ("expected", d.correct)]
@@ -227,6 +291,8 @@ def write_report(folder, diagnoses, given):
             files.append(name)
         d.report_files = files
     data = suite_json(diagnoses, given)
+    if checkup is not None:
+        data["checkup"] = checkup.to_json()
     for row, d in zip(data["scenes"], diagnoses):
         if d is not None:
             row["files"] = d.report_files
