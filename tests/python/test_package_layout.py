@@ -12,7 +12,7 @@ PACKAGE = SRC / "ceng2mi"
 PACKAGES = (("ceng2mi", PACKAGE), ("ceng2mi_plugins", REPO / "custom_plugins"))
 MAX_LINES = 400
 # Modules over MAX_LINES that are not split yet, at their size then: they may shrink, not grow.
-NOT_SPLIT_YET = {"ceng2mi.diagnose.search": 548, "ceng2mi.grade.sandbox": 553}
+NOT_SPLIT_YET = {"ceng2mi.diagnose.search": 473, "ceng2mi.grade.sandbox": 553}
 
 
 def module_name(path, package="ceng2mi", root=PACKAGE):

@@ -17,12 +17,11 @@ image than the image without it (MAX_ERROR_RATIO). Everything else is "unexplain
 
 import sys
 from pathlib import Path
-from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
 
 from .. import REPO
+from .diagnosis import NOISE_SHARE, Diagnosis, Finding, matches as _matches  # noqa: F401
 
 MIN_PIXELS = 5
 MIN_SHARE = 0.02  # of the pixels left unexplained before the mistake was added (per scene)
@@ -31,96 +30,6 @@ MAX_ERROR_RATIO = 0.5  # mean |with - student| / mean |without - student| over t
 PAIR_CANDIDATES = 6  # the pair check tries pairs of the best this many candidates
 NATIVE_SETS = 8  # at most this many sets mixing native-only mistakes built per search
 EXACT_TRIES = 3  # candidates rendered whole per step once native variants are built
-# Left over after the search, at most this share of a scene's pixels still counts as "no
-# mistake found": float32 (ceng2mi) against double (a native tracer) moves a handful of values
-# that sit on an integer (measured 0.0013 % of scenes/demo.txt's pixels).
-NOISE_SHARE = 0.0005
-EXPLAINED_SHARE = 0.95  # of the differing pixels, for "explained" after a check-up
-
-
-class Finding(NamedTuple):
-    id: str
-    pixels: int  # differing pixels this mistake explains (the set without it does not)
-    share: float  # pixels / differing pixels of the scene
-
-
-@dataclass
-class Diagnosis:
-    scene: str
-    pixels: int  # in the image
-    differing: int  # pixels where the student's image is not the correct one
-    findings: list = field(default_factory=list)  # [Finding], largest share first
-    unexplained: int = 0  # differing pixels no finding explains
-    alternatives: dict = field(default_factory=dict)  # id -> ids that fit exactly as well here
-    inputs: list = field(default_factory=list)  # [inputs.InputFinding]
-    terms: list = field(default_factory=list)  # [terms.TermNote], where pixels stay unexplained
-    note: str = ""  # why nothing could be searched (image size differs, ...)
-    # What the check-up found (checkup.Finding; None: diagnosed by the search alone). Then the
-    # verdict is "explained" only when the named mistakes reproduce EXPLAINED_SHARE of the
-    # differing pixels.
-    checkup: list = None
-    output_file: object = None  # imageio.PpmFile the image was read from (the missing clamp)
-    # Pictures for the report (not in JSON): the correct and the student's image, per finding
-    # the correct scene rendered with that mistake alone and the mask of pixels it explains.
-    correct: np.ndarray = field(default=None, repr=False)
-    student: np.ndarray = field(default=None, repr=False)
-    variant_images: dict = field(default_factory=dict, repr=False)
-    explained_masks: dict = field(default_factory=dict, repr=False)
-    report_files: list = field(default_factory=list, repr=False)
-
-    @property
-    def student_differs(self):
-        """HxW bool: where the student's image is not the correct one (None: sizes differ)."""
-        if self.student is None or self.student.shape != self.correct.shape:
-            return None
-        return ~_matches(self.correct, self.student)
-
-    @property
-    def mistakes(self):
-        """Every mistake named for this scene, image-side and input-side."""
-        return [f.id for f in self.findings] + [f.id for f in self.inputs]
-
-    @property
-    def verdict(self):
-        if self.note:
-            return "unexplained"
-        if self.checkup is not None:
-            return self._checkup_verdict()
-        noise = self.unexplained <= NOISE_SHARE * self.pixels
-        unclamped = self.output_file is not None and self.output_file.out_of_range
-        if not self.mistakes and not unclamped:
-            return "no mistake found" if noise else "unexplained"
-        return "explained" if noise else "partly explained"
-
-    def _checkup_verdict(self):
-        unclamped = self.output_file is not None and self.output_file.out_of_range
-        if self.unexplained <= NOISE_SHARE * self.pixels:
-            return "explained" if self.findings or unclamped else "no mistake found"
-        share = 1 - self.unexplained / self.differing
-        if share >= EXPLAINED_SHARE:
-            return "explained"
-        return "partly explained" if self.findings or self.checkup else "unexplained"
-
-    def to_json(self):
-        return {
-            "scene": self.scene,
-            "rules": [f.to_json() for f in self.checkup or ()],  # what the check-up measured
-            "verdict": self.verdict,
-            "pixels": self.pixels,
-            "differing": self.differing,
-            "mistakes": [{"id": f.id, "pixels_explained": f.pixels, "share": f.share,
-                          "alternatives": list(self.alternatives.get(f.id, ()))}
-                         for f in self.findings],
-            "input_mistakes": [{"id": f.id, "rewrite": f.rewrite, "outcome": f.outcome}
-                               for f in self.inputs],
-            "unexplained": self.unexplained,
-            "unexplained_share": self.unexplained / self.differing if self.differing else 0.0,
-            "terms": [t.to_json() for t in self.terms],
-            "note": self.note,
-            "output_file": self.output_file.to_json() if self.output_file else None,
-        }
-
-
 def image_candidates():
     """The catalogue's mistakes that show in an image (integrator or native variants), in
     catalogue order; input-side ones are found by inputs.py."""
@@ -195,10 +104,6 @@ def _integrator(mistake):
 def _mixed(mistakes):
     """Does the set mix a native-only mistake with others (composed unless rendered whole)?"""
     return len(mistakes) > 1 and not all(map(_integrator, mistakes))
-
-
-def _matches(image, student):
-    return (image == student).all(axis=2)
 
 
 class _Scene:

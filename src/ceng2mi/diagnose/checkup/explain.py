@@ -15,7 +15,7 @@ import numpy as np
 from ... import REPO
 from ...compare.native_runner import run_native
 from ...scene.errors import UserError
-from ..search import Diagnosis, Finding
+from ..diagnosis import Diagnosis, Finding
 from ..variants import native_variant
 from .run import run_checkup
 

@@ -213,7 +213,7 @@ def fit_ambient(ctx):
 def _ambient_as_light(ctx, red):
     """(where, law) of the point light the student's ambient falls off from, or None."""
     probe = ctx.probes["ambient-0-lights"]
-    cam, origin = probe.camera, np.asarray(probe.origin)
+    origin = np.asarray(probe.origin)
     p, _ = hits(ctx, "ambient-0-lights", F.AMBIENT_Z)
     mask = (red > 1) & (red < 250)
     best = None
