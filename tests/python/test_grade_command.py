@@ -7,7 +7,9 @@ import shutil
 import sqlite3
 import subprocess
 
+import matplotlib.image
 import numpy as np
+import pytest
 
 import grade_class
 from grade_class import EXPECTED_SCORES, SCENES, attempts, grade, gradebook_files
@@ -96,6 +98,48 @@ def test_failures_are_diagnosed_or_say_why_not(graded_class):
         assert diagnosis["unavailable"].startswith("diagnosis unavailable")
     page = (out / "students" / "rounds.html").read_text()
     assert "Diagnosis" in page
+
+
+def test_each_check_up_finding_has_its_picture_on_the_page(graded_class):
+    """A failing student's page shows, beside each check-up sentence, the picture made on the
+    worker: the probe as the tracer drew it, ours, the differing pixels (white), labelled."""
+    pytest.importorskip("ceng2mi.diagnose.checkup.explain")
+    from ceng2mi.compare.image_diff import GAP, LABEL_HEIGHT
+    from ceng2mi.diagnose.checkup.run import all_probes
+
+    _, _, out, _ = graded_class
+    probes = {n: p for family in all_probes().values() for n, p in family.items()}
+    runs = _runs(out)
+    for student in ("rounds", "rounds-black-miss"):
+        rules = {json.dumps(f, sort_keys=True): f for stem in SCENES
+                 for f in (runs[student, stem]["diagnosis"] or {}).get("rules", ())}
+        assert rules, student  # the check-up found the mistakes built in
+        shown = _image_sources(out / "students" / f"{student}.html")
+        white = 0
+        for f in rules.values():
+            picture = f"../img/students/{student}/checkup/{f['measured']['picture']}"
+            assert picture in shown, (student, f["sentence"])
+            image = matplotlib.image.imread(out / "students" / picture)  # a PNG, or it fails
+            w, h = probes[f["probe"]].camera.size
+            scale = -(-240 // w)  # whole multiples up to 240 pixels a panel
+            # title band, label bands, then three panels of the probe side by side
+            assert image.shape[:2] == (2 * LABEL_HEIGHT + h * scale, 3 * w * scale + 2 * GAP)
+            assert len(np.unique(image.reshape(-1, image.shape[2]), axis=0)) > 2
+            mask = image[2 * LABEL_HEIGHT:, -w * scale:, :3]
+            assert set(np.unique(mask)) <= {0.0, 1.0}  # black, or white where they differ
+            white += int((mask == 1.0).all(axis=2).sum())
+        assert white > 0, student
+
+
+def _image_sources(page):
+    """The src of every <img> of an HTML file."""
+    from html.parser import HTMLParser
+
+    sources = set()
+    parser = HTMLParser()
+    parser.handle_starttag = lambda tag, attrs: tag == "img" and sources.add(dict(attrs)["src"])
+    parser.feed(page.read_text())
+    return sources
 
 
 def test_every_job_ran_once(graded_class):

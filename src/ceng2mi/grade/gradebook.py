@@ -81,6 +81,7 @@ def _student_row(out, name, scenes, build, runs, expected_images):
                 # the path would make one class graded in two folders differ).
                 "diagnosis_data": {k: v for k, v in (run["diagnosis"] or {}).items()
                                    if k != "scene"},
+                "rules": _checkup_rules(out, name, run["diagnosis"]),
                 "run": run["run"] or {}, "images": {}}
         image = out / "work" / name / run["image"] if run.get("image") else None
         if image and image.is_file():
@@ -100,6 +101,8 @@ def _student_row(out, name, scenes, build, runs, expected_images):
 
 
 THUMB_WIDTH = 96  # pixels: the index shows a whole class of them
+# A folder, not a name prefix: no scene's pictures (img/students/NAME/STEM*.png) can take it.
+CHECKUP_PICTURES = "img/students/{student}/checkup"
 
 
 def run_images(out, student, stem, theirs, ours, title, failed):
@@ -123,6 +126,26 @@ def run_images(out, student, stem, theirs, ours, title, failed):
     if "mask" in images:
         _png(out / images["mask"], image_diff.mask_off_by_more(ours, theirs))
     return images
+
+
+def checkup_folder(out, student):
+    """Where a run job writes the check-up's pictures of a student's tracer (made here)."""
+    folder = Path(out) / CHECKUP_PICTURES.format(student=student)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def _checkup_rules(out, student, diagnosis):
+    """The check-up's findings of a Diagnosis JSON, each with its picture's path relative to
+    out, or None where the job made none (no image of its probe)."""
+    if not diagnosis or "unavailable" in diagnosis:
+        return []
+    rules = []
+    for f in diagnosis.get("rules", ()):
+        name = f.get("measured", {}).get("picture")
+        path = f"{CHECKUP_PICTURES.format(student=student)}/{name}" if name else None
+        rules.append({**f, "picture": path if path and (out / path).is_file() else None})
+    return rules
 
 
 def heatmap_title(student, scene_name):

@@ -107,7 +107,8 @@ def run_job(build, scene, stem, expected, work, *, timeout_s, memory_bytes, sand
     gradebook.run_images(Path(work).parent, student, stem, run.image, ours,
                          gradebook.heatmap_title(student, Path(scene).name), not passed)
     if not passed and stats is not None:
-        result["diagnosis"] = _diagnose(scene, run, build["exe"], timeout_s, sandbox)
+        result["diagnosis"] = _diagnose(scene, run, build["exe"], timeout_s, sandbox,
+                                        Path(work).parent, student)
     return _finish(folder, key, result)
 
 
@@ -123,8 +124,10 @@ def _failure_status(run):
     return "no image"
 
 
-def _diagnose(scene, run, exe, timeout_s, sandbox):
-    """diagnose()'s findings as JSON, or why there are none: never a guess of ours."""
+def _diagnose(scene, run, exe, timeout_s, sandbox, out, student):
+    """diagnose()'s findings as JSON, or why there are none: never a guess of ours. Each
+    check-up finding's picture goes into the gradebook ``out`` (before the job's result file:
+    a resumed grade that skips this job still has them)."""
     try:
         import ceng2mi.diagnose.checkup.explain  # noqa: F401 (numpy, the native reference)
     except ImportError as e:
@@ -135,8 +138,11 @@ def _diagnose(scene, run, exe, timeout_s, sandbox):
 
     try:
         from ..diagnose.checkup.explain import checkup_for, diagnose_scene
+        from ..diagnose.checkup.run import write_pictures
 
         checkup = checkup_for(exe, tracer)  # once per student binary and worker
+        # The same files from every failing scene's job (atomic writes): names in the findings.
+        write_pictures(gradebook.checkup_folder(out, student), checkup)
         d = diagnose_scene(scene, run.image, checkup)
         d.output_file = run.ppm
         return d.to_json()
