@@ -83,6 +83,8 @@ def test_student_page_shows_side_by_side_heat_map_and_diagnosis(browser, graded_
     alts = page.eval_on_selector_all("img", "els => els.map(e => e.alt)")
     assert {"expected image", "student's image", "heat map",
             "pixels off by more than 1"} <= set(alts)
+    # The check-up's finding, its picture beside the sentence (loaded: _check_page).
+    assert "check-up picture: output, probe output-fractions" in alts
     assert page.get_by_text("Diagnosis").count() >= 1
     assert _distinct_colours(page.screenshot(full_page=True)) > 100
     page.close()

@@ -142,7 +142,8 @@ def _diagnose(scene, run, exe, timeout_s, sandbox, out, student):
 
         checkup = checkup_for(exe, tracer)  # once per student binary and worker
         # The same files from every failing scene's job (atomic writes): names in the findings.
-        write_pictures(gradebook.checkup_folder(out, student), checkup)
+        if checkup.findings:
+            write_pictures(gradebook.checkup_folder(out, student), checkup)
         d = diagnose_scene(scene, run.image, checkup)
         d.output_file = run.ppm
         return d.to_json()
