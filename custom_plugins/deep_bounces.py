@@ -158,6 +158,8 @@ def _unsure(tables, origin, r, hits):
     candidates ``hits`` ((K, 5) file indices, -1 a miss) not surely decided as float32 did."""
     import drjit as dr
 
+    if not len(origin):  # (Dr.Jit will not compare an empty array with a literal)
+        return np.zeros(0, dtype=bool)
     count = hits.shape[1]
     o = mi.Point3d(np.repeat(origin, count, axis=0).T)
     d = mi.Vector3d(np.repeat(r, count, axis=0).T)

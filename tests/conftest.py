@@ -115,6 +115,7 @@ def _xdist_group(path):
     return str(path.relative_to(REPO))
 
 
+@pytest.hookimpl(tryfirst=True)  # before xdist's own hook reads the groups into the node ids
 def pytest_collection_modifyitems(config, items):
     for item in items:
         item.add_marker(pytest.mark.xdist_group(_xdist_group(item.path)))

@@ -162,10 +162,11 @@ def test_grade_as_a_plain_user_grades_and_says_which_limits_held(plain_user, ray
     assert f"Grader's machine: sandbox limits: {kind}" in index
     with open(gradebook / "grades.csv", newline="") as f:
         rows = {r["student"]: r for r in csv.DictReader(f)}
-    assert {s: r["scenes_passed"] for s, r in rows.items()} == {
-        "correct-1": "1", "correct-2": "1", "fork-bomb": "0", "50-gib": "0", "5-gib-file": "0"}
     runs = {p.parents[1].name: json.loads(p.read_text())
             for p in gradebook.glob("work/*/done/run-sphere.json")}
+    assert {s: r["scenes_passed"] for s, r in rows.items()} == {
+        "correct-1": "1", "correct-2": "1", "fork-bomb": "0", "50-gib": "0", "5-gib-file": "0"}, \
+        {s: (r["status"], r.get("reason")) for s, r in runs.items()}
     assert "file size limit" in runs["5-gib-file"]["reason"], runs["5-gib-file"]
     assert "memory limit" in runs["50-gib"]["reason"], runs["50-gib"]
     bomb = runs["fork-bomb"]["reason"]

@@ -16,6 +16,7 @@ from urllib.parse import quote
 from ..scene.errors import UserError, make_output_folder
 from ..similarity import command as similarity
 from . import jobs, lms, slurm
+from .cgroups import LimitsBy
 from .gradebook import write_gradebook
 from .store import Store
 
@@ -71,7 +72,8 @@ def run(args):
     submissions = find_submissions(Path(args.submissions))
     lms_plan = lms.plan(args, submissions)
     scenes = _scene_stems(args.scenes)
-    limits = _check_sandbox(not args.no_sandbox)
+    probe = _check_sandbox(not args.no_sandbox)
+    limits = probe.describe()
     out = Path(args.output)
     make_output_folder(out, "-o")
     work = out / "work"
@@ -82,7 +84,8 @@ def run(args):
         print(f"ceng2mi: {limits}", file=sys.stderr, flush=True)  # usage is fine: say it now
         expected = render_expected(out / "expected", scenes, args)
         _import_finished(store, work)
-        grade_all(store, submissions, scenes, expected, work, args, memory_bytes)
+        grade_all(store, submissions, scenes, expected, work, args, memory_bytes,
+                  shared_processes=probe.limits_by == LimitsBy.RLIMITS)
         builds, runs = store.builds(), store.runs()
     finally:
         store.close()
@@ -161,11 +164,11 @@ def _scene_stems(scene_files):
 
 
 def _check_sandbox(enabled):
-    """The line on which limits hold here (UserError, saying why, where bubblewrap cannot
-    run)."""
+    """What holds the limits here, a sandbox.Probe (UserError, saying why, where bubblewrap
+    cannot run)."""
     from .sandbox import Sandbox
 
-    return Sandbox.probe(enabled=enabled).describe()
+    return Sandbox.probe(enabled=enabled)
 
 
 def _check_settings(store, args, scenes):
@@ -215,7 +218,11 @@ def _import_finished(store, work):
 
 # ---- the jobs -------------------------------------------------------------------------------
 
-def grade_all(store, submissions, scenes, expected, work, args, memory_bytes):
+def grade_all(store, submissions, scenes, expected, work, args, memory_bytes, *,
+              shared_processes=False):
+    """Every build and run not in the store yet, on the cluster, each result stored as it
+    comes. ``shared_processes``: the process limit is the uid's (RLIMIT_NPROC, no cgroup), so
+    one submission's fork bomb starves the jobs beside it; what failed so is run again alone."""
     from dask.distributed import as_completed
 
     builds, runs = store.builds(), store.runs()
@@ -225,25 +232,65 @@ def grade_all(store, submissions, scenes, expected, work, args, memory_bytes):
     total = len(submissions) + len(submissions) * len(scenes)
     if not todo_builds and not todo_runs:
         return
-    common = {"memory_bytes": memory_bytes, "sandboxed": not args.no_sandbox}
+    submit = _submitter(submissions, expected, work, args, memory_bytes)
     with _client(args) as client, _progress(total, total - len(todo_builds) - len(todo_runs)) as bar:
-        build_of = {}
-        futures = []
-        for student in todo_builds:
-            build_of[student] = client.submit(
-                jobs.build_job, student, str(submissions[student]), str(work.resolve()),
-                timeout_s=args.build_timeout, key=jobs.build_key(student), **common)
-            futures.append(build_of[student])
+        build_of = {s: submit.build(client, s) for s in todo_builds}
+        futures = list(build_of.values())
         for student, stem, scene in todo_runs:
             build = build_of.get(student) or builds[student]  # a future, or the stored row
-            futures.append(client.submit(
-                jobs.run_job, build, scene, stem, expected[stem], str(work.resolve()),
-                timeout_s=args.timeout, tolerance=args.tolerance,
-                tolerance_off_by_1=args.tolerance_off_by_1, key=jobs.run_key(student, stem),
-                **common))
+            futures.append(submit.run(client, build, student, stem, scene))
+        results = []
         for future in as_completed(futures):
-            store.record(_result(future))
+            results.append(_result(future))
+            store.record(results[-1])
             bar.update(1)
+        if shared_processes and len(client.scheduler_info()["workers"]) > 1:
+            _again_alone(client, store, submit, results, dict(scenes), work)
+
+
+# Failures a starved fork gives (make cannot start a compiler, a tracer cannot start its
+# threads); a timeout or a wrong image is the submission's own.
+RETRIED_BUILDS = {"build failed"}
+RETRIED_RUNS = {"crashed", "no image", "not built"}
+AGAIN = "again/"  # a key of its own: the cluster still holds the first result under the first
+
+
+def _again_alone(client, store, submit, results, scene_of, work):
+    """Each failed build and run of ``results`` once more, one job at a time (nothing else
+    runs beside it now), its new result stored in place of the first."""
+    builds, rebuilt = store.builds(), {}
+    for r in results:
+        if "scene" not in r and r["status"] in RETRIED_BUILDS:
+            jobs.forget(work, jobs.build_key(r["submission"]))
+            rebuilt[r["submission"]] = _result(submit.build(client, r["submission"], AGAIN))
+            store.record(rebuilt[r["submission"]])
+    for r in results:
+        student = r["submission"]
+        if "scene" in r and (r["status"] in RETRIED_RUNS or student in rebuilt):
+            jobs.forget(work, jobs.run_key(student, r["scene"]))
+            build = rebuilt.get(student) or builds[student]
+            store.record(_result(submit.run(client, build, student, r["scene"],
+                                            scene_of[r["scene"]], AGAIN)))
+
+
+class _submitter:
+    """The two kinds of job as this grade submits them (its paths, limits and pass rule)."""
+
+    def __init__(self, submissions, expected, work, args, memory_bytes):
+        self.submissions, self.expected, self.work, self.args = submissions, expected, work, args
+        self.common = {"memory_bytes": memory_bytes, "sandboxed": not args.no_sandbox}
+
+    def build(self, client, student, prefix=""):
+        return client.submit(jobs.build_job, student, str(self.submissions[student]),
+                             str(self.work.resolve()), timeout_s=self.args.build_timeout,
+                             key=prefix + jobs.build_key(student), **self.common)
+
+    def run(self, client, build, student, stem, scene, prefix=""):
+        a = self.args
+        return client.submit(jobs.run_job, build, scene, stem, self.expected[stem],
+                             str(self.work.resolve()), timeout_s=a.timeout,
+                             tolerance=a.tolerance, tolerance_off_by_1=a.tolerance_off_by_1,
+                             key=prefix + jobs.run_key(student, stem), **self.common)
 
 
 def _result(future):
@@ -252,7 +299,7 @@ def _result(future):
     try:
         return future.result()
     except Exception as e:
-        kind, rest = future.key.split("/", 1)
+        kind, rest = future.key.removeprefix(AGAIN).split("/", 1)
         reason = f"the job failed on the cluster: {type(e).__name__}: {e}"
         if kind == "build":
             return {"submission": rest, "status": "worker lost", "reason": reason, "log": ""}

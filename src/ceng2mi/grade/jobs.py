@@ -161,6 +161,13 @@ def _job_name(key):
     return "build" if kind == "build" else "run-" + rest.split("/", 1)[1]
 
 
+def forget(work, key):
+    """Remove a job's result file, so that the job runs again (its attempts log keeps the
+    first run's line)."""
+    student = key.split("/", 2)[1]
+    (Path(work) / student / "done" / f"{_job_name(key)}.json").unlink(missing_ok=True)
+
+
 def _done_result(folder, key):
     path = folder / "done" / f"{_job_name(key)}.json"
     if path.is_file():

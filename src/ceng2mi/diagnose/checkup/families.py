@@ -6,6 +6,8 @@ specular in blue where a family needs more than one), so a broken rule elsewhere
 the level of what is read, which the fits take as a free gain.
 """
 
+import importlib.resources
+
 import numpy as np
 
 from .scenes import Camera, Material, Probe
@@ -138,21 +140,20 @@ def offsets():
 
 
 class FileProbe:
-    """A probe kept as a file of scenes/probes/ (its text is the file's)."""
+    """A probe kept as a file of this package (its text is the file's)."""
 
-    def __init__(self, path):
-        self.path = path
+    def __init__(self, name):
+        self.name = name
         self.camera = None
 
     def text(self):
-        return self.path.read_text()
+        return importlib.resources.files(__package__).joinpath(self.name).read_text()
 
 
 def cracks():
-    """scenes/probes/cracks.txt: a floor of quads whose diagonals run through pixel centres."""
-    from ... import REPO
-
-    return {"cracks": FileProbe(REPO / "scenes" / "probes" / "cracks.txt")}
+    """cracks.txt (also scenes/probes/, the dense suite's): a floor of quads whose diagonals
+    run through pixel centres. Package data, so that a wheel or an autograder has it too."""
+    return {"cracks": FileProbe("cracks.txt")}
 
 
 def without_last_shape(probe):
