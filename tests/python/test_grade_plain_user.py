@@ -171,6 +171,13 @@ def test_grade_as_a_plain_user_grades_and_says_which_limits_held(plain_user, ray
     assert "memory limit" in runs["50-gib"]["reason"], runs["50-gib"]
     bomb = runs["fork-bomb"]["reason"]
     assert ("processes limit" in bomb) if kind == "cgroup v2" else ("timed out" in bomb), bomb
+    if kind == "rlimits only":  # the uid's RLIMIT_NPROC is shared: failures run again alone
+        def attempts(student):
+            return len((gradebook / "work" / student / "attempts" / "run-sphere.log")
+                       .read_text().splitlines())
+        assert attempts("5-gib-file") == 2 and attempts("50-gib") == 2  # crashed: once more
+        assert attempts("fork-bomb") == 1  # timed out: the submission's own doing
+        # (a correct one runs twice where the bomb starved its build, once where it did not)
     assert (gradebook / "work" / "5-gib-file" / "src").stat().st_uid == PLAIN_UID
     for student in ("fork-bomb", "50-gib", "5-gib-file"):
         assert not processes_running(gradebook / "work" / student / "src" / "Raytracer")
