@@ -15,6 +15,8 @@ from ceng2mi.diagnose.probes import probe_scenes
 from ceng2mi.diagnose.search import default_renderer
 
 PROBES = [str(p) for p in probe_scenes()]
+# Every test here runs the search over the 7 dense probes (5-23 s each cold, 38 single variants).
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="session")
@@ -61,9 +63,10 @@ def test_combinations_of_two_and_three_are_named(mistake_variants, probe_rendere
     rows = bench.sweep(combos, probe_renderers, PROBES, progress=lambda line: None)
     table = "\n".join(f"{'exact' if r['exact'] else 'MISS '}  {r['mistakes']}  ->  "
                       f"{r['named'] or '-'}" for r in rows)
-    # The full sweep's bound (95 %: 48 of 50) is make bench-diagnose's; on this sample of 18
-    # it allows one miss (float-precision+not-watertight is a known one: docs/diagnose-search.md).
-    assert sum(r["exact"] for r in rows) >= len(rows) - 1, table
+    # The full sweep's bound (95 %: 48 of 50) is make bench-diagnose's. This sample of 18 holds
+    # one of each known miss (docs/diagnose-search.md), each naming a subset: float moves the
+    # cracks not-watertight opens, and hits-behind-origin hides clamp-per-light's pixels.
+    assert sum(r["exact"] for r in rows) >= len(rows) - 2, table
     assert not any(r["substituted"] for r in rows), table
 
 
