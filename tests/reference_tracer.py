@@ -1,11 +1,12 @@
 """An independent float64 reference tracer of RULES.md, in numpy.
 
 It shares no code with either engine: its own small parser (valid scenes only, no error
-messages), brute-force intersection of every ray with every primitive (a triangle only with
-the rays through its padded box), vectorised over rays.
-It is slow (fine for the small scenes in ``scenes/`` and the corpus) and written to follow
-RULES.md literally, operation by operation, so that a correct double-precision tracer agrees
-with it bit for bit before truncation:
+messages), intersection of every ray with every sphere and with every triangle whose padded box
+it passes through (found down a tree of boxes, 32 children each), vectorised over (ray,
+primitive) pairs.
+It is slowish (seconds for the bundled and torture scenes) and written to follow RULES.md
+literally, operation by operation, so that a correct double-precision tracer agrees with it bit
+for bit before truncation:
 
 - dot products sum x, y, z left to right; normalize divides by the length;
 - triangles: the watertight test of native/bvh.h (Woop, Benthin, Wald 2013: the ray sheared
@@ -168,10 +169,12 @@ class _Shear:
         self.valid = np.isfinite(self.sx) & np.isfinite(self.sy)
 
     def project(self, v, rows):
-        """(x, y, rounding size of x, of y) of vertex v seen from the rays ``rows``."""
-        az = v[self.kz[rows]] - self.oz[rows]
-        ax = v[self.kx[rows]] - self.ox[rows]
-        ay = v[self.ky[rows]] - self.oy[rows]
+        """(x, y, rounding size of x, of y) of vertex v (one per ray, (len(rows), 3)) seen from
+        the rays ``rows``."""
+        k = np.arange(len(rows))
+        az = v[k, self.kz[rows]] - self.oz[rows]
+        ax = v[k, self.kx[rows]] - self.ox[rows]
+        ay = v[k, self.ky[rows]] - self.oy[rows]
         mx, my = self.sx[rows] * az, self.sy[rows] * az
         return ax - mx, ay - my, np.abs(ax) + np.abs(mx), np.abs(ay) + np.abs(my)
 
@@ -185,7 +188,8 @@ class _Shear:
 
     def inside(self, verts, rows):
         """Whether each ray of ``rows`` passes through the closed triangle ``verts`` (exact
-        edge signs)."""
+        edge signs); a vertex is a 3-vector, or one per ray ((len(rows), 3))."""
+        verts = [np.broadcast_to(v, (len(rows), 3)) for v in verts]
         proj = [self.project(v, rows) for v in verts]
         edges = [(0, 1), (1, 2), (2, 0)]  # a -> b, b -> c, c -> a
         signs = [self.edge(proj[i], proj[j])[1] for i, j in edges]
@@ -197,7 +201,7 @@ class _Shear:
         for k, (i, j) in enumerate(edges):
             for r in np.flatnonzero(unsure[k] & undecided):
                 ray = rows[r]
-                signs[k][r] = exact_edge_sign(verts[j], verts[i], self.o[ray], self.d[ray])
+                signs[k][r] = exact_edge_sign(verts[j][r], verts[i][r], self.o[ray], self.d[ray])
         sw, su, sv = signs
         inside = ((sw >= 0) & (su >= 0) & (sv >= 0)) | ((sw <= 0) & (su <= 0) & (sv <= 0))
         return inside & ((sw != 0) | (su != 0) | (sv != 0)) & valid
@@ -216,59 +220,119 @@ def c_pow(base, exponent):
         return math.inf
 
 
+BRANCH = 32           # children per box of the broad phase's tree (triangles per leaf box)
+BATCH = 1 << 18       # (ray, box) pairs tested at a time: bounds the memory (~100 MB)
+
+
+def _through_box(lo, hi, o, d):
+    """Whether the rays (o, d) pass through the boxes [lo, hi] (xyz last): the slab test, NaN
+    slabs ignored (fmax/fmin: nanmax/nanmin of the three axes, without their all-NaN warning)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = [((lo[:, k] - o[:, k]) / d[:, k], (hi[:, k] - o[:, k]) / d[:, k]) for k in range(3)]
+    near = np.fmax(np.fmax(np.minimum(*t[0]), np.minimum(*t[1])), np.minimum(*t[2]))
+    far = np.fmin(np.fmin(np.maximum(*t[0]), np.maximum(*t[1])), np.maximum(*t[2]))
+    return ~((near > far) | (far < 0))
+
+
+def _tree_order(centre):
+    """Triangle indices ordered so that each run of BRANCH (and of BRANCH^2, ...) is a compact
+    group: median splits along the widest axis, cut at multiples of BRANCH."""
+    order = np.arange(len(centre))
+    todo = [(0, len(order))]
+    while todo:
+        a, b = todo.pop()
+        if b - a <= BRANCH:
+            continue
+        c = centre[order[a:b]]
+        axis = np.argmax(c.max(axis=0) - c.min(axis=0))
+        order[a:b] = order[a:b][np.argsort(c[:, axis], kind="stable")]
+        m = a + math.ceil((b - a) / 2 / BRANCH) * BRANCH
+        todo += [(a, m), (m, b)]
+    return order
+
+
 class _Geometry:
-    """The primitives of a scene in file order, with their per-primitive constants."""
+    """The primitives of a scene in file order, their per-primitive constants and shading
+    arrays, and a tree of boxes over the triangles for the broad phase."""
 
     def __init__(self, scene):
         verts = np.array(scene.vertices, dtype=np.float64).reshape(-1, 3)
-        self.kinds, self.material, self.data = [], [], []
-        for p in scene.prims:
-            if p[0] == "sphere":
-                _, mat, centre, radius = p
-                self.kinds.append("sphere")
-                self.data.append((verts[centre - 1], radius))
-            else:
-                _, mat, (i, j, k) = p
-                v0, v1, v2 = verts[i - 1], verts[j - 1], verts[k - 1]
-                e1, e2 = v1 - v0, v2 - v0
-                self.kinds.append("tri")
-                self.data.append((v0, v1, v2, e1, e2, normalize(cross(e1, e2))))
-            self.material.append(mat)
-
-    def candidates(self, index, o, d):
-        """The rays that may hit primitive ``index``: all for a sphere; for a triangle those
-        through its box padded by 1e-7 of its size (far more than any rounding: this only skips
-        work, like native's BVH)."""
-        if self.kinds[index] == "sphere":
-            return np.arange(len(o))
-        v0, v1, v2 = self.data[index][:3]
+        prims = scene.prims
+        self.is_sphere = np.array([p[0] == "sphere" for p in prims], dtype=bool)
+        self.spheres, self.tris = np.flatnonzero(self.is_sphere), np.flatnonzero(~self.is_sphere)
+        self.centre, self.radius = np.zeros((len(prims), 3)), np.ones(len(prims))
+        for i in self.spheres:
+            self.centre[i], self.radius[i] = verts[prims[i][2] - 1], prims[i][3]
+        corners = np.array([prims[i][2] for i in self.tris], dtype=np.intp).reshape(-1, 3) - 1
+        v0, v1, v2 = verts[corners[:, 0]], verts[corners[:, 1]], verts[corners[:, 2]]
+        e1, e2 = v1 - v0, v2 - v0
+        self.tri = [v0, v1, v2, e1, e2]  # per triangle, in self.tris order
+        self.normal = np.zeros((len(prims), 3))
+        self.normal[self.tris] = normalize(cross(e1, e2))
+        mats = [scene.materials[p[1]] for p in prims]
+        self.ka, self.kd, self.ks, self.km = (np.array([m[k] for m in mats]).reshape(-1, 3)
+                                              for k in ("ka", "kd", "ks", "km"))
+        self.phong = np.array([m["phong"] for m in mats], dtype=np.float64)
+        # Each triangle's box padded by 1e-7 of its size (far more than any rounding: the boxes
+        # only skip work, like native's BVH); levels[0]: these in tree order, levels[k + 1]: the
+        # boxes of BRANCH consecutive boxes of levels[k], up to at most BRANCH boxes on top. A
+        # box holds its children and the slab test is monotone in the box (correctly rounded
+        # - and /), so it never rejects a ray one of its triangles' boxes lets through.
         lo, hi = np.minimum(np.minimum(v0, v1), v2), np.maximum(np.maximum(v0, v1), v2)
-        pad = 1e-7 * (1.0 + np.abs(np.concatenate([lo, hi])).max())
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t1, t2 = (lo - pad - o) / d, (hi + pad - o) / d
-            near = np.nanmax(np.minimum(t1, t2), axis=1)
-            far = np.nanmin(np.maximum(t1, t2), axis=1)
-        return np.flatnonzero(~((near > far) | (far < 0)))
+        pad = 1e-7 * (1.0 + np.abs(np.concatenate([lo, hi], axis=1)).max(axis=1))
+        self.order = _tree_order((v0 + v1 + v2) / 3)
+        self.levels = [((lo - pad[:, None])[self.order], (hi + pad[:, None])[self.order])]
+        while len(self.levels[-1][0]) > BRANCH:
+            runs = np.arange(0, len(self.levels[-1][0]), BRANCH)
+            self.levels.append((np.minimum.reduceat(self.levels[-1][0], runs, axis=0),
+                                np.maximum.reduceat(self.levels[-1][1], runs, axis=0)))
 
-    def hit_t(self, index, o, d, shear, rows):
-        """t of primitive ``index`` along the rays ``rows``, or -1 where it is missed
-        (``shear``: all rays' _Shear)."""
-        o, d = o[rows], d[rows]
+    def candidates(self, o, d):
+        """Batches of (rays, triangles (indices into self.tris)): the pairs whose ray passes
+        through the triangle's padded box."""
+        top = len(self.levels[-1][0])
+        step = max(1, BATCH // max(1, top))
+        for start in range(0, len(o), step):
+            rays = np.arange(start, min(start + step, len(o)))
+            rows, box = np.repeat(rays, top), np.tile(np.arange(top), len(rays))
+            yield from self._descend(len(self.levels) - 1, rows, box, o, d)
+
+    def _descend(self, level, rows, box, o, d):
+        """candidates' batches under the (ray rows[k], box box[k] of levels[level]) pairs."""
+        lo, hi = self.levels[level]
+        through = _through_box(lo[box], hi[box], o[rows], d[rows])
+        rows, box = rows[through], box[through]
+        if level == 0:
+            yield rows, self.order[box]
+            return
+        for k in range(0, len(rows), BATCH // BRANCH):  # each pair to the pairs of the children
+            child = (box[k:k + BATCH // BRANCH, None] * BRANCH + np.arange(BRANCH)).ravel()
+            r = np.repeat(rows[k:k + BATCH // BRANCH], BRANCH)
+            real = child < len(self.levels[level - 1][0])
+            yield from self._descend(level - 1, r[real], child[real], o, d)
+
+    def sphere_t(self, index, o, d):
+        """t of sphere ``index`` along every ray, or -1 where it is missed."""
         with np.errstate(divide="ignore", invalid="ignore"):
-            if self.kinds[index] == "sphere":
-                centre, radius = self.data[index]
-                oc = o - centre
-                a = dot(d, d)
-                b = dot(d, oc)
-                c = dot(oc, oc) - radius * radius
-                disc = b * b - a * c
-                ok = disc >= 0
-                sq = np.sqrt(np.where(ok, disc, 0.0))
-                t1 = (-b - sq) / a
-                t2 = (-b + sq) / a
-                t = np.where(t1 > 0, t1, t2)
-                return np.where(ok & (t > 0), t, -1.0)
-            v0, v1, v2, e1, e2, _ = self.data[index]
+            centre, radius = self.centre[index], self.radius[index]
+            oc = o - centre
+            a = dot(d, d)
+            b = dot(d, oc)
+            c = dot(oc, oc) - radius * radius
+            disc = b * b - a * c
+            ok = disc >= 0
+            sq = np.sqrt(np.where(ok, disc, 0.0))
+            t1 = (-b - sq) / a
+            t2 = (-b + sq) / a
+            t = np.where(t1 > 0, t1, t2)
+            return np.where(ok & (t > 0), t, -1.0)
+
+    def triangle_t(self, tri, o, d, shear, rows):
+        """t of triangle ``tri[k]`` (an index into self.tris) along ray ``rows[k]``, or -1
+        where it is missed (``shear``: all rays' _Shear)."""
+        o, d = o[rows], d[rows]
+        v0, v1, v2, e1, e2 = (a[tri] for a in self.tri)
+        with np.errstate(divide="ignore", invalid="ignore"):
             inside = shear.inside((v0, v1, v2), rows)
             det = dot(e1, cross(d, e2))
             qvec = cross(o - v0, e1)
@@ -276,25 +340,36 @@ class _Geometry:
             ok = inside & (det != 0) & (t > 0)
             return np.where(ok, t, -1.0)
 
+    def hits(self, o, d):
+        """Batches of (rays, primitive indices, t): every sphere with every ray, every triangle
+        with its candidate rays; t is -1 where missed."""
+        shear = _Shear(o, d)
+        everyone = np.arange(len(o))
+        for index in self.spheres:
+            yield everyone, np.full(len(o), index), self.sphere_t(index, o, d)
+        for rows, tri in self.candidates(o, d):
+            yield rows, self.tris[tri], self.triangle_t(tri, o, d, shear, rows)
+
     def closest(self, o, d):
         """(t, primitive index) of the nearest hit per ray; index -1 where nothing is hit."""
+        rows, prim, t = [np.empty(0, dtype=np.intp)], [np.empty(0, dtype=np.intp)], [np.empty(0)]
+        for r, p, tr in self.hits(o, d):
+            ok = (tr > 0) & (tr < np.inf)  # a t of inf never beat the initial inf
+            rows.append(r[ok]), prim.append(p[ok]), t.append(tr[ok])
+        rows, prim, t = np.concatenate(rows), np.concatenate(prim), np.concatenate(t)
+        # Per ray the smallest t, and of equally near ones the primitive first in the file.
+        order = np.lexsort((prim, t, rows))
+        rows, prim, t = rows[order], prim[order], t[order]
+        first = np.flatnonzero(np.diff(rows, prepend=-1))
         best_t = np.full(len(o), np.inf)
         best = np.full(len(o), -1)
-        shear = _Shear(o, d)
-        for index in range(len(self.kinds)):
-            rows = self.candidates(index, o, d)
-            t = self.hit_t(index, o, d, shear, rows)
-            nearer = (t > 0) & (t < best_t[rows])  # strict: an equally near later primitive loses
-            best_t[rows[nearer]] = t[nearer]
-            best[rows[nearer]] = index
+        best_t[rows[first]] = t[first]
+        best[rows[first]] = prim[first]
         return best_t, best
 
     def occluded(self, o, d, tmax):
         blocked = np.zeros(len(o), dtype=bool)
-        shear = _Shear(o, d)
-        for index in range(len(self.kinds)):
-            rows = self.candidates(index, o, d)
-            t = self.hit_t(index, o, d, shear, rows)
+        for rows, _, t in self.hits(o, d):
             blocked[rows[(t > 0) & (t < tmax[rows])]] = True
         return blocked
 
@@ -308,18 +383,10 @@ def _trace(scene, geo, o, d, depth, miss_colour):
         return colour
     o, d, t, prim = o[hit], d[hit], t[hit], prim[hit]
     p = o + d * t[:, None]
-    n = np.empty_like(p)
-    ka, kd, ks, km = (np.empty_like(p) for _ in range(4))
-    phong = np.empty(len(p))
-    for index in np.unique(prim):
-        sel = prim == index
-        if geo.kinds[index] == "sphere":
-            centre, radius = geo.data[index]
-            n[sel] = (p[sel] - centre) / radius
-        else:
-            n[sel] = geo.data[index][5]
-        mat = scene.materials[geo.material[index]]
-        ka[sel], kd[sel], ks[sel], km[sel], phong[sel] = mat["ka"], mat["kd"], mat["ks"], mat["km"], mat["phong"]
+    n = geo.normal[prim]
+    sphere = geo.is_sphere[prim]
+    n[sphere] = (p[sphere] - geo.centre[prim[sphere]]) / geo.radius[prim[sphere], None]
+    ka, kd, ks, km, phong = geo.ka[prim], geo.kd[prim], geo.ks[prim], geo.km[prim], geo.phong[prim]
     wo = -d
     c = ka * scene.ambient
     for position, intensity in scene.lights:
