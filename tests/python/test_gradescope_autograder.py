@@ -90,6 +90,7 @@ def install(zip_path, root):
             (root / "source" / info.filename).chmod(info.external_attr >> 16 & 0o777)
     shutil.copy2(root / "source" / "run_autograder", root / "run_autograder")
     (root / "venv").symlink_to(REPO / ".venv")
+    shutil.copy2(REPO / "Raytracer", root / "source" / "Raytracer")  # as setup.sh's make
 
 
 def run_autograder(root, submission, isolation=None):
@@ -149,7 +150,8 @@ def test_zip_has_gradescopes_layout(autograder_zip):
     assert modes["run_autograder"] & stat.S_IXUSR and stat.S_ISREG(modes["run_autograder"])
     assert {"scenes/sphere.txt", "scenes/mirror.txt", "expected/sphere.ppm",
             "expected/mirror.ppm", "requirements.txt", "python/ceng2mi/gradescope/grader.py",
-            "python/ceng2mi_plugins/__init__.py"} <= set(names)
+            "python/ceng2mi_plugins/__init__.py", "Makefile", "native/render.cpp",
+            "scripts/build-mistake-variant.sh"} <= set(names)
     assert not [n for n in names if "__pycache__" in n]
     assert [(s["stem"], s["points"], s["visibility"]) for s in config["scenes"]] == [
         ("sphere", POINTS, "visible"), ("mirror", POINTS, "after_due_date")]
@@ -204,7 +206,8 @@ def test_correct_submission_gets_every_point(root, raytracer, tmp_path):
 
 
 def test_wrong_submission_is_failed_and_diagnosed(root, rounds_tracer, tmp_path):
-    results, _ = run_autograder(root, prebuilt_submission(tmp_path / "s", rounds_tracer))
+    results, proc = run_autograder(root, prebuilt_submission(tmp_path / "s", rounds_tracer))
+    assert results["tests"], (results, proc.stderr[-2000:])
     sphere = results["tests"][0]
     assert (sphere["score"], sphere["status"]) == (0, "failed")
     assert sphere["output"].startswith("FAIL: ") and "off by 1" in sphere["output"]
@@ -284,6 +287,7 @@ def test_setup_sh_installs_what_run_autograder_needs(autograder_zip, raytracer, 
     root = tmp_path / "autograder"
     install(autograder_zip, root)
     (root / "venv").unlink()  # setup.sh's own, not the project's
+    (root / "source" / "Raytracer").unlink()  # setup.sh's make builds it
     env = dict(os.environ, CENG2MI_AUTOGRADER_ROOT=str(root))
     env.pop("PYTHONPATH", None)
     setup = subprocess.run(["bash", str(root / "source" / "setup.sh")], cwd=root / "source",
@@ -291,6 +295,7 @@ def test_setup_sh_installs_what_run_autograder_needs(autograder_zip, raytracer, 
     assert setup.returncode == 0, setup.stderr[-3000:]
     assert f"set up in {root}" in setup.stdout and "installed:" not in setup.stdout
     assert (root / "venv" / "bin" / "python").is_file()
+    assert os.access(root / "source" / "Raytracer", os.X_OK)  # the diagnosis's reference
     results, proc = run_autograder(root, prebuilt_submission(tmp_path / "s", raytracer))
     assert results["score"] == 2 * POINTS, proc.stderr
 

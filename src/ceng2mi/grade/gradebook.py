@@ -129,10 +129,8 @@ def run_images(out, student, stem, theirs, ours, title, failed):
 
 
 def checkup_folder(out, student):
-    """Where a run job writes the check-up's pictures of a student's tracer (made here)."""
-    folder = Path(out) / CHECKUP_PICTURES.format(student=student)
-    folder.mkdir(parents=True, exist_ok=True)
-    return folder
+    """Where a run job writes the check-up's pictures of a student's tracer."""
+    return Path(out) / CHECKUP_PICTURES.format(student=student)
 
 
 def _checkup_rules(out, student, diagnosis):

@@ -107,8 +107,9 @@ def run_job(build, scene, stem, expected, work, *, timeout_s, memory_bytes, sand
     gradebook.run_images(Path(work).parent, student, stem, run.image, ours,
                          gradebook.heatmap_title(student, Path(scene).name), not passed)
     if not passed and stats is not None:
-        result["diagnosis"] = _diagnose(scene, run, build["exe"], timeout_s, sandbox,
-                                        Path(work).parent, student)
+        result["diagnosis"] = diagnose_run(
+            scene, run, build["exe"], timeout_s, sandbox,
+            pictures=gradebook.checkup_folder(Path(work).parent, student))
     return _finish(folder, key, result)
 
 
@@ -124,10 +125,11 @@ def _failure_status(run):
     return "no image"
 
 
-def _diagnose(scene, run, exe, timeout_s, sandbox, out, student):
-    """diagnose()'s findings as JSON, or why there are none: never a guess of ours. Each
-    check-up finding's picture goes into the gradebook ``out`` (before the job's result file:
-    a resumed grade that skips this job still has them)."""
+def diagnose_run(scene, run, exe, timeout_s, sandbox, pictures=None):
+    """diagnose()'s findings on a failed ``run`` (a NativeRun) as JSON, or why there are none:
+    never a guess of ours. Each check-up finding's picture goes into the folder ``pictures``
+    where one is given (a grade writes them before the job's result file: a resumed grade that
+    skips this job still has them)."""
     try:
         import ceng2mi.diagnose.checkup.explain  # noqa: F401 (numpy, the native reference)
     except ImportError as e:
@@ -142,8 +144,9 @@ def _diagnose(scene, run, exe, timeout_s, sandbox, out, student):
 
         checkup = checkup_for(exe, tracer)  # once per student binary and worker
         # The same files from every failing scene's job (atomic writes): names in the findings.
-        if checkup.findings:
-            write_pictures(gradebook.checkup_folder(out, student), checkup)
+        if checkup.findings and pictures is not None:  # (no empty folder where none)
+            Path(pictures).mkdir(parents=True, exist_ok=True)
+            write_pictures(pictures, checkup)
         d = diagnose_scene(scene, run.image, checkup)
         d.output_file = run.ppm
         return d.to_json()

@@ -4,7 +4,9 @@ Writes a Gradescope autograder: ``setup.sh`` and ``run_autograder`` at the zip's
 "Autograder Specifications"), and beside them what ``run_autograder`` needs in
 ``/autograder/source``: ``config.json`` (scenes, points, visibility, grade's limits and pass
 rule), ``scenes/STEM.txt``, ceng2mi's images ``expected/STEM.ppm``, ceng2mi itself
-(``python/``) and its pinned dependencies (``requirements.txt``).
+(``python/``) and its pinned dependencies (``requirements.txt``), and the native tracer's
+sources with the Makefile (the diagnosis of a failure compares with ``./Raytracer`` and its
+mistake variants; setup.sh builds ``Raytracer``, a diagnosis the variants it needs).
 
 ceng2mi's images are rendered here, once, not in the container for every submission: each
 student is graded against the same images, the ones the instructor made and can look at; a
@@ -21,6 +23,7 @@ import zipfile
 from argparse import Namespace
 from pathlib import Path
 
+from .. import REPO
 from ..imageio import atomic_write
 from ..scene.errors import UserError
 from .results import VISIBILITIES
@@ -28,6 +31,8 @@ from .results import VISIBILITIES
 DEFAULT_POINTS = 10.0
 SCRIPTS = ("setup.sh", "run_autograder")
 PACKAGES = ("ceng2mi", "ceng2mi_plugins")
+# The native reference as `make` builds it (relative to the source tree; exec bit kept).
+NATIVE_TREE = ("Makefile", "native/*.cpp", "native/*.h", "scripts/build-mistake-variant.sh")
 
 
 def add_arguments(parser):
@@ -124,6 +129,13 @@ def write_zip(path, config, scene_files, expected):
             for file in sorted(root.rglob("*")):
                 if file.is_file() and "__pycache__" not in file.parts and file.suffix != ".pyc":
                     _add(z, f"python/{package}/{file.relative_to(root)}", file.read_bytes())
+        for file in native_tree():
+            _add(z, str(file.relative_to(REPO)), file.read_bytes(), file.stat().st_mode & 0o777)
+
+
+def native_tree():
+    """The native tracer's files of the source tree ceng2mi runs from (none from a wheel)."""
+    return sorted(f for pattern in NATIVE_TREE for f in REPO.glob(pattern))
 
 
 def requirements():

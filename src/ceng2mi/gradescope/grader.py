@@ -99,8 +99,8 @@ def _run(build, root, scene, config, kind):
     result.update(status="pass" if passed else "fail", reason=reason,
                   stats=stats.to_dict() if stats else None)
     if not passed and stats is not None:
-        result["diagnosis"] = jobs._diagnose(str(scene_path), run.image, build["exe"],
-                                             config["timeout"], sandbox)
+        result["diagnosis"] = jobs.diagnose_run(str(scene_path), run, build["exe"],
+                                                config["timeout"], sandbox)
     return result
 
 
