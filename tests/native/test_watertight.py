@@ -19,6 +19,7 @@ TORTURE = REPO / "scenes" / "torture"
 # ground-quad has a sphere (the oracle takes triangles only): it is held to the reference
 # (test_reference.py) and to ceng2mi (tests/python/test_render_agreement.py).
 ORACLE_SCENES = ["floor-grid", "fan", "closed-box", "shadow-occluder", "mirror-grid", "knife-edge"]
+SLOW_ORACLES = {"shadow-occluder", "mirror-grid"}  # the oracle's exact arithmetic: 11-16 s
 
 
 @functools.lru_cache(maxsize=None)
@@ -26,7 +27,8 @@ def expected(name):
     return expected_colours(TORTURE / f"{name}.txt")
 
 
-@pytest.mark.parametrize("name", ORACLE_SCENES)
+@pytest.mark.parametrize("name", [pytest.param(n, marks=[pytest.mark.slow] * (n in SLOW_ORACLES))
+                                  for n in ORACLE_SCENES])
 def test_native_matches_exact_oracle(release, name, tmp_path):
     allowed, _ = expected(name)
     image = release.render(TORTURE / f"{name}.txt", tmp_path)

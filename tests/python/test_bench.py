@@ -38,6 +38,7 @@ def small_scene(tmp_path):
     return path
 
 
+@pytest.mark.slow  # whole bench runs (13-41 s cold)
 def test_bench_csv_holds_every_method(tmp_path, small_scene, ceng2mi_cmd, raytracer):
     out = tmp_path / "out"
     r = run_bench(ceng2mi_cmd, small_scene, "-o", out, "--repeat", "1", "--spp", "1",
@@ -75,6 +76,7 @@ def test_bench_csv_holds_every_method(tmp_path, small_scene, ceng2mi_cmd, raytra
     assert "bench: " in r.stderr  # progress lines
 
 
+@pytest.mark.slow  # whole bench runs (13-41 s cold)
 def test_stability_runs_every_sweep(tmp_path, ceng2mi_cmd, raytracer):
     out = tmp_path / "stab"
     r = run_bench(ceng2mi_cmd, "--stability", "--quick", "--size", "24", "-o", out,
@@ -100,6 +102,7 @@ def test_stability_runs_every_sweep(tmp_path, ceng2mi_cmd, raytracer):
     assert by_value[max(by_value)]["passes"] == "True"
 
 
+@pytest.mark.slow  # whole bench runs (13-41 s cold)
 def test_scaling_runs_both_engines(tmp_path, ceng2mi_cmd, raytracer):
     out = tmp_path / "scal"
     r = run_bench(ceng2mi_cmd, "--scaling", "--quick", "--repeat", "1", "-o", out,

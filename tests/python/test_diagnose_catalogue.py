@@ -64,6 +64,7 @@ def probe_renderers():
     return [VariantRenderer(p, native_root=REPO) for p in probe_scenes()]
 
 
+@pytest.mark.slow  # every mistake on every probe (27 s cold)
 def test_signature_matrix_has_full_rank(probe_renderers):
     mistakes = rendering_ids()
     sigs = signatures(probe_renderers, mistakes)

@@ -47,6 +47,7 @@ def test_invalid_scene_exits_2_with_file_and_line(ceng2mi_cmd, tmp_path):
     assert not report.exists()
 
 
+@pytest.mark.slow  # the search over the probe suite (6-19 s cold)
 def test_given_image_json_and_report(ceng2mi_cmd, tmp_path, ambient_missing):
     image = tmp_path / "student.ppm"
     write_ppm(image, run_native(ambient_missing, SHADING).image)
@@ -67,6 +68,7 @@ def test_given_image_json_and_report(ceng2mi_cmd, tmp_path, ambient_missing):
     assert picture.shape[0] == 2 * LABEL_HEIGHT + 240 and picture.shape[1] > 4 * 320
 
 
+@pytest.mark.slow  # the search over the probe suite (6-19 s cold)
 def test_probe_suite_table_for_a_tracer(ceng2mi_cmd, ambient_missing):
     proc = run(ceng2mi_cmd, "diagnose", "--probes", "--native", ambient_missing, "--threads", "1")
     assert proc.returncode == 1, proc.stderr
@@ -124,6 +126,7 @@ def test_checkup_of_the_correct_tracer_names_nothing(ceng2mi_cmd, raytracer):
     assert "every rule measured as RULES.md says" in proc.stdout
 
 
+@pytest.mark.slow  # the search over the probe suite (6-19 s cold)
 def test_values_above_maxval_are_the_missing_clamp_and_the_clamped_image_is_diagnosed(
         ceng2mi_cmd, raytracer, tmp_path):
     from compare_scenes import BRIGHT_SPHERE, write_scene

@@ -51,6 +51,7 @@ def _distinct_colours(png):
     return len(np.unique(pixels.reshape(-1, pixels.shape[-1]), axis=0))
 
 
+@pytest.mark.slow  # the graded class (one grade of 9 students, 44 s cold, shared)
 def test_index_renders_with_every_image_and_link(browser, graded_class):
     _, _, out, _ = graded_class
     page, errors = _open(browser, out / "index.html")
@@ -75,6 +76,7 @@ def test_index_renders_with_every_image_and_link(browser, graded_class):
         page.close()
 
 
+@pytest.mark.slow  # the graded class (one grade of 9 students, 44 s cold, shared)
 def test_student_page_shows_side_by_side_heat_map_and_diagnosis(browser, graded_class):
     _, _, out, _ = graded_class
     path = out / "students" / "rounds.html"

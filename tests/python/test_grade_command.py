@@ -32,6 +32,7 @@ def _builds(out):
     return {r[0]: {"status": r[1], "reason": r[2], "log": r[3]} for r in rows}
 
 
+@pytest.mark.slow  # the graded class (one grade of 9 students, 44 s cold, shared)
 def test_grades_csv_scores_every_student(graded_class):
     _, _, out, proc = graded_class
     with open(out / "grades.csv", newline="") as f:
@@ -46,6 +47,7 @@ def test_grades_csv_scores_every_student(graded_class):
     assert "grading" in proc.stderr  # the progress bar
 
 
+@pytest.mark.slow  # the graded class (one grade of 9 students, 44 s cold, shared)
 def test_each_failure_is_reported_with_its_reason(graded_class):
     _, _, out, _ = graded_class
     runs, builds = _runs(out), _builds(out)
@@ -69,6 +71,7 @@ def test_each_failure_is_reported_with_its_reason(graded_class):
     assert mirror["status"] == "fail" and mirror["stats"]["max_diff"] >= 100
 
 
+@pytest.mark.slow  # the graded class (one grade of 9 students, 44 s cold, shared)
 def test_correct_submissions_match_the_project_raytracer(graded_class, raytracer, tmp_path):
     """A correct submission's image is ./Raytracer's (the other engine), pixel for pixel."""
     _, scenes, out, _ = graded_class
@@ -83,6 +86,7 @@ def test_correct_submissions_match_the_project_raytracer(graded_class, raytracer
         assert _runs(out)["correct-zip", scene.stem]["status"] == "pass"
 
 
+@pytest.mark.slow  # the graded class (one grade of 9 students, 44 s cold, shared)
 def test_failures_are_diagnosed_or_say_why_not(graded_class):
     _, _, out, _ = graded_class
     try:
@@ -100,6 +104,7 @@ def test_failures_are_diagnosed_or_say_why_not(graded_class):
     assert "Diagnosis" in page
 
 
+@pytest.mark.slow  # the graded class (one grade of 9 students, 44 s cold, shared)
 def test_each_check_up_finding_has_its_picture_on_the_page(graded_class):
     """A failing student's page shows, beside each check-up sentence, the picture made on the
     worker: the probe as the tracer drew it, ours, the differing pixels (white), labelled."""
@@ -142,6 +147,7 @@ def _image_sources(page):
     return sources
 
 
+@pytest.mark.slow  # the graded class (one grade of 9 students, 44 s cold, shared)
 def test_every_job_ran_once(graded_class):
     _, _, out, _ = graded_class
     counts = attempts(out)
@@ -149,6 +155,7 @@ def test_every_job_ran_once(graded_class):
     assert set(counts.values()) == {1}
 
 
+@pytest.mark.slow  # the graded class (one grade of 9 students, 44 s cold, shared)
 def test_a_second_grade_runs_nothing_and_writes_the_same(graded_class, ceng2mi_cmd, tmp_path):
     submissions, scenes, out, _ = graded_class
     copy = tmp_path / "gradebook"
@@ -160,6 +167,7 @@ def test_a_second_grade_runs_nothing_and_writes_the_same(graded_class, ceng2mi_c
     assert gradebook_files(copy) == before
 
 
+@pytest.mark.slow  # the graded class (one grade of 9 students, 44 s cold, shared)
 def test_bad_usage_is_one_line_exit_2(ceng2mi_cmd, tmp_path, graded_class):
     submissions, scenes, _, _ = graded_class
     bad = tmp_path / "bad.txt"
@@ -178,6 +186,7 @@ def test_bad_usage_is_one_line_exit_2(ceng2mi_cmd, tmp_path, graded_class):
         assert not out.exists()
 
 
+@pytest.mark.slow  # the graded class (one grade of 9 students, 44 s cold, shared)
 def test_a_gradebook_refuses_other_scenes(ceng2mi_cmd, graded_class, tmp_path):
     submissions, scenes, out, _ = graded_class
     copy = tmp_path / "gradebook"

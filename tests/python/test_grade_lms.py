@@ -49,6 +49,7 @@ def _rows(path):
         return list(csv.reader(f))
 
 
+@pytest.mark.slow  # the graded class, then a grade again with --lms (48 s)
 def test_canvas_gradebook_csv_from_a_canvas_roster(regrade):
     proc, out = regrade("--lms", "canvas", "--lms-item", "Homework 1 (4711)",
                         "--lms-points", "50", roster=CANVAS_ROSTER)
@@ -67,6 +68,7 @@ def test_canvas_gradebook_csv_from_a_canvas_roster(regrade):
     assert not (out / "grades-moodle.csv").exists()
 
 
+@pytest.mark.slow  # the graded class, then a grade again with --lms (48 s)
 def test_moodle_import_csv_from_a_moodle_roster(regrade):
     proc, out = regrade("--lms", "moodle", "--lms-item", "Homework 1", roster=MOODLE_ROSTER)
     assert proc.returncode == 0, proc.stderr
@@ -81,6 +83,7 @@ def test_moodle_import_csv_from_a_moodle_roster(regrade):
         in proc.stdout
 
 
+@pytest.mark.slow  # the graded class, then a grade again with --lms (48 s)
 def test_both_sites_without_a_roster(regrade):
     proc, out = regrade("--lms", "moodle", "--lms", "canvas")
     assert proc.returncode == 0, proc.stderr
@@ -106,6 +109,7 @@ def test_both_sites_without_a_roster(regrade):
      "roster.csv:3: submission correct-zip is also line 2's"),
     (["--lms", "canvas"], "name,mail\na,b\n", "roster.csv:1: no known column"),
 ])
+@pytest.mark.slow  # the graded class (one grade of 9 students, 44 s cold, shared)
 def test_bad_roster_usage_is_one_line_before_anything_runs(graded_class, ceng2mi_cmd, tmp_path,
                                                            options, roster, message):
     submissions, scenes, _, _ = graded_class

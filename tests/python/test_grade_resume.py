@@ -36,6 +36,7 @@ def _wait_for(condition, timeout, what):
     pytest.fail(f"timed out waiting for {what}")
 
 
+@pytest.mark.slow  # a class graded, killed and graded again (20-46 s)
 def test_grader_killed_mid_run_resumes_to_the_same_gradebook(graded_class, ceng2mi_cmd,
                                                               tmp_path):
     _, _, reference, _ = graded_class
@@ -112,6 +113,7 @@ def dask_cluster(tmp_path):
                     child.kill()
 
 
+@pytest.mark.slow  # a class graded, killed and graded again (20-46 s)
 def test_worker_killed_mid_job_has_its_job_run_again(dask_cluster, ceng2mi_cmd, tmp_path):
     address, worker_cmd = dask_cluster
     submissions = tmp_path / "submissions"

@@ -103,6 +103,7 @@ def test_prefilter_hands_few_rays_to_the_host():
     assert counts["scenes/torture/floor-grid.txt", True] >= 1000
 
 
+@pytest.mark.slow  # 200x200 probes, decided exactly (12-18 s cold)
 def test_mirror_shows_no_crack():
     """Every mirror pixel whose reflected ray the oracle sends into the grid shows the grid,
     never the background (robust Embree: no ray slips through the grid's shared edges)."""
@@ -114,6 +115,7 @@ def test_mirror_shows_no_crack():
     assert not through, f"{len(through)} mirror pixels show the background, first {divmod(through[0], 200)}"
 
 
+@pytest.mark.slow  # 200x200 probes, decided exactly (12-18 s cold)
 def test_shadow_shows_no_crack():
     """Every floor pixel that the oracle puts in shadow, with all its 8 neighbours in shadow
     too (away from the occluder's silhouette), is in shadow in ceng2mi: no light through the
