@@ -7,10 +7,11 @@ HDRS     := $(wildcard native/*.h)
 VENV     := .venv
 PY       := $(VENV)/bin/python
 # The set-up steps (tracer builds, the 38 mistake variants, the venv, apt installs) run side by
-# side, and pytest runs in two processes (pytest-xdist; a test file stays in one process).
+# side, and pytest runs in two processes (pytest-xdist; a test file stays in one process, so
+# its module fixtures are built once: loadfile, as loadgroup's groups are lost on pytest 9).
 MAKEFLAGS += -j$(shell nproc 2>/dev/null || echo 2)
 PYTEST_WORKERS ?= 2
-PYTEST   := $(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
+PYTEST   := $(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile
 
 .PHONY: all demo test check test-python test-native-sanitizers bench-native bench venv llvm sandbox chromium slurm clean mistake-variants bench-grade bench-diagnose
 

@@ -1,5 +1,6 @@
 """Fixtures shared by the native and the Python tests."""
 
+import fcntl
 import json
 import os
 import subprocess
@@ -54,17 +55,35 @@ def browser():
 @pytest.fixture(scope="session")
 def graded_class(tmp_path_factory, ceng2mi_cmd):
     """The grade tests' class (tests/python/grade_class.py) graded once, straight through, on
-    two workers: (submissions, scenes, gradebook, the grader's process)."""
+    two workers: (submissions, scenes, gradebook, the grader's process). Once per test run:
+    under pytest-xdist the first process to ask grades it, the others wait and read it."""
     sys.path.insert(0, str(REPO / "tests" / "python"))
     import grade_class
 
-    root = tmp_path_factory.mktemp("graded_class")
-    submissions = grade_class.write_class(root / "submissions")
-    scenes = grade_class.write_scenes(root / "scenes")
-    out = root / "gradebook"
-    proc = grade_class.grade(ceng2mi_cmd, submissions, scenes, out, "--workers", "2")
+    root = _shared_folder(tmp_path_factory) / "graded_class"
+    out, record = root / "gradebook", root / "graded.json"
+    with open(root.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not record.exists():
+            root.mkdir(exist_ok=True)
+            submissions = grade_class.write_class(root / "submissions")
+            scenes = grade_class.write_scenes(root / "scenes")
+            proc = grade_class.grade(ceng2mi_cmd, submissions, scenes, out, "--workers", "2")
+            record.write_text(json.dumps({
+                "submissions": str(submissions), "scenes": [str(s) for s in scenes],
+                "grader": [[str(a) for a in proc.args], proc.returncode, proc.stdout,
+                           proc.stderr]}))
+    graded = json.loads(record.read_text())
+    proc = subprocess.CompletedProcess(*graded["grader"])
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    return submissions, scenes, out, proc
+    return Path(graded["submissions"]), [Path(s) for s in graded["scenes"]], out, proc
+
+
+def _shared_folder(tmp_path_factory):
+    """This test run's temporary folder that every xdist process sees (each has its own below
+    it, popen-gwN)."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
 
 
 @pytest.fixture(scope="session")
@@ -103,19 +122,3 @@ def pytest_sessionfinish(session):
     if target and _PROFILE:  # one file per xdist process: FILE.gw0, FILE.gw1, ...
         worker = os.environ.get("PYTEST_XDIST_WORKER")
         Path(f"{target}.{worker}" if worker else target).write_text(json.dumps(_PROFILE, indent=1))
-
-
-# Under pytest-xdist (`make test` runs two processes, --dist loadgroup) a process takes a whole
-# test file, so a file's module and session fixtures are built once. The grade files go to one
-# process together: they share the graded class (~30 s to grade), and their sandboxed runs share
-# one uid whose process limit a fork bomb in another file would exhaust.
-def _xdist_group(path):
-    if path.name.startswith(("test_grade", "test_gradescope")):
-        return "grade"
-    return str(path.relative_to(REPO))
-
-
-@pytest.hookimpl(tryfirst=True)  # before xdist's own hook reads the groups into the node ids
-def pytest_collection_modifyitems(config, items):
-    for item in items:
-        item.add_marker(pytest.mark.xdist_group(_xdist_group(item.path)))

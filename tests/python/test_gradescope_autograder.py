@@ -260,7 +260,8 @@ def test_hostile_submission_touches_nothing(root, tmp_path, isolation):
         assert test["output"].startswith(("NO IMAGE: ", "CRASH: ")), test["output"]
     changed = {p for p in before.keys() | after.keys() if before.get(p) != after.get(p)}
     # Only what the harness and run_autograder themselves write: the submission and results.
-    assert {p for p in changed if not p.startswith(("submission/", "results/"))} == set()
+    assert {p for p in changed if p not in ("submission", "results")
+            and not p.startswith(("submission/", "results/"))} == set()
     assert not (root / "planted").exists() and not (root / "results" / "planted").exists()
     assert sorted(os.listdir(root / "results")) == ["results.json"]
 

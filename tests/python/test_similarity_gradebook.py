@@ -20,7 +20,6 @@ import classroom  # noqa: E402
 from compare_scenes import LIT_SPHERE  # noqa: E402
 from disguise import all_disguises  # noqa: E402
 
-CHROMIUM = Path("/usr/bin/chromium")
 FAKE = REPO / "tests" / "fake_tracers" / "writes_nothing.sh"
 
 pytestmark = pytest.mark.slow  # a real grade (Dask, the sandbox, ceng2mi's render): 53 s at load 8
@@ -70,19 +69,6 @@ def test_grade_refuses_similarity_options_without_similarity(tmp_path, ceng2mi_c
                            "--corpus", str(tmp_path)], capture_output=True, text=True)
     assert proc.returncode == 2 and "--corpus is an option of --similarity" in proc.stderr
     assert not (tmp_path / "out").exists()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    if not CHROMIUM.exists():
-        pytest.skip("no /usr/bin/chromium (make test installs it)")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), headless=True,
-                              args=["--no-sandbox"])
-        yield b
-        b.close()
 
 
 def _visit(browser, path):
