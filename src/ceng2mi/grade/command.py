@@ -245,7 +245,7 @@ def grade_all(store, submissions, scenes, expected, work, args, memory_bytes, *,
             store.record(results[-1])
             bar.update(1)
         if shared_processes and len(client.scheduler_info()["workers"]) > 1:
-            _again_alone(client, store, submit, results, dict(scenes), work)
+            _again_alone(client, store, submit, *maybe_starved(results), dict(scenes), work)
 
 
 # Failures a starved fork gives (make cannot start a compiler, a tracer cannot start its
@@ -255,22 +255,28 @@ RETRIED_RUNS = {"crashed", "no image", "not built"}
 AGAIN = "again/"  # a key of its own: the cluster still holds the first result under the first
 
 
-def _again_alone(client, store, submit, results, scene_of, work):
-    """Each failed build and run of ``results`` once more, one job at a time (nothing else
-    runs beside it now), its new result stored in place of the first."""
-    builds, rebuilt = store.builds(), {}
-    for r in results:
-        if "scene" not in r and r["status"] in RETRIED_BUILDS:
-            jobs.forget(work, jobs.build_key(r["submission"]))
-            rebuilt[r["submission"]] = _result(submit.build(client, r["submission"], AGAIN))
-            store.record(rebuilt[r["submission"]])
-    for r in results:
-        student = r["submission"]
-        if "scene" in r and (r["status"] in RETRIED_RUNS or student in rebuilt):
-            jobs.forget(work, jobs.run_key(student, r["scene"]))
-            build = rebuilt.get(student) or builds[student]
-            store.record(_result(submit.run(client, build, student, r["scene"],
-                                            scene_of[r["scene"]], AGAIN)))
+def maybe_starved(results):
+    """The builds (students) and runs ((student, scene)) of ``results`` whose failure a fork
+    starved by another job could explain, with every run of a build to do again."""
+    builds = [r["submission"] for r in results
+              if "scene" not in r and r["status"] in RETRIED_BUILDS]
+    runs = [(r["submission"], r["scene"]) for r in results if "scene" in r
+            and (r["status"] in RETRIED_RUNS or r["submission"] in builds)]
+    return builds, runs
+
+
+def _again_alone(client, store, submit, builds, runs, scene_of, work):
+    """Each of ``builds`` and ``runs`` once more, one job at a time (nothing else runs beside
+    it now), its new result stored in place of the first."""
+    stored = store.builds()
+    for student in builds:
+        jobs.forget(work, jobs.build_key(student))
+        stored[student] = _result(submit.build(client, student, AGAIN))
+        store.record(stored[student])
+    for student, stem in runs:
+        jobs.forget(work, jobs.run_key(student, stem))
+        store.record(_result(submit.run(client, stored[student], student, stem,
+                                        scene_of[stem], AGAIN)))
 
 
 class _submitter:
