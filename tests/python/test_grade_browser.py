@@ -15,7 +15,9 @@ pytestmark = pytest.mark.skipif(not CHROMIUM.exists(),
                                 reason="no /usr/bin/chromium (make test installs it)")
 
 
-def _open(browser, path):
+def open_page(browser, path):
+    """A page loaded in ``browser``, and the list its console errors, page errors and failed
+    requests go to."""
     page = browser.new_page(viewport={"width": 1200, "height": 900})
     errors = []
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
@@ -54,7 +56,7 @@ def _distinct_colours(png):
 @pytest.mark.slow  # the graded class (one grade of 9 students, 44 s cold, shared)
 def test_index_renders_with_every_image_and_link(browser, graded_class):
     _, _, out, _ = graded_class
-    page, errors = _open(browser, out / "index.html")
+    page, errors = open_page(browser, out / "index.html")
     targets = _check_page(page, errors, out / "index.html")
     # The class at a glance: 9 students, thumbnails of 2 scenes, a page and a log each.
     assert page.locator("#class tr").count() == 1 + 9
@@ -69,7 +71,7 @@ def test_index_renders_with_every_image_and_link(browser, graded_class):
         if fragment:
             anchors.setdefault(target, set()).add(fragment)
     for student_page in sorted(pages):
-        page, errors = _open(browser, student_page)
+        page, errors = open_page(browser, student_page)
         _check_page(page, errors, student_page)
         for fragment in anchors.get(student_page, ()):
             assert page.locator(f"[id='{fragment}']").count() == 1, (student_page, fragment)
@@ -80,7 +82,7 @@ def test_index_renders_with_every_image_and_link(browser, graded_class):
 def test_student_page_shows_side_by_side_heat_map_and_diagnosis(browser, graded_class):
     _, _, out, _ = graded_class
     path = out / "students" / "rounds.html"
-    page, errors = _open(browser, path)
+    page, errors = open_page(browser, path)
     _check_page(page, errors, path)
     alts = page.eval_on_selector_all("img", "els => els.map(e => e.alt)")
     assert {"expected image", "student's image", "heat map",

@@ -19,6 +19,7 @@ sys.path.insert(0, str(REPO / "tests" / "similarity"))
 import classroom  # noqa: E402
 from compare_scenes import LIT_SPHERE  # noqa: E402
 from disguise import all_disguises  # noqa: E402
+from test_grade_browser import open_page  # noqa: E402 (one page loader for both)
 
 FAKE = REPO / "tests" / "fake_tracers" / "writes_nothing.sh"
 
@@ -73,12 +74,7 @@ def test_grade_refuses_similarity_options_without_similarity(tmp_path, ceng2mi_c
 
 def _visit(browser, path):
     """The page's links as (file, fragment), after checking it loads with no console error."""
-    page = browser.new_page(viewport={"width": 1200, "height": 900})
-    errors = []
-    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.on("requestfailed", lambda r: errors.append(f"failed: {r.url}"))
-    page.goto(path.as_uri(), wait_until="load")
+    page, errors = open_page(browser, path)
     links = page.eval_on_selector_all("a", "els => els.map(e => e.href)")
     marks = page.locator("mark").count()
     page.close()
