@@ -6,7 +6,7 @@ SRCS     := $(wildcard native/*.cpp)
 HDRS     := $(wildcard native/*.h)
 VENV     := .venv
 PY       := $(VENV)/bin/python
-# The set-up steps (tracer builds, the 38 mistake variants, the venv, apt installs) run side by
+# The set-up steps (tracer builds, the mistake switches, the venv, apt installs) run side by
 # side, and pytest runs in two processes (pytest-xdist; a test file stays in one process, so
 # its module fixtures are built once: loadfile, as loadgroup's groups are lost on pytest 9).
 MAKEFLAGS += -j$(shell nproc 2>/dev/null || echo 2)
@@ -26,14 +26,27 @@ build/Raytracer-asan: $(SRCS) $(HDRS)
 	$(CXX) -std=c++17 -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined -Wall -Wextra -pthread -o $@ $(SRCS)
 
 # Tracers with mistakes built in on purpose (the catalogue of `ceng2mi diagnose`): every id is a
-# compile-time switch -DMISTAKE_<ID> of native/; build/mistakes/Raytracer-<id>[+<id>...] (ids
-# sorted) turns those on. The script recompiles only the units a switch touches.
-MISTAKE_IDS = $(shell grep -ohE 'MISTAKE_[A-Z0-9_]+' native/*.cpp native/*.h | sort -u | sed 's/^MISTAKE_//' | tr 'A-Z_' 'a-z-')
+# switch of native/mistakes.h. build/mistakes/switches/ holds one build with every switch read at
+# run time (and its float twin, vec3.h); build/mistakes/Raytracer-<id>[+<id>...] (ids sorted) is a
+# hard link to it, whose name turns those switches on.
+MISTAKE_IDS = $(shell sed -n 's/^ *{"\([a-z0-9-]*\)", &Mistakes::.*/\1/p' native/mistakes.cpp)
+SWITCHES = build/mistakes/switches
 
 mistake-variants: $(addprefix build/mistakes/Raytracer-,$(MISTAKE_IDS))
 
-build/mistakes/Raytracer-%: $(SRCS) $(HDRS) scripts/build-mistake-variant.sh
-	@CXX='$(CXX)' CXXFLAGS='$(CXXFLAGS)' LDFLAGS='$(LDFLAGS)' scripts/build-mistake-variant.sh '$*'
+# Both builds in one recipe and given one time stamp: a variant has the time stamp of the build it
+# links to, and so it is never older than the other one. Written beside and renamed, so that a
+# tracer run meanwhile never sees half a file.
+$(SWITCHES)/Raytracer $(SWITCHES)/Raytracer-float-precision &: $(SRCS) $(HDRS)
+	@mkdir -p $(SWITCHES)
+	set -e; tmp=$(SWITCHES)/.$$$$; \
+	$(CXX) $(CXXFLAGS) -DMISTAKES_AT_RUN_TIME -o $$tmp.double $(SRCS) $(LDFLAGS) & \
+	$(CXX) $(CXXFLAGS) -DMISTAKES_AT_RUN_TIME -DMISTAKE_FLOAT_PRECISION -o $$tmp.float $(SRCS) $(LDFLAGS); \
+	wait $$!; touch -r $$tmp.double $$tmp.float; \
+	mv $$tmp.double $(SWITCHES)/Raytracer; mv $$tmp.float $(SWITCHES)/Raytracer-float-precision
+
+build/mistakes/Raytracer-%: $(SWITCHES)/Raytracer $(SWITCHES)/Raytracer-float-precision
+	@scripts/build-mistake-variant.sh '$*'
 
 $(VENV)/.installed: pyproject.toml
 	scripts/setup-venv.sh

@@ -248,11 +248,8 @@ inline int hit_children(const BvhNode& n, const SlabRay& r, double tmax, double 
     const __m128d ay1 = _mm_mul_pd(_mm_sub_pd(load2(n.hi[1]), r.oy), r.iy);
     const __m128d az0 = _mm_mul_pd(_mm_sub_pd(load2(n.lo[2]), r.oz), r.iz);
     const __m128d az1 = _mm_mul_pd(_mm_sub_pd(load2(n.hi[2]), r.oz), r.iz);
-#ifdef MISTAKE_HITS_BEHIND_ORIGIN  // boxes behind the origin are entered too
-    const __m128d tmin = _mm_set1_pd(-std::numeric_limits<double>::infinity());
-#else
-    const __m128d tmin = _mm_setzero_pd();
-#endif
+    // hits-behind-origin: boxes behind the origin are entered too
+    const __m128d tmin = _mm_set1_pd(mistakes.hits_behind_origin ? -std::numeric_limits<double>::infinity() : 0.0);
     const __m128d lo = _mm_max_pd(_mm_max_pd(_mm_min_pd(ax0, ax1), _mm_min_pd(ay0, ay1)),
                                   _mm_max_pd(_mm_min_pd(az0, az1), tmin));
     const __m128d hi = _mm_min_pd(_mm_min_pd(_mm_max_pd(ax0, ax1), _mm_max_pd(ay0, ay1)),
@@ -262,11 +259,7 @@ inline int hit_children(const BvhNode& n, const SlabRay& r, double tmax, double 
 }
 
 // Whether a test's t is a nearest-hit candidate (hits-behind-origin: any t but a miss's NaN).
-#ifdef MISTAKE_HITS_BEHIND_ORIGIN
-inline bool counts(double t) { return t == t; }
-#else
-inline bool counts(double t) { return t > 0; }
-#endif
+inline bool counts(double t) { return mistakes.hits_behind_origin ? t == t : t > 0; }
 
 inline double intersect(const PrimGeom& g, uint32_t meta, const TriRay& r) {
     return (meta & kSphereFlag) ? intersect_sphere(g, r.o, r.d) : intersect_triangle(g, r);
@@ -454,9 +447,7 @@ bool Bvh::closest(const Vec3& o, const Vec3& d, Hit& hit) const {
     const TriRay tri(o, d, vmax_);
     double best = std::numeric_limits<double>::infinity();
     uint32_t best_prim = 0, best_file = UINT32_MAX;
-#ifdef MISTAKE_NEAREST_NOT_TAKEN
-    double first_t = 0;  // the hit's t (best stays infinite: no distance prunes the tree)
-#endif
+    double first_t = 0;  // nearest-not-taken: the hit's t (best stays infinite: no distance prunes the tree)
     struct Entry { uint32_t node; double tnear; };
     Entry stack[2 * kMaxDepth + 4];
     int sp = 0;
@@ -464,12 +455,11 @@ bool Bvh::closest(const Vec3& o, const Vec3& d, Hit& hit) const {
     auto test_leaf = [&](uint32_t first, uint32_t count) {
         for (uint32_t i = first, e = first + count; i < e; i++) {
             const double t = intersect(prims_[i], meta_[i], tri);
-#ifdef MISTAKE_NEAREST_NOT_TAKEN  // the primitive first in the file that is hit at all wins
-            if (counts(t) && file_index_[i] < best_file) first_t = t, best_prim = i, best_file = file_index_[i];
-#else
-            if (counts(t) && (t < best || (t == best && file_index_[i] < best_file)))
+            if (mistakes.nearest_not_taken) {  // the primitive first in the file that is hit at all wins
+                if (counts(t) && file_index_[i] < best_file) first_t = t, best_prim = i, best_file = file_index_[i];
+            } else if (counts(t) && (t < best || (t == best && file_index_[i] < best_file))) {
                 best = t, best_prim = i, best_file = file_index_[i];
-#endif
+            }
         }
     };
     for (;;) {
@@ -498,11 +488,7 @@ bool Bvh::closest(const Vec3& o, const Vec3& d, Hit& hit) const {
         for (;;) {
             if (sp == 0) {
                 if (best_file == UINT32_MAX) return false;
-#ifdef MISTAKE_NEAREST_NOT_TAKEN
-                hit.t = first_t;
-#else
-                hit.t = best;
-#endif
+                hit.t = mistakes.nearest_not_taken ? first_t : best;
                 hit.prim = best_prim;
                 return true;
             }

@@ -11,6 +11,7 @@
 #include <limits>
 #include <vector>
 
+#include "mistakes.h"
 #include "scene.h"
 
 struct alignas(64) BvhNode {
@@ -101,57 +102,45 @@ inline int edge_sign(double e, const Vec3& vp, const Vec3& vq, const TriRay& r) 
 }  // namespace watertight
 
 // The value a test returns for a miss (hits-behind-origin: any t is a hit, so NaN).
-#ifdef MISTAKE_HITS_BEHIND_ORIGIN
-constexpr double kMiss = std::numeric_limits<double>::quiet_NaN();
-#else
-constexpr double kMiss = -1;
-#endif
+inline double miss() { return mistakes.hits_behind_origin ? std::numeric_limits<double>::quiet_NaN() : -1; }
 
-#ifdef MISTAKE_NOT_WATERTIGHT
-// The plain Moller-Trumbore test, rejecting small determinants: rounding lets a ray through
-// an edge shared by two triangles miss both (the cracks of RULES.md's floor grid).
-inline double intersect_triangle(const PrimGeom& g, const TriRay& r) {
+// not-watertight: the plain Moller-Trumbore test, rejecting small determinants. Rounding lets a
+// ray through an edge shared by two triangles miss both (the cracks of RULES.md's floor grid).
+inline double intersect_triangle_not_watertight(const PrimGeom& g, const TriRay& r) {
     const Vec3 e1 = g.b - g.a, e2 = g.c - g.a;
     const Vec3 pvec = cross(r.d, e2);
     const double det = dot(e1, pvec);
-#ifdef MISTAKE_BACKFACE_CULLING
-    if (det < 1e-9) return kMiss;
-#else
-    if (std::fabs(det) < 1e-9) return kMiss;
-#endif
+    if (mistakes.backface_culling ? det < 1e-9 : std::fabs(det) < 1e-9) return miss();
     const Vec3 tvec = r.o - g.a;
     const double u = dot(tvec, pvec) / det;
-    if (!(u >= 0 && u <= 1)) return kMiss;
+    if (!(u >= 0 && u <= 1)) return miss();
     const Vec3 qvec = cross(tvec, e1);
     const double v = dot(r.d, qvec) / det;
-    if (!(v >= 0 && u + v <= 1)) return kMiss;
+    if (!(v >= 0 && u + v <= 1)) return miss();
     return dot(e2, qvec) / det;
 }
-#else
+
 inline double intersect_triangle(const PrimGeom& g, const TriRay& r) {
+    if (mistakes.not_watertight) return intersect_triangle_not_watertight(g, r);
     using namespace watertight;
     const Projected A = project(g.a, r), B = project(g.b, r);
     const int sw = edge_sign(B.x * A.y - B.y * A.x, g.a, g.b, r);  // edge a -> b
     const Projected C = project(g.c, r);
     const int su = edge_sign(C.x * B.y - C.y * B.x, g.b, g.c, r);  // edge b -> c
-    if (sw * su < 0) return kMiss;
+    if (sw * su < 0) return miss();
     const int sv = edge_sign(A.x * C.y - A.y * C.x, g.c, g.a, r);  // edge c -> a
-    if (sv * su < 0 || sv * sw < 0) return kMiss;
-    if (su == 0 && sv == 0 && sw == 0) return kMiss;  // the ray lies in the triangle's plane
+    if (sv * su < 0 || sv * sw < 0) return miss();
+    if (su == 0 && sv == 0 && sw == 0) return miss();  // the ray lies in the triangle's plane
     // t by Moller-Trumbore on the file-order vertices.
     const Vec3 e1 = g.b - g.a, e2 = g.c - g.a;
     const double det = dot(e1, cross(r.d, e2));
-#ifdef MISTAKE_BACKFACE_CULLING  // only the front face is hit (det > 0: the ray meets n = e1 x e2 head-on)
-    if (!(det > 0)) return kMiss;
-#else
-    if (det == 0) return kMiss;
-#endif
+    // backface-culling: only the front face is hit (det > 0: the ray meets n = e1 x e2 head-on)
+    if (mistakes.backface_culling ? !(det > 0) : det == 0) return miss();
     const Vec3 qvec = cross(r.o - g.a, e1);
     return dot(e2, qvec) / det;
 }
-#endif
 
-// Sphere: the smallest positive root (or kMiss).
+// Sphere: the smallest positive root (or miss()).
 inline double intersect_sphere(const PrimGeom& g, const Vec3& o, const Vec3& d) {
     const double r = g.b.x;
     const Vec3 oc = o - g.a;
@@ -159,12 +148,10 @@ inline double intersect_sphere(const PrimGeom& g, const Vec3& o, const Vec3& d) 
     const double b = dot(d, oc);
     const double c = dot(oc, oc) - r * r;
     const double disc = b * b - a * c;
-    if (!(disc >= 0)) return kMiss;
+    if (!(disc >= 0)) return miss();
     const double sq = std::sqrt(disc);
     const double t1 = (-b - sq) / a;
-#ifdef MISTAKE_HITS_BEHIND_ORIGIN  // the smaller root, whatever its sign
-    return t1;
-#endif
+    if (mistakes.hits_behind_origin) return t1;  // the smaller root, whatever its sign
     if (t1 > 0) return t1;
     return (-b + sq) / a;
 }

@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "bvh.h"
+#include "mistakes.h"
 #include "parser.h"
 #include "ppm.h"
 #include "render.h"
@@ -64,6 +65,13 @@ int main(int argc, char** argv) {
     // Large blocks always straight from mmap, so that what the parser frees goes back to the
     // system before the BVH is built (glibc's default threshold grows and keeps it instead).
     mallopt(M_MMAP_THRESHOLD, 1 << 20);
+#ifdef MISTAKES_AT_RUN_TIME
+    const std::string refused = set_mistakes_from_name(argv[0]);
+    if (!refused.empty()) {
+        std::fprintf(stderr, "Raytracer: %s\n", refused.c_str());
+        return 2;
+    }
+#endif
     const auto t0 = std::chrono::steady_clock::now();
     std::string input, output = "output.ppm";
     int threads = int(std::thread::hardware_concurrency());
@@ -92,6 +100,10 @@ int main(int argc, char** argv) {
             options_done = true;
         } else if (arg == "-h" || arg == "--help") {
             std::fputs(kUsage, stdout);
+#ifdef MISTAKES_AT_RUN_TIME
+            std::printf("\nThis build has the mistake switches (native/README.md): run it as Raytracer-<id>[+<id>...],\n"
+                        "ids sorted, from: %s\n", mistake_ids().c_str());
+#endif
             return 0;
         } else if (arg == "-q" || arg == "--quiet") {
             quiet = true;

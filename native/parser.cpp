@@ -16,6 +16,8 @@
 #include <functional>
 #include <unordered_map>
 
+#include "mistakes.h"
+
 namespace {
 
 enum TagKind { kBackground, kDepth, kEpsilon, kCamera, kMaterial, kAmbient, kLight, kVertexList,
@@ -153,9 +155,7 @@ class Parser {
     int tag_ = -1;  // the tag being read, or -1 before the first one
     uint32_t tag_line_ = 0;
     size_t field_ = 0;  // next fixed field of tag_
-#ifdef MISTAKE_NEEDS_BLANK_LINES
-    bool block_ended_ = false;  // a blank line has come since the tag line
-#endif
+    bool block_ended_ = false;  // needs-blank-lines: a blank line has come since the tag line
     uint32_t singleton_line_[kTagCount] = {};
 
     double values_[4] = {};
@@ -177,12 +177,10 @@ class Parser {
 
 void Parser::start_tag(TagKind kind, uint32_t line) {
     finish_tag();
-#ifdef MISTAKE_TAGS_IN_ORDER
-    // This parser reads the blocks top-down in the sample files' order (kTags' order), then any
-    // mix of objects (#Sphere, #Triangle, #Mesh).
-    if (tag_ >= 0 && std::min<int>(kind, kSphere) < std::min<int>(tag_, kSphere))
+    // tags-in-order: this parser reads the blocks top-down in the sample files' order (kTags'
+    // order), then any mix of objects (#Sphere, #Triangle, #Mesh).
+    if (mistakes.tags_in_order && tag_ >= 0 && std::min<int>(kind, kSphere) < std::min<int>(tag_, kSphere))
         fail(line, std::string(kTags[kind].name) + " after " + tag_name() + ": tags must come in the sample files' order");
-#endif
     if (kTags[kind].singleton) {
         if (singleton_line_[kind] != 0)
             fail(line, std::string(kTags[kind].name) + " given twice (first at line " +
@@ -192,9 +190,7 @@ void Parser::start_tag(TagKind kind, uint32_t line) {
     tag_ = kind;
     tag_line_ = line;
     field_ = 0;
-#ifdef MISTAKE_NEEDS_BLANK_LINES
     block_ended_ = false;
-#endif
     if (kind == kSphere || kind == kTriangle || kind == kMesh) {
         objects_.push_back(Object{});
         objects_.back().kind = kind;
@@ -216,14 +212,11 @@ void Parser::check_duplicate(std::unordered_map<long long, uint32_t>& ids, std::
 }
 
 void Parser::read_line(const std::vector<std::string_view>& tokens, uint32_t line) {
-#ifdef MISTAKE_NEEDS_BLANK_LINES
-    // This parser reads a #VertexList's or #Mesh's lines up to a blank line: a tag line before
-    // one is read as one more vertex or face (and refused as such).
-    const bool in_list = tag_ >= 0 && kTags[tag_].repeated && field_ >= kTags[tag_].fields.size() && !block_ended_;
+    // needs-blank-lines: this parser reads a #VertexList's or #Mesh's lines up to a blank line, so
+    // a tag line before one is read as one more vertex or face (and refused as such).
+    const bool in_list = mistakes.needs_blank_lines && tag_ >= 0 && kTags[tag_].repeated &&
+                         field_ >= kTags[tag_].fields.size() && !block_ended_;
     if (tokens[0][0] == '#' && !in_list) {
-#else
-    if (tokens[0][0] == '#') {
-#endif
         int kind = -1;
         for (int k = 0; k < kTagCount; k++)
             if (tokens[0] == kTags[k].name) kind = k;
@@ -381,14 +374,10 @@ void Parser::on_repeated(const std::vector<std::string_view>& tokens, uint32_t l
 }
 
 // Splits on spaces, tabs and carriage returns (so CRLF files read like LF files).
-#if defined(MISTAKE_CRLF_UNSUPPORTED) || defined(MISTAKE_TABS_UNSUPPORTED)
 bool is_blank(char c) {
-#ifdef MISTAKE_CRLF_UNSUPPORTED  // the '\r' stays in a line's last token: '#Camera\r' is no tag, '5\r' no number
-    if (c == '\r') return false;
-#endif
-#ifdef MISTAKE_TABS_UNSUPPORTED  // a tab stays inside a token: '1\t2\t3' is one value
-    if (c == '\t') return false;
-#endif
+    // crlf-unsupported: the '\r' stays in a line's last token: '#Camera\r' is no tag, '5\r' no number
+    if (mistakes.crlf_unsupported && c == '\r') return false;
+    if (mistakes.tabs_unsupported && c == '\t') return false;  // a tab stays inside a token: '1\t2\t3' is one value
     return c == ' ' || c == '\t' || c == '\r';
 }
 
@@ -403,19 +392,6 @@ void split(const char* s, size_t n, std::vector<std::string_view>& tokens) {
         i = j;
     }
 }
-#else
-void split(const char* s, size_t n, std::vector<std::string_view>& tokens) {
-    tokens.clear();
-    size_t i = 0;
-    while (i < n) {
-        while (i < n && (s[i] == ' ' || s[i] == '\t' || s[i] == '\r')) i++;
-        size_t j = i;
-        while (j < n && s[j] != ' ' && s[j] != '\t' && s[j] != '\r') j++;
-        if (j > i) tokens.emplace_back(s + i, j - i);
-        i = j;
-    }
-}
-#endif
 
 // Reads lines with POSIX getline; the callback gets the line without its '\n' and returns
 // whether to go on. The callback may throw: the file and the buffer are released either way.
@@ -438,9 +414,7 @@ void for_each_line(const std::string& path, F&& callback, const std::function<vo
     while ((len = getline(&r.buf, &r.cap, r.file)) >= 0) {
         line++;
         size_t n = size_t(len);
-#ifdef MISTAKE_NEEDS_FINAL_NEWLINE  // a last line without its '\n' is lost
-        if (r.buf[n - 1] != '\n') break;
-#endif
+        if (mistakes.needs_final_newline && r.buf[n - 1] != '\n') break;  // a last line without its '\n' is lost
         if (n > 0 && r.buf[n - 1] == '\n') n--;
         if (!callback(r.buf, n, line)) return;
         errno = 0;
@@ -464,10 +438,10 @@ std::string Parser::token_at(uint32_t wanted, int index) const {
 
 void Parser::resolve(Scene& scene) {
     const long long nverts = (long long)vertices_.size();
-#ifdef MISTAKE_IDS_FROM_ONE  // a material id taken as a 1-based index into the materials in file order
-    material_index_.clear();
-    for (uint32_t i = 0; i < scene.materials.size(); i++) material_index_[i + 1] = i;
-#endif
+    if (mistakes.ids_from_one) {  // a material id taken as a 1-based index into the materials in file order
+        material_index_.clear();
+        for (uint32_t i = 0; i < scene.materials.size(); i++) material_index_[i + 1] = i;
+    }
     scene.prims.reserve(faces_.size());
     scene.prim_meta.reserve(faces_.size());
     for (const Object& obj : objects_) {
@@ -506,9 +480,7 @@ Scene Parser::run() {
     for_each_line(path_, [&](const char* s, size_t n, uint32_t line) {
         split(s, n, tokens);
         if (!tokens.empty()) read_line(tokens, line);
-#ifdef MISTAKE_NEEDS_BLANK_LINES
         else block_ended_ = true;
-#endif
         return true;
     }, [&](const std::string& reason) { fail(0, "cannot read file: " + reason); });
     finish_tag();
@@ -523,9 +495,8 @@ Scene Parser::run() {
     const TagKind kinds[] = {kBackground, kDepth, kEpsilon, kAmbient};
     for (int i = 0; i < 4; i++)
         if (singleton_line_[kinds[i]] == 0) {
-#ifdef MISTAKE_SINGLETON_REQUIRED  // no defaults: every singleton tag must be there
-            fail(0, std::string("no ") + defaults[i][0] + " in the scene");
-#endif
+            if (mistakes.singleton_required)  // no defaults: every singleton tag must be there
+                fail(0, std::string("no ") + defaults[i][0] + " in the scene");
             scene_.warnings.push_back(path_ + ": warning: no " + defaults[i][0] + ", using " + defaults[i][1]);
         }
     return std::move(scene_);

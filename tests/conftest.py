@@ -97,7 +97,7 @@ def _run_lock(tmp_path_factory, name):
 
 @pytest.fixture(scope="session")
 def student_tracers(tmp_path_factory):
-    """The student-style tracers of tests/student_tracers/ (native/ with a patch each), built
+    """The student-style tracers of tests/student_tracers/ (skeleton/ with a patch each), built
     once (cached in build/students/): {name: binary}."""
     sys.path.insert(0, str(REPO / "tests" / "student_tracers"))
     import students

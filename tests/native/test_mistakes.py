@@ -1,4 +1,4 @@
-"""The mistake switches of the native tracer (-DMISTAKE_<ID>, build/mistakes/Raytracer-<ids>):
+"""The mistake switches of the native tracer (native/mistakes.h, build/mistakes/Raytracer-<ids>):
 every id of the catalogue, built alone, changes the image (or the parse) the way that mistake
 does, worked out by hand where that is feasible, and leaves alone a scene where the mistake plays
 no part. The hand scenes are hand_scenes.py's 3x3 ones (centre pixel (1, 1)); others are the
@@ -44,9 +44,12 @@ def all_single_variants():
 
 
 def test_every_catalogue_id_is_a_switch():
-    macros = subprocess.run(f"grep -ohE 'MISTAKE_[A-Z0-9_]+' {REPO}/native/*.cpp {REPO}/native/*.h",
-                            shell=True, capture_output=True, text=True, check=True).stdout.split()
-    assert sorted({m[len("MISTAKE_"):].lower().replace("_", "-") for m in macros}) == sorted(IDS)
+    # The build with the switches lists them in its help; make finds them (MISTAKE_IDS) the same.
+    listed = mistake_variant("ambient-missing").run("--help", check=True).stdout.split("from: ")[1].split()
+    assert sorted(listed) == sorted(IDS)
+    made = subprocess.run(["make", "-s", "-C", str(REPO), "--eval", "ids: ; @echo $(MISTAKE_IDS)", "ids"],
+                          capture_output=True, text=True, check=True).stdout.split()
+    assert made == listed
 
 
 def centre(native, tmp_path, text, *options):
@@ -408,7 +411,8 @@ def test_two_switches_at_once(release, tmp_path):
 
 @pytest.mark.parametrize("target, message", [
     ("Raytracer-image-flipped+ambient-missing", "ids must be sorted and distinct: Raytracer-ambient-missing+image-flipped"),
-    ("Raytracer-nearest-is-taken", "unknown mistake 'nearest-is-taken' (no MISTAKE_NEAREST_IS_TAKEN in native/)"),
+    ("Raytracer-nearest-is-taken", "unknown mistake 'nearest-is-taken'"),
+    ("Raytracer-ambient-missing+ambient-per-light", "ambient-missing excludes ambient-per-light"),
     ("Raytracer-no-shadow-offset+shadow-offset-normal", "shadow-offset-normal and no-shadow-offset exclude each other"),
 ])
 def test_bad_variant_names_are_refused(target, message):

@@ -1,7 +1,7 @@
 """A small class of generated submissions for the grade tests, and the helpers to grade it.
 
 Correct submissions are a copy of our native/ sources with a Makefile that builds Raytracer;
-the ones with rule mistakes build the same sources with the native switches; the hang and the
+the ones with rule mistakes have native switches compiled in (native/mistakes.h); the hang and the
 crash wrap the shell fakes of tests/fake_tracers/ in a Makefile, the other name is our tracer
 behind another main(). The grader runs make itself, in the sandbox, each time.
 """
@@ -24,17 +24,18 @@ FAKES = REPO / "tests" / "fake_tracers"
 FLAGS = "-std=c++17 -O1 -ffp-contract=off -pthread"
 SCENES = {"sphere": LIT_SPHERE, "mirror": MIRROR_SPHERE}
 
-# The native mistake switches of the catalogue (issue 12).
-ROUNDS = "-DMISTAKE_ROUND_NOT_TRUNCATE"
-BLACK_MISS = "-DMISTAKE_REFLECTION_MISS_BLACK"
+# The native mistake switches of the catalogue (issue 12), as fields of native/mistakes.h.
+ROUNDS = "round_not_truncate"
+BLACK_MISS = "reflection_miss_black"
 
-# student -> (kind, extra compiler flags or fake script); what each one should get
+# student -> (kind, extra: the switches compiled into "sources", the fake's script); what each
+# one should get
 CLASS = {
     "correct-folder": ("sources", ""),
     "correct-zip": ("sources", ""),
     "correct-tgz": ("sources", ""),
-    "rounds": ("sources", ROUNDS),
-    "rounds-black-miss": ("sources", f"{ROUNDS} {BLACK_MISS}"),
+    "rounds": ("sources", (ROUNDS,)),
+    "rounds-black-miss": ("sources", (ROUNDS, BLACK_MISS)),
     "no-build": ("broken", ""),
     "hangs": ("fake", "hang.sh"),
     "crashes": ("fake", "segfault.sh"),
@@ -86,18 +87,14 @@ def write_scenes(folder):
     return paths
 
 
-def copy_sources(dest):
-    copy_native_sources(dest)
-
-
 def write_submission(folder, student, kind, extra):
     src = folder / f".{student}-src"
     if kind in ("sources", "broken", "other-name"):
-        copy_sources(src)
+        copy_native_sources(src, extra if kind == "sources" else ())
     else:
         src.mkdir(parents=True)
     if kind == "sources":
-        make = f"Raytracer: *.cpp *.h\n\tg++ {FLAGS} {extra} -o Raytracer *.cpp\n"
+        make = f"Raytracer: *.cpp *.h\n\tg++ {FLAGS} -o Raytracer *.cpp\n"
     elif kind == "broken":
         (src / "render.cpp").write_text((src / "render.cpp").read_text() + "\nint oops(\n")
         make = f"Raytracer: *.cpp *.h\n\tg++ {FLAGS} -o Raytracer *.cpp\n"

@@ -5,6 +5,7 @@ two mistakes (nor a mistake and none) change them alike."""
 import numpy as np
 import pytest
 
+from ceng2mi.diagnose.bench import native_ids
 from ceng2mi.diagnose.catalogue import CATALOGUE, ENGINES, ids, parse_ids, variant_name
 from ceng2mi.diagnose.probes import probe_scenes, rendering_ids, signature_matrix, signatures
 from ceng2mi.diagnose.variants import VariantRenderer
@@ -34,7 +35,7 @@ def test_entry_is_complete(mistake):
     assert mistake.engine in ENGINES
     assert mistake.summary.endswith(".") and mistake.fix.endswith(".")
     assert mistake.rule.startswith(RULES_SECTIONS) and '"' in mistake.rule  # quotes the rule
-    assert mistake.macro == "MISTAKE_" + mistake.id.upper().replace("-", "_")
+    assert mistake.id in native_ids()  # a switch of native/mistakes.h
     assert (mistake.engine == "input") == (mistake.kind == "input")
 
 

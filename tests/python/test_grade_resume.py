@@ -81,7 +81,7 @@ def _cmdline(p):
 def _slow_submission(folder):
     """A correct tracer that first sleeps 6 s: long enough to kill its worker mid-job."""
     src = folder / "slow"
-    grade_class.copy_sources(src)
+    grade_class.copy_native_sources(src)
     (src / "Makefile").write_text(grade_class.wrapped_makefile(src, grade_class.SLOW_MAIN))
 
 

@@ -18,7 +18,6 @@ import pytest
 import grade_class
 
 REPO = Path(__file__).resolve().parents[2]
-ROUNDS = REPO / "build" / "mistakes" / "Raytracer-round-not-truncate"
 POINTS = 5.0
 
 # Gradescope's results.json, as "Autograder Specifications" > "Output format" documents it
@@ -132,10 +131,14 @@ def prebuilt_submission(folder, exe):
 
 
 @pytest.fixture(scope="module")
-def rounds_tracer():
-    subprocess.run(["make", "-s", "-C", str(REPO), "build/mistakes/Raytracer-round-not-truncate"],
-                   check=True, capture_output=True)
-    return ROUNDS
+def rounds_tracer(tmp_path_factory):
+    """Our tracer with round-not-truncate compiled in: it is run as Raytracer, a name that turns
+    no switch of build/mistakes/ on."""
+    src = tmp_path_factory.mktemp("rounds") / "src"
+    grade_class.copy_native_sources(src, (grade_class.ROUNDS,))
+    subprocess.run(["g++", *grade_class.FLAGS.split(), "-o", "Raytracer", *sorted(p.name for p in src.glob("*.cpp"))],
+                   cwd=src, check=True, capture_output=True)
+    return src / "Raytracer"
 
 
 # ---- the zip -------------------------------------------------------------------------------

@@ -1,11 +1,12 @@
-"""The student-style tracers: native/ with a patch each, built and scored (README.md here).
+"""The student-style tracers: skeleton/ with a patch each, built and scored (README.md here).
 
     python tests/student_tracers/students.py [NAME ...]     # builds them, prints the binaries
 
-``build(name)`` copies native/, applies ``NAME.patch`` and compiles it with the Makefile's flags
-into ``build/students/NAME/Raytracer``. Objects are cached by a hash of the unit's source, every
-header of the patched copy and the flags, so the units a patch leaves alone are shared with the
-other tracers, and nothing is rebuilt while neither the patch nor native/ changes.
+``build(name)`` copies skeleton/ (native/ as it was when the patches were written, frozen so that
+the reference can change under them), applies ``NAME.patch`` and compiles it with the Makefile's
+flags into ``build/students/NAME/Raytracer``. Objects are cached by a hash of the unit's source,
+every header of the patched copy and the flags, so the units a patch leaves alone are shared with
+the other tracers, and nothing is rebuilt while neither the patch nor skeleton/ changes.
 """
 
 import hashlib
@@ -19,7 +20,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent.parent
-NATIVE = REPO / "native"
+SKELETON = HERE / "skeleton"
 BUILD = REPO / "build" / "students"
 
 
@@ -48,15 +49,15 @@ def _digest(*chunks):
 
 
 def _patched_copy(name, folder):
-    """native/ in ``folder`` with NAME.patch applied (a patch that does not apply raises)."""
+    """skeleton/ in ``folder`` with NAME.patch applied (a patch that does not apply raises)."""
     shutil.rmtree(folder, ignore_errors=True)
-    shutil.copytree(NATIVE, folder, ignore=shutil.ignore_patterns("README.md"))
+    shutil.copytree(SKELETON, folder)
     if not (HERE / f"{name}.patch").read_text().strip():  # the correct tracer
         return
     proc = subprocess.run(["patch", "-p1", "--batch", "--no-backup-if-mismatch", "-i",
                            str(HERE / f"{name}.patch")], cwd=folder, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise RuntimeError(f"{name}.patch does not apply to native/:\n{proc.stdout}{proc.stderr}")
+        raise RuntimeError(f"{name}.patch does not apply to skeleton/:\n{proc.stdout}{proc.stderr}")
 
 
 def build(name):
@@ -65,7 +66,7 @@ def build(name):
     flags = _make_variable("CXXFLAGS")
     out = BUILD / name
     exe = out / "Raytracer"
-    key = _digest((HERE / f"{name}.patch").read_bytes(), *(p.read_bytes() for p in sorted(NATIVE.glob("*.[ch]*"))),
+    key = _digest((HERE / f"{name}.patch").read_bytes(), *(p.read_bytes() for p in sorted(SKELETON.glob("*.[ch]*"))),
                   cxx, *flags)
     stamp = out / "key"
     if exe.exists() and stamp.exists() and stamp.read_text() == key:

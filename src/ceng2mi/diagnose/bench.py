@@ -30,10 +30,11 @@ REQUIRED_EXACT = 0.95  # the share of combinations that must be named exactly
 
 
 def native_ids():
-    """The catalogue's ids native/ has a switch for (as the Makefile finds them)."""
-    text = "".join(p.read_text() for p in sorted((REPO / "native").glob("*.[ch]*")))
-    macros = set(re.findall(r"MISTAKE_[A-Z0-9_]+", text))
-    return [m.id for m in CATALOGUE.values() if m.macro in macros]
+    """The catalogue's ids native/ has a switch for (as the Makefile finds them, in
+    native/mistakes.cpp's table)."""
+    table = (REPO / "native" / "mistakes.cpp").read_text()
+    switches = set(re.findall(r'^\s*\{"([a-z0-9-]+)", &Mistakes::', table, re.M))
+    return [m for m in CATALOGUE if m in switches]
 
 
 def variant_path(ids):
@@ -51,7 +52,7 @@ def build(targets):
             proc = subprocess.run(["make", "-s", "-C", str(REPO), path], capture_output=True,
                                   text=True)
             lines = (proc.stderr or proc.stdout).strip().splitlines()
-            refused[ids] = next((line for line in lines if "#error" in line),
+            refused[ids] = next((line for line in lines if "build-mistake-variant:" in line),
                                 lines[-1] if lines else "not built")
     return refused
 
@@ -66,7 +67,7 @@ def _candidates(ids):
 
 def sample_combinations(ids, count=COMBINATIONS):
     """``count`` sets of 2 and 3 ids (fixed seed), half of each size, every one a native
-    variant that builds (native/ refuses with #error pairs that exclude each other)."""
+    variant that builds (native/ refuses pairs that exclude each other)."""
     rng = random.Random(SEED)
     chosen, refused = [], {}
     for size, wanted_count in ((2, count // 2), (3, count - count // 2)):

@@ -1,8 +1,7 @@
 """The catalogue of mistakes: what students of the course get wrong, one rule of RULES.md each.
 
-Every id is shared by the two implementations of the mistake: the native tracer's compile-time
-switch ``-DMISTAKE_<ID>`` (``build/mistakes/Raytracer-<ids>``, every id) and, where Mitsuba can
-express it, the ``ceng2mi_whitted`` integrator's ``mistakes`` parameter. ``engine`` says which
+Every id is shared by the two implementations of the mistake: the native tracer's switch
+(native/mistakes.h; ``build/mistakes/Raytracer-<ids>``, every id) and, where Mitsuba can express it, the ``ceng2mi_whitted`` integrator's ``mistakes`` parameter. ``engine`` says which
 one ``ceng2mi diagnose`` renders it with:
 
 - ``integrator``: a switch of our integrator (milliseconds per variant, one kernel family);
@@ -25,11 +24,6 @@ class Mistake:
     fix: str
     kind: str  # output, shading, intersection, shadows, mirrors, camera, precision, input
     engine: str  # one of ENGINES
-
-    @property
-    def macro(self):
-        """The native tracer's compile-time switch."""
-        return "MISTAKE_" + self.id.replace("-", "_").upper()
 
 
 _MISTAKES = (

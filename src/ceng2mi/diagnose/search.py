@@ -204,8 +204,8 @@ class _Scene:
 
 
 class _NativeBudget:
-    """How many mixed sets may still be rendered as native variants (each a build of a few
-    seconds the first time; the builds stay in build/mistakes/)."""
+    """How many mixed sets may still be rendered as native variants (each a run of the native
+    tracer per scene)."""
 
     def __init__(self, count):
         self.left, self.sets = count, set()

@@ -25,24 +25,32 @@ from pathlib import Path
 from .. import REPO
 
 STUDENT_FLAGS = "-std=c++17 -O2 -pthread"
-# name suffix -> extra flags: 1 in 20 rounds, 1 in 20 gives black on a reflected miss
-MISTAKES = {"rounds": "-DMISTAKE_ROUND_NOT_TRUNCATE",
-            "black-miss": "-DMISTAKE_REFLECTION_MISS_BLACK"}
+# name suffix -> the switch of native/mistakes.h compiled in: 1 in 20 rounds, 1 in 20 gives black
+# on a reflected miss
+MISTAKES = {"rounds": "round_not_truncate", "black-miss": "reflection_miss_black"}
+_SWITCHES_OFF = "constexpr Mistakes mistakes{};"
 
 
-def copy_native_sources(dest):
-    """Our native/ sources (a correct student's code) into the new folder ``dest``."""
+def copy_native_sources(dest, mistakes=()):
+    """Our native/ sources (a correct student's code) into the new folder ``dest``, with the
+    switches ``mistakes`` (fields of native/mistakes.h's Mistakes) compiled in."""
     dest.mkdir(parents=True)
     for f in sorted((REPO / "native").glob("*.[ch]*")):
         shutil.copy(f, dest / f.name)
+    if mistakes:
+        header = dest / "mistakes.h"
+        text = header.read_text()
+        if text.count(_SWITCHES_OFF) != 1:
+            raise RuntimeError(f"native/mistakes.h: no single '{_SWITCHES_OFF}' to turn switches on in")
+        on = "".join(f" m.{name} = true;" for name in mistakes)
+        header.write_text(text.replace(_SWITCHES_OFF, f"constexpr Mistakes mistakes = [] {{ Mistakes m;{on} return m; }}();"))
 
 
-def write_submission(folder, student, *, flags=STUDENT_FLAGS, defines=""):
+def write_submission(folder, student, *, flags=STUDENT_FLAGS, mistakes=()):
     """A submission: our native/ sources and a Makefile building Raytracer with ``flags``."""
     src = folder / student
-    copy_native_sources(src)
-    (src / "Makefile").write_text(f"Raytracer: *.cpp *.h\n\tg++ {flags} {defines} "
-                                  f"-o Raytracer *.cpp\n")
+    copy_native_sources(src, mistakes)
+    (src / "Makefile").write_text(f"Raytracer: *.cpp *.h\n\tg++ {flags} -o Raytracer *.cpp\n")
     return src
 
 
@@ -51,9 +59,9 @@ def write_class(folder, count):
     for i in range(count):
         name = f"student{i + 1:03d}"
         if i % 20 == 5:
-            write_submission(folder, name + "-rounds", defines=MISTAKES["rounds"])
+            write_submission(folder, name + "-rounds", mistakes=[MISTAKES["rounds"]])
         elif i % 20 == 15:
-            write_submission(folder, name + "-black-miss", defines=MISTAKES["black-miss"])
+            write_submission(folder, name + "-black-miss", mistakes=[MISTAKES["black-miss"]])
         elif i == count - 1:
             src = write_submission(folder, name + "-no-build")
             (src / "main.cpp").write_text("int main( {\n")

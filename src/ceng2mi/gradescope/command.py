@@ -6,7 +6,7 @@ Writes a Gradescope autograder: ``setup.sh`` and ``run_autograder`` at the zip's
 rule), ``scenes/STEM.txt``, ceng2mi's images ``expected/STEM.ppm``, ceng2mi itself
 (``python/``) and its pinned dependencies (``requirements.txt``), and the native tracer's
 sources with the Makefile (the diagnosis of a failure compares with ``./Raytracer`` and its
-mistake variants; setup.sh builds ``Raytracer``, a diagnosis the variants it needs).
+mistake variants; setup.sh builds ``Raytracer`` and the build with the mistake switches).
 
 ceng2mi's images are rendered here, once, not in the container for every submission: each
 student is graded against the same images, the ones the instructor made and can look at; a

@@ -38,9 +38,11 @@ if [ ${#missing[@]} -gt 0 ] || [ "$newest" -lt 17 ]; then
 fi
 "$py" -m venv "$root/venv"
 "$root/venv/bin/python" -m pip install -q -r "$root/source/requirements.txt"
-# The native reference, which the diagnosis of a failure compares with (its mistake variants
-# are built when a diagnosis needs one).
-if [ -f "$root/source/Makefile" ]; then make -s -C "$root/source" Raytracer; fi
+# The native reference, which the diagnosis of a failure compares with, and the build with its
+# mistake switches (a variant a diagnosis needs is then a hard link to it, native/README.md).
+if [ -f "$root/source/Makefile" ]; then
+  make -s -C "$root/source" Raytracer build/mistakes/switches/Raytracer
+fi
 # Fail the image build here, not every submission later, if the install did not work.
 PYTHONPATH="$root/source/python" "$root/venv/bin/python" -c 'import ceng2mi.gradescope.grader'
 echo "ceng2mi autograder: set up in $root (python: $py, libLLVM: $newest${missing[*]:+, installed: ${missing[*]}})"
