@@ -102,16 +102,17 @@ def student_tracers(tmp_path_factory):
     sys.path.insert(0, str(REPO / "tests" / "student_tracers"))
     import students
 
-    with _run_lock(tmp_path_factory, "student_tracers"):  # (81 s cold: one process builds)
+    with _run_lock(tmp_path_factory, "student_tracers"):  # (50 s cold: one process builds)
         return students.build_all(jobs=2)
 
 
 # The longest files first (seconds summed over both processes, cold, docs/testing.md), so that
 # the two xdist processes finish together rather than one running a long file alone at the end.
-LONGEST_FIRST = ("test_diagnose_search.py", "test_diagnose_checkup.py", "test_grade_command.py",
-                 "test_gradescope_autograder.py", "test_watertight.py", "test_student_tracers.py",
-                 "test_watertight_agreement.py", "test_bench.py", "test_export.py",
-                 "test_grade_resume.py", "test_diagnose_command.py")
+LONGEST_FIRST = ("test_diagnose_search.py", "test_grade_command.py", "test_gradescope_autograder.py",
+                 "test_watertight_agreement.py", "test_bench.py", "test_watertight.py",
+                 "test_grade_resume.py", "test_export.py", "test_student_tracers.py",
+                 "test_compare_cli.py", "test_diagnose_command.py", "test_render_cli.py",
+                 "test_diagnose_checkup.py")
 
 
 def pytest_collection_modifyitems(items):

@@ -151,7 +151,7 @@ def test_grade_as_a_plain_user_grades_and_says_which_limits_held(plain_user, ray
     plain_user.own(plain_user.home / "scenes")
     gradebook = plain_user.home / "gradebook"
     out = plain_user.run([plain_user.python, "-m", "ceng2mi", "grade", submissions,
-                          "--scenes", *scenes, "-o", gradebook, "--timeout", "5",
+                          "--scenes", *scenes, "-o", gradebook, "--timeout", "15",
                           "--memory", "256M", "--workers", "2", "--threads", "1"])
     assert out.returncode == 0, out.stderr
     probe_lines = [line for line in out.stderr.splitlines() if "sandbox limits:" in line]

@@ -135,7 +135,9 @@ def test_a_sibling_submission_and_the_expected_images_are_not_visible(sandbox, h
     result, out = run(sandbox, hostile, scratch, "read", sibling, expected, "/root/.bashrc",
                       REPO / "README.md", "../expected/demo.ppm", "/etc/passwd")
     assert result.returncode == 0
-    assert "SECRET" not in out and "ceng2mi" not in out
+    # (the paths are echoed back: a line of README.md's own shows whether it was read)
+    readme_line = next(line for line in (REPO / "README.md").read_text().splitlines() if len(line) > 40)
+    assert "SECRET" not in out and readme_line not in out
     assert out.count("FAILED No such file or directory") == 6, out
 
 

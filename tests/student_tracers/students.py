@@ -4,7 +4,7 @@
 
 ``build(name)`` copies skeleton/ (native/ as it was when the patches were written, frozen so that
 the reference can change under them), applies ``NAME.patch`` and compiles it with the Makefile's
-flags into ``build/students/NAME/Raytracer``. Objects are cached by a hash of the unit's source,
+flags at -O1 into ``build/students/NAME/Raytracer``. Objects are cached by a hash of the unit's source,
 every header of the patched copy and the flags, so the units a patch leaves alone are shared with
 the other tracers, and nothing is rebuilt while neither the patch nor skeleton/ changes.
 """
@@ -63,7 +63,9 @@ def _patched_copy(name, folder):
 def build(name):
     """The tracer's binary, ``build/students/NAME/Raytracer`` (built when missing or stale)."""
     cxx = _make_variable("CXX")[0] if _make_variable("CXX") else "g++"
-    flags = _make_variable("CXXFLAGS")
+    # -O1, as a student's Makefile might: a third less compile than the Makefile's -O3, and the
+    # same pixels (-ffp-contract=off stays)
+    flags = ["-O1" if f.startswith("-O") else f for f in _make_variable("CXXFLAGS")]
     out = BUILD / name
     exe = out / "Raytracer"
     key = _digest((HERE / f"{name}.patch").read_bytes(), *(p.read_bytes() for p in sorted(SKELETON.glob("*.[ch]*"))),

@@ -28,8 +28,8 @@ MIN_SHARE = 0.02  # of the pixels left unexplained before the mistake was added 
 MIN_PRECISION = 0.5  # of the pixels a mistake changes (with the others present), share it gets right
 MAX_ERROR_RATIO = 0.5  # mean |with - student| / mean |without - student| over those pixels
 PAIR_CANDIDATES = 6  # the pair check tries pairs of the best this many candidates
-NATIVE_SETS = 8  # at most this many sets mixing native-only mistakes built per search
-EXACT_TRIES = 3  # candidates rendered whole per step once native variants are built
+NATIVE_SETS = 8  # at most this many sets mixing native-only mistakes rendered whole per search
+EXACT_TRIES = 3  # candidates rendered whole per step once native variants are used
 def image_candidates():
     """The catalogue's mistakes that show in an image (integrator or native variants), in
     catalogue order; input-side ones are found by inputs.py."""
@@ -129,7 +129,7 @@ class _Scene:
 
     def image(self, mistakes):
         """The scene rendered with ``mistakes``. A set that mixes native-only mistakes with
-        others is composed from its parts (a native build per set costs ~10 s): the
+        others is composed from its parts (a native variant costs a tracer run per scene): the
         integrator part rendered, plus each native mistake's own change of the correct image;
         exact where the parts change different pixels, a guess where they overlap."""
         mistakes = frozenset(mistakes)
@@ -142,7 +142,7 @@ class _Scene:
             try:
                 return self._render(mistakes)
             except UserError:
-                pass  # a set native/ refuses to build (two switches that exclude each other)
+                pass  # a set native/ refuses (two switches that exclude each other)
         if mistakes not in self._composed:
             image = self._render(mistakes - set(native)).astype(np.int16)
             for m in native:
@@ -273,7 +273,7 @@ class _Search:
         if (len(chosen) > 1 and not all(map(_integrator, chosen))) or \
                 (chosen and native and self._left_over(chosen)):
             # Composed images are a guess where a native-only mistake and another change the
-            # same pixels: search on from here with real native variants (a build per set).
+            # same pixels: search on from here with real native variants (a run per set and scene).
             self.progress("diagnose: rendering sets with native-only mistakes as native variants")
             budget = _NativeBudget(NATIVE_SETS)
             for s in self.scenes:
@@ -287,7 +287,7 @@ class _Search:
             if grown is None:
                 return chosen
             chosen = self._backward(grown)
-            if self._left_over(chosen) and not exact:  # (swaps would build many variants)
+            if self._left_over(chosen) and not exact:  # (swaps would run many variants)
                 chosen = self._swap(chosen)
 
     def _forward(self, chosen, exact=False):
@@ -298,7 +298,7 @@ class _Search:
         the others change pixels elsewhere than alone)."""
         best = self._best_addition(chosen, pruned=True)
         if best is None and self._left_over(chosen):
-            # Rendering exactly, only the native-only mistakes (a few builds) are all tried.
+            # Rendering exactly, only the native-only mistakes (a few) are all tried.
             best = self._best_addition(chosen, pruned=False,
                                        only=(lambda m: not _integrator(m)) if exact else None)
         if best is None:
@@ -317,7 +317,7 @@ class _Search:
 
     def _best_exact_addition(self, chosen, only):
         """Rendering native variants: the EXACT_TRIES candidates that gain most composed are
-        rendered whole (a build each), the best of them taken."""
+        rendered whole (a native run each), the best of them taken."""
         for s in self.scenes:
             s.exact = False
         try:
