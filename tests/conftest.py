@@ -2,8 +2,10 @@
 
 import contextlib
 import fcntl
+import functools
 import json
 import os
+import pickle
 import subprocess
 import sys
 import time
@@ -104,6 +106,23 @@ def student_tracers(tmp_path_factory):
 
     with _run_lock(tmp_path_factory, "student_tracers"):  # (50 s cold: one process builds)
         return students.build_all(jobs=2)
+
+
+@pytest.fixture(scope="session")
+def exact_colours(tmp_path_factory):
+    """name -> what each pixel of scenes/torture/NAME.txt may be (edge_oracle.expected_colours),
+    decided once per run: both watertight test files ask for the slow ones (20-34 s each)."""
+    from edge_oracle import expected_colours
+
+    def colours(name):
+        cache = _shared_folder(tmp_path_factory) / f"exact-colours-{name}.pickle"
+        with _run_lock(tmp_path_factory, f"exact-colours-{name}"):
+            if not cache.exists():
+                allowed, _ = expected_colours(SCENES / "torture" / f"{name}.txt")
+                cache.write_bytes(pickle.dumps(allowed))
+        return pickle.loads(cache.read_bytes())
+
+    return functools.lru_cache(maxsize=None)(colours)
 
 
 # The longest files first (seconds summed over both processes, cold, docs/testing.md), so that

@@ -4,14 +4,13 @@ rational arithmetic finds nearest for the ray native casts (of one of the tied t
 exact tie), also through mirrors and for shadow rays. A crack (background or a farther surface
 through a surface) or a knife edge decided by rounding would be a pixel off."""
 
-import functools
 from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from edge_oracle import LIT, Oracle, exact_hit, expected_colours, off_pixels
+from edge_oracle import LIT, Oracle, exact_hit, off_pixels
 from reference_tracer import exact_edge_sign
 
 REPO = Path(__file__).resolve().parents[2]
@@ -22,15 +21,10 @@ ORACLE_SCENES = ["floor-grid", "fan", "closed-box", "shadow-occluder", "mirror-g
 SLOW_ORACLES = {"shadow-occluder", "mirror-grid"}  # the oracle's exact arithmetic: 11-16 s
 
 
-@functools.lru_cache(maxsize=None)
-def expected(name):
-    return expected_colours(TORTURE / f"{name}.txt")
-
-
 @pytest.mark.parametrize("name", [pytest.param(n, marks=[pytest.mark.slow] * (n in SLOW_ORACLES))
                                   for n in ORACLE_SCENES])
-def test_native_matches_exact_oracle(release, name, tmp_path):
-    allowed, _ = expected(name)
+def test_native_matches_exact_oracle(release, name, tmp_path, exact_colours):
+    allowed = exact_colours(name)
     image = release.render(TORTURE / f"{name}.txt", tmp_path)
     off = off_pixels(image, allowed)
     if off:
@@ -39,12 +33,12 @@ def test_native_matches_exact_oracle(release, name, tmp_path):
                     f"native {tuple(int(c) for c in image[j, i])}, allowed {allowed[j * image.shape[1] + i]}")
 
 
-def test_torture_scenes_put_rays_on_edges():
+def test_torture_scenes_put_rays_on_edges(exact_colours):
     """The scenes do what they are for: many pixels are exact ties between triangles (a ray
     exactly through a shared edge or vertex) or lie on an edge a rounding could decide."""
-    allowed, _ = expected("floor-grid")
+    allowed = exact_colours("floor-grid")
     assert sum(len(a) > 1 for a in allowed) >= 300  # exact ties: on shared diagonals and vertices
-    allowed, _ = expected("shadow-occluder")
+    allowed = exact_colours("shadow-occluder")
     assert sum(LIT in a for a in allowed) > 1000 and sum(LIT not in a for a in allowed) > 1000
 
 

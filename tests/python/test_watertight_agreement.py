@@ -9,7 +9,6 @@ shadow and mirror scenes are also held to "no crack" against the oracle (a mirro
 background, a lit dot in a shadow).
 """
 
-import functools
 import sys
 
 import numpy as np
@@ -27,16 +26,6 @@ def ours(scene, **kw):
     from ceng2mi.render import render_file
 
     return to_8bit(render_file(scene, **kw).image)
-
-
-@functools.lru_cache(maxsize=None)
-def oracle(name):
-    sys.path.insert(0, str(REPO / "tests"))
-    try:
-        from edge_oracle import expected_colours
-    finally:
-        sys.path.pop(0)
-    return expected_colours(TORTURE / f"{name}.txt")
 
 
 @pytest.mark.parametrize("name", TORTURE_SCENES)
@@ -104,10 +93,10 @@ def test_prefilter_hands_few_rays_to_the_host():
 
 
 @pytest.mark.slow  # 200x200 probes, decided exactly (12-18 s cold)
-def test_mirror_shows_no_crack():
+def test_mirror_shows_no_crack(exact_colours):
     """Every mirror pixel whose reflected ray the oracle sends into the grid shows the grid,
     never the background (robust Embree: no ray slips through the grid's shared edges)."""
-    allowed, _ = oracle("mirror-grid")
+    allowed = exact_colours("mirror-grid")
     image = ours(TORTURE / "mirror-grid.txt").reshape(-1, 3)
     grid_colours = {c for a in allowed for c in a if c != (0, 0, 0)}
     through = [k for k, a in enumerate(allowed) if a and a <= grid_colours
@@ -116,7 +105,7 @@ def test_mirror_shows_no_crack():
 
 
 @pytest.mark.slow  # 200x200 probes, decided exactly (12-18 s cold)
-def test_shadow_shows_no_crack():
+def test_shadow_shows_no_crack(exact_colours):
     """Every floor pixel that the oracle puts in shadow, with all its 8 neighbours in shadow
     too (away from the occluder's silhouette), is in shadow in ceng2mi: no light through the
     occluder's shared edges."""
@@ -125,7 +114,7 @@ def test_shadow_shows_no_crack():
         from edge_oracle import LIT
     finally:
         sys.path.pop(0)
-    allowed, _ = oracle("shadow-occluder")
+    allowed = exact_colours("shadow-occluder")
     dark = np.array([LIT not in a and len(a) == 1 for a in allowed]).reshape(200, 200)
     inner = dark.copy()
     for dj in (-1, 0, 1):
