@@ -214,8 +214,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             origin = pick("shadow-offset-normal", p + n * self._offset(p, n, scale, n), origin)
             maxt = pick("shadow-offset-normal", dist, maxt)
             maxt = pick("shadow-beyond-light", t.Float(dr.inf), maxt)
-            if (on := self._on("backface-culling")) is not False:
-                origin, maxt = self._cull(scene, origin, l, maxt, active & on)
+            if "backface-culling" in self.mistakes:  # (STRUCTURAL: a Python branch)
+                origin, maxt = self._cull(scene, origin, l, maxt, active)
             blocked = scene.ray_test(self._ray(origin, l, mi.Float(maxt)), active)
             if shadows is not None and self.force_shadows is not None:
                 use, forced = self.force_shadows[k]
@@ -254,8 +254,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         """One reflected ray: (contribution, km, next origin, next direction, hit); ``record``:
         a list that gets the hit (shape, primitive, valid)."""
         maxt = dr.inf
-        if (on := self._on("backface-culling")) is not False:
-            o, maxt = self._cull(scene, o, d, self.t.Float(dr.inf), active & on)
+        if "backface-culling" in self.mistakes:
+            o, maxt = self._cull(scene, o, d, self.t.Float(dr.inf), active)
         si = scene.ray_intersect(self._ray(o, d, mi.Float(maxt)), ray_flags=mi.RayFlags.Minimal,
                                  coherent=False, active=active)
         hit = active & si.is_valid()
@@ -287,9 +287,9 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         """The colour seen along primary rays o + t*d (0..255 scale, unclamped)."""
         t = self.t
         maxt = dr.inf
-        if (on := self._on("backface-culling")) is not False:
+        if "backface-culling" in self.mistakes:
             o, maxt = self._cull(scene, o, d, t.Float(dr.inf),
-                                 dr.full(mi.Bool, True, dr.width(d)) & on)
+                                 dr.full(mi.Bool, True, dr.width(d)))
         si = scene.ray_intersect(self._ray(o, d, mi.Float(maxt)), ray_flags=mi.RayFlags.Minimal,
                                  coherent=True)
         hit = si.is_valid()
