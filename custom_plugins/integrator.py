@@ -27,17 +27,18 @@ few float32 roundings off the surface: exact down to any epsilon above 0.
 Materials come from the ``ceng2mi_material`` BSDFs: a table maps each BSDF's registry index to a
 row of material arrays, so a hit finds its material through the BSDF pointer, never through shape
 identity (Mitsuba may merge shapes or identical BSDFs). Its pieces: settings, primary_rays, surface,
-mistake_switches; the edge decisions (watertight) and what they use below them.
+mistake_switches, mirror_loop, forced_inputs; the edge decisions (watertight) and what they use
+below them.
 """
 
 import drjit as dr
 import mitsuba as mi
-import numpy as np
 
 from . import geometry, watertight
-from .formulas import NONE, SHADOW_MATTERS
-from .mirror_loop import MirrorLoop
+from .formulas import LIGHTS_PER_WORD, NONE, SHADOW_MATTERS
+from .forced_inputs import ForcedInputs
 from .kernel_cuts import kernel_inputs, kernel_outputs
+from .mirror_loop import MirrorLoop
 from .mistake_switches import MistakeSwitches
 from .primary_rays import PrimaryRays
 from .settings import _vec, check_mistakes, parse_light_table, shadow_words
@@ -127,6 +128,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         t.on = self._switches(t.jit)
         t.hit_id = None  # watertight.refine's record of a hit (set by render while refining)
         t.deep = None  # its record of bounces 2.. (pixel * (D - 1) + k - 2), or None
+        t.deep_words = None  # and of their shadow words (one array per word), or None
         t.precise = t.jit and self.precise_geometry is not None
         # The working precision of everything but the Embree/Mitsuba ray casts.
         if t.precise:
@@ -220,10 +222,14 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 origin, maxt = self._cull(scene, origin, l, maxt, active)
             blocked = scene.ray_test(self._ray(origin, l, mi.Float(maxt)), active)
             if shadows is not None and self.force_shadows is not None:
-                force = self.force_shadows[k]  # (use, answer) at the primary hit, then bounce 1
+                force = self.force_shadows[k]  # (use, answer) at the primary hit, bounce 1, 2..
                 blocked = dr.select(force[0] & (depth == 0), force[1], blocked)
                 if len(force) > 2:
                     blocked = dr.select(force[2] & (depth == 1), force[3], blocked)
+                if len(force) > 4:  # (per pixel and bounce: mirror_loop's t.deep_slot)
+                    use = dr.gather(mi.Bool, force[4], t.deep_slot, active & (depth >= 2))
+                    blocked = dr.select(use, dr.gather(mi.Bool, force[5], t.deep_slot, use),
+                                        blocked)
             lit = active & ~blocked
             blocked_any |= active & blocked
             if self.cast_only:
@@ -283,22 +289,6 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         o, d = self._reflect(d, p, n, scale)
         return contribution, mat[4], t.Point(o), t.Vector(d), hit
 
-    def forced_shadows(self, count, answers=None, reflected=None):
-        """``force_shadows`` for ``count`` rays: native's ``answers`` at the primary hit ((lights,
-        count) bools) or none used, and through the mirror loop at bounce 1's hit (``reflected``:
-        (use, answers)), as the trace kernel's inputs either way."""
-        use = np.full(count, answers is not None)
-        looped = self.t.mirrors and self._depth() > 0
-        use1, answers1 = reflected if reflected is not None else (np.zeros(count, bool), None)
-        out = []
-        for k in range(len(self.lights)):
-            # (distinct arrays, never one twice: an input read twice would be another kernel)
-            arrays = [mi.Bool(use), mi.Bool(answers[k] if answers is not None else use)]
-            if looped:
-                arrays += [mi.Bool(use1), mi.Bool(answers1[k] if answers1 is not None else use1)]
-            out.append(kernel_inputs(*arrays))
-        return out
-
     def _hit_id(self, shape, prim, valid):
         """What refine records of a hit (``t.hit_id``; NONE when nothing refines)."""
         return self.t.hit_id(shape, prim, valid) if self.t.hit_id else mi.UInt32(NONE)
@@ -339,7 +329,11 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 if refining:
                     self.t.hit_id = watertight.tables(self, scene).hit_id
                     if self.t.mirrors and self._depth() > 1 and "mirror" in self.edge_decisions:
-                        self.t.deep = dr.full(mi.UInt32, NONE, width * height * (self._depth() - 1))
+                        entries = width * height * (self._depth() - 1)
+                        self.t.deep = dr.full(mi.UInt32, NONE, entries)
+                        if self.lights and "shadow" in self.edge_decisions:
+                            self.t.deep_words = [dr.zeros(mi.UInt32, entries) for _ in
+                                                 range(-(-len(self.lights) // LIGHTS_PER_WORD))]
                 o, d = self._primary_rays(sensor, width, height)
                 if refining:  # the trace kernel's inputs: refine's re-trace runs it again
                     o, d = kernel_inputs(o, d)
@@ -389,7 +383,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
 
 # The methods that live in their own modules (nanobind classes take a single base, so these are
 # copied in rather than inherited as mixins).
-for _part in (Surfaces, MistakeSwitches, PrimaryRays, MirrorLoop):
+for _part in (Surfaces, MistakeSwitches, PrimaryRays, MirrorLoop, ForcedInputs):
     for _name, _method in vars(_part).items():
         if callable(_method) and not _name.startswith("__"):
             setattr(HomeworkIntegrator, _name, _method)

@@ -4,7 +4,6 @@ hit's code. A piece of HomeworkIntegrator (copied into it)."""
 
 import drjit as dr
 import mitsuba as mi
-import numpy as np
 
 from .formulas import LIGHTS_PER_WORD, NONE
 from .settings import shadow_words
@@ -15,11 +14,13 @@ class MirrorLoop:
     def _mirror_loop(self, scene, o, d):
         """The primary rays o + t*d and their mirror bounces: (colour; what the primary ray and
         bounce 1 hit as ``t.hit_id`` records them, NONE where no ray was cast; the shadow words
-        of the primary hit and of bounce 1's hit). Bounces 2.. are recorded in ``t.deep`` (entry pixel * (D - 1) + k - 2)
-        when refining, and bounce k's ray is native's where ``force_reflection`` (use, origin,
-        direction, to_miss; entry pixel * D + k - 1) says so."""
+        of the primary hit and of bounce 1's hit). When refining, bounces 2.. are recorded in
+        ``t.deep`` and their shadow words in ``t.deep_words`` (entry pixel * (D - 1) + k - 2),
+        bounce k's ray is native's where ``force_reflection`` (use, origin, direction,
+        to_miss; entry pixel * D + k - 1) says so, and _shade reads bounce k's forced shadows
+        at ``t.deep_slot``."""
         t, bounces = self.t, self._depth()
-        forced, deep = self.force_reflection, t.deep
+        forced, deep, deep_words = self.force_reflection, t.deep, t.deep_words
         width = dr.width(d)
         refining = forced is not None or deep is not None  # (never in the scalar variant)
         lane = dr.arange(mi.UInt32, width) if refining else None
@@ -41,6 +42,8 @@ class MirrorLoop:
                 to_miss = use & dr.gather(mi.Bool, forced[3], slot, use)
                 colour = dr.select(active & to_miss, colour + throughput * miss, colour)
                 active &= ~to_miss
+            if deep_words is not None:
+                t.deep_slot = lane * (bounces - 1) + depth - 2
             found, shadows = [], [] if t.hit_id else None
             contribution, km, o, d, hit = self._bounce(scene, o, d, active, depth, found, shadows)
             hit_id = self._hit_id(*found)
@@ -50,6 +53,9 @@ class MirrorLoop:
                 now = shadow_words(shadows)
                 words = [dr.select(depth == 0, now[k], words[k]) for k in range(count)]
                 words1 = [dr.select(depth == 1, now[k], words1[k]) for k in range(count)]
+                if deep_words is not None:
+                    for k in range(count):
+                        dr.scatter(deep_words[k], now[k], t.deep_slot, active & (depth >= 2))
             if deep is not None:
                 dr.scatter(deep, hit_id, lane * (bounces - 1) + depth - 2, active & (depth >= 2))
             colour += throughput * contribution
@@ -57,12 +63,3 @@ class MirrorLoop:
             depth += 1
             active = hit & dr.any(km != 0) & (depth <= t.max_depth)
         return colour, primary_hit, first_hit, words, words1
-
-    def forced_reflections(self, count, answers=None):
-        """``force_reflection`` for ``count`` rays: refine's (use, origin, direction, to_miss)
-        per ray and bounce (deep_bounces.forced) or none used, as the loop's inputs either way."""
-        if answers is None:  # (the origins and directions: never read, any table of 2 or more)
-            answers = (np.zeros(count * self._depth(), dtype=bool), np.zeros(6), np.zeros(6),
-                       np.zeros(2, dtype=bool))
-        use, fo, fd, to_miss = (np.ravel(a) for a in answers)
-        return mi.Bool(use), self.t.Float(fo), self.t.Float(fd), mi.Bool(to_miss)

@@ -23,7 +23,9 @@ import numpy as np
 
 from .formulas import BLOCKED_BITS, LIGHTS_PER_WORD, NONE, ray_offset
 from .host_tests import _border, boundary_pixels
+from .native_chain import bounce_points, files_at, native_points, native_reflections
 from .tables import _largest
+
 
 class Hits:
     """What the render kernel recorded per pixel for refine (Dr.Jit arrays, evaluated with the
@@ -32,13 +34,15 @@ class Hits:
     the scene) and ``words`` (per 16 lights, one UInt32: bit k, light k's shadow ray blocked;
     bit 16 + k, its term adds half a level or more)."""
 
-    def __init__(self, prims, reflected, words, lights, deep=None, reflected_words=()):
+    def __init__(self, prims, reflected, words, lights, deep=None, reflected_words=(),
+                 deep_words=()):
         self.prims, self.reflected, self.words, self.lights = prims, reflected, words, lights
         self.deep = deep  # bounces 2..D (deep_bounces.Bounces), None: none recorded
         self.reflected_words = list(reflected_words)  # bounce 1's hit, as ``words``
+        self.deep_words = list(deep_words)  # bounces 2..D's hits, entries as ``deep``'s
 
     def arrays(self):
-        return [self.prims] + self.words + self.reflected_words \
+        return [self.prims] + self.words + self.reflected_words + self.deep_words \
             + [x for x in (self.reflected, self.deep) if x is not None]
 
 
@@ -105,17 +109,21 @@ def select(tables, scene, hits, width, height):
     looked for among the pixels whose primary hit, shadows or first reflected hit differ from
     a neighbour's (or with a mirror bounce on the image's border)."""
     every = dr.arange(mi.UInt32, width * height)
+    # the hits shaded, (bounce, shadow words per pixel): the primary hit's and bounce 1's
+    shaded = [(0, hits.words)] + ([(1, hits.reflected_words)] if hits.reflected_words else [])
     # the image's size as kernel inputs, not literals: one compiled kernel for every resolution
     width, height = dr.opaque(mi.UInt32, width), dr.opaque(mi.UInt32, height)
+    out = {"primary": NO_PIXELS, "shadows": [NO_PIXELS] * hits.lights, "reflections": NO_PIXELS,
+           "reflected shadows": [NO_PIXELS] * hits.lights,
+           "deep shadows": _deep_shadows(tables, scene, hits, every, width, height)}
     boundary = _differs(hits.prims, every, width, height)
-    for w in hits.words + hits.reflected_words:
-        boundary |= _differs(w & BLOCKED_BITS, every, width, height, AROUND8)
+    for _, words in shaded:
+        for w in words:
+            boundary |= _differs(w & BLOCKED_BITS, every, width, height, AROUND8)
     if hits.reflected is not None:
         boundary |= (hits.reflected != NONE) & (
             _on_border(every, width, height) | _differs(hits.reflected, every, width, height))
     near = dr.compress(boundary)
-    out = {"primary": NO_PIXELS, "shadows": [NO_PIXELS] * hits.lights, "reflections": NO_PIXELS,
-           "reflected shadows": [NO_PIXELS] * hits.lights}
     if not dr.width(near):
         return out
     prims = dr.gather(mi.UInt32, hits.prims, near)
@@ -126,17 +134,11 @@ def select(tables, scene, hits, width, height):
     # primary: another shape than a 4-neighbour's; or another triangle, near an edge of its own
     other_shape, other_prim = _others(tables, hits.prims, near, prims, width, height)
     seam_or_not = other_prim & ~other_shape
-    # per light: another shadow than an 8-neighbour's, where the light matters
-    # (LIGHTS_PER_WORD lights a word: bit i of ``edges[j]`` for light LIGHTS_PER_WORD j + i)
-    # (and at bounce 1's hit, whose words are 0 where there is none)
-    edges = []
-    for w in hits.words + hits.reflected_words:
-        own = dr.gather(mi.UInt32, w, near)
-        changed = mi.UInt32(0)
-        for di, dj in AROUND8[1:]:
-            changed |= dr.gather(mi.UInt32, w, _step(near, di, dj, width, height)) ^ own
-        edges.append(changed & (own >> LIGHTS_PER_WORD)
-                     & dr.select(lit, mi.UInt32(BLOCKED_BITS), 0))
+    # per light: another shadow than an 8-neighbour's, where the light matters, at each hit
+    # shaded (bounce 1's words are 0 where it has none)
+    edges = [(bounce, j, _shadow_edges(w, near, width, height)
+              & dr.select(lit, mi.UInt32(BLOCKED_BITS), 0))
+             for bounce, words in shaded for j, w in enumerate(words)]  # (bounce, word, bits)
     # mirror pixels: the same for the first reflected hit, and the image's border
     mirrored = []
     if hits.reflected is not None:
@@ -145,7 +147,7 @@ def select(tables, scene, hits, width, height):
         other_r, other_prim_r = _others(tables, hits.reflected, near, reflected, width, height)
         mirrored = [reflected, mirror & other_prim_r & ~other_r,
                     mirror & (_on_border(near, width, height) | other_r)]
-    dr.eval(files, other_shape, seam_or_not, *edges, *mirrored)
+    dr.eval(files, other_shape, seam_or_not, *(e[2] for e in edges), *mirrored)
 
     def among(mask):
         return dr.gather(mi.UInt32, near, dr.compress(mask))
@@ -162,16 +164,14 @@ def select(tables, scene, hits, width, height):
     seam = narrowed(seam_or_not, lambda px, at: tables.near_own_edge(
         *tables.primary_rays(px), dr.gather(mi.UInt32, files, at)))
     out["primary"] = primary(tables, hits, among(other_shape | seam), width, height)
-    words = len(hits.words)
-    for j, edge_bits in enumerate(edges):
-        first = j >= words  # (bounce 1's words follow the primary hit's)
-        jj = j - words if first else j
-        lights = list(range(LIGHTS_PER_WORD * jj, min(LIGHTS_PER_WORD * (jj + 1), hits.lights)))
-        leaves = (lambda px: reflected_points(tables, hits, px)) if first else \
-            (lambda px: native_points(tables, px, _files(tables, hits.prims, px)))
-        for k, found in zip(lights, shadows(tables, scene, hits, jj, lights, near, edge_bits,
-                                            width, height, first, leaves)):
-            out["reflected shadows" if first else "shadows"][k] = found
+    recorded = dict(shaded)
+    for bounce, j, edge_bits in edges:
+        into = out["reflected shadows" if bounce else "shadows"]
+        leaves = (lambda px: bounce_points(tables, hits, px, 1)) if bounce else \
+            (lambda px: native_points(tables, px, files_at(tables, hits.prims, px)))
+        for k, pixels in shadows(tables, scene, recorded[bounce][j], _lights(hits, j), near,
+                                 edge_bits, width, height, leaves).items():
+            into[k] = pixels
     if hits.reflected is None:
         return out
     reflected, seam_or_not, edge = mirrored
@@ -180,6 +180,46 @@ def select(tables, scene, hits, width, height):
         tables.file_index(dr.gather(mi.UInt32, reflected, at))))
     out["reflections"] = reflections(tables, hits, among(edge | seam), width, height)
     return out
+
+
+def _shadow_edges(words, pixels, width, height):
+    """Per pixel of ``pixels``: which lights' shadow (bits of the shadow ``words``, per image
+    pixel) differs from an 8-neighbour's where the light matters (bit i for the word's i-th)."""
+    own = dr.gather(mi.UInt32, words, pixels)
+    changed = mi.UInt32(0)
+    for di, dj in AROUND8[1:]:
+        changed |= dr.gather(mi.UInt32, words, _step(pixels, di, dj, width, height)) ^ own
+    return changed & (own >> LIGHTS_PER_WORD) & BLOCKED_BITS
+
+
+def _lights(hits, word):
+    """The lights of shadow word ``word`` (LIGHTS_PER_WORD a word)."""
+    return list(range(LIGHTS_PER_WORD * word, min(LIGHTS_PER_WORD * (word + 1), hits.lights)))
+
+
+def _deep_shadows(tables, scene, hits, every, width, height):
+    """select's rays at bounces 2..D's hits: {bounce: per light its pixels at the edge of the
+    light's shadow there that shadows cannot call surely decided}. Only the pixels with a hit
+    at that bounce are looked at (few: a mirror seen in a mirror)."""
+    if not hits.deep_words:
+        return {}
+    later = dr.width(hits.deep) // dr.width(every)  # (D - 1 entries per pixel)
+    found = {k: [NO_PIXELS] * hits.lights for k in range(2, later + 2)}
+    pixels = every
+    for k in found:
+        at = dr.opaque(mi.UInt32, k - 2)  # (opaque: one compiled kernel for every bounce)
+        pixels = dr.gather(mi.UInt32, pixels, dr.compress(
+            dr.gather(mi.UInt32, hits.deep, pixels * later + at) != NONE))
+        if not dr.width(pixels):  # (no k-th hit: none further)
+            break
+        words = [dr.gather(mi.UInt32, w, every * later + at) for w in hits.deep_words]
+        dr.eval(*words)
+        for j, w in enumerate(words):
+            edges = _shadow_edges(w, pixels, width, height)
+            for light, px in shadows(tables, scene, w, _lights(hits, j), pixels, edges, width,
+                                     height, lambda px: bounce_points(tables, hits, px, k)).items():
+                found[k][light] = px
+    return found
 
 
 def _others(tables, ids, pixels, own, width, height):
@@ -201,36 +241,6 @@ def _on_border(pixels, width, height):
     return (row == 0) | (row == height - 1) | (col == 0) | (col == width - 1)
 
 
-def native_points(tables, pixels, own):
-    """Native's primary ray direction, hit point, normal and size (Tables.surface) at
-    ``pixels``, whose primary hit is file index ``own``."""
-    o, d = tables.primary_rays(pixels)
-    _, p, n, scale = tables.surface(o, d, own, own != NONE)
-    return d, p, n, scale
-
-
-def native_reflections(tables, pixels, own):
-    """Native's first reflected ray (origin, direction) at ``pixels`` (primary hit ``own``):
-    r = d - 2 (d.n) n, origin p + r*eps."""
-    d, p, n, _ = native_points(tables, pixels, own)
-    r = d - n * (2 * dr.dot(d, n))
-    return p + r * tables.epsilon, r
-
-
-def reflected_points(tables, hits, pixels):
-    """Native's first reflected ray direction, and the hit point, normal and size on the
-    bounce's recorded hit (Tables.surface), at ``pixels``."""
-    o, r = native_reflections(tables, pixels, _files(tables, hits.prims, pixels))
-    own = _files(tables, hits.reflected, pixels)
-    _, p, n, scale = tables.surface(o, r, own, own != NONE)
-    return r, p, n, scale
-
-
-def _files(tables, ids, pixels):
-    """File indices of the recorded hits ``ids`` (per image pixel) at ``pixels``."""
-    return tables.file_index(dr.gather(mi.UInt32, ids, pixels))
-
-
 def primary(tables, hits, pixels, width, height):
     """The ``pixels`` (at a shape boundary or a seam) whose primary ray is not surely decided
     as float32 decided it (numpy flat indices)."""
@@ -238,43 +248,42 @@ def primary(tables, hits, pixels, width, height):
         return NO_PIXELS
     slot, which, pixel, near = _pairs(pixels, AROUND4, width, height)
     o, d = tables.primary_rays(pixel)
-    unsure = tables.nearest_unsure(o, d, _files(tables, hits.prims, pixel),
-                                   _files(tables, hits.prims, near))
+    unsure = tables.nearest_unsure(o, d, files_at(tables, hits.prims, pixel),
+                                   files_at(tables, hits.prims, near))
     return _unsure_pixels(pixels, slot, unsure)
 
 
-def shadows(tables, scene, hits, word, lights, near, edges, width, height, reflected, leaves):
-    """Per light of ``lights`` (those of shadow word ``word``; of bounce 1's hit where
-    ``reflected``): the pixels of ``near`` at the edge of its shadow (bit i of ``edges`` for
-    the i-th light) whose shadow ray is not surely decided as float32 decided it (numpy flat
-    indices). ``leaves(pixels)``: native's (direction, point, normal, size) where the rays
-    start. The candidates are what the shadow rays of the pixel and its 8 neighbours hit
+def shadows(tables, scene, recorded, lights, near, edges, width, height, leaves):
+    """{light: pixels} for ``lights`` (those of the kernel's shadow word ``recorded``, per
+    pixel, of some hit; none where no pixel): the pixels of ``near`` at the edge of the light's
+    shadow (bit i of ``edges`` for the i-th light) whose shadow ray is not surely decided as
+    float32 decided it (numpy flat indices). ``leaves(pixels)``: native's (direction, point,
+    normal, size) where the rays start. The candidates are what the shadow rays of the pixel and its 8 neighbours hit
     first, cast again from native's points where float32 found them blocked (as
     shadows.decide casts them). All the lights go through one pass: entry = (pixel, light)."""
-    recorded = hits.reflected_words if reflected else hits.words
     count = dr.width(near)
     entry = dr.arange(mi.UInt32, count * len(lights))
     bit = entry // count
     at = entry - bit * count
     entries = dr.compress(_bit(dr.gather(mi.UInt32, edges, at), bit))
     if not dr.width(entries):
-        return [NO_PIXELS] * len(lights)
+        return {}
     entry_bit = dr.gather(mi.UInt32, bit, entries)
     pixels = dr.gather(mi.UInt32, near, dr.gather(mi.UInt32, at, entries))
     slot, which, pixel, nb = _pairs(pixels, AROUND8, width, height)
     bit = dr.gather(mi.UInt32, entry_bit, slot)
 
     def blocked_at(px):
-        return _bit(dr.gather(mi.UInt32, recorded[word], px), bit)
+        return _bit(dr.gather(mi.UInt32, recorded, px), bit)
 
     # the pairs that can tell: a blocked ray with itself, a free one with a blocked neighbour
     blocked = blocked_at(pixel)
     keep = dr.compress(dr.select(blocked, which == 0, blocked_at(nb)))
     if not dr.width(keep):
-        return [NO_PIXELS] * len(lights)
+        return {}
     slot, which, pixel, nb, blocked, bit = (dr.gather(type(v), v, keep)
                                             for v in (slot, which, pixel, nb, blocked, bit))
-    light = dr.gather(mi.Point3d, tables.light_table, bit + LIGHTS_PER_WORD * word)
+    light = dr.gather(mi.Point3d, tables.light_table, bit + lights[0])
     occluder = _occluders(tables, scene, light, *leaves(nb)[1:])
     _, p, _, _ = leaves(pixel)
     to_light = light - p
@@ -285,10 +294,10 @@ def shadows(tables, scene, hits, word, lights, near, edges, width, height, refle
     dr.scatter(mark, True, slot, unsure)
     unsure = dr.compress(mark)
     if not dr.width(unsure):
-        return [NO_PIXELS] * len(lights)
+        return {}
     found = np.asarray(dr.gather(mi.UInt32, pixels, unsure), dtype=np.int64)
     of = np.asarray(dr.gather(mi.UInt32, entry_bit, unsure))
-    return [np.unique(found[of == i]) for i in range(len(lights))]
+    return {light: np.unique(found[of == i]) for i, light in enumerate(lights)}
 
 
 def _occluders(tables, scene, light, p, n, scale):
@@ -315,12 +324,12 @@ def reflections(tables, hits, pixels, width, height):
     if not dr.width(pixels):
         return NO_PIXELS
     slot, which, pixel, near = _pairs(pixels, AROUND4, width, height)
-    o, r = native_reflections(tables, pixel, _files(tables, hits.prims, pixel))
+    o, r = native_reflections(tables, pixel, files_at(tables, hits.prims, pixel))
     # a neighbour without a mirror hit has no say
     says = (dr.gather(mi.UInt32, hits.reflected, near) != NONE) \
-        & (_files(tables, hits.prims, near) != NONE)
-    other = dr.select(says, _files(tables, hits.reflected, near), NONE)
-    unsure = tables.nearest_unsure(o, r, _files(tables, hits.reflected, pixel), other)
+        & (files_at(tables, hits.prims, near) != NONE)
+    other = dr.select(says, files_at(tables, hits.reflected, near), NONE)
+    unsure = tables.nearest_unsure(o, r, files_at(tables, hits.reflected, pixel), other)
     return _unsure_pixels(pixels, slot, unsure)
 
 

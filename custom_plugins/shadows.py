@@ -1,8 +1,8 @@
 """Native's shadow rays, decided where the kernel's float32 answer may not be native's: at
-the primary hit and at the first mirror bounce's hit (watertight.refine calls these).
+the primary hit and at every mirror bounce's hit (watertight.refine calls these).
 
-The ray is native's: p = o + t*d on native's ray (the primary ray, or native's reflected ray
-from native's primary hit), origin p + l*eps, blocked by a hit at 0 < t < |L - p|. Its
+The ray is native's: p = o + t*d on native's ray (the primary ray, or a reflected ray of
+native's chain from native's primary hit), origin p + l*eps, blocked by a hit at 0 < t < |L - p|. Its
 candidates are what Embree's shadow rays of the pixel and its 8 neighbours hit first, cast
 again from native's points, decided as the primary rays are (host_tests); where epsilon is
 rounding (formulas.self_test_unsure) the ray's own surface is one too.
@@ -29,11 +29,12 @@ def primary_points(geometry, hits_at):
     return hits_at, points
 
 
-def reflected_points(geometry, bounces, hits_at):
-    """The same for the first mirror bounce's hit: native's reflected ray from native's
-    primary hit, and native's t on the bounce's hit (decided, else float32's)."""
+def bounce_points(geometry, bounces, hits_at, bounce):
+    """The same for a mirror bounce's hit (1: the first): native's ray of that bounce along
+    native's chain from native's primary hit, and native's t on the bounce's hit (decided, else
+    float32's)."""
     def chain(px):
-        return bounces.chain(geometry, px, hits_at(px), 1)[0]
+        return bounces.chain(geometry, px, hits_at(px), bounce)[-1]
 
     def prim_at(px):
         has, _, _, h, _ = chain(px)
@@ -48,7 +49,7 @@ def reflected_points(geometry, bounces, hits_at):
 
 def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leaves=None):
     """Native's shadow rays, per light, for ``edges`` (that light's selected pixels; the
-    kernel's answers: ``blocked``, flat bool per pixel), and for every light for ``extra``:
+    kernel's answers: ``blocked``, indexed by pixels), and for every light for ``extra``:
     (pixels, the file index of the hit they leave, its native t, (L, K) whether each light's
     shadow ray is blocked). ``leaves``: (file index at pixels, native's (t, p) there) of the
     hit the rays leave, the primary hit's by default (primary_points). The ray is native's:
@@ -147,33 +148,41 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
     return pixels, ring_prim[row], t[row], decided
 
 
-def decide_reflected(geometry, scene, host, bounces, hits_at, extra, width, height,
-                     selected=None):
-    """Native's shadow rays at bounce 1's hit (decide from reflected_points): for the
-    mirror pixels at the edge of a light's shadow there (one other than an 8-neighbour's, where
-    the light matters; of those, ``selected[k]``: near_edges.select's; every pixel where the
-    light matters where the ray's own surface is rounding, formulas) and for ``extra``:
-    (pixels, (L, K) whether each is blocked), only where that differs from the kernel's answer
-    or the pixel is in ``extra``; and how many pixels were decided."""
-    words = host.reflected_words
-    every = np.arange(width * height)
+def decide_bounce(geometry, scene, words, bounces, bounce, hits_at, extra, width, height,
+                  selected=None):
+    """Native's shadow rays at a mirror bounce's hit (decide from bounce_points; ``words``: the
+    kernel's shadow words there, per pixel): for the mirror pixels at the edge of a light's
+    shadow there (one other than an 8-neighbour's, where the light matters; of those,
+    ``selected[k]``: near_edges.select's; every pixel where the light matters where the ray's
+    own surface is rounding, formulas) and for ``extra``: (pixels, (L, K) whether each is
+    blocked), only where that differs from the kernel's answer or the pixel is in ``extra``;
+    and how many pixels were decided."""
     blocked, edges = [], []
     for k in range(len(geometry.lights)):
-        word = words[k // LIGHTS_PER_WORD]
-        b = near_edges._bit(word, k % LIGHTS_PER_WORD)
-        matters = near_edges._bit(word, LIGHTS_PER_WORD + k % LIGHTS_PER_WORD)
+        b = _Bit(words[k // LIGHTS_PER_WORD], k % LIGHTS_PER_WORD)
+        matters = _Bit(words[k // LIGHTS_PER_WORD], LIGHTS_PER_WORD + k % LIGHTS_PER_WORD)
         if geometry.self_test_unsure:
-            edge = every[matters]
+            edge = np.flatnonzero(matters[:])
         elif selected is not None:  # (near_edges.select's: those it cannot call surely decided)
             edge = selected[k]
         else:
-            edge = boundary_pixels(b.view(np.uint8), width, height, diagonal=True)
+            edge = boundary_pixels(b[:].view(np.uint8), width, height, diagonal=True)
         blocked.append(b)
         edges.append(edge[matters[edge]])
-    leaves = reflected_points(geometry, bounces, hits_at)
+    leaves = bounce_points(geometry, bounces, hits_at, bounce)
     pixels, _, _, decided = decide(geometry, scene, blocked, edges, hits_at, extra, width,
                                    height, leaves)
     changed = np.isin(pixels, extra)
     for light, was in zip(decided, blocked):
         changed |= light != was[pixels]
     return pixels[changed], decided[:, changed], len(pixels)
+
+
+class _Bit:
+    """Bit ``bit`` of the per-pixel ``words`` (numpy), read only at the pixels asked for."""
+
+    def __init__(self, words, bit):
+        self.words, self.bit = words, bit
+
+    def __getitem__(self, pixels):
+        return near_edges._bit(self.words[pixels], self.bit)

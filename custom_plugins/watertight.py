@@ -6,8 +6,8 @@ a ray that passes within float32 rounding of an edge differently: through a shar
 other triangle, at a silhouette the surface behind. Where that matters the image shows it as a
 boundary: between shapes (one Mitsuba shape per material, one per sphere), or between two
 flat-shaded triangles of one shape (a seam). While tracing, the kernel records per pixel what
-its primary ray and first mirror bounce hit and, per light, whether the shadow ray was blocked
-and whether the light adds half a level or more there (near_edges.Hits). Then:
+its primary ray and every mirror bounce hit and, per light and hit, whether the shadow ray was
+blocked and whether the light adds half a level or more there (near_edges.Hits). Then:
 
 1. near_edges.select (Dr.Jit, all threads) finds the boundary rays: a pixel whose primary hit
    is another shape than a 4-neighbour's (or another triangle, where the ray passes within a
@@ -22,16 +22,16 @@ and whether the light adds half a level or more there (near_edges.Hits). Then:
    the primitives the ray and its neighbours hit; where the ray passes within rounding of an
    edge, also the triangles sharing a vertex with it, and what lies behind that edge. A pixel
    whose answer changes makes its neighbours boundary pixels too (up to ROUNDS times).
-   Shadow rays are native's (shadows.py): from native's primary hit, and from the first
-   mirror bounce's hit where that bounce's shadows have an edge. The first mirror bounce is
+   Shadow rays are native's (shadows.py): from native's primary hit, and from each mirror
+   bounce's hit where that bounce's shadows have an edge. The first mirror bounce is
    native's reflected ray among the neighbours' reflected hits.
 3. Every pixel whose answer changed is traced again along the same direction, from just before
    native's hit point, nudged into the chosen primitive (or given the background). It gets
-   native's shadow answers at the primary hit and at bounce 1's, and native's reflected ray
-   at every bounce (deep_bounces decides bounces 2..D and makes the forced rays).
+   native's shadow answers at the primary hit and at every bounce's, and native's reflected
+   ray at every bounce (deep_bounces decides bounces 2..D and makes the forced rays).
 
-The shadow rays of bounces 2.. stay float32's (robust Embree: no cracks, but knife edges by
-rounding).
+Bounces 2..'s shadow edges are found on the host from the kernel's record (no Dr.Jit
+pre-filter, as bounce 1 has).
 
 ``Geometry`` (built by ceng2mi.render.engine from the scene model) holds what this needs: the
 primitives in double in file order, which Mitsuba shape and primitive each one is, the camera.
@@ -64,7 +64,8 @@ def packed_hits(integrator):
     lights = len(integrator.watertight.lights)
     return near_edges.Hits(integrator.primary_hit, integrator.first_hit,
                            integrator.shadow_words if lights else [], lights, integrator.t.deep,
-                           integrator.reflected_words if lights else [])
+                           integrator.reflected_words if lights else [],
+                           integrator.t.deep_words or [])
 
 
 class _HostHits:
@@ -79,7 +80,14 @@ class _HostHits:
         self.reflected = None if hits.reflected is None else np.asarray(hits.reflected)
         self.words = [np.asarray(w) for w in hits.words]
         self.reflected_words = [np.asarray(w) for w in hits.reflected_words]
+        self.deep_words = [np.asarray(w) for w in hits.deep_words]
         self.blocked = [_Blocked(self, k) for k in range(hits.lights)]
+
+    def bounce_words(self, bounce, depth):
+        """The shadow words at mirror bounce ``bounce``'s hit, per pixel (0: no hit)."""
+        if bounce == 1:
+            return self.reflected_words
+        return [w.reshape(-1, depth - 1)[:, bounce - 2] for w in self.deep_words]
 
     def file_at(self, pixels):
         """The file index of the primary hit at ``pixels`` (-1: a miss)."""
@@ -169,21 +177,27 @@ def refine(integrator, scene, image, hits, width, height):
             redo_px, redo_prim, redo_t = (np.concatenate(x) for x in zip(
                 (redo_px, redo_prim, redo_t), (bent, hits_at(bent), t_bent)))
         mirrored = (bounces, hits_at)
-    force = force1 = None
+    force = None
     blocked = host.blocked if "shadow" in kinds else []
+    at_bounce = {}  # mirror bounce k -> (pixels, their shadows there decided: (L, K))
     if blocked and bounces is not None and hits.reflected_words:
-        # bounce 1's shadow rays: at its shadows' edges, and wherever the pixel is re-traced
-        rp, decided1, count = shadows.decide_reflected(
-            geometry, scene, host, bounces, hits_at, redo_px, width, height,
-            selected.get("reflected shadows"))
-        integrator.edge_counts["reflected shadow"] = count
-        new = rp[~np.isin(rp, redo_px)]
-        if len(new):
-            t_new, _, _ = deep_bounces.reflect(geometry, *native_rays(geometry.camera, new),
-                                               hits_at(new))
-            redo_px, redo_prim, redo_t = (np.concatenate(x) for x in zip(
-                (redo_px, redo_prim, redo_t), (new, hits_at(new), t_new)))
-        force1 = (rp, decided1)
+        # each bounce's shadow rays (1, then 2..D where recorded): at their shadows' edges, and
+        # wherever the pixel is re-traced (a pixel a later bounce adds keeps the kernel's)
+        last = bounces.depth if host.deep_words else 1
+        for k in range(1, last + 1):
+            rp, decided_k, count = shadows.decide_bounce(
+                geometry, scene, host.bounce_words(k, bounces.depth), bounces, k, hits_at,
+                redo_px, width, height, selected.get("reflected shadows") if k == 1 else
+                selected.get("deep shadows", {}).get(k))
+            name = "reflected shadow" if k == 1 else "deep shadow"
+            integrator.edge_counts[name] = integrator.edge_counts.get(name, 0) + count
+            new = rp[~np.isin(rp, redo_px)]
+            if len(new):
+                t_new, _, _ = deep_bounces.reflect(geometry, *native_rays(geometry.camera, new),
+                                                   hits_at(new))
+                redo_px, redo_prim, redo_t = (np.concatenate(x) for x in zip(
+                    (redo_px, redo_prim, redo_t), (new, hits_at(new), t_new)))
+            at_bounce[k] = (rp, decided_k)
     if blocked:
         # the re-traced pixels' kernel shadows may belong to another hit: always decided
         sp, sprim, st, decided = shadows.decide(geometry, scene, blocked, selected["shadows"],
@@ -197,16 +211,27 @@ def refine(integrator, scene, image, hits, width, height):
     redo_prim, redo_t = redo_prim[first], redo_t[first]
     if force is not None:
         force = force[:, first]
-    if force1 is not None:  # (use, answers) per re-traced pixel
-        rp, decided1 = force1
-        at = np.minimum(np.searchsorted(rp, redo_px), max(len(rp) - 1, 0))
-        use1 = (rp[at] == redo_px) if len(rp) else np.zeros(len(redo_px), dtype=bool)
-        answers1 = (decided1[:, at] & use1 if len(rp) else
-                    np.zeros((len(blocked), len(redo_px)), dtype=bool))
-        force1 = (use1, answers1)
+    # (use, answers) per re-traced pixel at each bounce: bounce 1's, then 2..D's as (K, D - 1)
+    at_bounce = {k: _per_pixel(redo_px, *found, len(blocked)) for k, found in at_bounce.items()}
+    force1 = at_bounce.pop(1, None)
+    force_deep = None
+    if at_bounce:
+        force_deep = tuple(np.stack([at_bounce[k][j] for k in sorted(at_bounce)], axis=-1)
+                           for j in (0, 1))
     if len(redo_px):
-        _retrace(integrator, scene, image, redo_px, redo_prim, redo_t, force, mirrored, force1)
+        _retrace(integrator, scene, image, redo_px, redo_prim, redo_t, force, mirrored, force1,
+                 force_deep)
     return image
+
+
+def _per_pixel(pixels, decided_at, decided, lights):
+    """(use (K,), answers (L, K)) at ``pixels`` of the shadow answers ``decided`` ((L, J))
+    made at the sorted pixels ``decided_at`` (J,); unused where a pixel has none."""
+    if not len(decided_at):
+        return np.zeros(len(pixels), dtype=bool), np.zeros((lights, len(pixels)), dtype=bool)
+    at = np.minimum(np.searchsorted(decided_at, pixels), len(decided_at) - 1)
+    use = decided_at[at] == pixels
+    return use, decided[:, at] & use
 
 
 def _refine_primary(geometry, scene, hits_at, known, pixels, width, height):
@@ -254,22 +279,27 @@ def _decide_reflections(geometry, scene, pixels, host, hits_at, width, height):
     return (pixels[moved], ring_prim[row], t[row], chosen[moved], nearest[moved], origin[row], r[row])
 
 
-def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored, force1=None):
+def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored, force1=None,
+             force_deep=None):
     """Trace ``pixels`` again from just before native's hit (file index ``prims`` at ``t_hit``
     on native's primary ray), nudged into that primitive; ``force``: None, or (L, K) the
     shadow of each light at that hit (native's answers); ``mirrored``: None, or (bounces,
     hits_at), whose chains of reflected rays are native's; ``force1``: None, or (use (K,),
-    answers (L, K)) at bounce 1's hit."""
+    answers (L, K)) at bounce 1's hit; ``force_deep``: None, or the same at bounces 2..D
+    ((K, D - 1), (L, K, D - 1))."""
     geometry = integrator.watertight
     if len(pixels) == 1:  # (a kernel 1 wide reads its inputs as constants: another kernel)
         pixels, prims, t_hit = (np.repeat(x, 2) for x in (pixels, prims, t_hit))
         force = None if force is None else np.repeat(force, 2, axis=1)
         force1 = None if force1 is None else (np.repeat(force1[0], 2),
                                               np.repeat(force1[1], 2, axis=1))
+        force_deep = None if force_deep is None else (np.repeat(force_deep[0], 2, axis=0),
+                                                      np.repeat(force_deep[1], 2, axis=1))
     o, d = native_rays(geometry.camera, pixels)
     start = deep_bounces.nudged(geometry, o, d, prims, t_hit)
     t = integrator.t
-    integrator.force_shadows = integrator.forced_shadows(len(pixels), force, force1)
+    integrator.force_shadows = integrator.forced_shadows(len(pixels), force, force1,
+                                                         force_deep)
     if mirrored is not None:
         bounces, hits_at = mirrored
         use, fo, fd, to_miss = deep_bounces.forced(geometry, bounces, pixels, hits_at(pixels))
@@ -278,16 +308,19 @@ def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored, fo
                                                                     (use, fo, fd, to_miss))
     # The render's trace kernel again: the same inputs, and the same records, into a scratch
     # copy of bounces 2..D's (the re-trace keeps none).
-    deep = t.deep
+    deep, deep_words = t.deep, t.deep_words
     if deep is not None:
-        t.deep = dr.full(mi.UInt32, NONE, len(pixels) * (integrator._depth() - 1))
+        entries = len(pixels) * (integrator._depth() - 1)
+        t.deep = dr.full(mi.UInt32, NONE, entries)
+        if deep_words is not None:
+            t.deep_words = [dr.zeros(mi.UInt32, entries) for _ in deep_words]
     try:
         colour = mi.Color3f(integrator.trace(scene, *kernel_inputs(t.Point(start.T),
                                                                    t.Vector(d.T))))
         kernel_outputs(colour, *packed_hits(integrator).arrays())
     finally:
         integrator.force_shadows = integrator.force_reflection = None
-        t.deep = deep
+        t.deep, t.deep_words = deep, deep_words
     _write(image, pixels, np.array(colour, dtype=np.float32).T)
 
 

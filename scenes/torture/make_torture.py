@@ -283,6 +283,34 @@ def mirrored_shadow_occluder():
     return s
 
 
+def twice_mirrored_shadow_occluder():
+    """shadow-occluder seen through two mirrors, so that the floor's shadow rays leave bounce
+    2's hits. The camera at (0, 0, 9) looks along +z at a pure mirror quad at z = 9.5 (as in
+    mirrored-shadow-occluder); its reflected rays, camera A's lines, meet a pure mirror floor at
+    z = 0 and go up along the lines from (0, 0, -10). The shaded surface is shadow-occluder's
+    scene under x, y -> 3x, 3y and z -> 20 - 3z (a similarity: it keeps every line and
+    crossing): its floor becomes a ceiling at z = 20, lit from (60, 0, -10), whose shadow rays
+    graze the moved occluder's edges at z = 5. Depth 2 (the few centre rays that meet the
+    first mirror again end there)."""
+    base = shadow_occluder()
+    s = Scene(ambient=(30, 30, 30), depth=2)
+    s.camera = CAMERA_A.replace("0 0 10\n0 0 -1\n", "0 0 9\n0 0 1\n")
+    s.materials = list(base.materials)
+    s.vertices = [(3 * F(x), 3 * F(y), 20 - 3 * F(z)) for x, y, z in base.vertices]
+    # (a reflection turns the windings over: swapped back, the normals face the light)
+    s.meshes = [(m, [(a, c, b) for a, b, c in faces]) for m, faces in base.meshes]
+    (x, y, z), intensity = base.lights[0]
+    s.lights.append(((3 * x, 3 * y, 20 - 3 * z), tuple(9 * c for c in intensity)))  # (3x as far)
+    mirror = s.material((0, 0, 0), km=(1, 1, 1))
+    corner = F(55, 100)  # (the camera's rays cross z = 9.5 within 0.5 of the axis)
+    q = [s.vertex(x, y, F(95, 10)) for x, y in ((-corner, -corner), (corner, -corner),
+                                                 (corner, corner), (-corner, corner))]
+    s.mesh(mirror, [(q[0], q[1], q[2]), (q[0], q[2], q[3])])
+    f = [s.vertex(x, y, 0) for x, y in ((-11, -11), (11, -11), (11, 11), (-11, 11))]
+    s.mesh(mirror, [(f[0], f[1], f[2]), (f[0], f[2], f[3])])
+    return s
+
+
 SCENES = {
     "floor-grid": floor_grid,
     "ground-quad": ground_quad,
@@ -294,6 +322,7 @@ SCENES = {
     "mirror-corridor": mirror_corridor,
     "mirror-backface-knife": mirror_backface_knife,
     "mirrored-shadow-occluder": mirrored_shadow_occluder,
+    "twice-mirrored-shadow-occluder": twice_mirrored_shadow_occluder,
 }
 
 

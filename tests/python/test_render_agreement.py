@@ -167,7 +167,9 @@ def test_precise_mode_where_float32_is_not_enough(variant, raytracer, tmp_path):
     result = render_file(scene)
     assert result.precise
     assert_agree(to_8bit(result.image), native, scene)
-    plain = to_8bit(render_file(scene, precise="off").image)
+    # (float32 alone: without the edge decisions too, which decide every shadow ray whose
+    # epsilon is rounding, formulas.self_test_unsure)
+    plain = to_8bit(render_file(scene, precise="off", watertight=False).image)
     assert bad_pixels(plain, native).mean() > 1e-3  # what precise mode fixes
 
 

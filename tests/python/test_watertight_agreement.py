@@ -19,7 +19,7 @@ from render_helpers import REPO, bad_pixels, native_image
 TORTURE = REPO / "scenes" / "torture"
 TORTURE_SCENES = ["floor-grid", "ground-quad", "fan", "closed-box", "knife-edge",
                   "shadow-occluder", "mirror-grid", "mirror-corridor", "mirror-backface-knife",
-                  "mirrored-shadow-occluder"]
+                  "mirrored-shadow-occluder", "twice-mirrored-shadow-occluder"]
 
 
 def ours(scene, **kw):
@@ -144,6 +144,23 @@ def test_without_the_refinement_shadow_and_mirror_edges_disagree(raytracer, tmp_
         plain = to_8bit(render_loaded(mi_scene)[0])
         bad = bad_pixels(plain, native_image(raytracer, scene, tmp_path)).sum()
         assert bad >= at_least, f"{name}: {int(bad)}"
+
+
+def test_shadow_rays_of_later_bounces_are_decided():
+    """twice-mirrored-shadow-occluder shades only bounce 2's hits, whose shadow rays graze the
+    occluder's edges: refine decides hundreds of those rays (left to float32 they were 372
+    pixels off), while on the demo (depth 4) the pre-filter calls every such ray surely
+    decided."""
+    from ceng2mi.render.engine import load_scene, render_loaded
+
+    counts = {}
+    for name in ("torture/twice-mirrored-shadow-occluder.txt", "demo.txt"):
+        mi_scene = load_scene(REPO / "scenes" / name)[0]
+        render_loaded(mi_scene)
+        counts[name] = mi_scene.integrator().edge_counts
+    assert counts["torture/twice-mirrored-shadow-occluder.txt"]["deep shadow"] >= 300
+    assert counts["torture/twice-mirrored-shadow-occluder.txt"]["reflected shadow"] == 0
+    assert counts["demo.txt"]["deep shadow"] == 0
 
 
 def _reference():

@@ -1,0 +1,46 @@
+"""What watertight.refine's re-trace forces on the trace kernel: native's shadow answers and
+native's mirror rays, per ray, as kernel inputs. The render passes the same inputs with
+nothing used, so that both run one compiled kernel. A piece of HomeworkIntegrator (copied
+into it).
+"""
+
+import mitsuba as mi
+import numpy as np
+
+from .kernel_cuts import kernel_inputs
+
+
+class ForcedInputs:
+    def forced_shadows(self, count, answers=None, reflected=None, deep=None):
+        """``force_shadows`` for ``count`` rays: native's ``answers`` at the primary hit ((lights,
+        count) bools) or none used, and through the mirror loop at bounce 1's hit (``reflected``:
+        (use, answers)) and at bounces 2.. (``deep``: (use (count, D - 1), answers (lights,
+        count, D - 1))) where the kernel records them, as the trace kernel's inputs either way."""
+        use = np.full(count, answers is not None)
+        looped = self.t.mirrors and self._depth() > 0
+        use1, answers1 = reflected if reflected is not None else (np.zeros(count, bool), None)
+        recorded = self.t.deep_words is not None
+        if recorded and deep is None:
+            deep = (np.zeros(count * (self._depth() - 1), dtype=bool), None)
+        out = []
+        for k in range(len(self.lights)):
+            # (distinct arrays, never one twice: an input read twice would be another kernel)
+            arrays = [mi.Bool(use), mi.Bool(answers[k] if answers is not None else use)]
+            if looped:
+                arrays += [mi.Bool(use1), mi.Bool(answers1[k] if answers1 is not None else use1)]
+            arrays = kernel_inputs(*arrays)
+            if recorded:  # (per pixel and bounce: inputs of another width)
+                use_deep = np.ravel(deep[0])
+                arrays += kernel_inputs(mi.Bool(use_deep), mi.Bool(
+                    np.ravel(deep[1][k]) if deep[1] is not None else use_deep))
+            out.append(arrays)
+        return out
+
+    def forced_reflections(self, count, answers=None):
+        """``force_reflection`` for ``count`` rays: refine's (use, origin, direction, to_miss)
+        per ray and bounce (deep_bounces.forced) or none used, as the loop's inputs either way."""
+        if answers is None:  # (the origins and directions: never read, any table of 2 or more)
+            answers = (np.zeros(count * self._depth(), dtype=bool), np.zeros(6), np.zeros(6),
+                       np.zeros(2, dtype=bool))
+        use, fo, fd, to_miss = (np.ravel(a) for a in answers)
+        return mi.Bool(use), self.t.Float(fo), self.t.Float(fd), mi.Bool(to_miss)

@@ -1,0 +1,47 @@
+"""Native's rays at image pixels, in Dr.Jit (Float64), along what the render kernel recorded
+(near_edges.Hits): the primary hit, the first reflected ray, and the chain of reflected rays
+to any bounce. near_edges tests these rays; the host decisions build the same in numpy
+(deep_bounces.Bounces.chain).
+"""
+
+import drjit as dr
+import mitsuba as mi
+
+from .formulas import NONE
+
+
+def native_points(tables, pixels, own):
+    """Native's primary ray direction, hit point, normal and size (Tables.surface) at
+    ``pixels``, whose primary hit is file index ``own``."""
+    o, d = tables.primary_rays(pixels)
+    _, p, n, scale = tables.surface(o, d, own, own != NONE)
+    return d, p, n, scale
+
+
+def native_reflections(tables, pixels, own):
+    """Native's first reflected ray (origin, direction) at ``pixels`` (primary hit ``own``):
+    r = d - 2 (d.n) n, origin p + r*eps."""
+    d, p, n, _ = native_points(tables, pixels, own)
+    r = d - n * (2 * dr.dot(d, n))
+    return p + r * tables.epsilon, r
+
+
+def bounce_points(tables, hits, pixels, bounce):
+    """Native's ray direction of mirror bounce ``bounce`` (1: the first) along the recorded
+    chain, and the hit point, normal and size on that bounce's recorded hit (Tables.surface),
+    at ``pixels``."""
+    o, r = native_reflections(tables, pixels, files_at(tables, hits.prims, pixels))
+    own = files_at(tables, hits.reflected, pixels)
+    for k in range(2, bounce + 1):
+        _, p, n, _ = tables.surface(o, r, own, own != NONE)
+        r = r - n * (2 * dr.dot(r, n))
+        o = p + r * tables.epsilon
+        later = dr.width(hits.deep) // dr.width(hits.prims)
+        own = files_at(tables, hits.deep, pixels * later + dr.opaque(mi.UInt32, k - 2))
+    _, p, n, scale = tables.surface(o, r, own, own != NONE)
+    return r, p, n, scale
+
+
+def files_at(tables, ids, pixels):
+    """File indices of the recorded hits ``ids`` (per image pixel) at ``pixels``."""
+    return tables.file_index(dr.gather(mi.UInt32, ids, pixels))
