@@ -104,10 +104,12 @@ NO_PIXELS = np.zeros(0, dtype=np.int64)
 
 def select(tables, scene, hits, width, height):
     """The rays refine must decide (numpy flat pixel indices): ``primary``, ``shadows`` (one
-    array per light) and ``reflections``, the boundary pixels of each kind (as
-    watertight._boundaries finds them) that near_edges cannot call surely decided. They are
-    looked for among the pixels whose primary hit, shadows or first reflected hit differ from
-    a neighbour's (or with a mirror bounce on the image's border)."""
+    array per light), ``reflections``, ``reflected shadows`` (per light, at bounce 1's hit) and
+    ``deep shadows`` ({bounce: per light}), the boundary pixels of each kind (as
+    every_boundary finds them) that near_edges cannot call surely decided. They are looked
+    for among the pixels whose primary hit, shadows or first reflected hit differ from a
+    neighbour's (or with a mirror bounce on the image's border); bounces 2..D's shadows among
+    the pixels with a hit there."""
     every = dr.arange(mi.UInt32, width * height)
     # the hits shaded, (bounce, shadow words per pixel): the primary hit's and bounce 1's
     shaded = [(0, hits.words)] + ([(1, hits.reflected_words)] if hits.reflected_words else [])

@@ -30,9 +30,6 @@ blocked and whether the light adds half a level or more there (near_edges.Hits).
    native's shadow answers at the primary hit and at every bounce's, and native's reflected
    ray at every bounce (deep_bounces decides bounces 2..D and makes the forced rays).
 
-Bounces 2..'s shadow edges are found on the host from the kernel's record (no Dr.Jit
-pre-filter, as bounce 1 has).
-
 ``Geometry`` (built by ceng2mi.render.engine from the scene model) holds what this needs: the
 primitives in double in file order, which Mitsuba shape and primitive each one is, the camera.
 """
