@@ -33,6 +33,7 @@ def bounce_points(tables, hits, pixels, bounce):
     o, r = native_reflections(tables, pixels, files_at(tables, hits.prims, pixels))
     own = files_at(tables, hits.reflected, pixels)
     for k in range(2, bounce + 1):
+        dr.eval(o, r)  # (each step from evaluated rays: one compiled kernel for every bounce)
         _, p, n, _ = tables.surface(o, r, own, own != NONE)
         r = r - n * (2 * dr.dot(r, n))
         o = p + r * tables.epsilon

@@ -263,8 +263,8 @@ def shadows(tables, scene, recorded, lights, near, edges, width, height, leaves)
     normal, size) where the rays start. The candidates are what the shadow rays of the pixel and its 8 neighbours hit
     first, cast again from native's points where float32 found them blocked (as
     shadows.decide casts them). All the lights go through one pass: entry = (pixel, light)."""
-    count = dr.width(near)
-    entry = dr.arange(mi.UInt32, count * len(lights))
+    entry = dr.arange(mi.UInt32, dr.width(near) * len(lights))
+    count = dr.opaque(mi.UInt32, dr.width(near))  # (not a literal: one kernel for every pass)
     bit = entry // count
     at = entry - bit * count
     entries = dr.compress(_bit(dr.gather(mi.UInt32, edges, at), bit))
