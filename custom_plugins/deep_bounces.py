@@ -15,8 +15,8 @@ import mitsuba as mi
 import numpy as np
 
 from .geometry import _cross, _dot, _normalize, native_rays
-from .host_tests import (_around, _decide_rays, _file_index, _moller_trumbore, boundary_pixels,
-                         sphere_t)
+from .host_tests import (_around, _decide_rays, _moller_trumbore, boundary_pixels, first_hits,
+                         sphere_t, vectors)
 
 # How far before the native hit point a re-traced ray starts, and how far it is moved into
 # the chosen primitive, relative to the hit point's distance (far above float32's 6e-8,
@@ -141,10 +141,7 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height):
                 nb = np.concatenate([nb, np.where(b_nb == NO_RAY, b_nb[:, :1], b_nb)])
         if not len(px):
             continue
-        start = (origin - geometry.shift).T.astype(np.float32)
-        si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(r.T.astype(np.float32))),
-                                 ray_flags=mi.RayFlags.Minimal, coherent=False)
-        cast = _file_index(geometry, si)
+        cast = first_hits(geometry, scene, origin - geometry.shift, r)
         own = np.where(nb[:, 0] < 0, cast, nb[:, 0])
         hits = np.concatenate([own[:, None], nb[:, 1:], cast[:, None]], axis=1)
         chosen, _, _ = _decide_rays(geometry, scene, (origin, r), hits)
@@ -161,8 +158,8 @@ def _unsure(tables, origin, r, hits):
     if not len(origin):  # (Dr.Jit will not compare an empty array with a literal)
         return np.zeros(0, dtype=bool)
     count = hits.shape[1]
-    o = mi.Point3d(np.repeat(origin, count, axis=0).T)
-    d = mi.Vector3d(np.repeat(r, count, axis=0).T)
+    o = vectors(mi.Point3d, np.repeat(origin, count, axis=0))
+    d = vectors(mi.Vector3d, np.repeat(r, count, axis=0))
     as_id = lambda f: mi.UInt32(f.astype(np.int64).astype(np.uint32))  # noqa: E731 (-1: NONE)
     unsure = tables.nearest_unsure(o, d, as_id(np.repeat(hits[:, 0], count)), as_id(hits.ravel()))
     dr.eval(unsure)

@@ -5,6 +5,7 @@ candidates (nearest t, ties to the first primitive in the file), with the fans a
 behind an edge joining in. watertight.refine decides the rays near_edges hands it with these.
 """
 
+import drjit as dr
 import mitsuba as mi
 import numpy as np
 
@@ -91,6 +92,24 @@ def _file_index(geometry, si):
     tables = geometry.tables
     ids = np.asarray(tables.hit_id(si.shape, si.prim_index, si.is_valid()))
     return tables.file_np[np.minimum(ids, tables.count)].astype(np.int64)
+
+
+def first_hits(geometry, scene, start, direction, reach=None):
+    """The file index (-1: a miss) of what float32 rays from ``start`` (the scene's coordinates)
+    along ``direction`` ((N, 3) numpy) meet first, within ``reach`` (N,) where given."""
+    rays = [vectors(cls, v) for cls, v in ((mi.Point3f, start), (mi.Vector3f, direction))]
+    if reach is not None:
+        rays += [mi.Float(np.ascontiguousarray(reach, dtype=np.float32)), 0.0, mi.Color0f()]
+    si = scene.ray_intersect(mi.Ray3f(*rays), ray_flags=mi.RayFlags.Minimal, coherent=False)
+    return _file_index(geometry, si)
+
+
+def vectors(cls, rows):
+    """A Dr.Jit 3-vector of type ``cls`` from (N, 3) numpy, one contiguous array a component:
+    a 2-D array is read by a gather with N as a literal, a kernel for every ray count."""
+    single = cls in (mi.Point3f, mi.Vector3f)
+    return cls(*(dr.value_t(cls)(np.ascontiguousarray(rows[:, k], dtype=np.float32 if single
+                                                       else np.float64)) for k in range(3)))
 
 
 def boundary_pixels(shape_ids, width, height, diagonal=False):
@@ -202,10 +221,7 @@ def _decide_rays(geometry, scene, rays, hits):
             o, d = rays[0][lost], rays[1][lost]
             beyond = np.array([front_plane[front_slot == k].max() for k in lost.tolist()])
             start = o + d * (beyond * (1 + 1e-3))[:, None] - geometry.shift
-            si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start.T.astype(np.float32)),
-                                              mi.Vector3f(d.T.astype(np.float32))),
-                                     ray_flags=mi.RayFlags.Minimal, coherent=False)
-            behind = _file_index(geometry, si)
+            behind = first_hits(geometry, scene, start, d)
             c3, t3, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list + [lost]),
                                                           np.concatenate(prim_list + [behind])))
             chosen[lost], best_t[lost] = c3[lost], t3[lost]

@@ -8,13 +8,12 @@ again from native's points, decided as the primary rays are (host_tests); where 
 rounding (formulas.self_test_unsure) the ray's own surface is one too.
 """
 
-import mitsuba as mi
 import numpy as np
 
 from . import near_edges
 from .formulas import LIGHTS_PER_WORD, ray_offset
 from .geometry import _cross, _dot, _normalize, native_rays
-from .host_tests import (_around, _decide_rays, _file_index, _moller_trumbore, boundary_pixels,
+from .host_tests import (_around, _decide_rays, _moller_trumbore, boundary_pixels, first_hits,
                          sphere_t)
 
 
@@ -121,12 +120,9 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
     cast = np.flatnonzero(cast_all.ravel())
     offset = offset.ravel()[cast]
     ray_l = l.reshape(-1, 3)[cast]
-    start = (p[np.tile(np.arange(R), L)[cast]] + ray_l * offset[:, None] - geometry.shift).T.astype(np.float32)
+    start = p[np.tile(np.arange(R), L)[cast]] + ray_l * offset[:, None] - geometry.shift
     reach = dist.ravel()[cast] - (offset - geometry.epsilon)
-    si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(ray_l.T.astype(np.float32)),
-                                      mi.Float(reach.astype(np.float32)), 0.0, mi.Color0f()),
-                             ray_flags=mi.RayFlags.Minimal, coherent=False)
-    found = _file_index(geometry, si)
+    found = first_hits(geometry, scene, start, ray_l, reach)
     occluder = np.full(L * R, -1, dtype=np.int64)
     occluder[cast] = found
     occluder = occluder.reshape(L, R)

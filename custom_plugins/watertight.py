@@ -42,7 +42,7 @@ from . import deep_bounces, near_edges, shadows
 from .formulas import LIGHTS_PER_WORD, NONE
 from .geometry import native_rays
 from .kernel_cuts import kernel_inputs, kernel_outputs
-from .host_tests import _around, _decide_pixels, _decide_rays
+from .host_tests import _around, _decide_pixels, _decide_rays, vectors
 from .tables import Tables
 
 ROUNDS = 4
@@ -312,8 +312,8 @@ def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored, fo
         if deep_words is not None:
             t.deep_words = [dr.zeros(mi.UInt32, entries) for _ in deep_words]
     try:
-        colour = mi.Color3f(integrator.trace(scene, *kernel_inputs(t.Point(start.T),
-                                                                   t.Vector(d.T))))
+        colour = mi.Color3f(integrator.trace(scene, *kernel_inputs(vectors(t.Point, start),
+                                                                   vectors(t.Vector, d))))
         kernel_outputs(colour, *packed_hits(integrator).arrays())
     finally:
         integrator.force_shadows = integrator.force_reflection = None
