@@ -104,12 +104,18 @@ def first_hits(geometry, scene, start, direction, reach=None):
     return _file_index(geometry, si)
 
 
-def vectors(cls, rows):
+def vectors(cls, xyz):
     """A Dr.Jit 3-vector of type ``cls`` from (N, 3) numpy, one contiguous array a component:
     a 2-D array is read by a gather with N as a literal, a kernel for every ray count."""
     single = cls in (mi.Point3f, mi.Vector3f)
-    return cls(*(dr.value_t(cls)(np.ascontiguousarray(rows[:, k], dtype=np.float32 if single
+    return cls(*(dr.value_t(cls)(np.ascontiguousarray(xyz[:, k], dtype=np.float32 if single
                                                        else np.float64)) for k in range(3)))
+
+
+def rows(vector):
+    """(N, 3) numpy of a Dr.Jit 3-vector, component by component (as ``vectors``: a 3-vector
+    read whole is scattered with N as a literal)."""
+    return np.stack([np.asarray(vector[k]) for k in range(3)], axis=1)
 
 
 def boundary_pixels(shape_ids, width, height, diagonal=False):

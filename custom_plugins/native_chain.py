@@ -37,8 +37,7 @@ def bounce_points(tables, hits, pixels, bounce):
         _, p, n, _ = tables.surface(o, r, own, own != NONE)
         r = r - n * (2 * dr.dot(r, n))
         o = p + r * tables.epsilon
-        later = dr.width(hits.deep) // dr.width(hits.prims)
-        own = files_at(tables, hits.deep, pixels * later + dr.opaque(mi.UInt32, k - 2))
+        own = files_at(tables, hits.deep, hits.deep_entry(pixels, k))
     _, p, n, scale = tables.surface(o, r, own, own != NONE)
     return r, p, n, scale
 

@@ -41,6 +41,12 @@ class Hits:
         self.reflected_words = list(reflected_words)  # bounce 1's hit, as ``words``
         self.deep_words = list(deep_words)  # bounces 2..D's hits, entries as ``deep``'s
 
+    def deep_entry(self, pixels, bounce):
+        """Where bounce ``bounce`` (2..D) of ``pixels`` is in ``deep`` and ``deep_words``
+        (opaque, not literals: one compiled kernel for every depth and bounce)."""
+        later = dr.width(self.deep) // dr.width(self.prims)
+        return pixels * dr.opaque(mi.UInt32, later) + dr.opaque(mi.UInt32, bounce - 2)
+
     def arrays(self):
         return [self.prims] + self.words + self.reflected_words + self.deep_words \
             + [x for x in (self.reflected, self.deep) if x is not None]
@@ -209,12 +215,11 @@ def _deep_shadows(tables, scene, hits, every, width, height):
     found = {k: [NO_PIXELS] * hits.lights for k in range(2, later + 2)}
     pixels = every
     for k in found:
-        at = dr.opaque(mi.UInt32, k - 2)  # (opaque: one compiled kernel for every bounce)
         pixels = dr.gather(mi.UInt32, pixels, dr.compress(
-            dr.gather(mi.UInt32, hits.deep, pixels * later + at) != NONE))
+            dr.gather(mi.UInt32, hits.deep, hits.deep_entry(pixels, k)) != NONE))
         if not dr.width(pixels):  # (no k-th hit: none further)
             break
-        words = [dr.gather(mi.UInt32, w, every * later + at) for w in hits.deep_words]
+        words = [dr.gather(mi.UInt32, w, hits.deep_entry(every, k)) for w in hits.deep_words]
         dr.eval(*words)
         for j, w in enumerate(words):
             edges = _shadow_edges(w, pixels, width, height)

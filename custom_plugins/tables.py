@@ -58,12 +58,16 @@ class Tables:
         for reg, offset in offsets.items():
             table[reg] = offset
         self.shape_offset = mi.UInt32(table)
+        # (the table's size and the id count as kernel inputs, not literals: one compiled
+        # kernel, the render's included, for every scene of the same structure)
+        self.registered = dr.opaque(mi.UInt32, len(table))
         # (a last entry for MISS and NONE, clamped there: no file index, shape 0)
         self.file_np = np.concatenate(file_of + [[-1]]).astype(np.int32)
         self.file_of = mi.UInt32(self.file_np.view(np.uint32))
         self.shape_np = np.concatenate(shape_of + [[0]]).astype(np.uint32)
         self.shape_of = mi.UInt32(self.shape_np)
         self.count = at
+        self.last_entry = dr.opaque(mi.UInt32, at)
         self.light_table = mi.Float64(np.asarray(geometry.lights, dtype=np.float64).ravel())
         self.epsilon = dr.opaque(mi.Float64, geometry.epsilon)
         self._camera(geometry)
@@ -81,12 +85,12 @@ class Tables:
         """The id the render kernel records of a hit (shape pointer, primitive index, valid):
         MISS for a miss (or a shape that is not the scene's)."""
         reg = dr.reinterpret_array(mi.UInt32, shape)
-        inside = valid & (reg < dr.width(self.shape_offset))
+        inside = valid & (reg < self.registered)
         offset = dr.gather(mi.UInt32, self.shape_offset, reg, inside)
         return dr.select(inside & (offset != NONE), offset + prim, MISS)
 
     def _entry(self, ids):
-        return dr.minimum(ids, self.count)
+        return dr.minimum(ids, self.last_entry)
 
     def file_index(self, ids):
         """The file index of recorded hits (NONE: a miss, or no bounce)."""

@@ -42,7 +42,7 @@ from . import deep_bounces, near_edges, shadows
 from .formulas import LIGHTS_PER_WORD, NONE
 from .geometry import native_rays
 from .kernel_cuts import kernel_inputs, kernel_outputs
-from .host_tests import _around, _decide_pixels, _decide_rays, vectors
+from .host_tests import _around, _decide_pixels, _decide_rays, rows, vectors
 from .tables import Tables
 
 ROUNDS = 4
@@ -318,7 +318,7 @@ def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored, fo
     finally:
         integrator.force_shadows = integrator.force_reflection = None
         t.deep, t.deep_words = deep, deep_words
-    _write(image, pixels, np.array(colour, dtype=np.float32).T)
+    _write(image, pixels, rows(colour))
 
 
 def _write(image, pixels, rgb):
