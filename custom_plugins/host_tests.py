@@ -97,10 +97,12 @@ def _file_index(geometry, si):
 def first_hits(geometry, scene, start, direction, reach=None):
     """The file index (-1: a miss) of what float32 rays from ``start`` (the scene's coordinates)
     along ``direction`` ((N, 3) numpy) meet first, within ``reach`` (N,) where given."""
-    rays = [vectors(cls, v) for cls, v in ((mi.Point3f, start), (mi.Vector3f, direction))]
-    if reach is not None:
-        rays += [mi.Float(np.ascontiguousarray(reach, dtype=np.float32)), 0.0, mi.Color0f()]
-    si = scene.ray_intersect(mi.Ray3f(*rays), ray_flags=mi.RayFlags.Minimal, coherent=False)
+    # (a reach always, infinite where none is given: one compiled kernel for every re-cast)
+    reach = np.full(len(start), np.inf) if reach is None else reach
+    si = scene.ray_intersect(mi.Ray3f(vectors(mi.Point3f, start), vectors(mi.Vector3f, direction),
+                                      mi.Float(np.ascontiguousarray(reach, dtype=np.float32)),
+                                      0.0, mi.Color0f()),
+                             ray_flags=mi.RayFlags.Minimal, coherent=False)
     return _file_index(geometry, si)
 
 
