@@ -7,7 +7,7 @@ into it).
 import mitsuba as mi
 import numpy as np
 
-from .kernel_cuts import kernel_inputs
+from .kernel_cuts import aligned, kernel_inputs
 
 
 class ForcedInputs:
@@ -22,17 +22,19 @@ class ForcedInputs:
         recorded = self.t.deep_words is not None
         if recorded and deep is None:
             deep = (np.zeros(count * (self._depth() - 1), dtype=bool), None)
+
+        def bools(values):  # (a distinct array each: an input read twice is another kernel)
+            return mi.Bool(aligned(np.ravel(values), bool))
+
         out = []
         for k in range(len(self.lights)):
-            # (distinct arrays, never one twice: an input read twice would be another kernel)
-            arrays = [mi.Bool(use), mi.Bool(answers[k] if answers is not None else use)]
+            arrays = [bools(use), bools(answers[k] if answers is not None else use)]
             if looped:
-                arrays += [mi.Bool(use1), mi.Bool(answers1[k] if answers1 is not None else use1)]
+                arrays += [bools(use1), bools(answers1[k] if answers1 is not None else use1)]
             arrays = kernel_inputs(*arrays)
             if recorded:  # (per pixel and bounce: inputs of another width)
-                use_deep = np.ravel(deep[0])
-                arrays += kernel_inputs(mi.Bool(use_deep), mi.Bool(
-                    np.ravel(deep[1][k]) if deep[1] is not None else use_deep))
+                arrays += kernel_inputs(bools(deep[0]), bools(deep[1][k] if deep[1] is not None
+                                                              else deep[0]))
             out.append(arrays)
         return out
 
@@ -42,5 +44,5 @@ class ForcedInputs:
         if answers is None:  # (the origins and directions: never read, any table of 2 or more)
             answers = (np.zeros(count * self._depth(), dtype=bool), np.zeros(6), np.zeros(6),
                        np.zeros(2, dtype=bool))
-        use, fo, fd, to_miss = (np.ravel(a) for a in answers)
+        use, fo, fd, to_miss = (aligned(np.ravel(a)) for a in answers)
         return mi.Bool(use), self.t.Float(fo), self.t.Float(fd), mi.Bool(to_miss)

@@ -11,6 +11,7 @@ import numpy as np
 
 from .formulas import EDGES, edge_function, EDGE_ROUNDING, sheared, sphere_roots
 from .geometry import _cross, _dot, native_rays
+from .kernel_cuts import aligned
 
 
 def _exact_edge_sign(p, q, o, d):
@@ -110,8 +111,8 @@ def vectors(cls, xyz):
     """A Dr.Jit 3-vector of type ``cls`` from (N, 3) numpy, one contiguous array a component:
     a 2-D array is read by a gather with N as a literal, a kernel for every ray count."""
     single = cls in (mi.Point3f, mi.Vector3f)
-    return cls(*(dr.value_t(cls)(np.ascontiguousarray(xyz[:, k], dtype=np.float32 if single
-                                                       else np.float64)) for k in range(3)))
+    return cls(*(dr.value_t(cls)(aligned(xyz[:, k], np.float32 if single else np.float64))
+                 for k in range(3)))
 
 
 def rows(vector):

@@ -144,11 +144,14 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             t.lights = [(mi.Point3f(pos), mi.Color3f(inten)) for pos, inten in self.lights]
             t.max_depth = self.max_depth
             return t
-        # Row 0 is a black material for shapes that are not ours (e.g. from foreign XML).
-        reg = [dr.reinterpret_array(mi.UInt32, mi.BSDFPtr(m))[0] for m in materials]
-        row_of = [0] * (max(reg, default=0) + 1)
-        for row, r in enumerate(reg, start=1):
-            row_of[r] = row
+        # Per shape (its registry index) its BSDF's row; row 0 is a black material for BSDFs
+        # that are not ours (e.g. from foreign XML). (si.bsdf() would read the pointer from the
+        # shapes' call data, at an offset that moves with their count: a kernel per scene.)
+        row_of_bsdf = {_registry(mi.BSDFPtr(m)): row for row, m in enumerate(materials, start=1)}
+        shapes = {_registry(mi.ShapePtr(shape)): shape for shape in scene.shapes()}
+        row_of = [0] * (max(shapes, default=0) + 1)
+        for key, shape in shapes.items():
+            row_of[key] = row_of_bsdf.get(_registry(mi.BSDFPtr(shape.bsdf())), 0)
         t.row_of = mi.UInt32(row_of)
         for name in MATERIAL_FIELDS:
             flat = [0.0, 0.0, 0.0]
@@ -189,7 +192,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 return z, z, z, mi.Float(1.0), z
             return (mi.Color3f(m.ambient), mi.Color3f(m.diffuse), mi.Color3f(m.specular),
                     mi.Float(m.phong), mi.Color3f(m.mirror))
-        row = dr.gather(mi.UInt32, t.row_of, dr.reinterpret_array(mi.UInt32, si.bsdf()), active)
+        row = dr.gather(mi.UInt32, t.row_of, dr.reinterpret_array(mi.UInt32, si.shape), active)
         return (dr.gather(t.Color, t.ambient, row, active),
                 dr.gather(t.Color, t.diffuse, row, active),
                 dr.gather(t.Color, t.specular, row, active),
@@ -379,6 +382,11 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 f"shadow_epsilon={self.shadow_epsilon}, lights={len(self.lights)}, "
                 f"reflection_miss={self.reflection_miss}, "
                 f"mistakes={','.join(sorted(self.mistakes)) or 'none'}]")
+
+
+def _registry(pointer):
+    """The registry index of a Mitsuba object (what a pointer array holds in a kernel)."""
+    return dr.reinterpret_array(mi.UInt32, pointer)[0]
 
 
 # The methods that live in their own modules (nanobind classes take a single base, so these are

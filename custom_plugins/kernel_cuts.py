@@ -31,6 +31,19 @@ def kernel_inputs(*values):
     return values
 
 
+def aligned(values, dtype=None):
+    """A copy of numpy ``values`` at a 64-byte boundary: the Dr.Jit array made from it maps
+    that memory and reads it aligned (elsewhere a copy kernel, launched or not by where numpy's
+    allocation fell)."""
+    values = np.asarray(values, dtype=dtype)
+    flat = values.ravel()
+    room = np.empty(flat.nbytes + 64, dtype=np.uint8)
+    start = -room.ctypes.data % 64
+    out = room[start:start + flat.nbytes].view(flat.dtype)
+    out[:] = flat
+    return out.reshape(values.shape)
+
+
 def _unaligned(value):
     """Whether an evaluated array maps memory off a 64-byte boundary (an array made from numpy
     maps numpy's memory, wherever numpy's allocation falls): Dr.Jit reads it unaligned, and
