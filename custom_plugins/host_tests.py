@@ -98,6 +98,8 @@ def _file_index(geometry, si):
 def first_hits(geometry, scene, start, direction, reach=None):
     """The file index (-1: a miss) of what float32 rays from ``start`` (the scene's coordinates)
     along ``direction`` ((N, 3) numpy) meet first, within ``reach`` (N,) where given."""
+    if not len(start):  # (Dr.Jit has no array of no rays to cast)
+        return np.zeros(0, dtype=np.int64)
     # (a reach always, infinite where none is given: one compiled kernel for every re-cast)
     reach = np.full(len(start), np.inf) if reach is None else reach
     si = scene.ray_intersect(mi.Ray3f(vectors(mi.Point3f, start), vectors(mi.Vector3f, direction),

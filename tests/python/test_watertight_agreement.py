@@ -163,6 +163,19 @@ def test_shadow_rays_of_later_bounces_are_decided():
     assert counts["demo.txt"]["deep shadow"] == 0
 
 
+def test_epsilon_below_rounding_with_mirrors_renders(tmp_path):
+    """A shadow epsilon far below rounding (1e-8) with a mirror sphere, float32 only: every lit
+    pixel's shadow rays are decided at each bounce's hit, and a bounce with none left to cast
+    again casts nothing (an empty cast aborted Dr.Jit: the stability bench found it)."""
+    from ceng2mi.bench import scenes
+    from ceng2mi.render import render_file
+
+    scene = tmp_path / "base-eps1e-8.txt"
+    scene.write_text(scenes.set_epsilon(scenes.base_scene(24).text(), 1e-8))
+    image = render_file(scene, precise="off").image
+    assert image.shape == (24, 24, 3) and np.isfinite(image).all()
+
+
 def _reference():
     sys.path.insert(0, str(REPO / "tests"))
     try:
