@@ -103,7 +103,7 @@ def first_hits(geometry, scene, start, direction, reach=None):
     # (a reach always, infinite where none is given: one compiled kernel for every re-cast)
     reach = np.full(len(start), np.inf) if reach is None else reach
     si = scene.ray_intersect(mi.Ray3f(vectors(mi.Point3f, start), vectors(mi.Vector3f, direction),
-                                      mi.Float(np.ascontiguousarray(reach, dtype=np.float32)),
+                                      mi.Float(aligned(reach, np.float32)),
                                       0.0, mi.Color0f()),
                              ray_flags=mi.RayFlags.Minimal, coherent=False)
     return _file_index(geometry, si)

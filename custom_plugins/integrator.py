@@ -24,9 +24,9 @@ which ``ceng2mi.render`` does for scenes below that) recomputes t in double on t
 float32 found, carries rays, hit points, normals and shading in double, and keeps ray origins a
 few float32 roundings off the surface: exact down to any epsilon above 0.
 
-Materials come from the ``ceng2mi_material`` BSDFs: a table maps each BSDF's registry index to a
-row of material arrays, so a hit finds its material through the BSDF pointer, never through shape
-identity (Mitsuba may merge shapes or identical BSDFs). Its pieces: settings, primary_rays, surface,
+Materials come from the ``ceng2mi_material`` BSDFs: a table maps each shape of the loaded scene
+(its registry index) to its BSDF's row of material arrays, built from the shapes as Mitsuba
+loaded them, never from the file's shapes (Mitsuba may merge shapes or identical BSDFs). Its pieces: settings, primary_rays, surface,
 mistake_switches, mirror_loop, forced_inputs; the edge decisions (watertight) and what they use
 below them.
 """

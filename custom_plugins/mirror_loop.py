@@ -19,7 +19,10 @@ class MirrorLoop:
         bounce k's ray is native's where ``force_reflection`` (use, origin, direction,
         to_miss; entry pixel * D + k - 1) says so, and _shade reads bounce k's forced shadows
         at ``t.deep_slot``."""
-        t, bounces = self.t, self._depth()
+        t = self.t
+        # the bounce limit D, opaque: the entries' strides are no literals (one kernel for
+        # every depth)
+        bounces = dr.opaque(mi.UInt32, self._depth())
         forced, deep, deep_words = self.force_reflection, t.deep, t.deep_words
         width = dr.width(d)
         refining = forced is not None or deep is not None  # (never in the scalar variant)
@@ -42,7 +45,7 @@ class MirrorLoop:
                 to_miss = use & dr.gather(mi.Bool, forced[3], slot, use)
                 colour = dr.select(active & to_miss, colour + throughput * miss, colour)
                 active &= ~to_miss
-            if deep_words is not None:
+            if deep is not None:
                 t.deep_slot = lane * (bounces - 1) + depth - 2
             found, shadows = [], [] if t.hit_id else None
             contribution, km, o, d, hit = self._bounce(scene, o, d, active, depth, found, shadows)
@@ -57,7 +60,7 @@ class MirrorLoop:
                     for k in range(count):
                         dr.scatter(deep_words[k], now[k], t.deep_slot, active & (depth >= 2))
             if deep is not None:
-                dr.scatter(deep, hit_id, lane * (bounces - 1) + depth - 2, active & (depth >= 2))
+                dr.scatter(deep, hit_id, t.deep_slot, active & (depth >= 2))
             colour += throughput * contribution
             throughput *= km
             depth += 1

@@ -65,15 +65,17 @@ def test_native_test_kernel_compiles_once_per_render(kernel_history):
 
 def test_a_scene_of_the_same_structure_runs_the_same_kernels(kernel_history, tmp_path):
     """Sizes enter kernels as inputs, not literals (the primitive count and the shape table,
-    the image's size, how many rays each pass tests, the hit's material by shape): the demo at
-    another resolution and with one more shape launches only kernels the demo launched. (Seven
-    scenes rendered cold in one process once compiled 1,175 of 3,441 ms of kernels that differed
-    in such literals alone.)"""
+    the image's size, how many rays each pass tests, the bounce limit, the hit's material by
+    shape): the demo at another resolution and depth and with one more shape launches only
+    kernels the demo launched. (Seven scenes rendered cold in one process once compiled 1,175
+    of 3,441 ms of kernels that differed in such literals alone.)"""
     demo = REPO / "scenes" / "demo.txt"
     render_file(demo)
     first = {k["hash"] for k in kernel_history() if k["type"] == dr.KernelType.JIT}
     other = tmp_path / "demo-other.txt"
-    other.write_text(demo.read_text().replace("640 480", "320 240") + "\n#Triangle\n9\n1\n1 2 3\n")
+    text = demo.read_text().replace("640 480", "320 240")
+    other.write_text(text.replace("#MaxRecursionDepth\n4", "#MaxRecursionDepth\n3")
+                     + "\n#Triangle\n9\n1\n1 2 3\n")
     render_file(other)
     second = [k for k in kernel_history() if k["type"] == dr.KernelType.JIT]
     assert second and all(k["hash"] in first for k in second), \
