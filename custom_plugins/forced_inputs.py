@@ -4,6 +4,7 @@ nothing used, so that both run one compiled kernel. A piece of HomeworkIntegrato
 into it).
 """
 
+import drjit as dr
 import mitsuba as mi
 import numpy as np
 
@@ -11,6 +12,25 @@ from .kernel_cuts import aligned, kernel_inputs
 
 
 class ForcedInputs:
+    def retrace_flag(self, count, on):
+        """``retracing`` for ``count`` rays: whether they are refine's re-trace, an opaque Bool
+        per ray (a kernel input, not a literal: one kernel for the render and the re-trace).
+        The forced reads are a symbolic branch on it, which the render skips: they were half
+        of the demo's render kernel (82 -> 54 ms)."""
+        return dr.opaque(mi.Bool, on, count)
+
+    def _forced_shadow(self, force, blocked, active, depth):
+        """A light's shadow answer where refine forces native's (``force``: (use, answer) at the
+        primary hit, bounce 1 and bounces 2..D, forced_shadows), else ``blocked``."""
+        blocked = dr.select(force[0] & (depth == 0), force[1], blocked)
+        if len(force) > 2:
+            blocked = dr.select(force[2] & (depth == 1), force[3], blocked)
+        if len(force) > 4:  # (per pixel and bounce: mirror_loop's t.deep_slot)
+            slot = self.t.deep_slot
+            use = dr.gather(mi.Bool, force[4], slot, active & (depth >= 2))
+            blocked = dr.select(use, dr.gather(mi.Bool, force[5], slot, use), blocked)
+        return blocked
+
     def forced_shadows(self, count, answers=None, reflected=None, deep=None):
         """``force_shadows`` for ``count`` rays: native's ``answers`` at the primary hit ((lights,
         count) bools) or none used, and through the mirror loop at bounce 1's hit (``reflected``:

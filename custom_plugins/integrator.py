@@ -91,6 +91,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         # The same for the mirror bounces: (use, origin, direction, to_miss) per pixel and
         # bounce (deep_bounces.forced: native's rays; forced_reflections); None: the rays' own.
         self.force_reflection = None
+        # While refining: whether the rays are refine's re-trace (forced_inputs.retrace_flag).
+        self.retracing = None
         # An exact XML's geometry file (geometry.write_file), read at the first render or by
         # load_geometry: ``watertight`` and, with ``precise``, ``precise_geometry``, as for a
         # .txt. Resolved now, while Mitsuba's file resolver knows the XML's folder.
@@ -225,14 +227,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 origin, maxt = self._cull(scene, origin, l, maxt, active)
             blocked = scene.ray_test(self._ray(origin, l, mi.Float(maxt)), active)
             if shadows is not None and self.force_shadows is not None:
-                force = self.force_shadows[k]  # (use, answer) at the primary hit, bounce 1, 2..
-                blocked = dr.select(force[0] & (depth == 0), force[1], blocked)
-                if len(force) > 2:
-                    blocked = dr.select(force[2] & (depth == 1), force[3], blocked)
-                if len(force) > 4:  # (per pixel and bounce: mirror_loop's t.deep_slot)
-                    use = dr.gather(mi.Bool, force[4], t.deep_slot, active & (depth >= 2))
-                    blocked = dr.select(use, dr.gather(mi.Bool, force[5], t.deep_slot, use),
-                                        blocked)
+                blocked = dr.if_stmt((blocked,), self.retracing, lambda b: self._forced_shadow(
+                    self.force_shadows[k], b, active, depth), lambda b: b)
             lit = active & ~blocked
             blocked_any |= active & blocked
             if self.cast_only:
@@ -340,6 +336,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 o, d = self._primary_rays(sensor, width, height)
                 if refining:  # the trace kernel's inputs: refine's re-trace runs it again
                     o, d = kernel_inputs(o, d)
+                    self.retracing = self.retrace_flag(width * height, False)
                     self.force_shadows = self.forced_shadows(width * height)
                     if self.t.mirrors and self._depth() > 0 and "mirror" in self.edge_decisions:
                         self.force_reflection = self.forced_reflections(width * height)
@@ -352,7 +349,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 # native tracer's, and a mistake changes far more pixels than an edge does.
                 if refining:
                     hits = watertight.packed_hits(self)
-                    self.force_shadows = self.force_reflection = None
+                    self.force_shadows = self.force_reflection = self.retracing = None
                     kernel_outputs(colour, *hits.arrays())
                 image = mi.TensorXf(dr.ravel(colour), shape=(height, width, 3))
                 if refining:

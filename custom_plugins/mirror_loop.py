@@ -38,13 +38,14 @@ class MirrorLoop:
         depth = mi.UInt32(0)
         while active:
             if forced is not None:  # (Python branches: what refining needs, only then)
-                slot = lane * bounces + depth - 1
-                use = dr.gather(mi.Bool, forced[0], slot, active & (depth > 0))
-                o = dr.select(use, dr.gather(t.Point, forced[1], slot, use), o)
-                d = dr.select(use, dr.gather(t.Vector, forced[2], slot, use), d)
-                to_miss = use & dr.gather(mi.Bool, forced[3], slot, use)
-                colour = dr.select(active & to_miss, colour + throughput * miss, colour)
-                active &= ~to_miss
+                if self.retracing:  # (symbolic: the render skips it, in the same kernel)
+                    slot = lane * bounces + depth - 1
+                    use = dr.gather(mi.Bool, forced[0], slot, active & (depth > 0))
+                    o = dr.select(use, dr.gather(t.Point, forced[1], slot, use), o)
+                    d = dr.select(use, dr.gather(t.Vector, forced[2], slot, use), d)
+                    to_miss = use & dr.gather(mi.Bool, forced[3], slot, use)
+                    colour = dr.select(active & to_miss, colour + throughput * miss, colour)
+                    active &= ~to_miss
             if deep is not None:
                 t.deep_slot = lane * (bounces - 1) + depth - 2
             found, shadows = [], [] if t.hit_id else None

@@ -295,6 +295,7 @@ def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored, fo
     o, d = native_rays(geometry.camera, pixels)
     start = deep_bounces.nudged(geometry, o, d, prims, t_hit)
     t = integrator.t
+    integrator.retracing = integrator.retrace_flag(len(pixels), True)
     integrator.force_shadows = integrator.forced_shadows(len(pixels), force, force1,
                                                          force_deep)
     if mirrored is not None:
@@ -316,7 +317,7 @@ def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored, fo
                                                                    vectors(t.Vector, d))))
         kernel_outputs(colour, *packed_hits(integrator).arrays())
     finally:
-        integrator.force_shadows = integrator.force_reflection = None
+        integrator.force_shadows = integrator.force_reflection = integrator.retracing = None
         t.deep, t.deep_words = deep, deep_words
     _write(image, pixels, rows(colour))
 
