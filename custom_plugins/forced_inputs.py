@@ -16,7 +16,7 @@ class ForcedInputs:
         """``retracing`` for ``count`` rays: whether they are refine's re-trace, an opaque Bool
         per ray (a kernel input, not a literal: one kernel for the render and the re-trace).
         The forced reads are a symbolic branch on it, which the render skips: they were half
-        of the demo's render kernel (82 -> 54 ms)."""
+        of the demo's render kernel (82 ms against 54 for Embree alone; now 49 against 51)."""
         return dr.opaque(mi.Bool, on, count)
 
     def _forced_shadow(self, force, blocked, active, depth):
