@@ -32,14 +32,36 @@ def bounce_points(tables, hits, pixels, bounce):
     at ``pixels``."""
     o, r = native_reflections(tables, pixels, files_at(tables, hits.prims, pixels))
     own = files_at(tables, hits.reflected, pixels)
-    for k in range(2, bounce + 1):
-        dr.eval(o, r)  # (each step from evaluated rays: one compiled kernel for every bounce)
-        _, p, n, _ = tables.surface(o, r, own, own != NONE)
-        r = r - n * (2 * dr.dot(r, n))
-        o = p + r * tables.epsilon
-        own = files_at(tables, hits.deep, hits.deep_entry(pixels, k))
     _, p, n, scale = tables.surface(o, r, own, own != NONE)
+    for k in range(2, bounce + 1):
+        r, p, n, scale = next_bounce(tables, hits, pixels, k, r, p, n)
     return r, p, n, scale
+
+
+def next_bounce(tables, hits, pixels, bounce, r, p, n):
+    """The same for bounce ``bounce`` (2..D) from the hit before it (the ray's direction ``r``,
+    native's point ``p`` and normal ``n`` there): r - 2 (r.n) n from p + r*eps."""
+    dr.eval(r, p, n)  # (each step from evaluated rays: one compiled kernel for every bounce)
+    r = r - n * (2 * dr.dot(r, n))
+    own = files_at(tables, hits.deep, hits.deep_entry(pixels, bounce))
+    _, p, n, scale = tables.surface(p + r * tables.epsilon, r, own, own != NONE)
+    return r, p, n, scale
+
+
+def looked_up(pixels, values, count):
+    """near_edges.shadows' leaves from ``values`` computed per pixel of ``pixels``: at any of
+    those pixels (of an image of ``count``), evaluated (so that the kernels after it are the
+    other passes')."""
+    slot = dr.zeros(mi.UInt32, count)
+    dr.scatter(slot, dr.arange(mi.UInt32, dr.width(pixels)), pixels)
+
+    def leaves(px):
+        at = dr.gather(mi.UInt32, slot, px)
+        out = [dr.gather(type(v), v, at) for v in values]
+        dr.eval(*out)
+        return out
+
+    return leaves
 
 
 def files_at(tables, ids, pixels):

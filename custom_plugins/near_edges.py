@@ -23,7 +23,8 @@ import numpy as np
 
 from .formulas import BLOCKED_BITS, LIGHTS_PER_WORD, NONE, ray_offset
 from .host_tests import _border, boundary_pixels
-from .native_chain import bounce_points, files_at, native_points, native_reflections
+from .native_chain import (bounce_points, files_at, looked_up, native_points,
+                           native_reflections, next_bounce)
 from .tables import _largest
 
 
@@ -213,18 +214,24 @@ def _deep_shadows(tables, scene, hits, every, width, height):
         return {}
     later = dr.width(hits.deep) // dr.width(every)  # (D - 1 entries per pixel)
     found = {k: [NO_PIXELS] * hits.lights for k in range(2, later + 2)}
-    pixels = every
+    pixels, chain = every, None
     for k in found:
-        pixels = dr.gather(mi.UInt32, pixels, dr.compress(
-            dr.gather(mi.UInt32, hits.deep, hits.deep_entry(pixels, k)) != NONE))
+        keep = dr.compress(dr.gather(mi.UInt32, hits.deep, hits.deep_entry(pixels, k)) != NONE)
+        pixels = dr.gather(mi.UInt32, pixels, keep)
         if not dr.width(pixels):  # (no k-th hit: none further)
             break
+        # native's chain, one step a bounce for the pixels still in it (its shadow rays are
+        # cast from these pixels alone: a pair is kept only where the other one is blocked)
+        before = bounce_points(tables, hits, pixels, 1) if chain is None else \
+            [dr.gather(type(v), v, keep) for v in chain]
+        chain = next_bounce(tables, hits, pixels, k, *before[:3])
         words = [dr.gather(mi.UInt32, w, hits.deep_entry(every, k)) for w in hits.deep_words]
         dr.eval(*words)
+        leaves = looked_up(pixels, chain, dr.width(every))
         for j, w in enumerate(words):
             edges = _shadow_edges(w, pixels, width, height)
             for light, px in shadows(tables, scene, w, _lights(hits, j), pixels, edges, width,
-                                     height, lambda px: bounce_points(tables, hits, px, k)).items():
+                                     height, leaves).items():
                 found[k][light] = px
     return found
 
