@@ -87,14 +87,6 @@ def sphere_t(o, d, centre, radius):
     return np.where((disc >= 0) & (t > 0), t, -1.0)
 
 
-def _file_index(geometry, si):
-    """The file index of each hit of a float32 cast (Mitsuba's SurfaceInteraction), -1 for a
-    miss."""
-    tables = geometry.tables
-    ids = np.asarray(tables.hit_id(si.shape, si.prim_index, si.is_valid()))
-    return tables.file_np[np.minimum(ids, tables.count)].astype(np.int64)
-
-
 def first_hits(geometry, scene, start, direction, reach=None):
     """The file index (-1: a miss) of what float32 rays from ``start`` (the scene's coordinates)
     along ``direction`` ((N, 3) numpy) meet first, within ``reach`` (N,) where given."""
@@ -106,7 +98,9 @@ def first_hits(geometry, scene, start, direction, reach=None):
                                       mi.Float(aligned(reach, np.float32)),
                                       0.0, mi.Color0f()),
                              ray_flags=mi.RayFlags.Minimal, coherent=False)
-    return _file_index(geometry, si)
+    tables = geometry.tables
+    ids = np.asarray(tables.hit_id(si.shape, si.prim_index, si.is_valid()))
+    return tables.file_np[np.minimum(ids, tables.count)].astype(np.int64)
 
 
 def vectors(cls, xyz):

@@ -26,9 +26,9 @@ few float32 roundings off the surface: exact down to any epsilon above 0.
 
 Materials come from the ``ceng2mi_material`` BSDFs: a table maps each shape of the loaded scene
 (its registry index) to its BSDF's row of material arrays, built from the shapes as Mitsuba
-loaded them, never from the file's shapes (Mitsuba may merge shapes or identical BSDFs). Its pieces: settings, primary_rays, surface,
-mistake_switches, mirror_loop, forced_inputs; the edge decisions (watertight) and what they use
-below them.
+loaded them, never from the file's shapes (Mitsuba may merge shapes or identical BSDFs). Its
+pieces: settings, primary_rays, surface, mistake_switches, mirror_loop, forced_inputs; the edge
+decisions (watertight) and what they use below them.
 """
 
 import drjit as dr
@@ -43,6 +43,7 @@ from .mistake_switches import MistakeSwitches
 from .primary_rays import PrimaryRays
 from .settings import _vec, check_mistakes, parse_light_table, shadow_words
 from .surface import Surfaces
+from .tables import registry_index
 
 VARIANT = mi.variant()
 MATERIAL_FIELDS = ("ambient", "diffuse", "specular", "mirror")
@@ -149,11 +150,12 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         # Per shape (its registry index) its BSDF's row; row 0 is a black material for BSDFs
         # that are not ours (e.g. from foreign XML). (si.bsdf() would read the pointer from the
         # shapes' call data, at an offset that moves with their count: a kernel per scene.)
-        row_of_bsdf = {_registry(mi.BSDFPtr(m)): row for row, m in enumerate(materials, start=1)}
-        shapes = {_registry(mi.ShapePtr(shape)): shape for shape in scene.shapes()}
+        row_of_bsdf = {registry_index(mi.BSDFPtr(m)): row
+                       for row, m in enumerate(materials, start=1)}
+        shapes = {registry_index(mi.ShapePtr(shape)): shape for shape in scene.shapes()}
         row_of = [0] * (max(shapes, default=0) + 1)
         for key, shape in shapes.items():
-            row_of[key] = row_of_bsdf.get(_registry(mi.BSDFPtr(shape.bsdf())), 0)
+            row_of[key] = row_of_bsdf.get(registry_index(mi.BSDFPtr(shape.bsdf())), 0)
         t.row_of = mi.UInt32(row_of)
         for name in MATERIAL_FIELDS:
             flat = [0.0, 0.0, 0.0]
@@ -379,11 +381,6 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 f"shadow_epsilon={self.shadow_epsilon}, lights={len(self.lights)}, "
                 f"reflection_miss={self.reflection_miss}, "
                 f"mistakes={','.join(sorted(self.mistakes)) or 'none'}]")
-
-
-def _registry(pointer):
-    """The registry index of a Mitsuba object (what a pointer array holds in a kernel)."""
-    return dr.reinterpret_array(mi.UInt32, pointer)[0]
 
 
 # The methods that live in their own modules (nanobind classes take a single base, so these are

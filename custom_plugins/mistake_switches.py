@@ -11,6 +11,8 @@ set)."""
 import drjit as dr
 import mitsuba as mi
 
+from .tables import registry_index
+
 # backface-culling: how far past a back face a ray is cast again (relative to the distance
 # travelled, plus an absolute floor in scene units), and at most how many back faces in a row.
 CULL_STEP = 2.0 ** -20
@@ -50,7 +52,7 @@ class MistakeSwitches:
         (0: a mesh)."""
         radius = {}
         for shape in scene.shapes():
-            reg = dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0]
+            reg = registry_index(mi.ShapePtr(shape))
             sphere = shape.shape_type() == mi.ShapeType.Sphere
             # a sphere's to_world is translate(centre) * scale(radius)
             radius[reg] = float(mi.traverse(shape)["to_world"].matrix[0][0][0]) if sphere else 0.0

@@ -58,6 +58,16 @@ def _bit(word, k):
     return ((word >> k) & 1) != 0
 
 
+class Bit:
+    """Bit ``bit`` of per-pixel words (numpy), read only at the pixels asked for."""
+
+    def __init__(self, words, bit):
+        self.words, self.bit = words, bit
+
+    def __getitem__(self, pixels):
+        return _bit(self.words[pixels], self.bit)
+
+
 # (column, row) steps to a pixel's candidates: itself, then its 4 (8) neighbours
 AROUND4 = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
 AROUND8 = AROUND4 + ((1, 1), (1, -1), (-1, 1), (-1, -1))
@@ -111,8 +121,8 @@ NO_PIXELS = np.zeros(0, dtype=np.int64)
 
 def select(tables, scene, hits, width, height):
     """The rays refine must decide (numpy flat pixel indices): ``primary``, ``shadows`` (one
-    array per light), ``reflections``, ``reflected shadows`` (per light, at bounce 1's hit) and
-    ``deep shadows`` ({bounce: per light}), the boundary pixels of each kind (as
+    array per light), ``reflections`` and ``bounce shadows`` ({bounce: one array per light},
+    at each mirror bounce's hit), the boundary pixels of each kind (as
     every_boundary finds them) that near_edges cannot call surely decided. They are looked
     for among the pixels whose primary hit, shadows or first reflected hit differ from a
     neighbour's (or with a mirror bounce on the image's border); bounces 2..D's shadows among
@@ -123,8 +133,8 @@ def select(tables, scene, hits, width, height):
     # the image's size as kernel inputs, not literals: one compiled kernel for every resolution
     width, height = dr.opaque(mi.UInt32, width), dr.opaque(mi.UInt32, height)
     out = {"primary": NO_PIXELS, "shadows": [NO_PIXELS] * hits.lights, "reflections": NO_PIXELS,
-           "reflected shadows": [NO_PIXELS] * hits.lights,
-           "deep shadows": _deep_shadows(tables, scene, hits, every, width, height)}
+           "bounce shadows": {1: [NO_PIXELS] * hits.lights} if hits.reflected_words else {}}
+    out["bounce shadows"].update(_deep_shadows(tables, scene, hits, every, width, height))
     boundary = _differs(hits.prims, every, width, height)
     for _, words in shaded:
         for w in words:
@@ -175,7 +185,7 @@ def select(tables, scene, hits, width, height):
     out["primary"] = primary(tables, hits, among(other_shape | seam), width, height)
     recorded = dict(shaded)
     for bounce, j, edge_bits in edges:
-        into = out["reflected shadows" if bounce else "shadows"]
+        into = out["bounce shadows"][1] if bounce else out["shadows"]
         leaves = (lambda px: bounce_points(tables, hits, px, 1)) if bounce else \
             (lambda px: native_points(tables, px, files_at(tables, hits.prims, px)))
         for k, pixels in shadows(tables, scene, recorded[bounce][j], _lights(hits, j), near,
@@ -272,9 +282,9 @@ def shadows(tables, scene, recorded, lights, near, edges, width, height, leaves)
     pixel, of some hit; none where no pixel): the pixels of ``near`` at the edge of the light's
     shadow (bit i of ``edges`` for the i-th light) whose shadow ray is not surely decided as
     float32 decided it (numpy flat indices). ``leaves(pixels)``: native's (direction, point,
-    normal, size) where the rays start. The candidates are what the shadow rays of the pixel and its 8 neighbours hit
-    first, cast again from native's points where float32 found them blocked (as
-    shadows.decide casts them). All the lights go through one pass: entry = (pixel, light)."""
+    normal, size) where the rays start. The candidates are what the shadow rays of the pixel and
+    its 8 neighbours hit first, cast again from native's points where float32 found them blocked
+    (as shadows.decide casts them). All the lights go through one pass: entry = (pixel, light)."""
     entry = dr.arange(mi.UInt32, dr.width(near) * len(lights))
     count = dr.opaque(mi.UInt32, dr.width(near))  # (not a literal: one kernel for every pass)
     bit = entry // count

@@ -2,10 +2,11 @@
 the primary hit and at every mirror bounce's hit (watertight.refine calls these).
 
 The ray is native's: p = o + t*d on native's ray (the primary ray, or a reflected ray of
-native's chain from native's primary hit), origin p + l*eps, blocked by a hit at 0 < t < |L - p|. Its
-candidates are what Embree's shadow rays of the pixel and its 8 neighbours hit first, cast
-again from native's points, decided as the primary rays are (host_tests); where epsilon is
-rounding (formulas.self_test_unsure) the ray's own surface is one too.
+native's chain from native's primary hit), origin p + l*eps, blocked by a hit at
+0 < t < |L - p|. Its candidates are what Embree's shadow rays of the pixel and its 8
+neighbours hit first, cast again from native's points, decided as the primary rays are
+(host_tests); where epsilon is rounding (formulas.self_test_unsure) the ray's own surface is
+one too.
 """
 
 import numpy as np
@@ -155,8 +156,8 @@ def decide_bounce(geometry, scene, words, bounces, bounce, hits_at, extra, width
     and how many pixels were decided."""
     blocked, edges = [], []
     for k in range(len(geometry.lights)):
-        b = _Bit(words[k // LIGHTS_PER_WORD], k % LIGHTS_PER_WORD)
-        matters = _Bit(words[k // LIGHTS_PER_WORD], LIGHTS_PER_WORD + k % LIGHTS_PER_WORD)
+        b = near_edges.Bit(words[k // LIGHTS_PER_WORD], k % LIGHTS_PER_WORD)
+        matters = near_edges.Bit(words[k // LIGHTS_PER_WORD], LIGHTS_PER_WORD + k % LIGHTS_PER_WORD)
         if geometry.self_test_unsure:
             edge = np.flatnonzero(matters[:])
         elif selected is not None:  # (near_edges.select's: those it cannot call surely decided)
@@ -173,12 +174,3 @@ def decide_bounce(geometry, scene, words, bounces, bounce, hits_at, extra, width
         changed |= light != was[pixels]
     return pixels[changed], decided[:, changed], len(pixels)
 
-
-class _Bit:
-    """Bit ``bit`` of the per-pixel ``words`` (numpy), read only at the pixels asked for."""
-
-    def __init__(self, words, bit):
-        self.words, self.bit = words, bit
-
-    def __getitem__(self, pixels):
-        return near_edges._bit(self.words[pixels], self.bit)

@@ -6,6 +6,7 @@ import drjit as dr
 import mitsuba as mi
 
 from .formulas import ray_offset, sphere_roots
+from .tables import registry_index
 
 
 def _largest(v):
@@ -27,7 +28,7 @@ class Surfaces:
             entry = self.precise_geometry.get(shape.id())
             if entry is None:
                 continue
-            reg = dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0]
+            reg = registry_index(mi.ShapePtr(shape))
             if entry[0] == "mesh":
                 _, a, b, c = entry
                 kinds[reg], bases[reg] = 1, n_tri

@@ -47,7 +47,7 @@ class Tables:
             if shape.id() not in geometry.by_shape:
                 continue
             n = shape.primitive_count()
-            offsets[dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape))[0]] = at
+            offsets[registry_index(mi.ShapePtr(shape))] = at
             file_of.append(geometry.file_index(shape.id(), np.arange(n, dtype=np.int64)))
             self.mirror_file[file_of[-1]] = any(c != 0 for c in getattr(shape.bsdf(), "mirror", ()))
             shape_of.append(np.full(n, number))
@@ -188,6 +188,12 @@ class Tables:
         free = ~says | miss | (hit & (t > reach + err))
         held = hit & (t < reach - err)
         return dr.select(blocked, own & ~held, ~free)
+
+
+def registry_index(pointer):
+    """The registry index of a Mitsuba object (a ShapePtr or BSDFPtr of one): what a pointer
+    array holds in a kernel, and so the key of every per-shape table."""
+    return dr.reinterpret_array(mi.UInt32, pointer)[0]
 
 
 def _point(x):

@@ -78,7 +78,8 @@ class _HostHits:
         self.words = [np.asarray(w) for w in hits.words]
         self.reflected_words = [np.asarray(w) for w in hits.reflected_words]
         self.deep_words = [np.asarray(w) for w in hits.deep_words]
-        self.blocked = [_Blocked(self, k) for k in range(hits.lights)]
+        self.blocked = [near_edges.Bit(self.words[k // LIGHTS_PER_WORD], k % LIGHTS_PER_WORD)
+                        for k in range(hits.lights)]
 
     def bounce_words(self, bounce, depth):
         """The shadow words at mirror bounce ``bounce``'s hit, per pixel (0: no hit)."""
@@ -102,15 +103,6 @@ class _HostHits:
 
     def shape(self, ids):
         return self.tables.shape_np[np.minimum(ids, self.tables.count)]
-
-
-class _Blocked:
-    def __init__(self, host, k):
-        self.host, self.k = host, k
-
-    def __getitem__(self, pixels):
-        return near_edges._bit(self.host.words[self.k // LIGHTS_PER_WORD][pixels],
-                               self.k % LIGHTS_PER_WORD)
 
 
 def refine(integrator, scene, image, hits, width, height):
@@ -184,8 +176,7 @@ def refine(integrator, scene, image, hits, width, height):
         for k in range(1, last + 1):
             rp, decided_k, count = shadows.decide_bounce(
                 geometry, scene, host.bounce_words(k, bounces.depth), bounces, k, hits_at,
-                redo_px, width, height, selected.get("reflected shadows") if k == 1 else
-                selected.get("deep shadows", {}).get(k))
+                redo_px, width, height, selected.get("bounce shadows", {}).get(k))
             name = "reflected shadow" if k == 1 else "deep shadow"
             integrator.edge_counts[name] = integrator.edge_counts.get(name, 0) + count
             new = rp[~np.isin(rp, redo_px)]
