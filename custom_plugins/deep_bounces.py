@@ -2,8 +2,9 @@
 
 The kernel records what every bounce hit (``Hits.deep``: per pixel and bounce 2..D the hit's
 id, NONE where no ray was cast). Bounce k is decided again, as native decides it, for the
-pixels whose k-th hit differs from a 4-neighbour's, and for every pixel whose chain of rays
-native bends elsewhere at an earlier bounce. Native's k-th ray is built on the host from
+pixels whose k-th hit differs from a 4-neighbour's (of those, the rays deep_edges cannot call
+surely decided), and for every pixel whose chain of rays native bends elsewhere at an earlier
+bounce. Native's k-th ray is built on the host from
 native's own chain: the primary ray, then at each bounce native's t on the hit primitive
 (decided, else float32's), n, r = d - 2 (d.n) n, origin p + r*eps. Its candidates are what the
 pixel's and its neighbours' k-th rays hit, and what float32 finds along native's ray itself
@@ -11,7 +12,6 @@ pixel's and its neighbours' k-th rays hit, and what float32 finds along native's
 at every bounce (``forced``), each cast from just before native's hit, nudged into it.
 """
 
-import mitsuba as mi
 import numpy as np
 
 from .geometry import _cross, _dot, _normalize, native_rays
@@ -102,11 +102,12 @@ class Bounces:
         return out
 
 
-def decide(geometry, scene, bounces, hits_at, moved, width, height):
+def decide(geometry, scene, bounces, hits_at, moved, width, height, unsure=None):
     """Every bounce decided as native decides it (``bounces.decided``) where it may differ:
-    at a boundary of that bounce's hits, and wherever native's chain is another than float32's
-    (from ``moved`` on: the pixels whose primary hit native changed). Returns the pixels whose
-    chain of rays changed (numpy flat indices)."""
+    at a boundary of that bounce's hits (of those, ``unsure[k]``: deep_edges.select's, the
+    rays it cannot call surely decided), and wherever native's chain is another than
+    float32's (from ``moved`` on: the pixels whose primary hit native changed). Returns the
+    pixels whose chain of rays changed (numpy flat indices)."""
     count = width * height
     changed = np.zeros(count, dtype=bool)
     changed[moved] = True
@@ -115,10 +116,15 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height):
             px = np.flatnonzero(changed & (bounces.decided[1] == UNDECIDED))
             first = np.flatnonzero(bounces.decided[1] != UNDECIDED)
             changed[first[bounces.changed(1, first)]] = True
+        elif unsure is not None:
+            px = unsure.get(k, moved[:0])
         else:
             raw = bounces.raw[k]
             boundary = boundary_pixels(raw, width, height)
             px = boundary[raw[boundary] != 0xFFFFFFFF]
+        if k > 1:  # every chain native bends is decided too
+            bent = np.flatnonzero(changed)
+            px = np.union1d(px, bent)
         px = px[hits_at(px) >= 0]
         if not len(px):
             continue
@@ -127,18 +133,6 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height):
         px, origin, r = px[has], origin[has], r[has]
         nb = bounces.at(k, _around(px, width, height))
         nb = np.where(nb == NO_RAY, nb[:, :1], nb)  # (no ray: no say)
-        if k > 1:  # a chain as float32's: only the rays near_edges cannot call
-            keep = changed[px] | _unsure(bounces.tables, origin, r, nb)
-            px, origin, r, nb = px[keep], origin[keep], r[keep], nb[keep]
-            bent = np.flatnonzero(changed)
-            bent = bent[~np.isin(bent, px) & (hits_at(bent) >= 0)]
-            if len(bent):  # every chain native bends is decided
-                b_has, b_o, b_r, _, _ = bounces.chain(geometry, bent, hits_at(bent), k)[-1]
-                bounces.decided[k][bent[~b_has]] = NO_RAY
-                b_nb = bounces.at(k, _around(bent[b_has], width, height))
-                px, origin, r = (np.concatenate(x) for x in zip((px, origin, r),
-                                                                (bent[b_has], b_o[b_has], b_r[b_has])))
-                nb = np.concatenate([nb, np.where(b_nb == NO_RAY, b_nb[:, :1], b_nb)])
         if not len(px):
             continue
         cast = first_hits(geometry, scene, origin - geometry.shift, r)
@@ -148,22 +142,6 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height):
         bounces.decided[k][px] = chosen
         changed[px[bounces.changed(k, px)]] = True
     return np.flatnonzero(changed)
-
-
-def _unsure(tables, origin, r, hits):
-    """Per ray (native's, numpy): whether tables.nearest_unsure finds a pair of it and its
-    candidates ``hits`` ((K, 5) file indices, -1 a miss) not surely decided as float32 did."""
-    import drjit as dr
-
-    if not len(origin):  # (Dr.Jit will not compare an empty array with a literal)
-        return np.zeros(0, dtype=bool)
-    count = hits.shape[1]
-    o = vectors(mi.Point3d, np.repeat(origin, count, axis=0))
-    d = vectors(mi.Vector3d, np.repeat(r, count, axis=0))
-    as_id = lambda f: mi.UInt32(f.astype(np.int64).astype(np.uint32))  # noqa: E731 (-1: NONE)
-    unsure = tables.nearest_unsure(o, d, as_id(np.repeat(hits[:, 0], count)), as_id(hits.ravel()))
-    dr.eval(unsure)
-    return np.asarray(unsure, dtype=bool).reshape(-1, count).any(axis=1)
 
 
 def forced(geometry, bounces, px, primary):

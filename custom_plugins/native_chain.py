@@ -34,18 +34,21 @@ def bounce_points(tables, hits, pixels, bounce):
     own = files_at(tables, hits.reflected, pixels)
     _, p, n, scale = tables.surface(o, r, own, own != NONE)
     for k in range(2, bounce + 1):
-        r, p, n, scale = next_bounce(tables, hits, pixels, k, r, p, n)
+        _, (r, p, n, scale) = next_bounce(tables, hits, pixels, k, r, p, n)
     return r, p, n, scale
 
 
 def next_bounce(tables, hits, pixels, bounce, r, p, n):
-    """The same for bounce ``bounce`` (2..D) from the hit before it (the ray's direction ``r``,
-    native's point ``p`` and normal ``n`` there): r - 2 (r.n) n from p + r*eps."""
+    """Native's ray of bounce ``bounce`` (2..D) from the hit before it (the ray's direction
+    ``r``, native's point ``p`` and normal ``n`` there), r - 2 (r.n) n from p + r*eps, and the
+    same as bounce_points on its recorded hit: ((origin, direction), (direction, point, normal,
+    size))."""
     dr.eval(r, p, n)  # (each step from evaluated rays: one compiled kernel for every bounce)
     r = r - n * (2 * dr.dot(r, n))
+    origin = p + r * tables.epsilon
     own = files_at(tables, hits.deep, hits.deep_entry(pixels, bounce))
-    _, p, n, scale = tables.surface(p + r * tables.epsilon, r, own, own != NONE)
-    return r, p, n, scale
+    _, p, n, scale = tables.surface(origin, r, own, own != NONE)
+    return (origin, r), (r, p, n, scale)
 
 
 def looked_up(pixels, values, count):

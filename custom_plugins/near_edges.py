@@ -23,8 +23,7 @@ import numpy as np
 
 from .formulas import BLOCKED_BITS, LIGHTS_PER_WORD, NONE, ray_offset
 from .host_tests import _border, boundary_pixels
-from .native_chain import (bounce_points, files_at, looked_up, native_points,
-                           native_reflections, next_bounce)
+from .native_chain import bounce_points, files_at, native_points, native_reflections
 from .tables import _largest
 
 
@@ -121,12 +120,11 @@ NO_PIXELS = np.zeros(0, dtype=np.int64)
 
 def select(tables, scene, hits, width, height):
     """The rays refine must decide (numpy flat pixel indices): ``primary``, ``shadows`` (one
-    array per light), ``reflections`` and ``bounce shadows`` ({bounce: one array per light},
-    at each mirror bounce's hit), the boundary pixels of each kind (as
-    every_boundary finds them) that near_edges cannot call surely decided. They are looked
-    for among the pixels whose primary hit, shadows or first reflected hit differ from a
-    neighbour's (or with a mirror bounce on the image's border); bounces 2..D's shadows among
-    the pixels with a hit there."""
+    array per light), ``reflections`` and ``bounce shadows`` ({1: one array per light}, at
+    the first mirror bounce's hit), the boundary pixels of each kind (as every_boundary finds
+    them) that near_edges cannot call surely decided. They are looked for among the pixels
+    whose primary hit, shadows or first reflected hit differ from a neighbour's (or with a
+    mirror bounce on the image's border). Bounces 2..D: deep_edges.select."""
     every = dr.arange(mi.UInt32, width * height)
     # the hits shaded, (bounce, shadow words per pixel): the primary hit's and bounce 1's
     shaded = [(0, hits.words)] + ([(1, hits.reflected_words)] if hits.reflected_words else [])
@@ -134,7 +132,6 @@ def select(tables, scene, hits, width, height):
     width, height = dr.opaque(mi.UInt32, width), dr.opaque(mi.UInt32, height)
     out = {"primary": NO_PIXELS, "shadows": [NO_PIXELS] * hits.lights, "reflections": NO_PIXELS,
            "bounce shadows": {1: [NO_PIXELS] * hits.lights} if hits.reflected_words else {}}
-    out["bounce shadows"].update(_deep_shadows(tables, scene, hits, every, width, height))
     boundary = _differs(hits.prims, every, width, height)
     for _, words in shaded:
         for w in words:
@@ -214,36 +211,6 @@ def _shadow_edges(words, pixels, width, height):
 def _lights(hits, word):
     """The lights of shadow word ``word`` (LIGHTS_PER_WORD a word)."""
     return list(range(LIGHTS_PER_WORD * word, min(LIGHTS_PER_WORD * (word + 1), hits.lights)))
-
-
-def _deep_shadows(tables, scene, hits, every, width, height):
-    """select's rays at bounces 2..D's hits: {bounce: per light its pixels at the edge of the
-    light's shadow there that shadows cannot call surely decided}. Only the pixels with a hit
-    at that bounce are looked at (few: a mirror seen in a mirror)."""
-    if not hits.deep_words:
-        return {}
-    later = dr.width(hits.deep) // dr.width(every)  # (D - 1 entries per pixel)
-    found = {k: [NO_PIXELS] * hits.lights for k in range(2, later + 2)}
-    pixels, chain = every, None
-    for k in found:
-        keep = dr.compress(dr.gather(mi.UInt32, hits.deep, hits.deep_entry(pixels, k)) != NONE)
-        pixels = dr.gather(mi.UInt32, pixels, keep)
-        if not dr.width(pixels):  # (no k-th hit: none further)
-            break
-        # native's chain, one step a bounce for the pixels still in it (its shadow rays are
-        # cast from these pixels alone: a pair is kept only where the other one is blocked)
-        before = bounce_points(tables, hits, pixels, 1) if chain is None else \
-            [dr.gather(type(v), v, keep) for v in chain]
-        chain = next_bounce(tables, hits, pixels, k, *before[:3])
-        words = [dr.gather(mi.UInt32, w, hits.deep_entry(every, k)) for w in hits.deep_words]
-        dr.eval(*words)
-        leaves = looked_up(pixels, chain, dr.width(every))
-        for j, w in enumerate(words):
-            edges = _shadow_edges(w, pixels, width, height)
-            for light, px in shadows(tables, scene, w, _lights(hits, j), pixels, edges, width,
-                                     height, leaves).items():
-                found[k][light] = px
-    return found
 
 
 def _others(tables, ids, pixels, own, width, height):

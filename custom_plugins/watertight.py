@@ -38,7 +38,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from . import deep_bounces, near_edges, shadows
+from . import deep_bounces, deep_edges, near_edges, shadows
 from .formulas import LIGHTS_PER_WORD, NONE
 from .geometry import native_rays
 from .kernel_cuts import kernel_inputs, kernel_outputs
@@ -115,6 +115,9 @@ def refine(integrator, scene, image, hits, width, height):
     geometry = integrator.watertight
     if integrator.edge_prefilter:
         selected = near_edges.select(geometry.tables, scene, hits, width, height)
+        selected["bounces"], deep_shadows = deep_edges.select(geometry.tables, scene, hits,
+                                                              width, height)
+        selected["bounce shadows"].update(deep_shadows)
     host = _HostHits(geometry.tables, hits)
     if not integrator.edge_prefilter:
         selected = near_edges.every_boundary(host, width, height)
@@ -156,7 +159,7 @@ def refine(integrator, scene, image, hits, width, height):
                                        width * height, integrator._depth())
         bounces.decided[1][mirrored[0]] = mirrored[3]
         bent = deep_bounces.decide(geometry, scene, bounces, hits_at, pixels[changed], width,
-                                   height)
+                                   height, selected.get("bounces"))
         integrator.edge_counts["deep"] = len(bent)
         bent = np.setdiff1d(bent, redo_px)
         bent = bent[hits_at(bent) >= 0]

@@ -1,0 +1,73 @@
+"""Which rays of mirror bounces 2..D refine must decide again: near_edges.select's test, at
+each later bounce's hits.
+
+Only the pixels with a hit at bounce k are looked at (few: a mirror seen in a mirror), and
+native's chain of rays to them is stepped once a bounce (native_chain.next_bounce). At each
+bounce k two kinds of ray are tested: native's k-th reflected ray, where the k-th hits differ
+from a 4-neighbour's, against the pixel's and its neighbours' k-th hits; and the shadow rays
+from the k-th hit, at the edges of each light's shadow there (near_edges.shadows).
+"""
+
+import drjit as dr
+import mitsuba as mi
+
+from .formulas import NONE
+from .native_chain import bounce_points, files_at, looked_up, next_bounce
+from .near_edges import (AROUND4, NO_PIXELS, _differs, _lights, _pairs, _shadow_edges,
+                         _unsure_pixels, shadows)
+
+
+def select(tables, scene, hits, width, height):
+    """({bounce: the pixels whose reflected ray there is not surely decided as float32 decided
+    it}, {bounce: per light the pixels at the edge of its shadow at that bounce's hit whose
+    shadow ray is not surely decided}) for bounces 2..D (numpy flat pixel indices)."""
+    if hits.deep is None:
+        return {}, {}
+    every = dr.arange(mi.UInt32, width * height)
+    later = dr.width(hits.deep) // dr.width(every)  # (D - 1 entries per pixel)
+    # the image's size as kernel inputs, not literals: one compiled kernel for every resolution
+    width, height = dr.opaque(mi.UInt32, width), dr.opaque(mi.UInt32, height)
+    rays = {k: NO_PIXELS for k in range(2, later + 2)}
+    lit = {k: [NO_PIXELS] * hits.lights for k in rays} if hits.deep_words else {}
+    pixels, chain = every, None
+    for k in rays:
+        ids = dr.gather(mi.UInt32, hits.deep, hits.deep_entry(every, k))  # (per image pixel)
+        dr.eval(ids)
+        keep = dr.compress(dr.gather(mi.UInt32, ids, pixels) != NONE)
+        pixels = dr.gather(mi.UInt32, pixels, keep)
+        if not dr.width(pixels):  # (no k-th hit: none further)
+            break
+        before = bounce_points(tables, hits, pixels, 1) if chain is None else \
+            [dr.gather(type(v), v, keep) for v in chain]
+        ray, chain = next_bounce(tables, hits, pixels, k, *before[:3])
+        rays[k] = _reflections(tables, ids, pixels, ray, width, height)
+        if not hits.deep_words:
+            continue
+        # (its shadow rays are cast from these pixels alone: a pair is kept only where the
+        # other one is blocked)
+        words = [dr.gather(mi.UInt32, w, hits.deep_entry(every, k)) for w in hits.deep_words]
+        dr.eval(*words)
+        leaves = looked_up(pixels, chain, dr.width(every))
+        for j, w in enumerate(words):
+            edges = _shadow_edges(w, pixels, width, height)
+            for light, px in shadows(tables, scene, w, _lights(hits, j), pixels, edges, width,
+                                     height, leaves).items():
+                lit[k][light] = px
+    return rays, lit
+
+
+def _reflections(tables, ids, pixels, ray, width, height):
+    """The ``pixels`` whose k-th hit (``ids``, per image pixel) differs from a 4-neighbour's and
+    whose k-th ray (native's ``ray``: origin, direction, per pixel of ``pixels``) is not surely
+    decided as float32 decided it, among the pixel's and its neighbours' k-th hits (a
+    neighbour without a k-th ray has no say)."""
+    at = dr.compress(_differs(ids, pixels, width, height))
+    if not dr.width(at):
+        return NO_PIXELS
+    pixels = dr.gather(mi.UInt32, pixels, at)
+    slot, _, pixel, near = _pairs(pixels, AROUND4, width, height)
+    o, r = (dr.gather(type(v), v, dr.gather(mi.UInt32, at, slot)) for v in ray)
+    other = dr.gather(mi.UInt32, ids, near)
+    other = dr.select(other != NONE, tables.file_index(other), NONE)
+    unsure = tables.nearest_unsure(o, r, files_at(tables, ids, pixel), other)
+    return _unsure_pixels(pixels, slot, unsure)
