@@ -54,16 +54,40 @@ def reflect(geometry, o, d, prims):
     return t, p + r * geometry.epsilon, r
 
 
+class Decided:
+    """Native's answers at some pixels (UNDECIDED at every other), kept sparse: sorted
+    ``pixels`` and their ``values`` (a fresh full-image array is megabytes of page faults,
+    about 2 ms each on this machine, for the handful of pixels decided)."""
+
+    def __init__(self):
+        self.pixels, self.values = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+
+    def __getitem__(self, px):
+        if not len(self.pixels):
+            return np.full(np.shape(px), UNDECIDED, dtype=np.int64)
+        at = np.minimum(np.searchsorted(self.pixels, px), len(self.pixels) - 1)
+        return np.where(self.pixels[at] == px, self.values[at], UNDECIDED)
+
+    def __setitem__(self, px, values):
+        px = np.asarray(px, dtype=np.int64).ravel()
+        values = np.broadcast_to(np.asarray(values, dtype=np.int64), px.shape)
+        kept = ~np.isin(self.pixels, px)
+        pixels = np.concatenate([self.pixels[kept], px])
+        values = np.concatenate([self.values[kept], values])
+        self.pixels, first = np.unique(pixels, return_index=True)
+        self.values = values[first]
+
+
 class Bounces:
     """Every bounce's hit per pixel (file indices; -1 a miss, NO_RAY none cast): float32's as
     recorded (``recorded[k]``, k = 1..D) with native's where decided (``decided[k]``)."""
 
-    def __init__(self, tables, first, deep, count, depth):
+    def __init__(self, tables, first, deep, depth):
         self.tables, self.depth = tables, depth
         self.raw = {1: first}  # the recorded ids (Tables.hit_id), looked up where needed
         for k in range(2, depth + 1):
             self.raw[k] = deep[k - 2::depth - 1]
-        self.decided = {k: np.full(count, UNDECIDED, dtype=np.int64) for k in self.raw}
+        self.decided = {k: Decided() for k in self.raw}
 
     def recorded(self, k, px):
         ids = self.raw[k][px]
@@ -113,8 +137,9 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height, unsure=None)
     changed[moved] = True
     for k in range(1, bounces.depth + 1):
         if k == 1:  # (watertight decided the first bounce's boundaries; here: moved chains)
-            px = np.flatnonzero(changed & (bounces.decided[1] == UNDECIDED))
-            first = np.flatnonzero(bounces.decided[1] != UNDECIDED)
+            first = bounces.decided[1].pixels
+            px = np.flatnonzero(changed)
+            px = px[~np.isin(px, first)]
             changed[first[bounces.changed(1, first)]] = True
         elif unsure is not None:
             px = unsure.get(k, moved[:0])

@@ -14,7 +14,7 @@ import mitsuba as mi
 from .formulas import NONE
 from .native_chain import bounce_points, files_at, looked_up, next_bounce
 from .near_edges import (AROUND4, NO_PIXELS, _differs, _lights, _pairs, _shadow_edges,
-                         _unsure_pixels, shadows)
+                         _where, shadows)
 
 
 def select(tables, scene, hits, width, height):
@@ -65,9 +65,9 @@ def _reflections(tables, ids, pixels, ray, width, height):
     if not dr.width(at):
         return NO_PIXELS
     pixels = dr.gather(mi.UInt32, pixels, at)
-    slot, _, pixel, near = _pairs(pixels, AROUND4, width, height)
-    o, r = (dr.gather(type(v), v, dr.gather(mi.UInt32, at, slot)) for v in ray)
+    slot, _, _, near = _pairs(pixels, AROUND4[1:], width, height)
+    o, r = (dr.gather(type(v), v, at) for v in ray)
     other = dr.gather(mi.UInt32, ids, near)
     other = dr.select(other != NONE, tables.file_index(other), NONE)
-    unsure = tables.nearest_unsure(o, r, files_at(tables, ids, pixel), other)
-    return _unsure_pixels(pixels, slot, unsure)
+    unsure = tables.nearest_unsure(o, r, files_at(tables, ids, pixels), slot, other)
+    return _where(pixels, unsure)

@@ -105,14 +105,12 @@ def _pairs(pixels, around, width, height):
     return slot, which, pixel, _step(pixel, di, dj, width, height)
 
 
-def _unsure_pixels(pixels, slot, unsure):
-    """The ``pixels`` with an unsure pair (numpy flat indices)."""
-    mark = dr.zeros(mi.Bool, dr.width(pixels))
-    dr.scatter(mark, True, slot, unsure)
-    unsure = dr.compress(mark)
-    if not dr.width(unsure):
+def _where(pixels, mask):
+    """The ``pixels`` where ``mask`` (one per pixel) is set (numpy flat indices)."""
+    at = dr.compress(mask)
+    if not dr.width(at):
         return NO_PIXELS
-    return np.asarray(dr.gather(mi.UInt32, pixels, unsure), dtype=np.int64)
+    return np.asarray(dr.gather(mi.UInt32, pixels, at), dtype=np.int64)
 
 
 NO_PIXELS = np.zeros(0, dtype=np.int64)
@@ -237,11 +235,11 @@ def primary(tables, hits, pixels, width, height):
     as float32 decided it (numpy flat indices)."""
     if not dr.width(pixels):
         return NO_PIXELS
-    slot, which, pixel, near = _pairs(pixels, AROUND4, width, height)
-    o, d = tables.primary_rays(pixel)
-    unsure = tables.nearest_unsure(o, d, files_at(tables, hits.prims, pixel),
+    slot, _, _, near = _pairs(pixels, AROUND4[1:], width, height)
+    o, d = tables.primary_rays(pixels)
+    unsure = tables.nearest_unsure(o, d, files_at(tables, hits.prims, pixels), slot,
                                    files_at(tables, hits.prims, near))
-    return _unsure_pixels(pixels, slot, unsure)
+    return _where(pixels, unsure)
 
 
 def shadows(tables, scene, recorded, lights, near, edges, width, height, leaves):
@@ -314,14 +312,14 @@ def reflections(tables, hits, pixels, width, height):
     float32 decided it."""
     if not dr.width(pixels):
         return NO_PIXELS
-    slot, which, pixel, near = _pairs(pixels, AROUND4, width, height)
-    o, r = native_reflections(tables, pixel, files_at(tables, hits.prims, pixel))
+    slot, _, _, near = _pairs(pixels, AROUND4[1:], width, height)
+    o, r = native_reflections(tables, pixels, files_at(tables, hits.prims, pixels))
     # a neighbour without a mirror hit has no say
     says = (dr.gather(mi.UInt32, hits.reflected, near) != NONE) \
         & (files_at(tables, hits.prims, near) != NONE)
     other = dr.select(says, files_at(tables, hits.reflected, near), NONE)
-    unsure = tables.nearest_unsure(o, r, files_at(tables, hits.reflected, pixel), other)
-    return _unsure_pixels(pixels, slot, unsure)
+    unsure = tables.nearest_unsure(o, r, files_at(tables, hits.reflected, pixels), slot, other)
+    return _where(pixels, unsure)
 
 
 def every_boundary(host, width, height):

@@ -167,16 +167,26 @@ class Tables:
                                ~active | dr.select(sphere, miss_sph, miss_tri),
                                dr.select(sphere, err_sph, err_tri))
 
-    def nearest_unsure(self, o, d, own, other):
-        """Per (ray, candidate) pair: whether native's nearest hit of the ray might not be
-        ``own`` (its float32 hit, a file index; NONE: none) for what this pair knows: ``own``
-        not surely hit, or ``other`` (NONE: no say) not surely missed nor surely farther."""
+    def nearest_unsure(self, o, d, own, slot, other):
+        """Per ray o + t*d (float32's hit ``own``, a file index; NONE: none): whether native's
+        nearest hit of it might not be ``own`` for what its candidates know: ``own`` not surely
+        hit, or a candidate (``other``, of the ray ``slot``; NONE: no say) not surely missed
+        nor surely farther. Only the candidates that say anything are tested (a fifth of
+        them at a boundary: most neighbours hit the same primitive)."""
         has_own = own != NONE
         t0, hit0, _, err0 = self.test(o, d, own, has_own)
-        says = (other != NONE) & (other != own)
-        t, hit, miss, err = self.test(o, d, other, says)
-        fine = ~says | miss | (has_own & hit & (t > t0 + err0 + err))
-        return (has_own & ~hit0) | ~fine
+        unsure = has_own & ~hit0
+        says = dr.compress((other != NONE) & (other != dr.gather(mi.UInt32, own, slot)))
+        if not dr.width(says):
+            return unsure
+        ray = dr.gather(mi.UInt32, slot, says)
+        t, hit, miss, err = self.test(dr.gather(type(o), o, ray), dr.gather(type(d), d, ray),
+                                      dr.gather(mi.UInt32, other, says), mi.Bool(True))
+        farther = dr.gather(mi.Bool, has_own, ray) & hit \
+            & (t > dr.gather(mi.Float64, t0, ray) + dr.gather(mi.Float64, err0, ray) + err)
+        unsure = mi.Bool(unsure)
+        dr.scatter(unsure, True, ray, ~(miss | farther))
+        return unsure
 
     def blocked_unsure(self, o, d, reach, blocked, other, own):
         """Per (shadow ray, candidate) pair: whether native's answer (blocked by a hit at

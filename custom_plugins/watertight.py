@@ -156,7 +156,7 @@ def refine(integrator, scene, image, hits, width, height):
         # every bounce's chain (the first bounce's decisions, then bounces 2..D decided)
         bounces = deep_bounces.Bounces(geometry.tables, host.reflected,
                                        None if hits.deep is None else np.asarray(hits.deep),
-                                       width * height, integrator._depth())
+                                       integrator._depth())
         bounces.decided[1][mirrored[0]] = mirrored[3]
         bent = deep_bounces.decide(geometry, scene, bounces, hits_at, pixels[changed], width,
                                    height, selected.get("bounces"))
