@@ -36,25 +36,24 @@ class ForcedInputs:
         count) bools) or none used, and through the mirror loop at bounce 1's hit (``reflected``:
         (use, answers)) and at bounces 2.. (``deep``: (use (count, D - 1), answers (lights,
         count, D - 1))) where the kernel records them, as the trace kernel's inputs either way."""
-        use = np.full(count, answers is not None)
+        use = None if answers is None else np.ones(count, dtype=bool)
         looped = self.t.mirrors and self._depth() > 0
-        use1, answers1 = reflected if reflected is not None else (np.zeros(count, bool), None)
+        use1, answers1 = reflected if reflected is not None else (None, None)
         recorded = self.t.deep_words is not None
-        if recorded and deep is None:
-            deep = (np.zeros(count * (self._depth() - 1), dtype=bool), None)
+        entries = count * (self._depth() - 1)
+        deep = deep if deep is not None else (None, None)
 
-        def bools(values):  # (a distinct array each: an input read twice is another kernel)
-            return mi.Bool(aligned(np.ravel(values), bool))
+        def of(answers, k):
+            return None if answers is None else answers[k]
 
         out = []
         for k in range(len(self.lights)):
-            arrays = [bools(use), bools(answers[k] if answers is not None else use)]
+            arrays = [_bools(use, count), _bools(of(answers, k), count)]
             if looped:
-                arrays += [bools(use1), bools(answers1[k] if answers1 is not None else use1)]
+                arrays += [_bools(use1, count), _bools(of(answers1, k), count)]
             arrays = kernel_inputs(*arrays)
             if recorded:  # (per pixel and bounce: inputs of another width)
-                arrays += kernel_inputs(bools(deep[0]), bools(deep[1][k] if deep[1] is not None
-                                                              else deep[0]))
+                arrays += kernel_inputs(_bools(deep[0], entries), _bools(of(deep[1], k), entries))
             out.append(arrays)
         return out
 
@@ -62,7 +61,16 @@ class ForcedInputs:
         """``force_reflection`` for ``count`` rays: refine's (use, origin, direction, to_miss)
         per ray and bounce (deep_bounces.forced) or none used, as the loop's inputs either way."""
         if answers is None:  # (the origins and directions: never read, any table of 2 or more)
-            answers = (np.zeros(count * self._depth(), dtype=bool), np.zeros(6), np.zeros(6),
-                       np.zeros(2, dtype=bool))
-        use, fo, fd, to_miss = (aligned(np.ravel(a)) for a in answers)
-        return mi.Bool(use), self.t.Float(fo), self.t.Float(fd), mi.Bool(to_miss)
+            answers = (None, np.zeros(6), np.zeros(6), np.zeros(2, dtype=bool))
+        use, fo, fd, to_miss = (None if a is None else aligned(np.ravel(a)) for a in answers)
+        return (_bools(use, count * self._depth()), self.t.Float(fo), self.t.Float(fd),
+                mi.Bool(to_miss))
+
+
+def _bools(values, count):
+    """A Bool kernel input of ``count`` entries: numpy ``values``, or None: all False, made by
+    Dr.Jit (a fresh numpy array is page faults, megabytes of them per render). A distinct
+    array each: an input read twice is another kernel."""
+    if values is None:
+        return dr.opaque(mi.Bool, False, count)
+    return mi.Bool(aligned(np.ravel(values), bool))
