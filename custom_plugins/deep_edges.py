@@ -3,9 +3,10 @@ each later bounce's hits.
 
 Only the pixels with a hit at bounce k are looked at (few: a mirror seen in a mirror), and
 native's chain of rays to them is stepped once a bounce (native_chain.next_bounce). At each
-bounce k two kinds of ray are tested: native's k-th reflected ray, where the k-th hits differ
-from a 4-neighbour's, against the pixel's and its neighbours' k-th hits; and the shadow rays
-from the k-th hit, at the edges of each light's shadow there (near_edges.shadows).
+bounce k two kinds of ray are picked: native's k-th reflected ray, where the k-th hits differ
+from a 4-neighbour's, to be tested against the pixel's and its neighbours' k-th hits; and the
+shadow rays from the k-th hit, at the edges of each light's shadow there. The passes of
+edge_passes test them with near_edges' rays.
 """
 
 import drjit as dr
@@ -13,14 +14,14 @@ import mitsuba as mi
 
 from .formulas import NONE
 from .native_chain import bounce_points, files_at, looked_up, next_bounce
-from .near_edges import (AROUND4, NO_PIXELS, _differs, _lights, _pairs, _shadow_edges,
-                         _where, shadows)
+from .near_edges import AROUND4, NO_PIXELS, _differs, _lights, _pairs, _shadow_edges
 
 
-def select(tables, scene, hits, width, height):
+def select(tables, hits, width, height, nearest, shadow_rays):
     """({bounce: the pixels whose reflected ray there is not surely decided as float32 decided
     it}, {bounce: per light the pixels at the edge of its shadow at that bounce's hit whose
-    shadow ray is not surely decided}) for bounces 2..D (numpy flat pixel indices)."""
+    shadow ray is not surely decided}) for bounces 2..D (numpy flat pixel indices), filled in
+    once the passes ``nearest`` and ``shadow_rays`` (edge_passes) run."""
     if hits.deep is None:
         return {}, {}
     every = dr.arange(mi.UInt32, width * height)
@@ -40,7 +41,7 @@ def select(tables, scene, hits, width, height):
         before = bounce_points(tables, hits, pixels, 1) if chain is None else \
             [dr.gather(type(v), v, keep) for v in chain]
         ray, chain = next_bounce(tables, hits, pixels, k, *before[:3])
-        rays[k] = _reflections(tables, ids, pixels, ray, width, height)
+        _reflections(tables, ids, pixels, ray, width, height, nearest, rays, k)
         if not hits.deep_words:
             continue
         # (its shadow rays are cast from these pixels alone: a pair is kept only where the
@@ -49,25 +50,22 @@ def select(tables, scene, hits, width, height):
         dr.eval(*words)
         leaves = looked_up(pixels, chain, dr.width(every))
         for j, w in enumerate(words):
-            edges = _shadow_edges(w, pixels, width, height)
-            for light, px in shadows(tables, scene, w, _lights(hits, j), pixels, edges, width,
-                                     height, leaves).items():
-                lit[k][light] = px
+            shadow_rays.add(w, _lights(hits, j), pixels, _shadow_edges(w, pixels, width, height),
+                            width, height, leaves, lit[k])
     return rays, lit
 
 
-def _reflections(tables, ids, pixels, ray, width, height):
-    """The ``pixels`` whose k-th hit (``ids``, per image pixel) differs from a 4-neighbour's and
-    whose k-th ray (native's ``ray``: origin, direction, per pixel of ``pixels``) is not surely
-    decided as float32 decided it, among the pixel's and its neighbours' k-th hits (a
-    neighbour without a k-th ray has no say)."""
+def _reflections(tables, ids, pixels, ray, width, height, nearest, into, key):
+    """The k-th rays (native's ``ray``: origin, direction, per pixel of ``pixels``) of the
+    ``pixels`` whose k-th hit (``ids``, per image pixel) differs from a 4-neighbour's, for
+    ``nearest`` to put into into[key] those not surely decided as float32 decided them, among
+    the pixel's and its neighbours' k-th hits (a neighbour without a k-th ray has no say)."""
     at = dr.compress(_differs(ids, pixels, width, height))
     if not dr.width(at):
-        return NO_PIXELS
+        return
     pixels = dr.gather(mi.UInt32, pixels, at)
     slot, _, _, near = _pairs(pixels, AROUND4[1:], width, height)
     o, r = (dr.gather(type(v), v, at) for v in ray)
     other = dr.gather(mi.UInt32, ids, near)
     other = dr.select(other != NONE, tables.file_index(other), NONE)
-    unsure = tables.nearest_unsure(o, r, files_at(tables, ids, pixels), slot, other)
-    return _where(pixels, unsure)
+    nearest.add(pixels, o, r, files_at(tables, ids, pixels), slot, other, into, key)

@@ -21,10 +21,9 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .formulas import BLOCKED_BITS, LIGHTS_PER_WORD, NONE, ray_offset
+from .formulas import BLOCKED_BITS, LIGHTS_PER_WORD, NONE
 from .host_tests import _border, boundary_pixels
 from .native_chain import bounce_points, files_at, native_points, native_reflections
-from .tables import _largest
 
 
 class Hits:
@@ -105,24 +104,18 @@ def _pairs(pixels, around, width, height):
     return slot, which, pixel, _step(pixel, di, dj, width, height)
 
 
-def _where(pixels, mask):
-    """The ``pixels`` where ``mask`` (one per pixel) is set (numpy flat indices)."""
-    at = dr.compress(mask)
-    if not dr.width(at):
-        return NO_PIXELS
-    return np.asarray(dr.gather(mi.UInt32, pixels, at), dtype=np.int64)
-
-
 NO_PIXELS = np.zeros(0, dtype=np.int64)
 
 
-def select(tables, scene, hits, width, height):
+def select(tables, hits, width, height, nearest, shadow_rays):
     """The rays refine must decide (numpy flat pixel indices): ``primary``, ``shadows`` (one
     array per light), ``reflections`` and ``bounce shadows`` ({1: one array per light}, at
     the first mirror bounce's hit), the boundary pixels of each kind (as every_boundary finds
     them) that near_edges cannot call surely decided. They are looked for among the pixels
     whose primary hit, shadows or first reflected hit differ from a neighbour's (or with a
-    mirror bounce on the image's border). Bounces 2..D: deep_edges.select."""
+    mirror bounce on the image's border). Bounces 2..D: deep_edges.select. The rays are
+    tested by the passes ``nearest`` and ``shadow_rays`` (edge_passes), which fill the
+    arrays in once run."""
     every = dr.arange(mi.UInt32, width * height)
     # the hits shaded, (bounce, shadow words per pixel): the primary hit's and bounce 1's
     shaded = [(0, hits.words)] + ([(1, hits.reflected_words)] if hits.reflected_words else [])
@@ -177,22 +170,21 @@ def select(tables, scene, hits, width, height):
 
     seam = narrowed(seam_or_not, lambda px, at: tables.near_own_edge(
         *tables.primary_rays(px), dr.gather(mi.UInt32, files, at)))
-    out["primary"] = primary(tables, hits, among(other_shape | seam), width, height)
+    primary(tables, hits, among(other_shape | seam), width, height, nearest, out)
     recorded = dict(shaded)
     for bounce, j, edge_bits in edges:
         into = out["bounce shadows"][1] if bounce else out["shadows"]
         leaves = (lambda px: bounce_points(tables, hits, px, 1)) if bounce else \
             (lambda px: native_points(tables, px, files_at(tables, hits.prims, px)))
-        for k, pixels in shadows(tables, scene, recorded[bounce][j], _lights(hits, j), near,
-                                 edge_bits, width, height, leaves).items():
-            into[k] = pixels
+        shadow_rays.add(recorded[bounce][j], _lights(hits, j), near, edge_bits, width, height,
+                        leaves, into)
     if hits.reflected is None:
         return out
     reflected, seam_or_not, edge = mirrored
     seam = narrowed(seam_or_not, lambda px, at: tables.near_own_edge(
         *native_reflections(tables, px, dr.gather(mi.UInt32, files, at)),
         tables.file_index(dr.gather(mi.UInt32, reflected, at))))
-    out["reflections"] = reflections(tables, hits, among(edge | seam), width, height)
+    reflections(tables, hits, among(edge | seam), width, height, nearest, out)
     return out
 
 
@@ -230,96 +222,31 @@ def _on_border(pixels, width, height):
     return (row == 0) | (row == height - 1) | (col == 0) | (col == width - 1)
 
 
-def primary(tables, hits, pixels, width, height):
-    """The ``pixels`` (at a shape boundary or a seam) whose primary ray is not surely decided
-    as float32 decided it (numpy flat indices)."""
+def primary(tables, hits, pixels, width, height, nearest, out):
+    """The primary rays of ``pixels`` (at a shape boundary or a seam), for ``nearest`` to put
+    into out["primary"] those not surely decided as float32 decided them."""
     if not dr.width(pixels):
-        return NO_PIXELS
+        return
     slot, _, _, near = _pairs(pixels, AROUND4[1:], width, height)
     o, d = tables.primary_rays(pixels)
-    unsure = tables.nearest_unsure(o, d, files_at(tables, hits.prims, pixels), slot,
-                                   files_at(tables, hits.prims, near))
-    return _where(pixels, unsure)
+    nearest.add(pixels, o, d, files_at(tables, hits.prims, pixels), slot,
+                files_at(tables, hits.prims, near), out, "primary")
 
 
-def shadows(tables, scene, recorded, lights, near, edges, width, height, leaves):
-    """{light: pixels} for ``lights`` (those of the kernel's shadow word ``recorded``, per
-    pixel, of some hit; none where no pixel): the pixels of ``near`` at the edge of the light's
-    shadow (bit i of ``edges`` for the i-th light) whose shadow ray is not surely decided as
-    float32 decided it (numpy flat indices). ``leaves(pixels)``: native's (direction, point,
-    normal, size) where the rays start. The candidates are what the shadow rays of the pixel and
-    its 8 neighbours hit first, cast again from native's points where float32 found them blocked
-    (as shadows.decide casts them). All the lights go through one pass: entry = (pixel, light)."""
-    entry = dr.arange(mi.UInt32, dr.width(near) * len(lights))
-    count = dr.opaque(mi.UInt32, dr.width(near))  # (not a literal: one kernel for every pass)
-    bit = entry // count
-    at = entry - bit * count
-    entries = dr.compress(_bit(dr.gather(mi.UInt32, edges, at), bit))
-    if not dr.width(entries):
-        return {}
-    entry_bit = dr.gather(mi.UInt32, bit, entries)
-    pixels = dr.gather(mi.UInt32, near, dr.gather(mi.UInt32, at, entries))
-    slot, which, pixel, nb = _pairs(pixels, AROUND8, width, height)
-    bit = dr.gather(mi.UInt32, entry_bit, slot)
-
-    def blocked_at(px):
-        return _bit(dr.gather(mi.UInt32, recorded, px), bit)
-
-    # the pairs that can tell: a blocked ray with itself, a free one with a blocked neighbour
-    blocked = blocked_at(pixel)
-    keep = dr.compress(dr.select(blocked, which == 0, blocked_at(nb)))
-    if not dr.width(keep):
-        return {}
-    slot, which, pixel, nb, blocked, bit = (dr.gather(type(v), v, keep)
-                                            for v in (slot, which, pixel, nb, blocked, bit))
-    light = dr.gather(mi.Point3d, tables.light_table, bit + lights[0])
-    occluder = _occluders(tables, scene, light, *leaves(nb)[1:])
-    _, p, _, _ = leaves(pixel)
-    to_light = light - p
-    dist = dr.norm(to_light)
-    l = to_light / dist
-    unsure = tables.blocked_unsure(p + l * tables.epsilon, l, dist, blocked, occluder, which == 0)
-    mark = dr.zeros(mi.Bool, dr.width(entries))
-    dr.scatter(mark, True, slot, unsure)
-    unsure = dr.compress(mark)
-    if not dr.width(unsure):
-        return {}
-    found = np.asarray(dr.gather(mi.UInt32, pixels, unsure), dtype=np.int64)
-    of = np.asarray(dr.gather(mi.UInt32, entry_bit, unsure))
-    return {light: np.unique(found[of == i]) for i, light in enumerate(lights)}
-
-
-def _occluders(tables, scene, light, p, n, scale):
-    """File index of what native's shadow ray toward ``light`` from native's point ``p``
-    (normal ``n``, size ``scale``) meets first, found by float32 from a few roundings off the
-    surface (shadows.decide's re-cast)."""
-    to_light = light - p
-    dist = dr.norm(to_light)
-    l = to_light / dist
-    offset = ray_offset(dr.maximum, tables.epsilon, _largest(p - tables.shift), scale,
-                        dr.abs(dr.dot(n, l)))
-    start = p + l * offset - tables.shift
-    reach = dist - (offset - tables.epsilon)
-    si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(l), mi.Float(reach), 0.0,
-                                      mi.Color0f()),
-                             ray_flags=mi.RayFlags.Minimal, coherent=False)
-    return tables.file_index(tables.hit_id(si.shape, si.prim_index, si.is_valid()))
-
-
-def reflections(tables, hits, pixels, width, height):
-    """The mirror ``pixels`` (whose reflected hit is another shape than a 4-neighbour's, a seam,
-    or on the image's border) whose first reflected ray (native's) is not surely decided as
-    float32 decided it."""
+def reflections(tables, hits, pixels, width, height, nearest, out):
+    """The first reflected rays (native's) of the mirror ``pixels`` (whose reflected hit is
+    another shape than a 4-neighbour's, a seam, or on the image's border), for ``nearest`` to
+    put into out["reflections"] those not surely decided as float32 decided them."""
     if not dr.width(pixels):
-        return NO_PIXELS
+        return
     slot, _, _, near = _pairs(pixels, AROUND4[1:], width, height)
     o, r = native_reflections(tables, pixels, files_at(tables, hits.prims, pixels))
     # a neighbour without a mirror hit has no say
     says = (dr.gather(mi.UInt32, hits.reflected, near) != NONE) \
         & (files_at(tables, hits.prims, near) != NONE)
     other = dr.select(says, files_at(tables, hits.reflected, near), NONE)
-    unsure = tables.nearest_unsure(o, r, files_at(tables, hits.reflected, pixels), slot, other)
-    return _where(pixels, unsure)
+    nearest.add(pixels, o, r, files_at(tables, hits.reflected, pixels), slot, other, out,
+                "reflections")
 
 
 def every_boundary(host, width, height):

@@ -38,7 +38,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from . import deep_bounces, deep_edges, near_edges, shadows
+from . import deep_bounces, deep_edges, edge_passes, near_edges, shadows
 from .formulas import LIGHTS_PER_WORD, NONE
 from .geometry import native_rays
 from .kernel_cuts import kernel_inputs, kernel_outputs
@@ -114,10 +114,15 @@ def refine(integrator, scene, image, hits, width, height):
     and every pixel whose answer changed is traced again."""
     geometry = integrator.watertight
     if integrator.edge_prefilter:
-        selected = near_edges.select(geometry.tables, scene, hits, width, height)
-        selected["bounces"], deep_shadows = deep_edges.select(geometry.tables, scene, hits,
-                                                              width, height)
+        # every bounce's rays picked, then each kind tested in one pass
+        passes = edge_passes.NearestRays(geometry.tables), \
+            edge_passes.ShadowRays(geometry.tables, scene)
+        selected = near_edges.select(geometry.tables, hits, width, height, *passes)
+        selected["bounces"], deep_shadows = deep_edges.select(geometry.tables, hits, width,
+                                                              height, *passes)
         selected["bounce shadows"].update(deep_shadows)
+        for rays in passes:
+            rays.run()
     host = _HostHits(geometry.tables, hits)
     if not integrator.edge_prefilter:
         selected = near_edges.every_boundary(host, width, height)

@@ -1,0 +1,156 @@
+"""One pass for each kind of ray that near_edges and deep_edges pick at the boundaries: the rays
+of every bounce are gathered first (``add``), then tested together (``run``), so that a render
+launches one set of test kernels whatever its mirror depth and number of lights, instead of a
+set per bounce and shadow word.
+
+- ``NearestRays``: rays whose nearest hit float32 found (the primary rays, every mirror
+  bounce's reflected rays), tested against their candidates with Tables.nearest_unsure;
+- ``ShadowRays``: the shadow rays at the edge of a light's shadow, at any bounce's hits, tested
+  against what native's shadow rays from the neighbours meet first (Tables.blocked_unsure).
+
+Each hands back, into the dict and key it was given, the pixels whose ray it cannot call
+surely decided (numpy flat indices, in increasing order).
+"""
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from .formulas import ray_offset
+from .near_edges import AROUND8, _bit, _pairs
+from .tables import _largest
+
+
+class NearestRays:
+    def __init__(self, tables):
+        self.tables, self.parts = tables, []
+
+    def add(self, pixels, o, d, own, slot, other, into, key):
+        """The rays of ``pixels`` (o + t*d; float32's hit ``own``, a file index) and their
+        candidates ``other`` (of the ray ``slot``): ``into[key]`` gets the pixels of those
+        Tables.nearest_unsure cannot call surely decided."""
+        if dr.width(pixels):
+            self.parts.append(((pixels, o, d, own), slot, other, (into, key)))
+
+    def run(self):
+        if not self.parts:
+            return
+        rays = [dr.width(p[0][0]) for p in self.parts]
+        candidates = [dr.width(p[1]) for p in self.parts]
+        starts = _starts(rays)
+        pixels, o, d, own = (_concat([p[0][k] for p in self.parts], rays) for k in range(4))
+        slot = _concat([p[1] + dr.opaque(mi.UInt32, int(at)) for p, at in
+                        zip(self.parts, starts)], candidates)
+        unsure = self.tables.nearest_unsure(o, d, own, slot,
+                                            _concat([p[2] for p in self.parts], candidates))
+        at = dr.compress(unsure)
+        if not dr.width(at):
+            return
+        found = np.asarray(dr.gather(mi.UInt32, pixels, at), dtype=np.int64)
+        part = np.searchsorted(starts, np.asarray(at, dtype=np.int64), side="right") - 1
+        for k, (_, _, _, (into, key)) in enumerate(self.parts):
+            into[key] = found[part == k]
+
+
+class ShadowRays:
+    def __init__(self, tables, scene):
+        self.tables, self.scene, self.parts = tables, scene, []
+
+    def add(self, recorded, lights, near, edges, width, height, leaves, into):
+        """The shadow rays toward ``lights`` (those of the kernel's shadow word ``recorded``,
+        per image pixel, of some hit) of the pixels of ``near`` at the edge of the light's
+        shadow (bit i of ``edges`` for the i-th light): ``into[light]`` gets the pixels of
+        those not surely decided as float32 decided them. ``leaves(pixels)``: native's
+        (direction, point, normal, size) where the rays start. The candidates are what the
+        shadow rays of the pixel and its 8 neighbours hit first, cast again from native's
+        points where float32 found them blocked (as shadows.decide casts them)."""
+        entry = dr.arange(mi.UInt32, dr.width(near) * len(lights))
+        count = dr.opaque(mi.UInt32, dr.width(near))  # (not a literal: one kernel for every pass)
+        bit = entry // count
+        at = entry - bit * count
+        entries = dr.compress(_bit(dr.gather(mi.UInt32, edges, at), bit))
+        if not dr.width(entries):
+            return
+        entry_bit = dr.gather(mi.UInt32, bit, entries)
+        pixels = dr.gather(mi.UInt32, near, dr.gather(mi.UInt32, at, entries))
+        slot, which, pixel, nb = _pairs(pixels, AROUND8, width, height)
+        bit = dr.gather(mi.UInt32, entry_bit, slot)
+
+        def blocked_at(px):
+            return _bit(dr.gather(mi.UInt32, recorded, px), bit)
+
+        # the pairs that can tell: a blocked ray with itself, a free one with a blocked neighbour
+        blocked = blocked_at(pixel)
+        keep = dr.compress(dr.select(blocked, which == 0, blocked_at(nb)))
+        if not dr.width(keep):
+            return
+        slot, which, pixel, nb, blocked, bit = (dr.gather(type(v), v, keep)
+                                                for v in (slot, which, pixel, nb, blocked, bit))
+        light = dr.gather(mi.Point3d, self.tables.light_table, bit + lights[0])
+        pairs = (slot, blocked, which == 0, light, leaves(pixel)[1], *leaves(nb)[1:])
+        dr.eval(*pairs)
+        self.parts.append((pixels, entry_bit, pairs, lights, into))
+
+    def run(self):
+        if not self.parts:
+            return
+        tables = self.tables
+        entries = [dr.width(p[0]) for p in self.parts]
+        pairs = [dr.width(p[2][0]) for p in self.parts]
+        starts = _starts(entries)
+        pixels, entry_bit = (_concat([p[k] for p in self.parts], entries) for k in range(2))
+        slot = _concat([p[2][0] + dr.opaque(mi.UInt32, int(at)) for p, at in
+                        zip(self.parts, starts)], pairs)
+        blocked, own, light, p, q, n, scale = (
+            _concat([part[2][k] for part in self.parts], pairs) for k in range(1, 8))
+        occluder = _occluders(tables, self.scene, light, q, n, scale)
+        to_light = light - p
+        dist = dr.norm(to_light)
+        l = to_light / dist
+        unsure = tables.blocked_unsure(p + l * tables.epsilon, l, dist, blocked, occluder, own)
+        mark = dr.zeros(mi.Bool, dr.width(pixels))
+        dr.scatter(mark, True, slot, unsure)
+        at = dr.compress(mark)
+        if not dr.width(at):
+            return
+        found = np.asarray(dr.gather(mi.UInt32, pixels, at), dtype=np.int64)
+        of = np.asarray(dr.gather(mi.UInt32, entry_bit, at))
+        part = np.searchsorted(starts, np.asarray(at, dtype=np.int64), side="right") - 1
+        for k, (_, _, _, lights, into) in enumerate(self.parts):
+            for i, light in enumerate(lights):
+                into[light] = np.unique(found[(part == k) & (of == i)])
+
+
+def _occluders(tables, scene, light, p, n, scale):
+    """File index of what native's shadow ray toward ``light`` from native's point ``p``
+    (normal ``n``, size ``scale``) meets first, found by float32 from a few roundings off the
+    surface (shadows.decide's re-cast)."""
+    to_light = light - p
+    dist = dr.norm(to_light)
+    l = to_light / dist
+    offset = ray_offset(dr.maximum, tables.epsilon, _largest(p - tables.shift), scale,
+                        dr.abs(dr.dot(n, l)))
+    start = p + l * offset - tables.shift
+    reach = dist - (offset - tables.epsilon)
+    si = scene.ray_intersect(mi.Ray3f(mi.Point3f(start), mi.Vector3f(l), mi.Float(reach), 0.0,
+                                      mi.Color0f()),
+                             ray_flags=mi.RayFlags.Minimal, coherent=False)
+    return tables.file_index(tables.hit_id(si.shape, si.prim_index, si.is_valid()))
+
+
+def _starts(widths):
+    """Where each of parts ``widths`` long starts once concatenated (numpy)."""
+    return np.cumsum([0] + list(widths[:-1]))
+
+
+def _concat(parts, widths):
+    """The Dr.Jit arrays (or 3-vectors) ``parts``, of one type, end to end, each ``widths[k]``
+    long (a value of width 1 broadcast: the camera's origin for every primary ray)."""
+    if len(parts) == 1 and dr.width(parts[0]) == widths[0]:
+        return parts[0]
+    out = dr.zeros(type(parts[0]), int(sum(widths)))
+    at = 0
+    for part, width in zip(parts, widths):  # (the offset opaque: one kernel for every part)
+        dr.scatter(out, part, dr.arange(mi.UInt32, width) + dr.opaque(mi.UInt32, at))
+        at += width
+    return out
