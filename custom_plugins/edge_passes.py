@@ -17,6 +17,7 @@ import mitsuba as mi
 import numpy as np
 
 from .formulas import ray_offset
+from .kernel_cuts import kernel_inputs
 from .near_edges import AROUND8, _bit, _pairs
 from .tables import _largest
 
@@ -30,7 +31,9 @@ class NearestRays:
         candidates ``other`` (of the ray ``slot``): ``into[key]`` gets the pixels of those
         Tables.nearest_unsure cannot call surely decided."""
         if dr.width(pixels):
-            self.parts.append(((pixels, o, d, own), slot, other, (into, key)))
+            # (evaluated here: then run's copies are one compiled kernel whatever computed them)
+            rays, (slot, other) = kernel_inputs(pixels, o, d, own), kernel_inputs(slot, other)
+            self.parts.append((rays, slot, other, (into, key)))
 
     def run(self):
         if not self.parts:
@@ -87,9 +90,9 @@ class ShadowRays:
         slot, which, pixel, nb, blocked, bit = (dr.gather(type(v), v, keep)
                                                 for v in (slot, which, pixel, nb, blocked, bit))
         light = dr.gather(mi.Point3d, self.tables.light_table, bit + lights[0])
-        pairs = (slot, blocked, which == 0, light, leaves(pixel)[1], *leaves(nb)[1:])
-        dr.eval(*pairs)
-        self.parts.append((pixels, entry_bit, pairs, lights, into))
+        pairs = kernel_inputs(slot, blocked, which == 0, light, leaves(pixel)[1],
+                              *leaves(nb)[1:])
+        self.parts.append((*kernel_inputs(pixels, entry_bit), pairs, lights, into))
 
     def run(self):
         if not self.parts:
