@@ -123,13 +123,21 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     width, height = dr.opaque(mi.UInt32, width), dr.opaque(mi.UInt32, height)
     out = {"primary": NO_PIXELS, "shadows": [NO_PIXELS] * hits.lights, "reflections": NO_PIXELS,
            "bounce shadows": {1: [NO_PIXELS] * hits.lights} if hits.reflected_words else {}}
-    boundary = _differs(hits.prims, every, width, height)
+    boundary, other_prim = _others(tables, hits.prims, every, hits.prims, width, height)
     for _, words in shaded:
         for w in words:
             boundary |= _differs(w & BLOCKED_BITS, every, width, height, AROUND8)
     if hits.reflected is not None:
         boundary |= (hits.reflected != NONE) & (
             _on_border(every, width, height) | _differs(hits.reflected, every, width, height))
+    # A seam alone (another triangle of the same shape, and nothing else) counts only where
+    # the ray passes near an edge of its own: on a dense mesh that is nearly every pixel, so
+    # those are tested first, apart, and the few near an edge join the boundary.
+    dr.eval(boundary, other_prim)  # (one kernel: the scatter below reads it evaluated)
+    seams = dr.compress(other_prim & ~boundary)
+    if dr.width(seams):
+        dr.scatter(boundary, True, seams, tables.near_own_edge(
+            *tables.primary_rays(seams), files_at(tables, hits.prims, seams)))
     near = dr.compress(boundary)
     if not dr.width(near):
         return out
