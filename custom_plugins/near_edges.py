@@ -123,21 +123,24 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     width, height = dr.opaque(mi.UInt32, width), dr.opaque(mi.UInt32, height)
     out = {"primary": NO_PIXELS, "shadows": [NO_PIXELS] * hits.lights, "reflections": NO_PIXELS,
            "bounce shadows": {1: [NO_PIXELS] * hits.lights} if hits.reflected_words else {}}
-    boundary, other_prim = _others(tables, hits.prims, every, hits.prims, width, height)
+    boundary = dr.zeros(mi.Bool, dr.width(every))
     for _, words in shaded:
         for w in words:
             boundary |= _differs(w & BLOCKED_BITS, every, width, height, AROUND8)
     if hits.reflected is not None:
         boundary |= (hits.reflected != NONE) & (
             _on_border(every, width, height) | _differs(hits.reflected, every, width, height))
-    # A seam alone (another triangle of the same shape, and nothing else) counts only where
-    # the ray passes near an edge of its own: on a dense mesh that is nearly every pixel, so
-    # those are tested first, apart, and the few near an edge join the boundary.
-    dr.eval(boundary, other_prim)  # (one kernel: the scatter below reads it evaluated)
-    seams = dr.compress(other_prim & ~boundary)
-    if dr.width(seams):
-        dr.scatter(boundary, True, seams, tables.near_own_edge(
-            *tables.primary_rays(seams), files_at(tables, hits.prims, seams)))
+    # Another primitive than a 4-neighbour's counts where it is another shape, and a seam alone
+    # (another triangle of the same shape) only where the ray passes near an edge of its own.
+    # On a dense mesh nearly every pixel is a seam: those are looked at apart, after.
+    other_prim = _differs(hits.prims, every, width, height)
+    dr.eval(boundary, other_prim)  # (one kernel; the scatter below reads it evaluated)
+    apart = dr.compress(other_prim & ~boundary)
+    if dr.width(apart):
+        ids = dr.gather(mi.UInt32, hits.prims, apart)
+        other_shape, _ = _others(tables, hits.prims, apart, ids, width, height)
+        near_edge = tables.near_own_edge(*tables.primary_rays(apart), tables.file_index(ids))
+        dr.scatter(boundary, True, apart, other_shape | near_edge)
     near = dr.compress(boundary)
     if not dr.width(near):
         return out
