@@ -134,12 +134,14 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     # (another triangle of the same shape) only where the ray passes near an edge of its own.
     # On a dense mesh nearly every pixel is a seam: those are looked at apart, after.
     other_prim = _differs(hits.prims, every, width, height)
-    dr.eval(boundary, other_prim)  # (one kernel; the scatter below reads it evaluated)
-    apart = dr.compress(other_prim & ~boundary)
+    dr.eval(boundary, other_prim)  # (one kernel; the scatters below read them evaluated)
+    apart = dr.compress(other_prim)
+    own_edge = dr.zeros(mi.Bool, dr.width(every))  # (Tables.near_own_edge, where looked at)
     if dr.width(apart):
         ids = dr.gather(mi.UInt32, hits.prims, apart)
         other_shape, _ = _others(tables, hits.prims, apart, ids, width, height)
         near_edge = tables.near_own_edge(*tables.primary_rays(apart), tables.file_index(ids))
+        dr.scatter(own_edge, near_edge, apart)
         dr.scatter(boundary, True, apart, other_shape | near_edge)
     near = dr.compress(boundary)
     if not dr.width(near):
@@ -151,7 +153,7 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     # evaluated where it is used was a kernel of its own, recomputing the neighbours' shapes).
     # primary: another shape than a 4-neighbour's; or another triangle, near an edge of its own
     other_shape, other_prim = _others(tables, hits.prims, near, prims, width, height)
-    seam_or_not = other_prim & ~other_shape
+    seam = other_prim & ~other_shape & dr.gather(mi.Bool, own_edge, near)
     # per light: another shadow than an 8-neighbour's, where the light matters, at each hit
     # shaded (bounce 1's words are 0 where it has none)
     edges = [(bounce, j, _shadow_edges(w, near, width, height)
@@ -165,7 +167,7 @@ def select(tables, hits, width, height, nearest, shadow_rays):
         other_r, other_prim_r = _others(tables, hits.reflected, near, reflected, width, height)
         mirrored = [reflected, mirror & other_prim_r & ~other_r,
                     mirror & (_on_border(near, width, height) | other_r)]
-    dr.eval(files, other_shape, seam_or_not, *(e[2] for e in edges), *mirrored)
+    dr.eval(files, other_shape, seam, *(e[2] for e in edges), *mirrored)
 
     def among(mask):
         return dr.gather(mi.UInt32, near, dr.compress(mask))
@@ -179,8 +181,6 @@ def select(tables, hits, width, height, nearest, shadow_rays):
             dr.scatter(out, test(dr.gather(mi.UInt32, near, at), at), at)
         return out
 
-    seam = narrowed(seam_or_not, lambda px, at: tables.near_own_edge(
-        *tables.primary_rays(px), dr.gather(mi.UInt32, files, at)))
     primary(tables, hits, among(other_shape | seam), width, height, nearest, out)
     recorded = dict(shaded)
     for bounce, j, edge_bits in edges:
