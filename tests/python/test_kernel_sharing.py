@@ -80,3 +80,28 @@ def test_a_scene_of_the_same_structure_runs_the_same_kernels(kernel_history, tmp
     second = [k for k in kernel_history() if k["type"] == dr.KernelType.JIT]
     assert second and all(k["hash"] in first for k in second), \
         [(k["operation_count"], k["size"]) for k in second if k["hash"] not in first]
+
+
+def test_each_kind_of_ray_is_tested_in_one_pass_whatever_the_depth(kernel_history, tmp_path):
+    """Every bounce's boundary rays are gathered and tested together (edge_passes): native's
+    edge test (tables.Tables.test) runs three times a render, for the nearest hits' own and
+    other candidates and for the shadow rays, at depth 1 as at the demo's depth 4 (where one
+    pass per bounce and kind ran it 15 times)."""
+    from ceng2mi.render.engine import load_scene, render_loaded
+
+    demo = REPO / "scenes" / "demo.txt"
+    shallow = tmp_path / "demo-depth1.txt"
+    shallow.write_text(demo.read_text().replace("#MaxRecursionDepth\n4", "#MaxRecursionDepth\n1"))
+    launches = {}
+    for scene in (demo, shallow):
+        mi_scene = load_scene(scene)[0]
+        kernel_history()
+        render_loaded(mi_scene)
+        launches[scene] = [k["hash"] for k in kernel_history() if k["type"] == dr.KernelType.JIT]
+    # the test kernel's hash, from the scene's own tables
+    tables = mi_scene.integrator().watertight.tables
+    o, d = tables.primary_rays(dr.arange(type(tables.corner), 2))
+    tables.test(o, d, dr.zeros(type(tables.corner), 2), dr.full(dr.mask_t(tables.corner), True, 2))
+    test = max((k for k in kernel_history() if k["type"] == dr.KernelType.JIT),
+               key=lambda k: k["operation_count"])["hash"]
+    assert launches[demo].count(test) == launches[shallow].count(test) == 3
