@@ -13,8 +13,9 @@ rest go to refine. "Surely": every edge function beyond CLEAR_EDGE of native's r
 (refine itself looks near edges only within 1e6 of them), every t beyond CLEAR_T of the sizes
 it is computed from.
 
-The tests themselves and their margins live in tables (``Tables.test``); this module finds the
-boundary rays and pairs each with its candidates.
+The tests themselves and their margins live in tables (``Tables.test``), and edge_passes runs
+them, once for every kind of ray; this module finds the boundary rays of the primary hit and
+the first bounce and pairs each with its candidates (deep_edges: bounces 2..D).
 """
 
 import drjit as dr

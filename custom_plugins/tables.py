@@ -184,7 +184,6 @@ class Tables:
                                       dr.gather(mi.UInt32, other, says), mi.Bool(True))
         farther = dr.gather(mi.Bool, has_own, ray) & hit \
             & (t > dr.gather(mi.Float64, t0, ray) + dr.gather(mi.Float64, err0, ray) + err)
-        unsure = mi.Bool(unsure)
         dr.scatter(unsure, True, ray, ~(miss | farther))
         return unsure
 

@@ -13,9 +13,10 @@ blocked and whether the light adds half a level or more there (near_edges.Hits).
    is another shape than a 4-neighbour's (or another triangle, where the ray passes within a
    few float32 roundings of an edge of its own), whose shadow differs from an 8-neighbour's
    where the light matters, whose first reflected hit differs likewise (or on the image's
-   border). It tests each against the primitives it and its neighbours hit with native's own
-   test and a margin, and keeps only the rays it cannot call surely decided: on demo, 2 of
-   about 15,000.
+   border); deep_edges.select the same at bounces 2..D. edge_passes tests them all, one pass
+   per kind of ray, against the primitives each and its neighbours hit with native's own test
+   and a margin, and keeps only the rays it cannot call surely decided: on demo, 1 of about
+   15,000.
 2. refine decides those on the host exactly as native does: the native ray, built in double in
    the file's own coordinates; the sheared edge test with exact signs; Moller-Trumbore's t; the
    smaller positive sphere root; ties to the first primitive in the file. The candidates are
