@@ -58,7 +58,8 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
     again with ray_intersect), decided as the primary rays are."""
     prim_at, points = leaves or primary_points(geometry, hits_at)
     pixels = np.unique(np.concatenate(edges + [extra]))
-    pixels = pixels[prim_at(pixels) >= 0]
+    if len(pixels):  # (none: the usual case at a bounce, where native's chain costs 0.3 ms)
+        pixels = pixels[prim_at(pixels) >= 0]
     decided = np.zeros((len(blocked), len(pixels)), dtype=bool)
     if not len(pixels):
         return pixels, pixels, np.zeros(0), decided
