@@ -41,11 +41,10 @@ class NearestRays:
         rays = [dr.width(p[0][0]) for p in self.parts]
         candidates = [dr.width(p[1]) for p in self.parts]
         starts = _starts(rays)
-        pixels, o, d, own = (_concat([p[0][k] for p in self.parts], rays) for k in range(4))
-        slot = _concat([p[1] + dr.opaque(mi.UInt32, int(at)) for p, at in
-                        zip(self.parts, starts)], candidates)
-        unsure = self.tables.nearest_unsure(o, d, own, slot,
-                                            _concat([p[2] for p in self.parts], candidates))
+        pixels, o, d, own = _joined([p[0] for p in self.parts], rays)
+        slot, other = _joined([(p[1] + dr.opaque(mi.UInt32, int(at)), p[2])
+                               for p, at in zip(self.parts, starts)], candidates)
+        unsure = self.tables.nearest_unsure(o, d, own, slot, other)
         at = dr.compress(unsure)
         if not dr.width(at):
             return
@@ -101,11 +100,10 @@ class ShadowRays:
         entries = [dr.width(p[0]) for p in self.parts]
         pairs = [dr.width(p[2][0]) for p in self.parts]
         starts = _starts(entries)
-        pixels, entry_bit = (_concat([p[k] for p in self.parts], entries) for k in range(2))
-        slot = _concat([p[2][0] + dr.opaque(mi.UInt32, int(at)) for p, at in
-                        zip(self.parts, starts)], pairs)
-        blocked, own, light, p, q, n, scale = (
-            _concat([part[2][k] for part in self.parts], pairs) for k in range(1, 8))
+        pixels, entry_bit = _joined([p[:2] for p in self.parts], entries)
+        slot, blocked, own, light, p, q, n, scale = _joined(
+            [(part[2][0] + dr.opaque(mi.UInt32, int(at)), *part[2][1:])
+             for part, at in zip(self.parts, starts)], pairs)
         occluder = _occluders(tables, self.scene, light, q, n, scale)
         to_light = light - p
         dist = dr.norm(to_light)
@@ -146,14 +144,17 @@ def _starts(widths):
     return np.cumsum([0] + list(widths[:-1]))
 
 
-def _concat(parts, widths):
-    """The Dr.Jit arrays (or 3-vectors) ``parts``, of one type, end to end, each ``widths[k]``
-    long (a value of width 1 broadcast: the camera's origin for every primary ray)."""
-    if len(parts) == 1 and dr.width(parts[0]) == widths[0]:
-        return parts[0]
-    out = dr.zeros(type(parts[0]), int(sum(widths)))
+def _joined(parts, widths):
+    """The fields of ``parts`` (tuples of Dr.Jit arrays or 3-vectors, alike from part to part),
+    part k ``widths[k]`` long, joined end to end field by field (a field of width 1 is
+    broadcast: the camera's origin for every primary ray)."""
+    if len(parts) == 1 and all(dr.width(f) == widths[0] for f in parts[0]):
+        return tuple(parts[0])
+    out = [dr.zeros(type(f), int(sum(widths))) for f in parts[0]]
     at = 0
     for part, width in zip(parts, widths):  # (the offset opaque: one kernel for every part)
-        dr.scatter(out, part, dr.arange(mi.UInt32, width) + dr.opaque(mi.UInt32, at))
+        index = dr.arange(mi.UInt32, width) + dr.opaque(mi.UInt32, at)
+        for joined, field in zip(out, part):
+            dr.scatter(joined, field, index)
         at += width
-    return out
+    return tuple(out)
