@@ -132,15 +132,12 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height, unsure=None)
     rays it cannot call surely decided), and wherever native's chain is another than
     float32's (from ``moved`` on: the pixels whose primary hit native changed). Returns the
     pixels whose chain of rays changed (numpy flat indices)."""
-    count = width * height
-    changed = np.zeros(count, dtype=bool)
-    changed[moved] = True
+    changed = np.unique(moved)  # (sorted pixels: a full-image mask is page faults)
     for k in range(1, bounces.depth + 1):
         if k == 1:  # (watertight decided the first bounce's boundaries; here: moved chains)
             first = bounces.decided[1].pixels
-            px = np.flatnonzero(changed)
-            px = px[~np.isin(px, first)]
-            changed[first[bounces.changed(1, first)]] = True
+            px = changed[~np.isin(changed, first)]
+            changed = np.union1d(changed, first[bounces.changed(1, first)])
         elif unsure is not None:
             px = unsure.get(k, moved[:0])
         else:
@@ -148,8 +145,7 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height, unsure=None)
             boundary = boundary_pixels(raw, width, height)
             px = boundary[raw[boundary] != 0xFFFFFFFF]
         if k > 1:  # every chain native bends is decided too
-            bent = np.flatnonzero(changed)
-            px = np.union1d(px, bent)
+            px = np.union1d(px, changed)
         px = px[hits_at(px) >= 0]
         if not len(px):
             continue
@@ -165,8 +161,8 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height, unsure=None)
         hits = np.concatenate([own[:, None], nb[:, 1:], cast[:, None]], axis=1)
         chosen, _, _ = _decide_rays(geometry, scene, (origin, r), hits)
         bounces.decided[k][px] = chosen
-        changed[px[bounces.changed(k, px)]] = True
-    return np.flatnonzero(changed)
+        changed = np.union1d(changed, px[bounces.changed(k, px)])
+    return changed
 
 
 def forced(geometry, bounces, px, primary):

@@ -137,11 +137,11 @@ def refine(integrator, scene, image, hits, width, height):
     integrator.edge_counts = {"primary": len(selected["primary"]),
                               "shadow": sum(len(x) for x in selected["shadows"]),
                               "mirror": len(selected["reflections"])}
-    known = np.full(width * height, -2, dtype=np.int32)  # native's answers, -2: not decided
+    known = deep_bounces.Decided()  # native's primary hits where decided
 
     def hits_at(px):
         decided = known[px]
-        return np.where(decided != -2, decided, host.file_at(px)).astype(np.int64)
+        return np.where(decided != deep_bounces.UNDECIDED, decided, host.file_at(px))
 
     pixels, chosen, best_t, own = _refine_primary(geometry, scene, hits_at, known,
                                                    selected["primary"], width, height)
@@ -234,17 +234,15 @@ def _per_pixel(pixels, decided_at, decided, lights):
 def _refine_primary(geometry, scene, hits_at, known, pixels, width, height):
     """(pixels, native's file index or -1, its t, Embree's file index) of the primary rays
     decided again: ``pixels``, then the neighbours of those that changed."""
-    done = np.zeros(width * height, dtype=bool)
     all_pixels, all_chosen, all_t, all_own = [pixels[:0]], [pixels[:0]], [np.zeros(0)], [pixels[:0]]
     for _ in range(ROUNDS if len(pixels) else 0):
         own = hits_at(pixels).copy()
         chosen, best_t = _decide_pixels(geometry, scene, pixels, hits_at, width, height)
-        done[pixels] = True
         all_pixels.append(pixels), all_chosen.append(chosen), all_t.append(best_t), all_own.append(own)
         known[pixels] = chosen  # neighbours decided later see native's answers
         moved = pixels[chosen != own]
         nxt = _around(moved, width, height)[:, 1:].ravel()
-        pixels = np.unique(nxt[~done[nxt]])
+        pixels = np.unique(nxt[~np.isin(nxt, known.pixels)])  # (not decided yet)
         if not len(pixels):
             break
     return tuple(np.concatenate(x) for x in (all_pixels, all_chosen, all_t, all_own))
