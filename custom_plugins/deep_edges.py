@@ -13,7 +13,7 @@ import drjit as dr
 import mitsuba as mi
 
 from .formulas import NONE
-from .native_chain import bounce_points, files_at, looked_up, next_bounce
+from .native_chain import bounce_points, looked_up, next_bounce
 from .near_edges import AROUND4, NO_PIXELS, _differs, _lights, _pairs, _shadow_edges
 
 
@@ -32,9 +32,10 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     lit = {k: [NO_PIXELS] * hits.lights for k in rays} if hits.deep_words else {}
     pixels, chain = every, None
     for k in rays:
-        ids = dr.gather(mi.UInt32, hits.deep, hits.deep_entry(every, k))  # (per image pixel)
-        dr.eval(ids)
-        keep = dr.compress(dr.gather(mi.UInt32, ids, pixels) != NONE)
+        # bounce k's records read where they lie (copied out per image pixel they were 2 of
+        # the 3 full-image kernels a bounce)
+        ids = _at_bounce(hits, hits.deep, k)
+        keep = dr.compress(ids(pixels) != NONE)
         pixels = dr.gather(mi.UInt32, pixels, keep)
         if not dr.width(pixels):  # (no k-th hit: none further)
             break
@@ -46,8 +47,7 @@ def select(tables, hits, width, height, nearest, shadow_rays):
             continue
         # (its shadow rays are cast from these pixels alone: a pair is kept only where the
         # other one is blocked)
-        words = [dr.gather(mi.UInt32, w, hits.deep_entry(every, k)) for w in hits.deep_words]
-        dr.eval(*words)
+        words = [_at_bounce(hits, w, k) for w in hits.deep_words]
         leaves = looked_up(pixels, chain, dr.width(every))
         for j, w in enumerate(words):
             shadow_rays.add(w, _lights(hits, j), pixels, _shadow_edges(w, pixels, width, height),
@@ -57,7 +57,7 @@ def select(tables, hits, width, height, nearest, shadow_rays):
 
 def _reflections(tables, ids, pixels, ray, width, height, nearest, into, key):
     """The k-th rays (native's ``ray``: origin, direction, per pixel of ``pixels``) of the
-    ``pixels`` whose k-th hit (``ids``, per image pixel) differs from a 4-neighbour's, for
+    ``pixels`` whose k-th hit (``ids``, its reader) differs from a 4-neighbour's, for
     ``nearest`` to put into into[key] those not surely decided as float32 decided them, among
     the pixel's and its neighbours' k-th hits (a neighbour without a k-th ray has no say)."""
     at = dr.compress(_differs(ids, pixels, width, height))
@@ -66,6 +66,12 @@ def _reflections(tables, ids, pixels, ray, width, height, nearest, into, key):
     pixels = dr.gather(mi.UInt32, pixels, at)
     slot, _, _, near = _pairs(pixels, AROUND4[1:], width, height)
     o, r = (dr.gather(type(v), v, at) for v in ray)
-    other = dr.gather(mi.UInt32, ids, near)
+    other = ids(near)
     other = dr.select(other != NONE, tables.file_index(other), NONE)
-    nearest.add(pixels, o, r, files_at(tables, ids, pixels), slot, other, into, key)
+    nearest.add(pixels, o, r, tables.file_index(ids(pixels)), slot, other, into, key)
+
+
+def _at_bounce(hits, records, bounce):
+    """A reader (near_edges.reader) of ``records`` (``Hits.deep`` or one of its shadow words)
+    at mirror bounce ``bounce`` (2..D)."""
+    return lambda pixels: dr.gather(mi.UInt32, records, hits.deep_entry(pixels, bounce))

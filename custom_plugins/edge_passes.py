@@ -18,7 +18,7 @@ import numpy as np
 
 from .formulas import ray_offset
 from .kernel_cuts import kernel_inputs
-from .near_edges import AROUND8, _bit, _pairs
+from .near_edges import AROUND8, _bit, _pairs, reader
 from .tables import _largest
 
 
@@ -60,7 +60,7 @@ class ShadowRays:
 
     def add(self, recorded, lights, near, edges, width, height, leaves, into):
         """The shadow rays toward ``lights`` (those of the kernel's shadow word ``recorded``,
-        per image pixel, of some hit) of the pixels of ``near`` at the edge of the light's
+        per image pixel, of some hit, or its reader) of the pixels of ``near`` at the edge of the light's
         shadow (bit i of ``edges`` for the i-th light): ``into[light]`` gets the pixels of
         those not surely decided as float32 decided them. ``leaves(pixels)``: native's
         (direction, point, normal, size) where the rays start. The candidates are what the
@@ -78,8 +78,10 @@ class ShadowRays:
         slot, which, pixel, nb = _pairs(pixels, AROUND8, width, height)
         bit = dr.gather(mi.UInt32, entry_bit, slot)
 
+        words = reader(recorded)
+
         def blocked_at(px):
-            return _bit(dr.gather(mi.UInt32, recorded, px), bit)
+            return _bit(words(px), bit)
 
         # the pairs that can tell: a blocked ray with itself, a free one with a blocked neighbour
         blocked = blocked_at(pixel)

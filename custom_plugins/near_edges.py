@@ -81,15 +81,20 @@ def _step(pixels, di, dj, width, height):
     return mi.UInt32(r) * width + mi.UInt32(c)
 
 
+def reader(values):
+    """``values`` per image pixel (Dr.Jit) read at pixels: a function of the pixels. ``values``
+    may be one already (deep_edges: a bounce's records, read where they lie)."""
+    return values if callable(values) else (lambda px: dr.gather(type(values), values, px))
+
+
 def _differs(values, pixels, width, height, around=AROUND4):
-    """Per pixel of ``pixels``: whether ``values`` (per image pixel, Dr.Jit) differ from a
-    neighbour's (``around``); a list of arrays: in any of them."""
-    values = values if isinstance(values, list) else [values]
+    """Per pixel of ``pixels``: whether ``values`` (per image pixel, Dr.Jit, or a reader)
+    differ from a neighbour's (``around``)."""
+    read = reader(values)
+    own = read(pixels)
     found = mi.Bool(False)
     for di, dj in around[1:]:
-        near = _step(pixels, di, dj, width, height)
-        for v in values:
-            found |= dr.gather(type(v), v, near) != dr.gather(type(v), v, pixels)
+        found |= read(_step(pixels, di, dj, width, height)) != own
     return found
 
 
@@ -202,11 +207,13 @@ def select(tables, hits, width, height, nearest, shadow_rays):
 
 def _shadow_edges(words, pixels, width, height):
     """Per pixel of ``pixels``: which lights' shadow (bits of the shadow ``words``, per image
-    pixel) differs from an 8-neighbour's where the light matters (bit i for the word's i-th)."""
-    own = dr.gather(mi.UInt32, words, pixels)
+    pixel, or their reader) differs from an 8-neighbour's where the light matters (bit i for
+    the word's i-th)."""
+    read = reader(words)
+    own = read(pixels)
     changed = mi.UInt32(0)
     for di, dj in AROUND8[1:]:
-        changed |= dr.gather(mi.UInt32, words, _step(pixels, di, dj, width, height)) ^ own
+        changed |= read(_step(pixels, di, dj, width, height)) ^ own
     return changed & (own >> LIGHTS_PER_WORD) & BLOCKED_BITS
 
 
