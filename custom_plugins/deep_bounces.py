@@ -16,7 +16,7 @@ import numpy as np
 
 from .geometry import _cross, _dot, _normalize, native_rays
 from .host_tests import (_around, _decide_rays, _moller_trumbore, boundary_pixels, first_hits,
-                         sphere_t, vectors)
+                         sphere_t)
 
 # How far before the native hit point a re-traced ray starts, and how far it is moved into
 # the chosen primitive, relative to the hit point's distance (far above float32's 6e-8,

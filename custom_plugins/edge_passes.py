@@ -60,12 +60,12 @@ class ShadowRays:
 
     def add(self, recorded, lights, near, edges, width, height, leaves, into):
         """The shadow rays toward ``lights`` (those of the kernel's shadow word ``recorded``,
-        per image pixel, of some hit, or its reader) of the pixels of ``near`` at the edge of the light's
-        shadow (bit i of ``edges`` for the i-th light): ``into[light]`` gets the pixels of
-        those not surely decided as float32 decided them. ``leaves(pixels)``: native's
-        (direction, point, normal, size) where the rays start. The candidates are what the
-        shadow rays of the pixel and its 8 neighbours hit first, cast again from native's
-        points where float32 found them blocked (as shadows.decide casts them)."""
+        per image pixel, of some hit, or its reader) of the pixels of ``near`` at the edge of
+        the light's shadow (bit i of ``edges`` for the i-th light): ``into[light]`` gets the
+        pixels of those not surely decided as float32 decided them. ``leaves(pixels)``:
+        native's (direction, point, normal, size) where the rays start. The candidates are
+        what the shadow rays of the pixel and its 8 neighbours hit first, cast again from
+        native's points where float32 found them blocked (as shadows.decide casts them)."""
         entry = dr.arange(mi.UInt32, dr.width(near) * len(lights))
         count = dr.opaque(mi.UInt32, dr.width(near))  # (not a literal: one kernel for every pass)
         bit = entry // count
@@ -77,7 +77,6 @@ class ShadowRays:
         pixels = dr.gather(mi.UInt32, near, dr.gather(mi.UInt32, at, entries))
         slot, which, pixel, nb = _pairs(pixels, AROUND8, width, height)
         bit = dr.gather(mi.UInt32, entry_bit, slot)
-
         words = reader(recorded)
 
         def blocked_at(px):
