@@ -13,7 +13,7 @@ MAKEFLAGS += -j$(shell nproc 2>/dev/null || echo 2)
 PYTEST_WORKERS ?= 2
 PYTEST   := $(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile
 
-.PHONY: all demo test check test-python test-native-sanitizers bench-native bench venv llvm sandbox chromium slurm clean mistake-variants bench-grade bench-diagnose
+.PHONY: all demo test check test-python test-native-sanitizers bench-native bench venv bytecode llvm sandbox chromium slurm clean mistake-variants bench-grade bench-diagnose
 
 all: Raytracer
 
@@ -53,6 +53,12 @@ $(VENV)/.installed: pyproject.toml
 
 venv: $(VENV)/.installed
 
+# Our own modules byte-compiled, as pip does for an installed package (an editable install
+# leaves them to each run, and where PYTHONDONTWRITEBYTECODE is set, as on the project's
+# machines, every process compiled them again: about 50 ms of a `ceng2mi render`).
+bytecode: venv
+	@$(PY) -m compileall -q src custom_plugins > /dev/null
+
 llvm:
 	@scripts/ensure-libllvm.sh
 
@@ -68,14 +74,14 @@ slurm:
 	@scripts/ensure-slurm.sh
 
 # Render a bundled scene with both engines and show how they compare.
-demo: Raytracer venv llvm
+demo: Raytracer venv bytecode llvm
 	scripts/demo.sh
 
-test: Raytracer build/Raytracer-asan mistake-variants venv llvm sandbox chromium slurm
+test: Raytracer build/Raytracer-asan mistake-variants venv bytecode llvm sandbox chromium slurm
 	$(PYTEST) tests
 
 # The inner loop: everything not marked `slow` (pytest.ini markers in pyproject.toml).
-check: Raytracer build/Raytracer-asan mistake-variants venv llvm sandbox chromium slurm
+check: Raytracer build/Raytracer-asan mistake-variants venv bytecode llvm sandbox chromium slurm
 	$(PYTEST) -m "not slow" tests
 
 bench-native: Raytracer venv
@@ -83,7 +89,7 @@ bench-native: Raytracer venv
 
 # `make bench`: every chart and table of docs/bench.md, measured again on this machine.
 BENCH_OUT ?= docs/bench
-bench: Raytracer venv llvm
+bench: Raytracer venv bytecode llvm
 	$(PY) -m ceng2mi.scene.procedural generate scenes/generated/bunny-5k.txt --bunny --width 512 --height 512 --lights 1
 	$(VENV)/bin/ceng2mi bench scenes/demo.txt scenes/generated/bunny-5k.txt --stability --scaling -o $(BENCH_OUT)
 
