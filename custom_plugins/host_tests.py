@@ -211,17 +211,22 @@ def _decide_rays(geometry, scene, rays, hits):
     chosen, best_t, (front_slot, front_prim, front_plane) = _decide(geometry, rays, *pairs)
     # Where the ray passes within rounding of an edge of the answer or of a triangle in front
     # of it, the primitive on the other side of that edge may be one no neighbour hit (many
-    # triangles at a vertex): try again with those sharing a vertex with it.
-    again = np.unique(front_slot)
+    # triangles at a vertex): try again with those sharing a vertex with it. So too where
+    # native's answer is not the triangle float32 hit: float32's ray (its own rounding, far
+    # wider than native's) may have crossed an edge of it that native's ray did not.
+    moved = np.flatnonzero((own >= 0) & (chosen != own))
+    moved = moved[geometry.prims(own[moved])[0] == 0]
+    widen = np.concatenate([front_slot, moved])
+    again = np.unique(widen)
     if len(again):
         mine = np.isin(pairs[0], again)
-        slots, prims = geometry.sharing(front_slot, front_prim)
+        slots, prims = geometry.sharing(widen, np.concatenate([front_prim, own[moved]]))
         slot_list, prim_list = [pairs[0][mine], slots], [pairs[1][mine], prims]
         c2, t2, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list), np.concatenate(prim_list)))
         chosen[again], best_t[again] = c2[again], t2[again]
         slot_list, prim_list = slot_list + [again], prim_list + [chosen[again]]
         # still nothing, though the ray passed an edge: what lies behind that edge's plane
-        lost = again[chosen[again] < 0]
+        lost = again[(chosen[again] < 0) & np.isin(again, front_slot)]
         if len(lost):
             o, d = rays[0][lost], rays[1][lost]
             beyond = np.array([front_plane[front_slot == k].max() for k in lost.tolist()])

@@ -63,6 +63,22 @@ def test_mesh_inner_edges_agree_exactly(raytracer, tmp_path):
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
+@pytest.mark.slow  # the bench's 1M-triangle mesh at 1024x1024: 8-10 s
+def test_the_million_triangle_mesh_agrees(raytracer, tmp_path):
+    """Its triangles are about a pixel. Pixel (890, 381)'s first reflected ray hits, in
+    float32, a triangle that native's ray passes just outside: beyond native's own rounding
+    band, within float32's. Native hits the one across that edge, which no neighbour's
+    reflected ray hit, so the host also tries the triangles sharing a vertex with float32's
+    (host_tests._decide_rays): 1 pixel 7 levels off before, none now."""
+    from ceng2mi.scene.procedural import BENCH_SCENES
+
+    writer, kwargs, _ = BENCH_SCENES["mesh-1m"]
+    scene = tmp_path / "mesh-1m.txt"
+    writer(scene, **kwargs)
+    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
+
+
 @pytest.mark.parametrize("name", TORTURE_SCENES + ["../demo", "../mirror-many"])
 def test_prefilter_keeps_every_decision(name):
     """The in-kernel pre-filter (near_edges) only drops rays the host decision would leave as
