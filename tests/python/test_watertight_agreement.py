@@ -63,7 +63,7 @@ def test_mesh_inner_edges_agree_exactly(raytracer, tmp_path):
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
-@pytest.mark.slow  # the bench's 1M-triangle mesh at 1024x1024: 8-10 s
+@pytest.mark.slow  # the bench's 1M-triangle mesh at 1024x1024: about 6 s
 def test_the_million_triangle_mesh_agrees(raytracer, tmp_path):
     """Its triangles are about a pixel. Pixel (890, 381)'s first reflected ray hits, in
     float32, a triangle that native's ray passes just outside: beyond native's own rounding
