@@ -65,8 +65,8 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
         return pixels, pixels, np.zeros(0), decided
     around = _around(pixels, width, height, diagonal=True)  # (a shadow's corner: a diagonal)
     ring = np.unique(around.ravel())
-    ring = ring[prim_at(ring) >= 0]
-    ring_prim = prim_at(ring)
+    ring_prim = prim_at(ring)  # (once: at a bounce, each call builds native's chain again)
+    ring, ring_prim = ring[ring_prim >= 0], ring_prim[ring_prim >= 0]
     slot = np.minimum(np.searchsorted(ring, around), len(ring) - 1)
     present = ring[slot] == around
     row = slot[:, 0]
