@@ -17,7 +17,7 @@ class ForcedInputs:
         per ray (a kernel input, not a literal: one kernel for the render and the re-trace).
         The forced reads are a symbolic branch on it, which the render skips: they were half
         of the demo's render kernel (82 ms against 54 for Embree alone; now 49 against 51)."""
-        return dr.opaque(mi.Bool, on, count)
+        return self._nothing(count, "retracing") if not on else dr.opaque(mi.Bool, True, count)
 
     def _forced_shadow(self, force, blocked, active, depth):
         """A light's shadow answer where refine forces native's (``force``: (use, answer) at the
@@ -46,14 +46,18 @@ class ForcedInputs:
         def of(answers, k):
             return None if answers is None else answers[k]
 
+        def bools(values, count, slot):
+            return self._nothing(count, (slot, k)) if values is None else _bools(values)
+
         out = []
         for k in range(len(self.lights)):
-            arrays = [_bools(use, count), _bools(of(answers, k), count)]
+            arrays = [bools(use, count, 0), bools(of(answers, k), count, 1)]
             if looped:
-                arrays += [_bools(use1, count), _bools(of(answers1, k), count)]
+                arrays += [bools(use1, count, 2), bools(of(answers1, k), count, 3)]
             arrays = kernel_inputs(*arrays)
             if recorded:  # (per pixel and bounce: inputs of another width)
-                arrays += kernel_inputs(_bools(deep[0], entries), _bools(of(deep[1], k), entries))
+                arrays += kernel_inputs(bools(deep[0], entries, 4),
+                                        bools(of(deep[1], k), entries, 5))
             out.append(arrays)
         return out
 
@@ -63,14 +67,29 @@ class ForcedInputs:
         if answers is None:  # (the origins and directions: never read, any table of 2 or more)
             answers = (None, np.zeros(6), np.zeros(6), np.zeros(2, dtype=bool))
         use, fo, fd, to_miss = (None if a is None else aligned(np.ravel(a)) for a in answers)
-        return (_bools(use, count * self._depth()), self.t.Float(fo), self.t.Float(fd),
-                mi.Bool(to_miss))
+        use = self._nothing(count * self._depth(), "reflection") if use is None else _bools(use)
+        return use, self.t.Float(fo), self.t.Float(fd), mi.Bool(to_miss)
+
+    def _nothing(self, count, slot):
+        """An input of ``count`` False for ``slot``, made once and kept: never written, and made
+        afresh each render they were 1.3 ms of memsets (the demo at 800x800). One array per
+        slot: an input read twice is another kernel."""
+        kept = self.__dict__.setdefault("_nothing_forced", _Kept()).arrays
+        if len(kept) > 64:  # (a few images' sizes: the render's and some re-traces')
+            kept.clear()
+        if (count, slot) not in kept:
+            kept[count, slot] = dr.opaque(mi.Bool, False, count)
+        return kept[count, slot]
 
 
-def _bools(values, count):
-    """A Bool kernel input of ``count`` entries: numpy ``values``, or None: all False, made by
-    Dr.Jit (a fresh numpy array is page faults, megabytes of them per render). A distinct
-    array each: an input read twice is another kernel."""
-    if values is None:
-        return dr.opaque(mi.Bool, False, count)
+class _Kept:
+    """Arrays kept across renders, out of Dr.Jit's sight: the symbolic loop captures the
+    integrator's attributes, and would make the dict's arrays its state."""
+
+    def __init__(self):
+        self.arrays = {}
+
+
+def _bools(values):
+    """A Bool kernel input from numpy ``values``."""
     return mi.Bool(aligned(np.ravel(values), bool))

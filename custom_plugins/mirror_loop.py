@@ -23,9 +23,10 @@ class MirrorLoop:
         # the bounce limit D, opaque: the entries' strides are no literals (one kernel for
         # every depth)
         bounces = dr.opaque(mi.UInt32, self._depth())
-        forced, deep, deep_words = self.force_reflection, t.deep, t.deep_words
-        width = dr.width(d)
-        refining = forced is not None or deep is not None  # (never in the scalar variant)
+        # (t.deep and t.deep_words are read through t, no local: the loop would make a local its
+        # state, and every scatter a copy of the whole array)
+        forced, width = self.force_reflection, dr.width(d)
+        refining = forced is not None or t.deep is not None  # (never in the scalar variant)
         lane = dr.arange(mi.UInt32, width) if refining else None
         primary_hit = dr.full(mi.UInt32, NONE, width)
         first_hit = dr.full(mi.UInt32, NONE, width)
@@ -46,7 +47,7 @@ class MirrorLoop:
                     to_miss = use & dr.gather(mi.Bool, forced[3], slot, use)
                     colour = dr.select(active & to_miss, colour + throughput * miss, colour)
                     active &= ~to_miss
-            if deep is not None:
+            if t.deep is not None:
                 t.deep_slot = lane * (bounces - 1) + depth - 2
             found, shadows = [], [] if t.hit_id else None
             contribution, km, o, d, hit = self._bounce(scene, o, d, active, depth, found, shadows)
@@ -57,11 +58,11 @@ class MirrorLoop:
                 now = shadow_words(shadows)
                 words = [dr.select(depth == 0, now[k], words[k]) for k in range(count)]
                 words1 = [dr.select(depth == 1, now[k], words1[k]) for k in range(count)]
-                if deep_words is not None:
+                if t.deep_words is not None:
                     for k in range(count):
-                        dr.scatter(deep_words[k], now[k], t.deep_slot, active & (depth >= 2))
-            if deep is not None:
-                dr.scatter(deep, hit_id, t.deep_slot, active & (depth >= 2))
+                        dr.scatter(t.deep_words[k], now[k], t.deep_slot, active & (depth >= 2))
+            if t.deep is not None:
+                dr.scatter(t.deep, hit_id, t.deep_slot, active & (depth >= 2))
             colour += throughput * contribution
             throughput *= km
             depth += 1
