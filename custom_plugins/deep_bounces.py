@@ -8,33 +8,43 @@ bounce. Native's k-th ray is built on the host from
 native's own chain: the primary ray, then at each bounce native's t on the hit primitive
 (decided, else float32's), n, r = d - 2 (d.n) n, origin p + r*eps. Its candidates are what the
 pixel's and its neighbours' k-th rays hit, and what float32 finds along native's ray itself
-(host_tests.decide_rays). A pixel whose chain changes is traced again with native's ray forced
-at every bounce (``forced``), each cast from just before native's hit, nudged into it.
+(host_tests.decide_rays). Where epsilon is rounding (formulas.self_test_unsure) a reflected ray
+starts on its own surface and native's test of that surface is rounding too: every mirror
+pixel's chain is decided, that surface among the candidates. A pixel whose chain changes is
+traced again with native's ray forced at every bounce (``forced``), each cast from just before
+native's hit, nudged into it.
 """
 
 import numpy as np
 
 from .geometry import _cross, _dot, _normalize, native_rays
 from .host_tests import (_around, _decide_rays, _moller_trumbore, boundary_pixels, first_hits,
-                         sphere_t)
+                         recast_offset, sphere_t)
 
 # How far before the native hit point a re-traced ray starts, and how far it is moved into
 # the chosen primitive, relative to the hit point's distance (far above float32's 6e-8,
 # far below anything a pixel shows).
 START_BEFORE = 1e-3
 NUDGE_INTO = 1e-5
+# A ray that hits the surface it leaves (epsilon 0) is cast again from this far before, relative
+# to the coordinates (START_BEFORE of it: 1e-5, some 170 float32 roundings).
+SELF_HIT_BACK = 1e-2
 NO_RAY = -2  # (a file index of a bounce: -1 a miss, NO_RAY no ray cast)
 UNDECIDED = -3
 
 
-def nudged(geometry, o, d, prims, t_hit):
+def nudged(geometry, o, d, prims, t_hit, own_surface=None):
     """Where to cast ``prims`` (file indices) again along o + t*d (the file's coordinates) so
     that float32 hits them near t = ``t_hit``: just before, moved across the ray into them (in
-    the scene's coordinates)."""
+    the scene's coordinates). Where ``own_surface`` (the ray hits the surface it leaves, t ~ 0),
+    from as far as SELF_HIT_BACK of the point's coordinates before: float32 must see the way."""
     kind, a, b, c = geometry.prims(prims)
     p = o + d * t_hit[:, None]
     inner = np.where((kind == 0)[:, None], (a + b + c) / 3.0, a)
     dist = np.sqrt(_dot(p - o, p - o))[:, None]
+    if own_surface is not None:
+        back = SELF_HIT_BACK * np.abs(p - geometry.shift).max(axis=1, keepdims=True)
+        dist = np.where(own_surface[:, None], np.maximum(dist, back), dist)
     towards = inner - p
     towards -= d * _dot(towards, d)[:, None]  # across the ray only
     length = np.sqrt(_dot(towards, towards))[:, None]
@@ -102,6 +112,10 @@ class Bounces:
         decided = self.decided[k][px]
         return (decided != UNDECIDED) & (decided != self.recorded(k, px))
 
+    def has_ray(self, px, primary):
+        """Whether native casts a first reflected ray at ``px`` (primary hits ``primary``)."""
+        return (primary >= 0) & self.tables.mirror_file[np.maximum(primary, 0)]
+
     def chain(self, geometry, px, primary, upto):
         """Native's rays of ``px`` (primary hits ``primary``) for bounces 1..upto: per bounce
         (has a ray, origin, direction, hit, its t)."""
@@ -109,7 +123,7 @@ class Bounces:
         h = primary.astype(np.int64)
         out = []
         for k in range(1, upto + 1):
-            has = (h >= 0) & self.tables.mirror_file[np.maximum(h, 0)]
+            has = self.has_ray(px, h)
             t = np.zeros(len(px))
             origin, r = np.zeros((len(px), 3)), np.zeros((len(px), 3))
             if has.any():
@@ -130,11 +144,20 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height, unsure=None)
     """Every bounce decided as native decides it (``bounces.decided``) where it may differ:
     at a boundary of that bounce's hits (of those, ``unsure[k]``: deep_edges.select's, the
     rays it cannot call surely decided), and wherever native's chain is another than
-    float32's (from ``moved`` on: the pixels whose primary hit native changed). Returns the
-    pixels whose chain of rays changed (numpy flat indices)."""
+    float32's (from ``moved`` on: the pixels whose primary hit native changed); where epsilon
+    is rounding, at every mirror pixel. Returns the pixels whose chain of rays changed (numpy
+    flat indices)."""
     changed = np.unique(moved)  # (sorted pixels: a full-image mask is page faults)
+    # where epsilon is rounding, a reflected ray may hit the surface it leaves (formulas):
+    # every mirror pixel's chain is decided, that surface a candidate too
+    own_surface = geometry.self_test_unsure
+    if own_surface:
+        every = np.arange(width * height)
+        mirrors = every[bounces.has_ray(every, hits_at(every))]
     for k in range(1, bounces.depth + 1):
-        if k == 1:  # (watertight decided the first bounce's boundaries; here: moved chains)
+        if own_surface:
+            px = mirrors
+        elif k == 1:  # (watertight decided the first bounce's boundaries; here: moved chains)
             first = bounces.decided[1].pixels
             px = changed[~np.isin(changed, first)]
             changed = np.union1d(changed, first[bounces.changed(1, first)])
@@ -149,16 +172,23 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height, unsure=None)
         px = px[hits_at(px) >= 0]
         if not len(px):
             continue
-        has, origin, r, _, _ = bounces.chain(geometry, px, hits_at(px), k)[-1]
+        chain = bounces.chain(geometry, px, hits_at(px), k)
+        has, origin, r, _, _ = chain[-1]
+        leaves = chain[-2][3] if k > 1 else hits_at(px)  # (the surface the k-th ray leaves)
         bounces.decided[k][px[~has]] = NO_RAY  # native casts no k-th ray there
-        px, origin, r = px[has], origin[has], r[has]
+        px, origin, r, leaves = px[has], origin[has], r[has], leaves[has]
         nb = bounces.at(k, _around(px, width, height))
         nb = np.where(nb == NO_RAY, nb[:, :1], nb)  # (no ray: no say)
         if not len(px):
             continue
-        cast = first_hits(geometry, scene, origin - geometry.shift, r)
+        # float32's cast off the surface the ray leaves, as a candidate (where epsilon is
+        # rounding float32 sees that surface first); the surface itself is one too
+        beyond = recast_offset(geometry, leaves, origin, r) - geometry.epsilon  # (past origin)
+        start = origin + r * beyond[:, None]
+        cast = first_hits(geometry, scene, start - geometry.shift, r)
         own = np.where(nb[:, 0] < 0, cast, nb[:, 0])
-        hits = np.concatenate([own[:, None], nb[:, 1:], cast[:, None]], axis=1)
+        hits = [own[:, None], nb[:, 1:], cast[:, None]] + ([leaves[:, None]] if own_surface else [])
+        hits = np.concatenate(hits, axis=1)
         chosen, _, _ = _decide_rays(geometry, scene, (origin, r), hits)
         bounces.decided[k][px] = chosen
         changed = np.union1d(changed, px[bounces.changed(k, px)])
@@ -172,11 +202,14 @@ def forced(geometry, bounces, px, primary):
     use = np.zeros((len(px), depth), dtype=bool)
     to_miss = np.zeros((len(px), depth), dtype=bool)
     fo, fd = np.zeros((len(px), depth, 3)), np.zeros((len(px), depth, 3))
+    leaves = primary  # (the surface each bounce's ray leaves)
     for k, (has, origin, r, h, t) in enumerate(bounces.chain(geometry, px, primary, depth)):
         use[:, k], to_miss[:, k] = has, has & (h < 0)
         fd[:, k] = r
         fo[:, k] = origin - geometry.shift
         hit = has & (h >= 0)
         if hit.any():
-            fo[hit, k] = nudged(geometry, origin[hit], r[hit], h[hit], t[hit])
+            fo[hit, k] = nudged(geometry, origin[hit], r[hit], h[hit], t[hit],
+                                (h == leaves)[hit])
+        leaves = h
     return use, fo, fd, to_miss

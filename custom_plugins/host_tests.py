@@ -9,8 +9,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .formulas import EDGES, edge_function, EDGE_ROUNDING, sheared, sphere_roots
-from .geometry import _cross, _dot, native_rays
+from .formulas import EDGES, edge_function, EDGE_ROUNDING, ray_offset, sheared, sphere_roots
+from .geometry import _cross, _dot, _normalize, native_rays
 from .kernel_cuts import aligned
 
 
@@ -101,6 +101,22 @@ def first_hits(geometry, scene, start, direction, reach=None):
     tables = geometry.tables
     ids = np.asarray(tables.hit_id(si.shape, si.prim_index, si.is_valid()))
     return tables.file_np[np.minimum(ids, tables.count)].astype(np.int64)
+
+
+def recast_offset(geometry, prims, p, direction):
+    """How far from native's point ``p`` on ``prims`` (file indices) a float32 re-cast along
+    ``direction`` starts, as the kernel's rays do (formulas.ray_offset): at least a few float32
+    roundings of p and of the primitive off the surface, else float32 sees the surface itself
+    first and names nothing behind it. ``direction`` may hold several per point ((L, N, 3))."""
+    kind, a, b, c = geometry.prims(prims)
+    tri = kind == 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        n = np.where(tri[:, None], _normalize(_cross(b - a, c - a)), (p - a) / b[:, :1])
+    largest = lambda v: np.abs(v - geometry.shift).max(axis=-1)
+    scale = np.where(tri, np.maximum(np.maximum(largest(a), largest(b)), largest(c)),
+                     largest(a) + b[:, 0])
+    return ray_offset(np.maximum, geometry.epsilon, largest(p), scale,
+                      np.abs(_dot(n, direction)))
 
 
 def vectors(cls, xyz):

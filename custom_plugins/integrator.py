@@ -243,9 +243,12 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             # (phong-reflection-vector: r = reflect(-l, n); (r.v) with v = wo)
             n_dot_h = pick("phong-reflection-vector",
                            dr.maximum(0.0, dr.dot(2.0 * dr.dot(n, l) * n - l, wo)), n_dot_h)
-            # pow(x, phong) with C's pow(0, 0) = 1 and pow(0, p > 0) = 0.
+            # pow(x, phong) with C's pow(0, 0) = 1 and pow(0, p > 0) = 0; 0 below 2^-1022 too
+            # (Dr.Jit 1.5's Float64 exp2 gives -inf on (-1024, -1023.5); native's subnormal
+            # adds nothing to a level)
+            power = dr.log2(n_dot_h) * phong
             spec = dr.select(phong == 0, 1.0,
-                             dr.select(n_dot_h > 0, dr.exp2(dr.log2(n_dot_h) * phong), 0.0))
+                             dr.select((n_dot_h > 0) & (power > -1022.0), dr.exp2(power), 0.0))
             spec = pick("specular-gated", dr.select(n_dot_l > 0, spec, 0.0), spec)
             term = (intensity / pick("inverse-distance", dist, dist2)
                     * (kd * n_dot_l + ks * spec))

@@ -12,10 +12,10 @@ one too.
 import numpy as np
 
 from . import near_edges
-from .formulas import LIGHTS_PER_WORD, ray_offset
-from .geometry import _cross, _dot, _normalize, native_rays
+from .formulas import LIGHTS_PER_WORD
+from .geometry import _dot, native_rays
 from .host_tests import (_around, _decide_rays, _moller_trumbore, boundary_pixels, first_hits,
-                         sphere_t)
+                         recast_offset, sphere_t)
 
 
 def primary_points(geometry, hits_at):
@@ -76,24 +76,9 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
     for b in blocked:
         need |= b[ring]
     need = np.flatnonzero(need)
-    kind, a, b, c = geometry.prims(ring_prim[need])
     t = np.zeros(len(ring))
     p = np.zeros((len(ring), 3))
     t[need], p[need] = points(ring[need], ring_prim[need])
-    # The re-cast starts as the kernel's shadow rays do (integrator._offset): at least a few
-    # float32 roundings of p and of the primitive off the surface, else float32 sees the
-    # surface itself first (acne) and names no occluder behind it. Only the candidates come
-    # from it; the decision is native's ray.
-    n = np.zeros((len(ring), 3))
-    size = np.zeros(len(ring))
-    tri = kind == 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        n[need] = np.where(tri[:, None], _normalize(_cross(b - a, c - a)), (p[need] - a) / b[:, :1])
-    largest = lambda v: np.abs(v - geometry.shift).max(axis=1)
-    scale = np.zeros(len(ring))
-    scale[need] = np.where(tri, np.maximum(np.maximum(largest(a), largest(b)), largest(c)),
-                           largest(a) + b[:, 0])
-    size[need] = largest(p[need])  # (|p|, for ray_offset)
     # all lights at once (one re-cast, one decision): per light its rows of the ring
     L, R = len(geometry.lights), len(ring)
     dist = np.full((L, R), np.inf)
@@ -117,8 +102,10 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
     if not any(m.any() for m in mine_all):
         return pixels, ring_prim[row], t[row], decided
     origin = p[None] + l * geometry.epsilon
-    offset = ray_offset(np.maximum, geometry.epsilon, size[None], scale[None],
-                        np.abs(_dot(n[None], l)))
+    # the re-cast starts off the surface (only the candidates come from it; the decision is
+    # native's ray)
+    offset = np.zeros((L, R))
+    offset[:, need] = recast_offset(geometry, ring_prim[need], p[need], l[:, need])
     cast = np.flatnonzero(cast_all.ravel())
     offset = offset.ravel()[cast]
     ray_l = l.reshape(-1, 3)[cast]

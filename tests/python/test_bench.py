@@ -225,6 +225,12 @@ def test_render_warns_where_float32_is_not_exact(tmp_path, ceng2mi_cmd):
     scene.write_text(gen.set_epsilon(gen.base_scene(16).text(), 3e-6))
     err = render()
     assert "warning" not in err and "precise" in err, err
+    # At epsilon 0 (within double rounding) the edge decisions decide every ray leaving a
+    # surface as native does: nothing to warn about either (test_render_agreement's
+    # zero-epsilon tests hold the image to native's)
+    scene.write_text(gen.set_epsilon(gen.base_scene(16).text(), 0.0))
+    err = render()
+    assert "warning" not in err and "precise" in err, err
     ok = tmp_path / "ok.txt"
     ok.write_text(gen.base_scene(16).text())
     r = subprocess.run([*ceng2mi_cmd, "render", str(ok), "-o", str(tmp_path / "k.ppm"),

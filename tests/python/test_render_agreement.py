@@ -193,6 +193,36 @@ def test_zero_epsilon_shadows_are_natives(scene, raytracer, tmp_path):
     assert bad_pixels(native, native_image(raytracer, tmp_path / "eps.txt", tmp_path)).mean() > 0.03
 
 
+# (scene, resolution or None): the demo's mirror sphere sends rays through itself (a ray that
+# hits its own surface reflects back into the sphere); mirrors.txt has two mirror planes at
+# depth 1, no-lights.txt ambient and mirrors at depth 2
+ZERO_EPSILON_MIRRORS = [(REPO / "scenes" / "demo.txt", "160 120"),
+                        (REPO / "scenes" / "probes" / "mirrors.txt", None),
+                        (REPO / "scenes" / "no-lights.txt", None)]
+
+
+@pytest.mark.parametrize("scene, size", ZERO_EPSILON_MIRRORS,
+                         ids=[p.stem for p, _ in ZERO_EPSILON_MIRRORS])
+def test_zero_epsilon_mirrors_are_natives(scene, size, raytracer, tmp_path):
+    """At epsilon 0 a reflected ray starts on its mirror too, and native's test of that
+    surface is rounding: where it says hit (t ~ 1e-16), native shades the mirror again and
+    reflects back through it. Every mirror pixel's chain is decided as native decides it,
+    the surface each ray leaves among the candidates (deep_bounces.decide); without that,
+    3,052-5,770 pixels of these were off (measured 2026-12-18)."""
+    from ceng2mi.render.engine import load_scene, render_loaded
+    from ceng2mi.imageio import to_8bit
+
+    resize = lambda tag, field, tokens: size if tag == "#Camera" and field == 5 else None  # noqa: E731
+    at_zero = tmp_path / f"{scene.stem}-eps0.txt"
+    at_zero.write_text(map_values(with_epsilon(scene.read_text(), "0"), resize))
+    native = native_image(raytracer, at_zero, tmp_path)
+    assert_agree(ours(at_zero), native, at_zero)
+    # what deciding the mirrors fixes: without it the chains are float32's (no self-hits)
+    mi_scene = load_scene(at_zero)[0]
+    mi_scene.integrator().edge_decisions = mi_scene.integrator().edge_decisions - {"mirror"}
+    assert bad_pixels(to_8bit(render_loaded(mi_scene)[0]), native).sum() > 1000
+
+
 @pytest.mark.parametrize("scene", FEATURE_SCENES + [REPO / "scenes" / "demo.txt"],
                          ids=[p.name for p in FEATURE_SCENES] + ["demo.txt"])
 def test_precise_mode_forced_on_agrees_too(scene, raytracer, tmp_path):

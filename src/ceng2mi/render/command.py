@@ -44,10 +44,10 @@ def run(args):
         from .exactness import check_float32_range
 
         # Precise mode (double-precision hit points, see render.wants_precise) has its own,
-        # lower threshold; a zero epsilon is below both (the native tracer's self-shadowing is
-        # then its own double rounding noise).
-        checks = check_float32_range(result.scene, precise=True) if result.precise \
-            else result.float32_warnings  # (already computed: it decided 'auto')
+        # lower threshold; an epsilon within double rounding (zero) is below both, and there
+        # the edge decisions decide every ray leaving a surface as native does.
+        checks = check_float32_range(result.scene, True, result.epsilon_decided) \
+            if result.precise else result.float32_warnings  # (computed: it decided 'auto')
         for w in checks:
             print(f"{args.input}: {w}", file=sys.stderr)
     rgb8 = imageio.to_8bit(result.image)

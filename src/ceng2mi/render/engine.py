@@ -33,6 +33,9 @@ class RenderResult:
     scene: object = None  # the scene model (None for .xml input)
     float32_warnings: list = field(default_factory=list)  # ceng2mi.render.exactness, .txt input only
     precise: bool = False  # rendered in precise mode (double-precision hit points)
+    # the edge decisions decided every shadow and reflected ray as native does: its epsilon is
+    # within double rounding (ceng2mi_plugins.formulas.self_test_unsure)
+    epsilon_decided: bool = False
 
 
 def set_variant(variant=DEFAULT_VARIANT, threads=None, cache_dir=None):
@@ -210,7 +213,10 @@ def render_file(path, variant=DEFAULT_VARIANT, threads=None, reflection_miss=Non
         warnings = [f"{path}: {w}" for w in model.warnings]
         timings["parse"] = parse_s if parsed else 0.0
     precise_on = getattr(scene.integrator(), "precise_geometry", None) is not None
+    geometry = getattr(scene.integrator(), "watertight", None)
+    epsilon_decided = bool(geometry is not None and geometry.self_test_unsure)
     image, timings["render"] = render_loaded(scene)
     timings["total"] = time.perf_counter() - t0
     return RenderResult(image=image, variant=variant, timings=timings, warnings=warnings,
-                        scene=model, precise=precise_on, float32_warnings=float32_warnings)
+                        scene=model, precise=precise_on, float32_warnings=float32_warnings,
+                        epsilon_decided=epsilon_decided)

@@ -88,10 +88,12 @@ def _uses_epsilon(scene):
     return bool(scene.lights) or mirrors
 
 
-def check_float32_range(scene, precise=False):
+def check_float32_range(scene, precise=False, epsilon_decided=False):
     """Warnings (``warning: ...``, without the file name) for a scene float32 may not render
     exactly; an empty list when it is inside the measured range. ``precise``: the render uses
-    precise mode (its own, lower threshold)."""
+    precise mode (its own, lower threshold); ``epsilon_decided``: the edge decisions decided
+    every ray leaving a surface as native does (its epsilon is within double rounding:
+    RenderResult.epsilon_decided), so the epsilon has no warning."""
     warnings = []
     angle = pixel_angle(scene)
     if (scene.face_count or scene.spheres) and angle < PIXEL_ANGLE_MIN:
@@ -100,7 +102,7 @@ def check_float32_range(scene, precise=False):
             f"({PIXEL_ANGLE_MIN:.2g}): float32 cannot place edges to the pixel in so narrow a "
             f"view, llvm_ad_rgb may differ from the double-precision tracer along edges; for an "
             f"exact image use ./Raytracer (double precision)")
-    return warnings + _epsilon_warnings(scene, precise)
+    return warnings + ([] if epsilon_decided else _epsilon_warnings(scene, precise))
 
 
 def radius_bound(scene, triangles_only=False):
