@@ -13,7 +13,7 @@ It overrides ``render()``: one ray per pixel through the pixel centre, built in 
 from the ``ceng2mi_camera`` sensor (any other sensor is sampled at pixel centres). The kernel is
 specialised to the scene: the light loop is unrolled in Python, there are no shadow rays without
 lights and no mirror loop when no material mirrors or the depth is 0; with mirrors, the primary
-ray and its bounces are one symbolic ``@dr.syntax`` loop (one copy of a hit's code). Scene
+ray and its bounces are one symbolic loop (``dr.while_loop``: one copy of a hit's code). Scene
 constants enter the kernel as opaque values, so scenes with the same structure share one compiled
 kernel (Dr.Jit's kernel cache, ``DRJIT_CACHE_DIR``).
 
@@ -50,7 +50,7 @@ MATERIAL_FIELDS = ("ambient", "diffuse", "specular", "mirror")
 
 
 class _Tables:
-    """Read-only per-render data (a plain object: @dr.syntax loops would make locals state)."""
+    """Read-only per-render data (a plain object, that symbolic loops do not make their state)."""
 
 
 class HomeworkIntegrator(mi.SamplingIntegrator):

@@ -72,21 +72,22 @@ class MistakeSwitches:
             n = dr.select(on & (self._hit_radius(si, hit) == 0) & (dr.dot(n, d) > 0), -n, n)
         return n
 
-    @dr.syntax
     def _cull(self, scene, o, d, maxt, active):
         """backface-culling: (origin, maxt) moved past the triangles a ray o + t*d (t < maxt)
-        meets from behind before its first front hit, so that a cast from there finds it."""
-        back = mi.Bool(active)
-        passes = mi.UInt32(0)
-        while back:
+        meets from behind before its first front hit, so that a cast from there finds it. (A
+        dr.while_loop: @dr.syntax would rewrite it in every process.)"""
+        def past_one(o, maxt, back, passes):
             si = scene.ray_intersect(self._ray(o, d, mi.Float(maxt)),
                                      ray_flags=mi.RayFlags.Minimal, coherent=False, active=back)
             back = si.is_valid() & (self._hit_radius(si, back) == 0) & (dr.dot(si.n, d) > 0)
             step = self.t.Float(si.t) * (1.0 + CULL_STEP) + CULL_STEP
             o = dr.select(back, o + d * step, o)
             maxt = dr.select(back, maxt - step, maxt)
-            passes += 1
-            back &= passes < CULL_PASSES
+            return o, maxt, back & (passes + 1 < CULL_PASSES), passes + 1
+
+        o, maxt, _, _ = dr.while_loop((o, maxt, mi.Bool(active), mi.UInt32(0)),
+                                      lambda o, maxt, back, passes: back, past_one,
+                                      label="backface culling")
         return o, maxt
 
     def _clamped_bounces(self, scene, o, d, colour, km, active):
