@@ -17,6 +17,7 @@ native's hit, nudged into it.
 
 import numpy as np
 
+from . import index_sets
 from .geometry import _cross, _dot, _normalize, native_rays
 from .host_tests import (_around, _decide_rays, _moller_trumbore, boundary_pixels, first_hits,
                          recast_offset, sphere_t)
@@ -81,7 +82,7 @@ class Decided:
     def __setitem__(self, px, values):
         px = np.asarray(px, dtype=np.int64).ravel()
         values = np.broadcast_to(np.asarray(values, dtype=np.int64), px.shape)
-        kept = ~np.isin(self.pixels, px)
+        kept = ~index_sets.member(self.pixels, px)
         pixels = np.concatenate([self.pixels[kept], px])
         values = np.concatenate([self.values[kept], values])
         self.pixels, first = np.unique(pixels, return_index=True)
@@ -147,7 +148,7 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height, unsure=None)
     float32's (from ``moved`` on: the pixels whose primary hit native changed); where epsilon
     is rounding, at every mirror pixel. Returns the pixels whose chain of rays changed (numpy
     flat indices)."""
-    changed = np.unique(moved)  # (sorted pixels: a full-image mask is page faults)
+    changed = index_sets.unique(moved)  # (sorted pixels: a full-image mask is page faults)
     # where epsilon is rounding, a reflected ray may hit the surface it leaves (formulas):
     # every mirror pixel's chain is decided, that surface a candidate too
     own_surface = geometry.self_test_unsure
@@ -159,8 +160,8 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height, unsure=None)
             px = mirrors
         elif k == 1:  # (watertight decided the first bounce's boundaries; here: moved chains)
             first = bounces.decided[1].pixels
-            px = changed[~np.isin(changed, first)]
-            changed = np.union1d(changed, first[bounces.changed(1, first)])
+            px = changed[~index_sets.member(changed, first)]
+            changed = index_sets.union(changed, first[bounces.changed(1, first)])
         elif unsure is not None:
             px = unsure.get(k, moved[:0])
         else:
@@ -168,7 +169,7 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height, unsure=None)
             boundary = boundary_pixels(raw, width, height)
             px = boundary[raw[boundary] != 0xFFFFFFFF]
         if k > 1:  # every chain native bends is decided too
-            px = np.union1d(px, changed)
+            px = index_sets.union(px, changed)
         px = px[hits_at(px) >= 0]
         if not len(px):
             continue
@@ -191,7 +192,7 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height, unsure=None)
         hits = np.concatenate(hits, axis=1)
         chosen, _, _ = _decide_rays(geometry, scene, (origin, r), hits)
         bounces.decided[k][px] = chosen
-        changed = np.union1d(changed, px[bounces.changed(k, px)])
+        changed = index_sets.union(changed, px[bounces.changed(k, px)])
     return changed
 
 

@@ -16,6 +16,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from . import index_sets
 from .formulas import ray_offset
 from .kernel_cuts import kernel_inputs
 from .near_edges import AROUND8, _bit, _pairs, reader
@@ -120,7 +121,7 @@ class ShadowRays:
         part = np.searchsorted(starts, np.asarray(at, dtype=np.int64), side="right") - 1
         for k, (_, _, _, lights, into) in enumerate(self.parts):
             for i, light in enumerate(lights):
-                into[light] = np.unique(found[(part == k) & (of == i)])
+                into[light] = index_sets.unique(found[(part == k) & (of == i)])
 
 
 def _occluders(tables, scene, light, p, n, scale):

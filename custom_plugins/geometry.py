@@ -16,6 +16,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from . import index_sets
 from .formulas import self_test_unsure
 
 
@@ -73,7 +74,7 @@ class Geometry:
         kind = (self.kinds[obj] == 1).astype(np.int64)
         corners = self.single[obj]
         meshes = self.kinds[obj] == 2
-        for k in np.unique(obj[meshes]).tolist():
+        for k in index_sets.unique(obj[meshes]).tolist():
             sel = obj == k
             corners[sel] = np.asarray(self.objects[k][1][prims[sel] - self.starts[k]]) - self.base
         return kind, corners, obj

@@ -9,6 +9,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from . import index_sets
 from .formulas import EDGES, edge_function, EDGE_ROUNDING, ray_offset, sheared, sphere_roots
 from .geometry import _cross, _dot, _normalize, native_rays
 from .kernel_cuts import aligned
@@ -187,7 +188,7 @@ def _pairs(slots, prims):
     """Unique (slot, primitive) pairs of two flat arrays, misses (-1) dropped."""
     keep = prims >= 0
     span = int(prims.max()) + 1 if keep.any() else 1
-    key = np.unique(slots[keep].astype(np.int64) * span + prims[keep])
+    key = index_sets.unique(slots[keep].astype(np.int64) * span + prims[keep])
     return key // span, key % span
 
 
@@ -205,7 +206,7 @@ def _around(pixels, width, height, diagonal=False):
 def _border(width, height):
     """Flat indices of the image's outermost pixels."""
     rows = np.arange(height) * width
-    return np.unique(np.concatenate([np.arange(width), rows, rows + width - 1,
+    return index_sets.unique(np.concatenate([np.arange(width), rows, rows + width - 1,
                                      (height - 1) * width + np.arange(width)]))
 
 
@@ -233,16 +234,16 @@ def _decide_rays(geometry, scene, rays, hits):
     moved = np.flatnonzero((own >= 0) & (chosen != own))
     moved = moved[geometry.prims(own[moved])[0] == 0]
     widen = np.concatenate([front_slot, moved])
-    again = np.unique(widen)
+    again = index_sets.unique(widen)
     if len(again):
-        mine = np.isin(pairs[0], again)
+        mine = index_sets.member(pairs[0], again)
         slots, prims = geometry.sharing(widen, np.concatenate([front_prim, own[moved]]))
         slot_list, prim_list = [pairs[0][mine], slots], [pairs[1][mine], prims]
         c2, t2, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list), np.concatenate(prim_list)))
         chosen[again], best_t[again] = c2[again], t2[again]
         slot_list, prim_list = slot_list + [again], prim_list + [chosen[again]]
         # still nothing, though the ray passed an edge: what lies behind that edge's plane
-        lost = again[(chosen[again] < 0) & np.isin(again, front_slot)]
+        lost = again[(chosen[again] < 0) & index_sets.member(again, front_slot)]
         if len(lost):
             o, d = rays[0][lost], rays[1][lost]
             beyond = np.array([front_plane[front_slot == k].max() for k in lost.tolist()])

@@ -22,6 +22,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from . import index_sets
 from .formulas import BLOCKED_BITS, LIGHTS_PER_WORD, NONE
 from .host_tests import _border, boundary_pixels
 from .native_chain import bounce_points, files_at, native_points, native_reflections
@@ -282,15 +283,15 @@ def every_boundary(host, width, height):
         edge = boundary_pixels(b[every].view(np.uint8), width, height, diagonal=True)
         edges.append(edge[host.matters(k, edge) & lit[edge]])
     seams = boundary_pixels(host.prims, width, height)
-    primary = np.union1d(boundary_pixels(host.shape(host.prims), width, height),
+    primary = index_sets.union(boundary_pixels(host.shape(host.prims), width, height),
                          seams[_near_own_edge(host, seams)])
     mirror = np.zeros(0, dtype=np.int64)
     if host.reflected is not None:
         ids = np.where(host.mirror(every), host.shape(host.reflected), NONE)
-        mirror = np.union1d(boundary_pixels(ids, width, height), _border(width, height))
+        mirror = index_sets.union(boundary_pixels(ids, width, height), _border(width, height))
         seams = boundary_pixels(host.reflected, width, height)
         seams = seams[host.mirror(seams) & lit[seams]]
-        mirror = np.union1d(mirror, seams[_near_own_edge(host, seams, reflected=True)])
+        mirror = index_sets.union(mirror, seams[_near_own_edge(host, seams, reflected=True)])
         mirror = mirror[host.mirror(mirror) & lit[mirror]]
     return {"primary": primary, "shadows": edges, "reflections": mirror}
 

@@ -11,7 +11,7 @@ one too.
 
 import numpy as np
 
-from . import near_edges
+from . import index_sets, near_edges
 from .formulas import LIGHTS_PER_WORD
 from .geometry import _dot, native_rays
 from .host_tests import (_around, _decide_rays, _moller_trumbore, boundary_pixels, first_hits,
@@ -57,14 +57,14 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
     candidates are what Embree's shadow rays of the pixel and its 8 neighbours hit first (cast
     again with ray_intersect), decided as the primary rays are."""
     prim_at, points = leaves or primary_points(geometry, hits_at)
-    pixels = np.unique(np.concatenate(edges + [extra]))
+    pixels = index_sets.unique(np.concatenate(edges + [extra]))
     if len(pixels):  # (none: the usual case at a bounce, where native's chain costs 0.3 ms)
         pixels = pixels[prim_at(pixels) >= 0]
     decided = np.zeros((len(blocked), len(pixels)), dtype=bool)
     if not len(pixels):
         return pixels, pixels, np.zeros(0), decided
     around = _around(pixels, width, height, diagonal=True)  # (a shadow's corner: a diagonal)
-    ring = np.unique(around.ravel())
+    ring = index_sets.unique(around)
     ring_prim = prim_at(ring)  # (once: at a bounce, each call builds native's chain again)
     ring, ring_prim = ring[ring_prim >= 0], ring_prim[ring_prim >= 0]
     slot = np.minimum(np.searchsorted(ring, around), len(ring) - 1)
@@ -87,11 +87,11 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
     for k, light in enumerate(geometry.lights):
         # this light's edge pixels (and ``extra``) are decided, the rest keep the kernel's
         # answer; only their own and their blocked neighbours' rays can name an occluder
-        mine = np.isin(pixels, np.concatenate([edges[k], extra]))
+        mine = index_sets.member(pixels, np.concatenate([edges[k], extra]))
         mine_all.append(mine)
         decided[k] = blocked[k][pixels]
         cast = blocked[k][ring]  # (a ray the kernel found unblocked names no occluder)
-        cast[row[mine & np.isin(pixels, extra)]] = True  # (a moved hit: a new shadow ray)
+        cast[row[mine & index_sets.member(pixels, extra)]] = True  # (a moved hit: a new shadow ray)
         rays = cast.copy()
         rays[row[mine]] = True
         cast_all[k] = cast & mine.any()
@@ -157,7 +157,7 @@ def decide_bounce(geometry, scene, words, bounces, bounce, hits_at, extra, width
     leaves = bounce_points(geometry, bounces, hits_at, bounce)
     pixels, _, _, decided = decide(geometry, scene, blocked, edges, hits_at, extra, width,
                                    height, leaves)
-    changed = np.isin(pixels, extra)
+    changed = index_sets.member(pixels, extra)
     for light, was in zip(decided, blocked):
         changed |= light != was[pixels]
     return pixels[changed], decided[:, changed], len(pixels)

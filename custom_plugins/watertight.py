@@ -39,7 +39,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from . import deep_bounces, deep_edges, edge_passes, near_edges, shadows
+from . import deep_bounces, deep_edges, edge_passes, index_sets, near_edges, shadows
 from .formulas import LIGHTS_PER_WORD, NONE
 from .geometry import native_rays
 from .kernel_cuts import kernel_inputs, kernel_outputs
@@ -130,7 +130,7 @@ def refine(integrator, scene, image, hits, width, height):
     kinds = integrator.edge_decisions
     if geometry.self_test_unsure:  # (every lit pixel's shadow rays: see formulas)
         lit = np.flatnonzero(host.file_at(np.arange(width * height)) >= 0)
-        selected["shadows"] = [np.union1d(edge, lit[host.matters(k, lit)])
+        selected["shadows"] = [index_sets.union(edge, lit[host.matters(k, lit)])
                                for k, edge in enumerate(selected["shadows"])]
     if "primary" not in kinds:
         selected["primary"] = selected["primary"][:0]
@@ -167,7 +167,7 @@ def refine(integrator, scene, image, hits, width, height):
         bent = deep_bounces.decide(geometry, scene, bounces, hits_at, pixels[changed], width,
                                    height, selected.get("bounces"))
         integrator.edge_counts["deep"] = len(bent)
-        bent = np.setdiff1d(bent, redo_px)
+        bent = index_sets.difference(bent, redo_px)
         bent = bent[hits_at(bent) >= 0]
         if len(bent):
             o, d = native_rays(geometry.camera, bent)
@@ -188,7 +188,7 @@ def refine(integrator, scene, image, hits, width, height):
                 redo_px, width, height, selected.get("bounce shadows", {}).get(k))
             name = "reflected shadow" if k == 1 else "deep shadow"
             integrator.edge_counts[name] = integrator.edge_counts.get(name, 0) + count
-            new = rp[~np.isin(rp, redo_px)]
+            new = rp[~index_sets.member(rp, redo_px)]
             if len(new):
                 t_new, _, _ = deep_bounces.reflect(geometry, *native_rays(geometry.camera, new),
                                                    hits_at(new))
@@ -199,7 +199,7 @@ def refine(integrator, scene, image, hits, width, height):
         # the re-traced pixels' kernel shadows may belong to another hit: always decided
         sp, sprim, st, decided = shadows.decide(geometry, scene, blocked, selected["shadows"],
                                                 hits_at, redo_px, width, height)
-        again = np.isin(sp, redo_px)
+        again = index_sets.member(sp, redo_px)
         for light, was in zip(decided, blocked):
             again |= light != was[sp]
         redo_px, redo_prim, redo_t = sp[again], sprim[again], st[again]
@@ -242,7 +242,7 @@ def _refine_primary(geometry, scene, hits_at, known, pixels, width, height):
         known[pixels] = chosen  # neighbours decided later see native's answers
         moved = pixels[chosen != own]
         nxt = _around(moved, width, height)[:, 1:].ravel()
-        pixels = np.unique(nxt[~np.isin(nxt, known.pixels)])  # (not decided yet)
+        pixels = index_sets.unique(nxt[~index_sets.member(nxt, known.pixels)])  # (not decided yet)
         if not len(pixels):
             break
     return tuple(np.concatenate(x) for x in (all_pixels, all_chosen, all_t, all_own))
@@ -259,7 +259,7 @@ def _decide_reflections(geometry, scene, pixels, host, hits_at, width, height):
     if not len(pixels):
         return none, none, np.zeros(0), none, np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
     around = _around(pixels, width, height)
-    ring = np.unique(around.ravel())
+    ring = index_sets.unique(around)
     ring = ring[host.mirror(ring) & (hits_at(ring) >= 0)]
     ring_prim = hits_at(ring)
     reflected = host.reflected_file(ring).astype(np.int64)

@@ -123,3 +123,23 @@ def test_shared_formulas_agree_on_both_sides(mi):
     kernel = formulas.ray_offset(dr.maximum, F(eps), F(largest), F(scale), F(cosine))
     assert np.array_equal(host, np.asarray(kernel))
     assert (host > eps).any() and (host == eps).any()
+
+
+def test_index_sets_are_numpys_set_routines(mi):
+    """ceng2mi_plugins.index_sets (sorting, where numpy 2.3+ hashes) gives numpy's answers:
+    distinct sorted values, union, membership and difference, on empty, repeated, 2-D and
+    wide-range int arrays."""
+    import numpy as np
+
+    from ceng2mi_plugins import index_sets
+
+    rng = np.random.default_rng(17)
+    cases = [np.zeros(0, dtype=np.int64), np.array([5]), np.array([3, 3, 3]),
+             rng.integers(0, 50, (40, 9)), rng.integers(0, 2**40, 3000),
+             rng.integers(-5, 5, 100)]
+    for a in cases:
+        assert np.array_equal(index_sets.unique(a), np.unique(a))
+        for b in cases:
+            assert np.array_equal(index_sets.union(a, b), np.union1d(a, b))
+            assert np.array_equal(index_sets.member(a, b), np.isin(a, b))
+            assert np.array_equal(index_sets.difference(a, b), np.setdiff1d(a, b))
