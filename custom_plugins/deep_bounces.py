@@ -27,25 +27,24 @@ from .host_tests import (_around, _decide_rays, _moller_trumbore, boundary_pixel
 # far below anything a pixel shows).
 START_BEFORE = 1e-3
 NUDGE_INTO = 1e-5
-# A ray that hits the surface it leaves (epsilon 0) is cast again from this far before, relative
-# to the coordinates (START_BEFORE of it: 1e-5, some 170 float32 roundings).
+# A hit nearer than this share of its coordinates (epsilon 0: at t ~ 1e-15) is cast again as if
+# this far (START_BEFORE of it: 1e-5 of the coordinates, some 170 float32 roundings).
 SELF_HIT_BACK = 1e-2
 NO_RAY = -2  # (a file index of a bounce: -1 a miss, NO_RAY no ray cast)
 UNDECIDED = -3
 
 
-def nudged(geometry, o, d, prims, t_hit, own_surface=None):
+def nudged(geometry, o, d, prims, t_hit):
     """Where to cast ``prims`` (file indices) again along o + t*d (the file's coordinates) so
     that float32 hits them near t = ``t_hit``: just before, moved across the ray into them (in
-    the scene's coordinates). Where ``own_surface`` (the ray hits the surface it leaves, t ~ 0),
-    from as far as SELF_HIT_BACK of the point's coordinates before: float32 must see the way."""
+    the scene's coordinates); scaled by the hit's distance, or by SELF_HIT_BACK of the point's
+    coordinates where it is nearer (a ray hitting the surface it leaves, or the triangle across
+    its edge, at t ~ 1e-15 when epsilon is 0: float32 must see the way)."""
     kind, a, b, c = geometry.prims(prims)
     p = o + d * t_hit[:, None]
     inner = np.where((kind == 0)[:, None], (a + b + c) / 3.0, a)
     dist = np.sqrt(_dot(p - o, p - o))[:, None]
-    if own_surface is not None:
-        back = SELF_HIT_BACK * np.abs(p - geometry.shift).max(axis=1, keepdims=True)
-        dist = np.where(own_surface[:, None], np.maximum(dist, back), dist)
+    dist = np.maximum(dist, SELF_HIT_BACK * np.abs(p - geometry.shift).max(axis=1, keepdims=True))
     towards = inner - p
     towards -= d * _dot(towards, d)[:, None]  # across the ray only
     length = np.sqrt(_dot(towards, towards))[:, None]
@@ -188,9 +187,9 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height, unsure=None)
         start = origin + r * beyond[:, None]
         cast = first_hits(geometry, scene, start - geometry.shift, r)
         own = np.where(nb[:, 0] < 0, cast, nb[:, 0])
-        hits = [own[:, None], nb[:, 1:], cast[:, None]] + ([leaves[:, None]] if own_surface else [])
-        hits = np.concatenate(hits, axis=1)
-        chosen, _, _ = _decide_rays(geometry, scene, (origin, r), hits)
+        hits = np.concatenate([own[:, None], nb[:, 1:], cast[:, None]], axis=1)
+        chosen, _, _ = _decide_rays(geometry, scene, (origin, r), hits,
+                                    leaves if own_surface else None)
         bounces.decided[k][px] = chosen
         changed = index_sets.union(changed, px[bounces.changed(k, px)])
     return changed
@@ -203,14 +202,11 @@ def forced(geometry, bounces, px, primary):
     use = np.zeros((len(px), depth), dtype=bool)
     to_miss = np.zeros((len(px), depth), dtype=bool)
     fo, fd = np.zeros((len(px), depth, 3)), np.zeros((len(px), depth, 3))
-    leaves = primary  # (the surface each bounce's ray leaves)
     for k, (has, origin, r, h, t) in enumerate(bounces.chain(geometry, px, primary, depth)):
         use[:, k], to_miss[:, k] = has, has & (h < 0)
         fd[:, k] = r
         fo[:, k] = origin - geometry.shift
         hit = has & (h >= 0)
         if hit.any():
-            fo[hit, k] = nudged(geometry, origin[hit], r[hit], h[hit], t[hit],
-                                (h == leaves)[hit])
-        leaves = h
+            fo[hit, k] = nudged(geometry, origin[hit], r[hit], h[hit], t[hit])
     return use, fo, fd, to_miss

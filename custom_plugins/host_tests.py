@@ -104,6 +104,11 @@ def first_hits(geometry, scene, start, direction, reach=None):
     return tables.file_np[np.minimum(ids, tables.count)].astype(np.int64)
 
 
+# A point this close to an edge's line, relative to its coordinates, may round to the other side
+# of it (native's points are o + t*d in double: a few 1e-16 off the surface).
+ON_EDGE = 1e-9
+
+
 def recast_offset(geometry, prims, p, direction):
     """How far from native's point ``p`` on ``prims`` (file indices) a float32 re-cast along
     ``direction`` starts, as the kernel's rays do (formulas.ray_offset): at least a few float32
@@ -218,13 +223,36 @@ def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
     return chosen, best_t
 
 
-def _decide_rays(geometry, scene, rays, hits):
+def _on_an_edge(geometry, prims, points):
+    """Whether each of ``points`` (native's points on the primitives ``prims``) is a triangle's
+    point within ON_EDGE of its coordinates from the line of one of the triangle's edges."""
+    kind, a, b, c = geometry.prims(prims)
+    reach = ON_EDGE * np.maximum(np.abs(points).max(axis=1), np.abs(a).max(axis=1))
+    near = np.zeros(len(prims), dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for p, q in ((a, b), (b, c), (c, a)):
+            e = q - p
+            away = _cross(e, points - p)  # |e x (x - p)| / |e|: the distance from the line
+            near |= _dot(away, away) <= (reach * reach) * _dot(e, e)
+    return near & (kind == 0)
+
+
+def _decide_rays(geometry, scene, rays, hits, leaving=None):
     """Native's answer (file index or -1, t, whether Embree's own pick was kept) for ``rays``
     (origins, directions in the file's coordinates), whose candidates are ``hits`` ((K, 5) file
-    indices or -1: what the ray itself, then what its neighbours' rays hit)."""
+    indices or -1: what the ray itself, then what its neighbours' rays hit) and, where given,
+    ``leaving`` (K,): the surface each ray leaves and the triangles sharing a vertex with it,
+    for an epsilon that is rounding (a ray leaving its triangle within rounding of an edge,
+    as native's points on an edge do, may hit the one across it at t ~ 1e-15)."""
     own = hits[:, 0]
     slots = np.repeat(np.arange(len(own)), hits.shape[1])
-    pairs = _pairs(slots, hits.ravel())
+    prims = hits.ravel()
+    if leaving is not None:
+        edge = np.flatnonzero(_on_an_edge(geometry, leaving, rays[0]))
+        fan_slots, fan = geometry.sharing(edge, leaving[edge])
+        slots = np.concatenate([slots, np.arange(len(own)), fan_slots])
+        prims = np.concatenate([prims, leaving, fan])
+    pairs = _pairs(slots, prims)
     chosen, best_t, (front_slot, front_prim, front_plane) = _decide(geometry, rays, *pairs)
     # Where the ray passes within rounding of an edge of the answer or of a triangle in front
     # of it, the primitive on the other side of that edge may be one no neighbour hit (many

@@ -115,17 +115,17 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
     occluder = np.full(L * R, -1, dtype=np.int64)
     occluder[cast] = found
     occluder = occluder.reshape(L, R)
-    ray_o, ray_d, ray_hits, ray_dist = [], [], [], []
-    own_surface = geometry.self_test_unsure  # (a candidate too: no re-cast names it)
+    ray_o, ray_d, ray_hits, ray_dist, leaving = [], [], [], [], []
     for k, mine in enumerate(mine_all):
         r = row[mine]
         candidates = np.where(present[mine], occluder[k][slot[mine]], occluder[k][r][:, None])  # (no hit: no say)
-        if own_surface:
-            candidates = np.concatenate([candidates, ring_prim[r][:, None]], axis=1)
         ray_hits.append(candidates)
         ray_o.append(origin[k][r]), ray_d.append(l[k][r]), ray_dist.append(dist[k][r])
+        leaving.append(ring_prim[r])
+    # where epsilon is rounding the surface the ray leaves is a candidate (no re-cast names it)
+    leaving = np.concatenate(leaving) if geometry.self_test_unsure else None
     chosen, nearest, kept = _decide_rays(geometry, scene, (np.concatenate(ray_o), np.concatenate(ray_d)),
-                                         np.concatenate(ray_hits))
+                                         np.concatenate(ray_hits), leaving)
     answer = kept | ((chosen >= 0) & (nearest < np.concatenate(ray_dist)))
     at = np.cumsum([0] + [int(m.sum()) for m in mine_all])
     for k, mine in enumerate(mine_all):

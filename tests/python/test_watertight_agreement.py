@@ -38,6 +38,22 @@ def test_edges_agree_exactly(name, raytracer, tmp_path, rendered):
     assert bad.sum() == 0, f"{name}: {int(bad.sum())} pixels more than 1 level off"
 
 
+@pytest.mark.slow  # about 8 s: 40,000 triangles, every mirror pixel's chain on the host
+def test_the_mirror_corridor_agrees_at_zero_epsilon(raytracer, tmp_path):
+    """At epsilon 0 every reflected ray leaves its mirror by rounding, and here native's points
+    lie on the grid's edges: a ray may leave its triangle a rounding outside it and hit the
+    one across the edge at t ~ 2e-15 (pixel (70, 0)), so the triangles sharing a vertex with
+    the surface a ray leaves are candidates too where it leaves near an edge
+    (host_tests._decide_rays), and a hit that near is re-traced from further back
+    (deep_bounces.nudged). 982 pixels off at 4a3e738, 97 with the own surface alone, 0 now."""
+    text = (TORTURE / "mirror-corridor.txt").read_text().splitlines()
+    text[text.index("#ShadowRayEpsilon") + 1] = "0"
+    scene = tmp_path / "mirror-corridor-eps0.txt"
+    scene.write_text("\n".join(text) + "\n")
+    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
+
+
 def test_without_the_refinement_the_edges_disagree(raytracer, tmp_path):
     """What the refinement fixes: Embree alone decides the floor grid's edges by rounding."""
     from ceng2mi.imageio import to_8bit
