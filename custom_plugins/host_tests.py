@@ -229,11 +229,10 @@ def _on_an_edge(geometry, prims, points):
     kind, a, b, c = geometry.prims(prims)
     reach = ON_EDGE * np.maximum(np.abs(points).max(axis=1), np.abs(a).max(axis=1))
     near = np.zeros(len(prims), dtype=bool)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for p, q in ((a, b), (b, c), (c, a)):
-            e = q - p
-            away = _cross(e, points - p)  # |e x (x - p)| / |e|: the distance from the line
-            near |= _dot(away, away) <= (reach * reach) * _dot(e, e)
+    for p, q in ((a, b), (b, c), (c, a)):
+        e = q - p
+        away = _cross(e, points - p)  # (|e x (x - p)| / |e|: the distance from the line)
+        near |= _dot(away, away) <= (reach * reach) * _dot(e, e)
     return near & (kind == 0)
 
 
