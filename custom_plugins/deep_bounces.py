@@ -159,7 +159,7 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height, unsure=None)
             px = mirrors
         elif k == 1:  # (watertight decided the first bounce's boundaries; here: moved chains)
             first = bounces.decided[1].pixels
-            px = changed[~index_sets.member(changed, first)]
+            px = index_sets.difference(changed, first)
             changed = index_sets.union(changed, first[bounces.changed(1, first)])
         elif unsure is not None:
             px = unsure.get(k, moved[:0])

@@ -74,7 +74,9 @@ class ForcedInputs:
         """An input of ``count`` False for ``slot``, made once and kept: never written, and made
         afresh each render they were 1.3 ms of memsets (the demo at 800x800). One array per
         slot: an input read twice is another kernel."""
-        kept = self.__dict__.setdefault("_nothing_forced", _Kept()).arrays
+        if "_nothing_forced" not in self.__dict__:
+            self._nothing_forced = _Kept()
+        kept = self._nothing_forced.arrays
         if len(kept) > 64:  # (a few images' sizes: the render's and some re-traces')
             kept.clear()
         if (count, slot) not in kept:

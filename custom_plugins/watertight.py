@@ -242,7 +242,7 @@ def _refine_primary(geometry, scene, hits_at, known, pixels, width, height):
         known[pixels] = chosen  # neighbours decided later see native's answers
         moved = pixels[chosen != own]
         nxt = _around(moved, width, height)[:, 1:].ravel()
-        pixels = index_sets.unique(nxt[~index_sets.member(nxt, known.pixels)])  # (not decided yet)
+        pixels = index_sets.difference(nxt, known.pixels)  # (not decided yet)
         if not len(pixels):
             break
     return tuple(np.concatenate(x) for x in (all_pixels, all_chosen, all_t, all_own))
