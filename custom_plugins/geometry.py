@@ -67,6 +67,22 @@ class Geometry:
         run = np.searchsorted(local, prim, "right") - 1
         return first[run] + (prim - local[run])
 
+    @functools.cached_property
+    def _runs(self):
+        """by_shape read backwards: per run of file indices (sorted), its first file index,
+        its shape's number in by_shape's order and its first primitive there."""
+        runs = [(first, number, local) for number, (locals_, firsts) in
+                enumerate(self.by_shape.values()) for local, first in zip(locals_, firsts)]
+        return tuple(np.array(x, dtype=np.int64).reshape(-1) for x in zip(*sorted(runs))) \
+            if runs else (np.zeros(1, dtype=np.int64),) * 3
+
+    def shape_prims(self, files):
+        """(the shape's number in ``by_shape``'s order, the primitive's index in that shape)
+        of file indices ``files``."""
+        first, number, local = self._runs
+        run = np.searchsorted(first, files, "right") - 1
+        return number[run], local[run] + (files - first[run])
+
     def corners(self, prims):
         """(kind: 0 triangle, 1 sphere; (K, 3) 0-based vertex indices, a sphere's centre 3
         times; the object of each) of file indices ``prims``."""

@@ -60,13 +60,15 @@ def triangle_t(o, d, a, b, c, plane=False):
         u, v = signs[(k + 1) % 3], signs[(k + 2) % 3]
         near |= close[k] & (u * v >= 0)
     sure = np.stack(signs)
-    undecided = ~((sure > 0).any(axis=0) & (sure < 0).any(axis=0))
+    # a ray of NaN (a shadow ray to a light at its very origin) misses every box of native's BVH
+    finite = np.isfinite(o).all(axis=1) & np.isfinite(d).all(axis=1)
+    undecided = ~((sure > 0).any(axis=0) & (sure < 0).any(axis=0)) & finite
     for k, (i, j) in enumerate(EDGES):
         for r in np.flatnonzero((signs[k] == 0) & undecided):
             signs[k][r] = _exact_edge_sign(verts[j][r], verts[i][r], o[r], d[r])
     sw, su, sv = signs
     inside = ((sw >= 0) & (su >= 0) & (sv >= 0)) | ((sw <= 0) & (su <= 0) & (sv <= 0))
-    inside &= (sw != 0) | (su != 0) | (sv != 0)
+    inside &= ((sw != 0) | (su != 0) | (sv != 0)) & finite
     det, t = _moller_trumbore(o, d, a, b, c)
     if plane:
         return np.where(inside & (det != 0) & (t > 0), t, -1.0), np.where((det != 0) & near, t, -1.0)
@@ -217,7 +219,7 @@ def _border(width, height):
 
 def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
     """Native's answer (file index or -1, t) for the primary rays of ``pixels``."""
-    around = _around(pixels, width, height)
+    around = _around(pixels, width, height, diagonal=True)
     hits = hits_at(around.ravel()).reshape(around.shape)  # what their rays hit
     chosen, best_t, _ = _decide_rays(geometry, scene, native_rays(geometry.camera, pixels), hits)
     return chosen, best_t
@@ -238,8 +240,9 @@ def _on_an_edge(geometry, prims, points):
 
 def _decide_rays(geometry, scene, rays, hits, leaving=None):
     """Native's answer (file index or -1, t, whether Embree's own pick was kept) for ``rays``
-    (origins, directions in the file's coordinates), whose candidates are ``hits`` ((K, 5) file
-    indices or -1: what the ray itself, then what its neighbours' rays hit) and, where given,
+    (origins, directions in the file's coordinates), whose candidates are ``hits`` ((K, 5) or
+    (K, 9) file indices or -1: what the ray itself, then what its neighbours' rays hit) and,
+    where given,
     ``leaving`` (K,): the surface each ray leaves and the triangles sharing a vertex with it,
     for an epsilon that is rounding (a ray leaving its triangle within rounding of an edge,
     as native's points on an edge do, may hit the one across it at t ~ 1e-15)."""

@@ -86,14 +86,11 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         self.edge_decisions = frozenset(("primary", "shadow", "mirror"))
         # How many rays of each kind the last render's refine decided on the host.
         self.edge_counts = {}
-        # While refining: per light (use, blocked), native's shadow answer at the primary hit
-        # where ``use`` (watertight.refine's re-traced pixels; forced_shadows); None: the rays'.
-        self.force_shadows = None
-        # The same for the mirror bounces: (use, origin, direction, to_miss) per pixel and
-        # bounce (deep_bounces.forced: native's rays; forced_reflections); None: the rays' own.
-        self.force_reflection = None
-        # While refining: whether the rays are refine's re-trace (forced_inputs.retrace_flag).
-        self.retracing = None
+        # While refining (forced_inputs): whether the rays are refine's re-trace, and what it
+        # forces where ``use``: per light (use, blocked) native's shadow answers; per pixel and
+        # bounce (use, origin, direction, to_miss) native's mirror rays; per ray (use, shape,
+        # primitive, t, normal) native's primary hit. None: the rays' own.
+        self.retracing = self.force_shadows = self.force_reflection = self.force_hit = None
         # An exact XML's geometry file (geometry.write_file), read at the first render or by
         # load_geometry: ``watertight`` and, with ``precise``, ``precise_geometry``, as for a
         # .txt. Resolved now, while Mitsuba's file resolver knows the XML's folder.
@@ -157,6 +154,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         for key, shape in shapes.items():
             row_of[key] = row_of_bsdf.get(registry_index(mi.BSDFPtr(shape.bsdf())), 0)
         t.row_of = mi.UInt32(row_of)
+        t.shapes = scene.shapes_dr()  # (forced_inputs._forced_hit's, by index in scene.shapes())
         for name in MATERIAL_FIELDS:
             flat = [0.0, 0.0, 0.0]
             for m in materials:
@@ -276,6 +274,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             o, maxt = self._cull(scene, o, d, t.Float(dr.inf), active)
         si = scene.ray_intersect(self._ray(o, d, mi.Float(maxt)), ray_flags=mi.RayFlags.Minimal,
                                  coherent=primary is True, active=active)
+        if self.force_hit is not None:
+            self._force_hit(si, active & primary)
         hit = active & si.is_valid()
         if record is not None:
             record.extend((si.shape, si.prim_index, hit))
@@ -343,6 +343,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                     o, d = kernel_inputs(o, d)
                     self.retracing = self.retrace_flag(width * height, False)
                     self.force_shadows = self.forced_shadows(width * height)
+                    if scene.shapes():  # (else nothing is hit, forced or not)
+                        self.force_hit = self.forced_hits(width * height)
                     if self.t.mirrors and self._depth() > 0 and "mirror" in self.edge_decisions:
                         self.force_reflection = self.forced_reflections(width * height)
                 colour = self.trace(scene, o, d)
@@ -354,7 +356,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 # native tracer's, and a mistake changes far more pixels than an edge does.
                 if refining:
                     hits = watertight.packed_hits(self)
-                    self.force_shadows = self.force_reflection = self.retracing = None
+                    self.force_shadows = self.force_reflection = self.retracing = \
+                        self.force_hit = None
                     kernel_outputs(colour, *hits.arrays())
                 image = mi.TensorXf(dr.ravel(colour), shape=(height, width, 3))
                 if refining:

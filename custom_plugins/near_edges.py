@@ -3,7 +3,7 @@ float32 and the native tracer to disagree.
 
 refine decides a ray on the host, exactly as native does, among the primitives the ray and
 its image neighbours hit. That costs far more per ray than the render kernel, and of the
-boundary rays (a pixel at a shape boundary or a seam, at a shadow's edge or a reflection's)
+boundary rays (a pixel at an object's boundary or a seam, at a shadow's edge or a reflection's)
 almost all pass far from any edge, where both engines agree. So ``select`` finds the boundary
 rays from what the kernel recorded (``Hits``) and tests each, in Dr.Jit (Float64, all
 threads), against the same candidates with native's own edge test and a margin: a ray whose
@@ -137,8 +137,9 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     if hits.reflected is not None:
         boundary |= (hits.reflected != NONE) & (
             _on_border(every, width, height) | _differs(hits.reflected, every, width, height))
-    # Another primitive than a 4-neighbour's counts where it is another shape, and a seam alone
-    # (another triangle of the same shape) only where the ray passes near an edge of its own.
+    # Another primitive than a 4-neighbour's counts where it is another object of the file, and
+    # a seam alone (another triangle of the same mesh) only where the ray passes near an edge
+    # of its own.
     # On a dense mesh nearly every pixel is a seam: those are looked at apart, after.
     other_prim = _differs(hits.prims, every, width, height)
     dr.eval(boundary, other_prim)  # (one kernel; the scatters below read them evaluated)
@@ -146,10 +147,10 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     own_edge = dr.zeros(mi.Bool, dr.width(every))  # (Tables.near_own_edge, where looked at)
     if dr.width(apart):
         ids = dr.gather(mi.UInt32, hits.prims, apart)
-        other_shape, _ = _others(tables, hits.prims, apart, ids, width, height)
+        other_object, _ = _others(tables, hits.prims, apart, ids, width, height)
         near_edge = tables.near_own_edge(*tables.primary_rays(apart), tables.file_index(ids))
         dr.scatter(own_edge, near_edge, apart)
-        dr.scatter(boundary, True, apart, other_shape | near_edge)
+        dr.scatter(boundary, True, apart, other_object | near_edge)
     near = dr.compress(boundary)
     if not dr.width(near):
         return out
@@ -157,10 +158,10 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     files = tables.file_index(prims)
     lit = files != NONE
     # Every test of the pixels of ``near`` first, evaluated together: one kernel (each mask
-    # evaluated where it is used was a kernel of its own, recomputing the neighbours' shapes).
-    # primary: another shape than a 4-neighbour's; or another triangle, near an edge of its own
-    other_shape, other_prim = _others(tables, hits.prims, near, prims, width, height)
-    seam = other_prim & ~other_shape & dr.gather(mi.Bool, own_edge, near)
+    # evaluated where it is used was a kernel of its own, recomputing the neighbours' objects).
+    # primary: another object than a 4-neighbour's; or another triangle, near an edge of its own
+    other_object, other_prim = _others(tables, hits.prims, near, prims, width, height)
+    seam = other_prim & ~other_object & dr.gather(mi.Bool, own_edge, near)
     # per light: another shadow than an 8-neighbour's, where the light matters, at each hit
     # shaded (bounce 1's words are 0 where it has none)
     edges = [(bounce, j, _shadow_edges(w, near, width, height)
@@ -174,7 +175,7 @@ def select(tables, hits, width, height, nearest, shadow_rays):
         other_r, other_prim_r = _others(tables, hits.reflected, near, reflected, width, height)
         mirrored = [reflected, mirror & other_prim_r & ~other_r,
                     mirror & (_on_border(near, width, height) | other_r)]
-    dr.eval(files, other_shape, seam, *(e[2] for e in edges), *mirrored)
+    dr.eval(files, other_object, seam, *(e[2] for e in edges), *mirrored)
 
     def among(mask):
         return dr.gather(mi.UInt32, near, dr.compress(mask))
@@ -188,7 +189,7 @@ def select(tables, hits, width, height, nearest, shadow_rays):
             dr.scatter(out, test(dr.gather(mi.UInt32, near, at), at), at)
         return out
 
-    primary(tables, hits, among(other_shape | seam), width, height, nearest, out)
+    primary(tables, hits, among(other_object | seam), width, height, nearest, out)
     recorded = dict(shaded)
     for bounce, j, edge_bits in edges:
         into = out["bounce shadows"][1] if bounce else out["shadows"]
@@ -225,15 +226,15 @@ def _lights(hits, word):
 
 def _others(tables, ids, pixels, own, width, height):
     """Per pixel of ``pixels`` (recorded hits ``own``): whether a 4-neighbour's hit (``ids``,
-    per image pixel) is on another shape (or none where it has one, or the other way round),
-    and whether it is another primitive."""
-    shape = tables.shape(own)
-    other_shape, other_prim = mi.Bool(False), mi.Bool(False)
+    per image pixel) is on another object of the file (or none where it has one, or the other
+    way round), and whether it is another primitive."""
+    own_object = tables.object(own)
+    other_object, other_prim = mi.Bool(False), mi.Bool(False)
     for di, dj in AROUND4[1:]:
         nb = dr.gather(mi.UInt32, ids, _step(pixels, di, dj, width, height))
-        other_shape |= (tables.shape(nb) != shape) | ((nb == NONE) != (own == NONE))
+        other_object |= (tables.object(nb) != own_object) | ((nb == NONE) != (own == NONE))
         other_prim |= nb != own
-    return other_shape, other_prim
+    return other_object, other_prim
 
 
 def _on_border(pixels, width, height):
@@ -243,11 +244,13 @@ def _on_border(pixels, width, height):
 
 
 def primary(tables, hits, pixels, width, height, nearest, out):
-    """The primary rays of ``pixels`` (at a shape boundary or a seam), for ``nearest`` to put
+    """The primary rays of ``pixels`` (at an object's boundary or a seam), for ``nearest`` to put
     into out["primary"] those not surely decided as float32 decided them."""
     if not dr.width(pixels):
         return
-    slot, _, _, near = _pairs(pixels, AROUND4[1:], width, height)
+    # (all 8 neighbours: where a triangle's edge runs along a row of rays, the pixel across
+    # it whose ray hit that triangle may be a diagonal one)
+    slot, _, _, near = _pairs(pixels, AROUND8[1:], width, height)
     o, d = tables.primary_rays(pixels)
     nearest.add(pixels, o, d, files_at(tables, hits.prims, pixels), slot,
                 files_at(tables, hits.prims, near), out, "primary")
@@ -255,7 +258,7 @@ def primary(tables, hits, pixels, width, height, nearest, out):
 
 def reflections(tables, hits, pixels, width, height, nearest, out):
     """The first reflected rays (native's) of the mirror ``pixels`` (whose reflected hit is
-    another shape than a 4-neighbour's, a seam, or on the image's border), for ``nearest`` to
+    another object than a 4-neighbour's, a seam, or on the image's border), for ``nearest`` to
     put into out["reflections"] those not surely decided as float32 decided them."""
     if not dr.width(pixels):
         return
@@ -270,7 +273,7 @@ def reflections(tables, hits, pixels, width, height, nearest, out):
 
 
 def every_boundary(host, width, height):
-    """Every ray at a boundary (numpy flat pixel indices): ``primary`` (a shape other than a
+    """Every ray at a boundary (numpy flat pixel indices): ``primary`` (an object other than a
     4-neighbour's, or another triangle passing near an edge of its own: Tables.near_own_edge),
     ``shadows`` (per light: a shadow other than an 8-neighbour's, where the light matters)
     and ``reflections`` (the same for the first bounce's hit, or on the image's border);
@@ -283,11 +286,11 @@ def every_boundary(host, width, height):
         edge = boundary_pixels(b[every].view(np.uint8), width, height, diagonal=True)
         edges.append(edge[host.matters(k, edge) & lit[edge]])
     seams = boundary_pixels(host.prims, width, height)
-    primary = index_sets.union(boundary_pixels(host.shape(host.prims), width, height),
+    primary = index_sets.union(boundary_pixels(host.object(host.prims), width, height),
                          seams[_near_own_edge(host, seams)])
     mirror = np.zeros(0, dtype=np.int64)
     if host.reflected is not None:
-        ids = np.where(host.mirror(every), host.shape(host.reflected), NONE)
+        ids = np.where(host.mirror(every), host.object(host.reflected), NONE)
         mirror = index_sets.union(boundary_pixels(ids, width, height), _border(width, height))
         seams = boundary_pixels(host.reflected, width, height)
         seams = seams[host.mirror(seams) & lit[seams]]

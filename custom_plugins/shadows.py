@@ -98,7 +98,8 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
         rays = np.flatnonzero(rays)
         to_light = light - p[rays]
         dist[k, rays] = np.sqrt(_dot(to_light, to_light))
-        l[k, rays] = to_light / dist[k, rays, None]
+        with np.errstate(divide="ignore", invalid="ignore"):  # (a light at p: NaN, as native's)
+            l[k, rays] = to_light / dist[k, rays, None]
     if not any(m.any() for m in mine_all):
         return pixels, ring_prim[row], t[row], decided
     origin = p[None] + l * geometry.epsilon

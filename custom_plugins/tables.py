@@ -39,18 +39,18 @@ class Tables:
         self.shift = _point(geometry.shift)
         # Every primitive of the scene's shapes gets an id (its shape's offset + its index):
         # what the render kernel records per ray (Tables.hit_id); per id its file index and
-        # its shape (1, 2, ...: one per Mitsuba shape).
-        offsets, file_of, shape_of, at = {}, [], [], 0
+        # its object (1, 2, ...: the file's #Sphere, #Triangle or #Mesh it is part of; a
+        # Mitsuba shape holds every triangle of a material, a floor and a tile over it alike).
+        offsets, file_of, at = {}, [], 0
         # per file index: whether its material mirrors (where native's chain of bounces goes on)
         self.mirror_file = np.zeros(max(count, 1), dtype=bool)
-        for number, shape in enumerate(scene.shapes(), start=1):
+        for shape in scene.shapes():
             if shape.id() not in geometry.by_shape:
                 continue
             n = shape.primitive_count()
             offsets[registry_index(mi.ShapePtr(shape))] = at
             file_of.append(geometry.file_index(shape.id(), np.arange(n, dtype=np.int64)))
             self.mirror_file[file_of[-1]] = any(c != 0 for c in getattr(shape.bsdf(), "mirror", ()))
-            shape_of.append(np.full(n, number))
             at += n
         if at >= MISS:
             raise ValueError("ceng2mi_whitted: too many primitives for the edge decisions")
@@ -64,8 +64,9 @@ class Tables:
         # (a last entry for MISS and NONE, clamped there: no file index, shape 0)
         self.file_np = np.concatenate(file_of + [[-1]]).astype(np.int32)
         self.file_of = mi.UInt32(self.file_np.view(np.uint32))
-        self.shape_np = np.concatenate(shape_of + [[0]]).astype(np.uint32)
-        self.shape_of = mi.UInt32(self.shape_np)
+        objects = np.searchsorted(geometry.starts, self.file_np[:-1], "right")
+        self.object_np = np.concatenate([objects, [0]]).astype(np.uint32)
+        self.object_of = mi.UInt32(self.object_np)
         self.count = at
         self.last_entry = dr.opaque(mi.UInt32, at)
         self.light_table = mi.Float64(np.asarray(geometry.lights, dtype=np.float64).ravel())
@@ -96,9 +97,9 @@ class Tables:
         """The file index of recorded hits (NONE: a miss, or no bounce)."""
         return dr.gather(mi.UInt32, self.file_of, self._entry(ids))
 
-    def shape(self, ids):
-        """The shape (1, 2, ...; 0: a miss) of recorded hits."""
-        return dr.gather(mi.UInt32, self.shape_of, self._entry(ids))
+    def object(self, ids):
+        """The file's object (1, 2, ...; 0: a miss) of recorded hits."""
+        return dr.gather(mi.UInt32, self.object_of, self._entry(ids))
 
     def primary_rays(self, pixels):
         """native_rays in Dr.Jit: (origin, direction) of flat pixel indices."""

@@ -27,7 +27,9 @@ blocked and whether the light adds half a level or more there (near_edges.Hits).
    bounce's hit where that bounce's shadows have an edge. The first mirror bounce is
    native's reflected ray among the neighbours' reflected hits.
 3. Every pixel whose answer changed is traced again along the same direction, from just before
-   native's hit point, nudged into the chosen primitive (or given the background). It gets
+   native's hit point, nudged into the chosen primitive (or given the background); where
+   float32 still meets another (a face behind another at exactly native's t), native's hit
+   is forced on the ray (forced_inputs.forced_hits). It gets
    native's shadow answers at the primary hit and at every bounce's, and native's reflected
    ray at every bounce (deep_bounces decides bounces 2..D and makes the forced rays).
 
@@ -35,13 +37,15 @@ blocked and whether the light adds half a level or more there (near_edges.Hits).
 primitives in double in file order, which Mitsuba shape and primitive each one is, the camera.
 """
 
+import functools
+
 import drjit as dr
 import mitsuba as mi
 import numpy as np
 
 from . import deep_bounces, deep_edges, edge_passes, index_sets, near_edges, shadows
 from .formulas import LIGHTS_PER_WORD, NONE
-from .geometry import native_rays
+from .geometry import _cross, _dot, _normalize, native_rays
 from .kernel_cuts import kernel_inputs, kernel_outputs
 from .host_tests import _around, _decide_pixels, _decide_rays, rows, vectors
 from .tables import Tables
@@ -102,8 +106,8 @@ class _HostHits:
     def reflected_file(self, pixels):
         return self.tables.file_np[np.minimum(self.reflected[pixels], self.tables.count)]
 
-    def shape(self, ids):
-        return self.tables.shape_np[np.minimum(ids, self.tables.count)]
+    def object(self, ids):
+        return self.tables.object_np[np.minimum(ids, self.tables.count)]
 
 
 def refine(integrator, scene, image, hits, width, height):
@@ -292,10 +296,27 @@ def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored, fo
                                                       np.repeat(force_deep[1], 2, axis=1))
     o, d = native_rays(geometry.camera, pixels)
     start = deep_bounces.nudged(geometry, o, d, prims, t_hit)
-    t = integrator.t
+    trace = functools.partial(_traced, integrator, scene, pixels, prims, start, d, force,
+                              mirrored, force1, force_deep)
+    colour, landed = trace()
+    if not landed.all():
+        # float32 met another primitive than native's (one behind another at exactly native's
+        # t, a tie native gives to the first in the file): there native's hit is forced
+        again, _ = trace(_native_hits(integrator, scene, o, d, start, prims, t_hit, ~landed))
+        colour[~landed] = again[~landed]
+    _write(image, pixels, colour)
+
+
+def _traced(integrator, scene, pixels, prims, start, d, force, mirrored, force1, force_deep,
+            hits=None):
+    """The render's trace kernel on the rays start + t*d with refine's answers forced (see
+    _retrace; ``hits``: forced_hits's, None: float32's own): (colour (K, 3), whether the
+    primary hit is native's)."""
+    geometry, t = integrator.watertight, integrator.t
     integrator.retracing = integrator.retrace_flag(len(pixels), True)
     integrator.force_shadows = integrator.forced_shadows(len(pixels), force, force1,
                                                          force_deep)
+    integrator.force_hit = integrator.forced_hits(len(pixels), hits)
     if mirrored is not None:
         bounces, hits_at = mirrored
         use, fo, fd, to_miss = deep_bounces.forced(geometry, bounces, pixels, hits_at(pixels))
@@ -313,11 +334,31 @@ def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored, fo
     try:
         colour = mi.Color3f(integrator.trace(scene, *kernel_inputs(vectors(t.Point, start),
                                                                    vectors(t.Vector, d))))
-        kernel_outputs(colour, *packed_hits(integrator).arrays())
+        retraced = packed_hits(integrator)
+        kernel_outputs(colour, *retraced.arrays())
     finally:
         integrator.force_shadows = integrator.force_reflection = integrator.retracing = None
+        integrator.force_hit = None
         t.deep, t.deep_words = deep, deep_words
-    _write(image, pixels, rows(colour))
+    tables = geometry.tables
+    found = tables.file_np[np.minimum(np.asarray(retraced.prims), tables.count)]
+    return rows(colour), found == prims
+
+
+def _native_hits(integrator, scene, o, d, start, prims, t_hit, use):
+    """forced_hits's ``hits`` for the rays start + t*d (native's o + t*d moved, in the
+    scene's coordinates) that meet native's hit (file index ``prims`` at ``t_hit``) where
+    ``use``: its shape's index in scene.shapes(), primitive there, t and normal."""
+    geometry = integrator.watertight
+    position = {shape.id(): k for k, shape in enumerate(scene.shapes())}
+    order = np.array([position[name] for name in geometry.by_shape], dtype=np.int64)
+    number, local = geometry.shape_prims(np.where(use, prims, 0))
+    kind, a, b, c = geometry.prims(np.where(use, prims, 0))
+    p = o + d * t_hit[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        n = np.where((kind == 0)[:, None], _normalize(_cross(b - a, c - a)),
+                     (p - a) / b[:, :1])
+    return order[number], local, _dot(p - geometry.shift - start, d), n
 
 
 def _write(image, pixels, rgb):

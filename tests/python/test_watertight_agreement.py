@@ -70,13 +70,114 @@ def test_mesh_inner_edges_agree_exactly(raytracer, tmp_path):
     """Inside one shape (the bunny's mesh: one material) the triangles' flat normals show their
     shared edges too: pixel (287, 322) passes 4e-8 * t from the edge of triangles 1691 and 635
     (0-based, file order); native takes 635, Embree 1691 (7 levels brighter). Decided again as
-    a seam (near_edges.Tables.near_own_edge), no pixel of the bunny is more than 1 level off."""
+    a seam (near_edges.Tables.near_an_edge), no pixel of the bunny is more than 1 level off."""
     from ceng2mi.scene.procedural import write_bunny_scene
 
     scene = tmp_path / "bunny-5k.txt"
     write_bunny_scene(scene)
     bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
+
+
+def test_an_unseen_aligned_scene_agrees(raytracer, tmp_path):
+    """tests/python/data/aligned-tile-and-knife.txt, a random scene (random_scenes, seed 308):
+    a floor grid, a tile and a knife edge whose edges run through pixel-centre rays, one shape
+    per material. Pixel (49, 3)'s ray passes 5e-17 inside the tile's border, float32's through
+    it to the floor, and only a diagonal neighbour hits that triangle: the seams' edge test and
+    the host's candidates take all 8 neighbours. Pixel (24, 22)'s ray meets the knife's ridge,
+    an exact tie that native gives to the face hidden behind the other, which no start float32
+    can reach: there native's hit is forced (forced_inputs.forced_hits). 2 pixels off before
+    (up to 169 levels), 0 now."""
+    scene = REPO / "tests" / "python" / "data" / "aligned-tile-and-knife.txt"
+    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
+
+
+# 9x9 pixels looking straight down, epsilon 0: the centre pixel's ray meets the floor at the
+# first light, (0, 0, 0); a second light over the floor, a sphere above it.
+LIGHT_AT_A_HIT = """#BackgroundColor
+10 10 10
+
+#MaxRecursionDepth
+1
+
+#ShadowRayEpsilon
+0
+
+#Camera
+0 4 0
+0 -1 0
+0 0 -1
+-1.125 1.125 -1.125 1.125
+1
+9 9
+
+#AmbientLight
+20 20 20
+
+#Material
+1
+0.5 0.5 0.5
+0.5 0.5 0.5
+0.5 0.5 0.5
+10
+0 0 0
+
+#PointLight
+1
+0 0 0
+500 500 500
+
+#PointLight
+2
+1 3 1
+8000 8000 8000
+
+#VertexList
+-3 0 -3
+-3 0 3
+3 0 3
+3 0 -3
+0.5 0.5 0.5
+
+#Mesh
+1
+1
+1 2 3
+1 3 4
+
+#Sphere
+1
+1
+5
+0.25
+"""
+
+
+def test_a_light_at_a_hit_point_renders(raytracer, tmp_path):
+    """A light at (0, 0, 0) on the floor, which the centre pixel's ray (straight down) hits
+    exactly: native's shadow ray there is 0/0, NaN, and misses every box of its BVH. At
+    epsilon 0 the host decides every lit pixel's shadow rays and stopped on that NaN with a
+    traceback; now it takes it as native does (host_tests.triangle_t), and every pixel but
+    that one agrees. That one is native's NaN (0 in the image) against float32's hit point
+    1e-8 from the light (white): an exact coincidence float32 cannot see."""
+    from ceng2mi.imageio import to_8bit
+    from ceng2mi.render import render_file
+
+    scene = tmp_path / "light-at-a-hit.txt"
+    scene.write_text(LIGHT_AT_A_HIT)
+    bad = bad_pixels(to_8bit(render_file(scene).image), native_image(raytracer, scene, tmp_path))
+    assert [tuple(x) for x in np.argwhere(bad)] == [(4, 4)]
+
+
+def test_a_ray_of_nan_misses_as_natives_does():
+    """native/bvh.cpp tests no primitive against a NaN ray (every box test is false)."""
+    from ceng2mi_plugins.host_tests import triangle_t
+
+    a, b, c = (np.array([[x, 0.0, z]]) for x, z in ((-1, -1), (1, -1), (0, 1)))
+    o, d = np.zeros((1, 3)), np.array([[np.nan, np.nan, np.nan]])
+    assert triangle_t(o, d, a, b, c).tolist() == [-1.0]
+    assert triangle_t(o + [[0.0, 1.0, 0.0]], np.array([[0.0, -1.0, 0.0]]), a, b, c).tolist() == [1.0]
 
 
 @pytest.mark.slow  # the bench's 1M-triangle mesh at 1024x1024: about 6 s
