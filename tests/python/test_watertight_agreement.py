@@ -83,8 +83,9 @@ def test_an_unseen_aligned_scene_agrees(raytracer, tmp_path):
     """tests/python/data/aligned-tile-and-knife.txt, a random scene (random_scenes, seed 308):
     a floor grid, a tile and a knife edge whose edges run through pixel-centre rays, one shape
     per material. Pixel (49, 3)'s ray passes 5e-17 inside the tile's border, float32's through
-    it to the floor, and only a diagonal neighbour hits that triangle: the seams' edge test and
-    the host's candidates take all 8 neighbours. Pixel (24, 22)'s ray meets the knife's ridge,
+    it to the floor: a neighbour on another object of the file (the tile) makes it a boundary
+    pixel, not a seam of the floor's, and as only a diagonal neighbour hits that triangle, the
+    candidates are all 8 neighbours' hits. Pixel (24, 22)'s ray meets the knife's ridge,
     an exact tie that native gives to the face hidden behind the other, which no start float32
     can reach: there native's hit is forced (forced_inputs.forced_hits). 2 pixels off before
     (up to 169 levels), 0 now."""
