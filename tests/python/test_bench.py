@@ -121,9 +121,56 @@ def test_scaling_runs_both_engines(tmp_path, ceng2mi_cmd, raytracer):
         assert (out / name).read_bytes()[:8] == PNG
 
 
+def test_unseen_tabulates_both_engines_on_random_scenes(tmp_path, ceng2mi_cmd, raytracer):
+    out = tmp_path / "unseen"
+    r = run_bench(ceng2mi_cmd, "--unseen", "2", "--first-seed", "5", "-o", out,
+                  "--raytracer", raytracer)
+    assert r.returncode == 0, r.stderr
+    rows = read_rows(out / "unseen.csv")
+    assert [row["seed"] for row in rows] == ["5", "6"]
+    for row in rows:
+        assert row["status"] in ("agrees", "differs") and float(row["native_s"]) > 0, row
+        # a scene is kept, with its report images, only where the engines disagree
+        kept = (out / "unseen" / f"seed-{row['seed']}.txt").exists()
+        assert kept == (row["status"] == "differs") == (int(row["off_by_more"]) > 0)
+    assert "random scenes (seeds 5..6)" in (out / "unseen.md").read_text()
+    assert (out / "unseen.png").read_bytes()[:8] == PNG
+    assert "unseen 2/2: seed 6" in r.stderr
+
+
+@pytest.mark.parametrize("seed", [0, 13, 22, 31, 55])
+def test_random_scenes_agree_with_native(seed, tmp_path, raytracer):
+    """A sample of the random scenes ``bench --unseen`` sweeps (docs/bench.md has the sweep):
+    eps 0 with mirrors at depth 4 (0); a box, a knife and two intersecting spheres at eps 0
+    (13); a huge floor sphere inside an enclosing one (22); two of the aligned scenes, whose
+    edges run through pixel-centre rays (31, and 55: 8 pixels off before the decisions took
+    the file's objects and all 8 neighbours)."""
+    from ceng2mi.bench.methods import Native
+    from ceng2mi.bench.unseen import render_seed
+
+    row = render_seed(Native(raytracer), seed, tmp_path)
+    assert row["status"] == "agrees", row
+
+
+def test_random_scenes_are_seeded_and_valid(tmp_path):
+    """The same seed, the same file; every scene of 60 parses without a warning, and both
+    kinds (aligned and general) and every epsilon come up."""
+    from ceng2mi.bench.random_scenes import EPSILONS, generate
+
+    assert generate(7) == generate(7) and generate(7)[0] != generate(8)[0]
+    seen = set()
+    for seed in range(60):
+        text, features = generate(seed)
+        (tmp_path / "s.txt").write_text(text)
+        scene = parse_file(str(tmp_path / "s.txt"))
+        assert scene.warnings == [] and scene.shadow_epsilon == features["eps"], seed
+        seen |= {("aligned", features["aligned"]), ("eps", features["eps"])}
+    assert seen == {("aligned", 0), ("aligned", 1)} | {("eps", e) for e in EPSILONS}
+
+
 def test_bench_usage_errors(tmp_path, ceng2mi_cmd):
     r = run_bench(ceng2mi_cmd, "-o", tmp_path / "x")
-    assert r.returncode == 2 and "give SCENE files" in r.stderr
+    assert r.returncode == 2 and "give SCENE files" in r.stderr and "--unseen N" in r.stderr
     assert "Traceback" not in r.stderr
     r = run_bench(ceng2mi_cmd, tmp_path / "missing.txt", "-o", tmp_path / "x")
     assert r.returncode == 2 and "missing.txt" in r.stderr and "Traceback" not in r.stderr

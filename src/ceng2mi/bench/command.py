@@ -3,6 +3,7 @@
     ceng2mi bench SCENE... -o DIR      results.csv + time-vs-error charts, one per scene
     ceng2mi bench --stability -o DIR   error against swept scale, distance, epsilon, depth, ...
     ceng2mi bench --scaling -o DIR     time against triangle count and pixel count
+    ceng2mi bench --unseen N -o DIR    both engines on N random scenes: where they disagree
 
 The reference is always the native tracer (double precision). Every timed run is a child
 process (bench.methods); timings are medians over ``--repeat`` runs. Progress on stderr.
@@ -14,6 +15,7 @@ from ..scene.errors import UserError
 from .scaling import run_scaling
 from .speed import bench_scenes
 from .stability import run_stability
+from .unseen import run_unseen
 
 
 def add_arguments(p):
@@ -25,6 +27,11 @@ def add_arguments(p):
                    help="run the stability sweeps (generated scenes; with SCENE... too)")
     p.add_argument("--scaling", action="store_true",
                    help="time against triangle count and pixel count (generated scenes)")
+    p.add_argument("--unseen", type=int, default=0, metavar="N",
+                   help="render N random scenes (bench.random_scenes) with both engines and "
+                        "tabulate where they disagree")
+    p.add_argument("--first-seed", type=int, default=0, metavar="SEED",
+                   help="--unseen: the first seed (default 0)")
     p.add_argument("--repeat", type=int, default=3,
                    help="timed runs per method and setting; the median is reported (default 3)")
     p.add_argument("--spp", default="1,4,16,64",
@@ -56,9 +63,9 @@ def add_arguments(p):
 def run(args):
     if args.repeat < 1:
         raise UserError("--repeat must be at least 1")
-    modes = [m for m in ("stability", "scaling") if getattr(args, m)]
+    modes = [m for m in ("stability", "scaling", "unseen") if getattr(args, m)]
     if not modes and not args.scenes:
-        raise UserError("bench: give SCENE files, --stability or --scaling")
+        raise UserError("bench: give SCENE files, --stability, --scaling or --unseen N")
     for scene in args.scenes:
         if not scene.is_file():
             raise UserError(f"{scene}: cannot read file: no such file")
@@ -69,4 +76,6 @@ def run(args):
         run_stability(args)
     if args.scaling:
         run_scaling(args)
+    if args.unseen:
+        run_unseen(args)
     return 0
