@@ -91,7 +91,7 @@ bench-native: Raytracer venv
 BENCH_OUT ?= docs/bench
 bench: Raytracer venv bytecode llvm
 	$(PY) -m ceng2mi.scene.procedural generate scenes/generated/bunny-5k.txt --bunny --width 512 --height 512 --lights 1
-	$(VENV)/bin/ceng2mi bench scenes/demo.txt scenes/generated/bunny-5k.txt --stability --scaling -o $(BENCH_OUT)
+	$(VENV)/bin/ceng2mi bench scenes/demo.txt scenes/generated/bunny-5k.txt --stability --scaling --unseen 300 -o $(BENCH_OUT)
 
 # `make bench-grade`: ceng2mi grade on 40 generated submissions x 3 course-sized scenes, 1 and 2
 # workers, into docs/bench/grade/ (about 13 minutes on 2 cores).

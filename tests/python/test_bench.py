@@ -122,10 +122,12 @@ def test_scaling_runs_both_engines(tmp_path, ceng2mi_cmd, raytracer):
 
 
 def test_unseen_tabulates_both_engines_on_random_scenes(tmp_path, ceng2mi_cmd, raytracer):
-    out = tmp_path / "unseen"
-    r = run_bench(ceng2mi_cmd, "--unseen", "2", "--first-seed", "5", "-o", out,
-                  "--raytracer", raytracer)
+    # a relative output folder, as `make bench` gives (the native tracer runs elsewhere)
+    r = subprocess.run([*ceng2mi_cmd, "bench", "--unseen", "2", "--first-seed", "5", "-o",
+                        "unseen", "--raytracer", str(raytracer)], capture_output=True, text=True,
+                       timeout=600, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
+    out = tmp_path / "unseen"
     rows = read_rows(out / "unseen.csv")
     assert [row["seed"] for row in rows] == ["5", "6"]
     for row in rows:

@@ -179,7 +179,7 @@ class Native(Method):
         return None if self.exe.exists() else f"{self.exe} not built (run make)"
 
     def run(self, scene, work):
-        out = Path(work) / "native.ppm"
+        out = (Path(work) / "native.ppm").resolve()  # (the tracer runs in ``work``)
         run = run_child([self.exe.resolve(), "-j", self.threads, "-o", out,
                          Path(scene).resolve()], cwd=work)
         _check(run, f"native tracer on {scene}")

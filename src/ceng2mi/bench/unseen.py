@@ -22,12 +22,12 @@ from .methods import MethodFailed, Native
 from .random_scenes import generate
 from .tables import progress, write_csv
 
-FIELDS = ["seed", "status", "off_by_more", "max_diff", "native_s", "ceng2mi_s", "aligned",
-          "eps", "depth", "res", "scale", "asym", "up_tilt", "materials", "mirrors", "lights",
-          "light_kinds", "spheres", "triangles", "meshes", "faces", "kinds", "error"]
+FIELDS = ["seed", "status", "off_by_more", "max_diff", "native_s", "ceng2mi_s", "scene",
+          "aligned", "eps", "depth", "res", "scale", "asym", "up_tilt", "materials", "mirrors",
+          "lights", "light_kinds", "spheres", "triangles", "meshes", "faces", "kinds", "error"]
 # What the table and the chart split the scenes by; "kinds" and "light_kinds" hold several
 # values joined by "+", and a scene counts under each.
-FEATURES = ("aligned", "eps", "depth", "mirrors", "kinds", "light_kinds")
+FEATURES = ("scene", "eps", "depth", "mirrors", "kinds", "light_kinds")
 
 
 def run_unseen(args):
@@ -62,7 +62,7 @@ def render_seed(native, seed, folder):
     text, features = generate(seed)
     scene = folder / f"seed-{seed}.txt"
     scene.write_text(text)
-    row = dict(features, status="agrees")
+    row = dict(features, status="agrees", scene=scene_class(features))
     try:
         reference = native.run(scene, folder)
     except MethodFailed as e:  # (the reference's own failure: nothing to compare)
@@ -90,6 +90,14 @@ def render_seed(native, seed, folder):
     return row
 
 
+def scene_class(features):
+    """What kind of scene a seed gave: one with a light on a surface (its shadow rays run along
+    that surface), an aligned one (edges through pixel-centre rays), or a general one."""
+    if "at_surface" in features["light_kinds"]:
+        return "light on a surface"
+    return "aligned" if features["aligned"] else "general"
+
+
 def by_feature(rows):
     """{feature: {value: (scenes, scenes that disagree or failed)}}."""
     table = {f: defaultdict(lambda: [0, 0]) for f in FEATURES}
@@ -110,17 +118,20 @@ def markdown(rows, table):
              f"{rows[-1]['seed']})", "",
              f"{agree} of {len(compared)} scenes agree (no pixel more than 1 level off); "
              f"{sum(r['status'] == 'failed' for r in compared)} failed to render.", ""]
+    for f, values in table.items():
+        lines += [f"## {f}", "", "| value | scenes | disagree |", "| --- | --- | --- |"]
+        lines += [f"| {v} | {n} | {bad} ({100 * bad / n:.0f} %) |"
+                  for v, (n, bad) in values.items()]
+        lines.append("")
     off = sorted((r for r in compared if r["status"] != "agrees"),
                  key=lambda r: -(r.get("off_by_more") or 0))
     if off:
-        lines += ["| seed | pixels off | largest difference | features |", "| --- | --- | --- | --- |"]
-        lines += [f"| {r['seed']} | {r.get('off_by_more', r['status'])} | {r.get('max_diff', '')} "
-                  f"| eps {r['eps']}, depth {r['depth']}, {r['kinds']}, lights {r['light_kinds']} |"
-                  for r in off]
-        lines.append("")
-    for f, values in table.items():
-        lines += [f"## {f}", "", "| value | scenes | disagree |", "| --- | --- | --- |"]
-        lines += [f"| {v} | {n} | {bad} ({100 * bad / n:.0f} %) |" for v, (n, bad) in values.items()]
+        lines += ["## The scenes that disagree", "",
+                  "| seed | pixels off | largest difference | scene | features |",
+                  "| --- | --- | --- | --- | --- |"]
+        lines += [f"| {r['seed']} | {r.get('off_by_more', r['status'])} | "
+                  f"{r.get('max_diff', '')} | {r['scene']} | eps {r['eps']}, depth "
+                  f"{r['depth']}, {r['kinds']}, lights {r['light_kinds']} |" for r in off]
         lines.append("")
     return "\n".join(lines)
 
