@@ -1,7 +1,7 @@
 """What watertight.refine's re-trace forces on the trace kernel: native's shadow answers,
-native's mirror rays and native's primary hit, per ray, as kernel inputs. The render passes the same inputs with
-nothing used, so that both run one compiled kernel. A piece of HomeworkIntegrator (copied
-into it).
+native's mirror rays and native's primary hit, per ray, as kernel inputs. The render passes
+the same inputs with nothing used, so that both run one compiled kernel. A piece of
+HomeworkIntegrator (copied into it).
 """
 
 import drjit as dr

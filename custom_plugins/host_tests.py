@@ -242,10 +242,10 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None):
     """Native's answer (file index or -1, t, whether Embree's own pick was kept) for ``rays``
     (origins, directions in the file's coordinates), whose candidates are ``hits`` ((K, 5) or
     (K, 9) file indices or -1: what the ray itself, then what its neighbours' rays hit) and,
-    where given,
-    ``leaving`` (K,): the surface each ray leaves and the triangles sharing a vertex with it,
-    for an epsilon that is rounding (a ray leaving its triangle within rounding of an edge,
-    as native's points on an edge do, may hit the one across it at t ~ 1e-15)."""
+    where given, ``leaving`` (K,): the surface each ray leaves and the triangles sharing a
+    vertex with it, for an epsilon that is rounding (a ray leaving its triangle within
+    rounding of an edge, as native's points on an edge do, may hit the one across it at
+    t ~ 1e-15)."""
     own = hits[:, 0]
     slots = np.repeat(np.arange(len(own)), hits.shape[1])
     prims = hits.ravel()

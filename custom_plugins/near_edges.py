@@ -139,8 +139,7 @@ def select(tables, hits, width, height, nearest, shadow_rays):
             _on_border(every, width, height) | _differs(hits.reflected, every, width, height))
     # Another primitive than a 4-neighbour's counts where it is another object of the file, and
     # a seam alone (another triangle of the same mesh) only where the ray passes near an edge
-    # of its own.
-    # On a dense mesh nearly every pixel is a seam: those are looked at apart, after.
+    # of its own. On a dense mesh nearly every pixel is a seam: those are looked at apart, after.
     other_prim = _differs(hits.prims, every, width, height)
     dr.eval(boundary, other_prim)  # (one kernel; the scatters below read them evaluated)
     apart = dr.compress(other_prim)
@@ -244,8 +243,8 @@ def _on_border(pixels, width, height):
 
 
 def primary(tables, hits, pixels, width, height, nearest, out):
-    """The primary rays of ``pixels`` (at an object's boundary or a seam), for ``nearest`` to put
-    into out["primary"] those not surely decided as float32 decided them."""
+    """The primary rays of ``pixels`` (at an object's boundary or a seam), for ``nearest`` to
+    put into out["primary"] those not surely decided as float32 decided them."""
     if not dr.width(pixels):
         return
     # (all 8 neighbours: where a triangle's edge runs along a row of rays, the pixel across

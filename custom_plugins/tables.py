@@ -61,7 +61,7 @@ class Tables:
         # (the table's size and the id count as kernel inputs, not literals: one compiled
         # kernel, the render's included, for every scene of the same structure)
         self.registered = dr.opaque(mi.UInt32, len(table))
-        # (a last entry for MISS and NONE, clamped there: no file index, shape 0)
+        # (a last entry for MISS and NONE, clamped there: no file index, object 0)
         self.file_np = np.concatenate(file_of + [[-1]]).astype(np.int32)
         self.file_of = mi.UInt32(self.file_np.view(np.uint32))
         objects = np.searchsorted(geometry.starts, self.file_np[:-1], "right")

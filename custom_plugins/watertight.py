@@ -302,7 +302,7 @@ def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored, fo
     if not landed.all():
         # float32 met another primitive than native's (one behind another at exactly native's
         # t, a tie native gives to the first in the file): there native's hit is forced
-        again, _ = trace(_native_hits(integrator, scene, o, d, start, prims, t_hit, ~landed))
+        again, _ = trace(_native_hits(integrator, scene, o, d, start, prims, t_hit))
         colour[~landed] = again[~landed]
     _write(image, pixels, colour)
 
@@ -345,15 +345,15 @@ def _traced(integrator, scene, pixels, prims, start, d, force, mirrored, force1,
     return rows(colour), found == prims
 
 
-def _native_hits(integrator, scene, o, d, start, prims, t_hit, use):
+def _native_hits(integrator, scene, o, d, start, prims, t_hit):
     """forced_hits's ``hits`` for the rays start + t*d (native's o + t*d moved, in the
-    scene's coordinates) that meet native's hit (file index ``prims`` at ``t_hit``) where
-    ``use``: its shape's index in scene.shapes(), primitive there, t and normal."""
+    scene's coordinates, d unit) to native's hits (file indices ``prims`` at ``t_hit``): the
+    shape's index in scene.shapes(), the primitive there, t and the normal."""
     geometry = integrator.watertight
     position = {shape.id(): k for k, shape in enumerate(scene.shapes())}
     order = np.array([position[name] for name in geometry.by_shape], dtype=np.int64)
-    number, local = geometry.shape_prims(np.where(use, prims, 0))
-    kind, a, b, c = geometry.prims(np.where(use, prims, 0))
+    number, local = geometry.shape_prims(prims)
+    kind, a, b, c = geometry.prims(prims)
     p = o + d * t_hit[:, None]
     with np.errstate(divide="ignore", invalid="ignore"):
         n = np.where((kind == 0)[:, None], _normalize(_cross(b - a, c - a)),

@@ -70,7 +70,7 @@ def test_mesh_inner_edges_agree_exactly(raytracer, tmp_path):
     """Inside one shape (the bunny's mesh: one material) the triangles' flat normals show their
     shared edges too: pixel (287, 322) passes 4e-8 * t from the edge of triangles 1691 and 635
     (0-based, file order); native takes 635, Embree 1691 (7 levels brighter). Decided again as
-    a seam (near_edges.Tables.near_an_edge), no pixel of the bunny is more than 1 level off."""
+    a seam (near_edges.Tables.near_own_edge), no pixel of the bunny is more than 1 level off."""
     from ceng2mi.scene.procedural import write_bunny_scene
 
     scene = tmp_path / "bunny-5k.txt"

@@ -68,6 +68,8 @@ def render_seed(native, seed, folder):
     except MethodFailed as e:  # (the reference's own failure: nothing to compare)
         scene.unlink()
         return dict(row, status="native failed", error=str(e).splitlines()[0])
+    finally:
+        (folder / "native.ppm").unlink(missing_ok=True)
     row["native_s"] = reference.wall_s
     t0 = time.perf_counter()
     try:
@@ -86,7 +88,6 @@ def render_seed(native, seed, folder):
                             ref_label="native", other_label="ceng2mi")
     else:
         scene.unlink()
-    (folder / "native.ppm").unlink(missing_ok=True)
     return row
 
 
