@@ -70,37 +70,27 @@ class ForcedInputs:
         use = self._nothing(count * self._depth(), "reflection") if use is None else _bools(use)
         return use, self.t.Float(fo), self.t.Float(fd), mi.Bool(to_miss)
 
-    def _force_hit(self, si, at):
-        """Native's primary hit in ``si`` (t, shape, primitive, normal) where refine forces it
-        at the rays ``at`` (``force_hit``, forced_hits); a symbolic branch the render skips."""
-        si.t, si.shape, si.prim_index, si.n = dr.if_stmt(
-            (si.t, si.shape, si.prim_index, si.n), self.retracing,
-            lambda *found: self._forced_hit(found, at), lambda *found: found)
+    def _force_hit(self, si, primary):
+        """Native's hit (``force_hit``: shape, primitive, t, normal per ray) in place of
+        float32's at the primary rays. Only the re-trace's second pass has it, in a kernel of
+        its own: in the render's kernel, even as a branch the render skipped, it cost the demo's
+        main kernel 37 % (109 -> 149 ms at 800x800, one process, alternating)."""
+        shape, prim, t_hit, n = self.force_hit
+        lane = dr.arange(mi.UInt32, dr.width(si.t))
+        si.t = dr.select(primary, dr.gather(mi.Float, t_hit, lane, primary), si.t)
+        si.shape = dr.select(primary, dr.gather(mi.ShapePtr, self.t.shapes,
+                                                dr.gather(mi.UInt32, shape, lane, primary),
+                                                primary), si.shape)
+        si.prim_index = dr.select(primary, dr.gather(mi.UInt32, prim, lane, primary),
+                                  si.prim_index)
+        si.n = dr.select(primary, dr.gather(mi.Vector3f, n, lane, primary), si.n)
 
-    def _forced_hit(self, found, at):
-        """``found`` (t, shape, primitive, normal: float32's hit) with native's where forced."""
-        use, shape, prim, t_hit, n = self.force_hit
-        # (plus an opaque 0: Dr.Jit reads an array as wide as the kernel at the lane's own index
-        # directly, not by a gather, and the render's tables are not that wide: another kernel)
-        lane = dr.arange(mi.UInt32, dr.width(at)) + dr.opaque(mi.UInt32, 0)
-        use = dr.gather(mi.Bool, use, lane, at)
-        shape = dr.gather(mi.ShapePtr, self.t.shapes, dr.gather(mi.UInt32, shape, lane, use), use)
-        return (dr.select(use, dr.gather(mi.Float, t_hit, lane, use), found[0]),
-                dr.select(use, shape, found[1]),
-                dr.select(use, dr.gather(mi.UInt32, prim, lane, use), found[2]),
-                dr.select(use, dr.gather(mi.Vector3f, n, lane, use), found[3]))
-
-    def forced_hits(self, count, hits=None):
-        """``force_hit`` for ``count`` rays: native's primary ``hits`` (shape: its index in
-        ``scene.shapes()``, primitive, t along the ray cast, float32 normal; numpy, one per ray)
-        used everywhere, or none used, as the trace kernel's inputs either way."""
-        if hits is None:  # (the tables: never read, any of 2 or more)
-            return (self._nothing(count, "hit"), mi.UInt32(0, 0), mi.UInt32(0, 0),
-                    mi.Float(0, 0), mi.Float(np.zeros(6)))
+    def forced_hits(self, hits):
+        """``force_hit`` from native's primary ``hits`` (shape: its index in scene.shapes(),
+        primitive, t along the ray cast, float32 normal; numpy, one per ray)."""
         shape, prim, t_hit, n = hits
-        return (dr.opaque(mi.Bool, True, count), mi.UInt32(aligned(shape, np.uint32)),
-                mi.UInt32(aligned(prim, np.uint32)), mi.Float(aligned(t_hit, np.float32)),
-                mi.Float(aligned(np.ravel(n), np.float32)))
+        return (mi.UInt32(aligned(shape, np.uint32)), mi.UInt32(aligned(prim, np.uint32)),
+                mi.Float(aligned(t_hit, np.float32)), mi.Float(aligned(np.ravel(n), np.float32)))
 
     def _nothing(self, count, slot):
         """An input of ``count`` False for ``slot``, made once and kept: never written, and made

@@ -88,8 +88,8 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         self.edge_counts = {}
         # While refining (forced_inputs): whether the rays are refine's re-trace, and what it
         # forces where ``use``: per light (use, blocked) native's shadow answers; per pixel and
-        # bounce (use, origin, direction, to_miss) native's mirror rays; per ray (use, shape,
-        # primitive, t, normal) native's primary hit. None: the rays' own.
+        # bounce (use, origin, direction, to_miss) native's mirror rays; and in a second pass
+        # per ray (shape, primitive, t, normal) native's primary hit. None: the rays' own.
         self.retracing = self.force_shadows = self.force_reflection = self.force_hit = None
         # An exact XML's geometry file (geometry.write_file), read at the first render or by
         # load_geometry: ``watertight`` and, with ``precise``, ``precise_geometry``, as for a
@@ -343,8 +343,6 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                     o, d = kernel_inputs(o, d)
                     self.retracing = self.retrace_flag(width * height, False)
                     self.force_shadows = self.forced_shadows(width * height)
-                    if scene.shapes():  # (else nothing is hit, forced or not)
-                        self.force_hit = self.forced_hits(width * height)
                     if self.t.mirrors and self._depth() > 0 and "mirror" in self.edge_decisions:
                         self.force_reflection = self.forced_reflections(width * height)
                 colour = self.trace(scene, o, d)
@@ -356,8 +354,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 # native tracer's, and a mistake changes far more pixels than an edge does.
                 if refining:
                     hits = watertight.packed_hits(self)
-                    self.force_shadows = self.force_reflection = self.retracing = \
-                        self.force_hit = None
+                    self.force_shadows = self.force_reflection = self.retracing = None
                     kernel_outputs(colour, *hits.arrays())
                 image = mi.TensorXf(dr.ravel(colour), shape=(height, width, 3))
                 if refining:

@@ -316,7 +316,7 @@ def _traced(integrator, scene, pixels, prims, start, d, force, mirrored, force1,
     integrator.retracing = integrator.retrace_flag(len(pixels), True)
     integrator.force_shadows = integrator.forced_shadows(len(pixels), force, force1,
                                                          force_deep)
-    integrator.force_hit = integrator.forced_hits(len(pixels), hits)
+    integrator.force_hit = None if hits is None else integrator.forced_hits(hits)
     if mirrored is not None:
         bounces, hits_at = mirrored
         use, fo, fd, to_miss = deep_bounces.forced(geometry, bounces, pixels, hits_at(pixels))
