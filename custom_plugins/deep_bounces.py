@@ -18,7 +18,7 @@ native's hit, nudged into it.
 import numpy as np
 
 from . import index_sets
-from .geometry import _cross, _dot, _normalize, native_rays
+from .geometry import _dot, native_normals, native_rays
 from .host_tests import (_around, _decide_rays, _moller_trumbore, boundary_pixels, first_hits,
                          recast_offset, sphere_t)
 
@@ -58,8 +58,7 @@ def reflect(geometry, o, d, prims):
     tri = kind == 0
     t = np.where(tri, _moller_trumbore(o, d, a, b, c)[1], sphere_t(o, d, a, b[:, 0]))
     p = o + d * t[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        n = np.where(tri[:, None], _normalize(_cross(b - a, c - a)), (p - a) / b[:, :1])
+    n = native_normals(kind, a, b, c, p)
     r = d - n * (2 * _dot(d, n))[:, None]
     return t, p + r * geometry.epsilon, r
 

@@ -142,6 +142,14 @@ def _normalize(x):
     return x / np.sqrt(_dot(x, x))[..., None]
 
 
+def native_normals(kind, a, b, c, p):
+    """Native's normals at points ``p`` of primitives (Geometry.prims' kind, a, b, c): a
+    triangle's (b - a) x (c - a) normalized (file order), a sphere's (p - centre) / radius."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where((kind == 0)[:, None], _normalize(_cross(b - a, c - a)),
+                        (p - a) / b[:, :1])
+
+
 def camera_frame(camera):
     """The native tracer's camera (RULES.md), in its order of operations: the eye e, the image
     plane's axes u and v, its top-left corner q, and its width and height (r - l, t - b)."""

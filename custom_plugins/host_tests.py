@@ -11,7 +11,7 @@ import numpy as np
 
 from . import index_sets
 from .formulas import EDGES, edge_function, EDGE_ROUNDING, ray_offset, sheared, sphere_roots
-from .geometry import _cross, _dot, _normalize, native_rays
+from .geometry import _cross, _dot, native_normals, native_rays
 from .kernel_cuts import aligned
 
 
@@ -118,8 +118,7 @@ def recast_offset(geometry, prims, p, direction):
     first and names nothing behind it. ``direction`` may hold several per point ((L, N, 3))."""
     kind, a, b, c = geometry.prims(prims)
     tri = kind == 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        n = np.where(tri[:, None], _normalize(_cross(b - a, c - a)), (p - a) / b[:, :1])
+    n = native_normals(kind, a, b, c, p)
     largest = lambda v: np.abs(v - geometry.shift).max(axis=-1)
     scale = np.where(tri, np.maximum(np.maximum(largest(a), largest(b)), largest(c)),
                      largest(a) + b[:, 0])

@@ -154,7 +154,6 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         for key, shape in shapes.items():
             row_of[key] = row_of_bsdf.get(registry_index(mi.BSDFPtr(shape.bsdf())), 0)
         t.row_of = mi.UInt32(row_of)
-        t.shapes = scene.shapes_dr()  # (forced_inputs._forced_hit's, by index in scene.shapes())
         for name in MATERIAL_FIELDS:
             flat = [0.0, 0.0, 0.0]
             for m in materials:

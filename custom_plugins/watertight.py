@@ -45,7 +45,7 @@ import numpy as np
 
 from . import deep_bounces, deep_edges, edge_passes, index_sets, near_edges, shadows
 from .formulas import LIGHTS_PER_WORD, NONE
-from .geometry import _cross, _dot, _normalize, native_rays
+from .geometry import _dot, native_normals, native_rays
 from .kernel_cuts import kernel_inputs, kernel_outputs
 from .host_tests import _around, _decide_pixels, _decide_rays, rows, vectors
 from .tables import Tables
@@ -316,7 +316,7 @@ def _traced(integrator, scene, pixels, prims, start, d, force, mirrored, force1,
     integrator.retracing = integrator.retrace_flag(len(pixels), True)
     integrator.force_shadows = integrator.forced_shadows(len(pixels), force, force1,
                                                          force_deep)
-    integrator.force_hit = None if hits is None else integrator.forced_hits(hits)
+    integrator.force_hit = None if hits is None else integrator.forced_hits(scene, hits)
     if mirrored is not None:
         bounces, hits_at = mirrored
         use, fo, fd, to_miss = deep_bounces.forced(geometry, bounces, pixels, hits_at(pixels))
@@ -355,10 +355,8 @@ def _native_hits(integrator, scene, o, d, start, prims, t_hit):
     number, local = geometry.shape_prims(prims)
     kind, a, b, c = geometry.prims(prims)
     p = o + d * t_hit[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        n = np.where((kind == 0)[:, None], _normalize(_cross(b - a, c - a)),
-                     (p - a) / b[:, :1])
-    return order[number], local, _dot(p - geometry.shift - start, d), n
+    return (order[number], local, _dot(p - geometry.shift - start, d),
+            native_normals(kind, a, b, c, p))
 
 
 def _write(image, pixels, rgb):
