@@ -166,12 +166,18 @@ def camera_frame(camera):
 def native_rays(camera, pixels):
     """(origin, direction) of the native tracer's primary rays for flat pixel indices, in its
     order of operations (RULES.md's camera), in the file's coordinates."""
-    e, u, v, q, span = camera_frame(camera)
     j, i = np.divmod(pixels, camera.width)
+    return native_rays_at(camera, i, j)
+
+
+def native_rays_at(camera, i, j):
+    """native_rays of columns ``i`` and rows ``j`` (the centres of pixels outside the image
+    too: -1, width, height)."""
+    e, u, v, q, span = camera_frame(camera)
     su = (i + 0.5) * span[0] / camera.width
     sv = (j + 0.5) * span[1] / camera.height
     s = (q + u * su[:, None]) - v * sv[:, None]
-    return np.tile(e, (len(pixels), 1)), _normalize(s - e)
+    return np.tile(e, (len(i), 1)), _normalize(s - e)
 
 
 

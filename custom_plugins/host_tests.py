@@ -11,7 +11,7 @@ import numpy as np
 
 from . import index_sets
 from .formulas import EDGES, edge_function, EDGE_ROUNDING, ray_offset, sheared, sphere_roots
-from .geometry import _cross, _dot, native_normals, native_rays
+from .geometry import _cross, _dot, native_normals, native_rays, native_rays_at
 from .kernel_cuts import aligned
 
 
@@ -198,15 +198,33 @@ def _pairs(slots, prims):
     return key // span, key % span
 
 
+# (column, row) steps to a pixel's neighbours: itself, its 4, then the 4 diagonal ones
+OFFSETS = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))
+
+
 def _around(pixels, width, height, diagonal=False):
     """(K, 5) flat indices: each pixel, then its 4 neighbours (clamped at the image's border);
     ``diagonal``: (K, 9), the 4 diagonal neighbours too."""
     j, i = np.divmod(pixels, width)
-    offsets = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
-    if diagonal:
-        offsets += ((1, 1), (1, -1), (-1, 1), (-1, -1))
     return np.stack([np.clip(j + dj, 0, height - 1) * width + np.clip(i + di, 0, width - 1)
-                     for di, dj in offsets], axis=1)
+                     for di, dj in OFFSETS[:9 if diagonal else 5]], axis=1)
+
+
+def _beyond_border(geometry, scene, pixels, hits):
+    """``hits`` ((K, 9): what the rays of _around's pixels hit) with what float32 rays through
+    the centres of the neighbours outside the image hit, in place of the clamped ones': an
+    edge along the border may have its other side seen by no pixel's ray."""
+    width, height = geometry.camera.width, geometry.camera.height
+    j, i = np.divmod(pixels, width)
+    col = i[:, None] + np.array([di for di, _ in OFFSETS])
+    row = j[:, None] + np.array([dj for _, dj in OFFSETS])
+    outside = (col < 0) | (col >= width) | (row < 0) | (row >= height)
+    if not outside.any():
+        return hits
+    o, d = native_rays_at(geometry.camera, col[outside], row[outside])
+    hits = hits.copy()
+    hits[outside] = first_hits(geometry, scene, o - geometry.shift, d)
+    return hits
 
 
 def _border(width, height):
@@ -220,6 +238,7 @@ def _decide_pixels(geometry, scene, pixels, hits_at, width, height):
     """Native's answer (file index or -1, t) for the primary rays of ``pixels``."""
     around = _around(pixels, width, height, diagonal=True)
     hits = hits_at(around.ravel()).reshape(around.shape)  # what their rays hit
+    hits = _beyond_border(geometry, scene, pixels, hits)
     chosen, best_t, _ = _decide_rays(geometry, scene, native_rays(geometry.camera, pixels), hits)
     return chosen, best_t
 
@@ -254,19 +273,20 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None):
         slots = np.concatenate([slots, np.arange(len(own)), fan_slots])
         prims = np.concatenate([prims, leaving, fan])
     pairs = _pairs(slots, prims)
-    chosen, best_t, (front_slot, front_prim, front_plane) = _decide(geometry, rays, *pairs)
+    chosen, best_t, (front_slot, _, front_plane) = _decide(geometry, rays, *pairs)
     # Where the ray passes within rounding of an edge of the answer or of a triangle in front
     # of it, the primitive on the other side of that edge may be one no neighbour hit (many
-    # triangles at a vertex): try again with those sharing a vertex with it. So too where
-    # native's answer is not the triangle float32 hit: float32's ray (its own rounding, far
-    # wider than native's) may have crossed an edge of it that native's ray did not.
-    moved = np.flatnonzero((own >= 0) & (chosen != own))
-    moved = moved[geometry.prims(own[moved])[0] == 0]
-    widen = np.concatenate([front_slot, moved])
-    again = index_sets.unique(widen)
+    # triangles at a vertex, an edge along the image's border): try again with the triangles
+    # sharing a vertex with any of its candidates. So too where native's answer is not the one
+    # float32 hit: float32's ray (its own rounding, far wider than native's) may have crossed
+    # an edge that native's ray did not.
+    widened = chosen != own
+    widened[front_slot] = True
+    again = np.flatnonzero(widened)
     if len(again):
-        mine = index_sets.member(pairs[0], again)
-        slots, prims = geometry.sharing(widen, np.concatenate([front_prim, own[moved]]))
+        mine = widened[pairs[0]]
+        triangle = mine & (geometry.prims(pairs[1])[0] == 0)
+        slots, prims = geometry.sharing(pairs[0][triangle], pairs[1][triangle])
         slot_list, prim_list = [pairs[0][mine], slots], [pairs[1][mine], prims]
         c2, t2, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list), np.concatenate(prim_list)))
         chosen[again], best_t[again] = c2[again], t2[again]

@@ -119,8 +119,8 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     array per light), ``reflections`` and ``bounce shadows`` ({1: one array per light}, at
     the first mirror bounce's hit), the boundary pixels of each kind (as every_boundary finds
     them) that near_edges cannot call surely decided. They are looked for among the pixels
-    whose primary hit, shadows or first reflected hit differ from a neighbour's (or with a
-    mirror bounce on the image's border). Bounces 2..D: deep_edges.select. The rays are
+    whose primary hit, shadows or first reflected hit differ from a neighbour's, and on the
+    image's border (a primary hit, or a mirror bounce). Bounces 2..D: deep_edges.select. The rays are
     tested by the passes ``nearest`` and ``shadow_rays`` (edge_passes), which fill the
     arrays in once run."""
     every = dr.arange(mi.UInt32, width * height)
@@ -141,8 +141,10 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     # a seam alone (another triangle of the same mesh) only where the ray passes near an edge
     # of its own. On a dense mesh nearly every pixel is a seam: those are looked at apart, after.
     other_prim = _differs(hits.prims, every, width, height)
-    dr.eval(boundary, other_prim)  # (one kernel; the scatters below read them evaluated)
-    apart = dr.compress(other_prim)
+    # the image's border too: the triangle across an edge there may be hit by no pixel's ray
+    border = _on_border(every, width, height) & (tables.file_index(hits.prims) != NONE)
+    dr.eval(boundary, other_prim, border)  # (one kernel; the scatters below read them evaluated)
+    apart = dr.compress(other_prim | border)
     own_edge = dr.zeros(mi.Bool, dr.width(every))  # (Tables.near_own_edge, where looked at)
     if dr.width(apart):
         ids = dr.gather(mi.UInt32, hits.prims, apart)
@@ -160,7 +162,8 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     # evaluated where it is used was a kernel of its own, recomputing the neighbours' objects).
     # primary: another object than a 4-neighbour's; or another triangle, near an edge of its own
     other_object, other_prim = _others(tables, hits.prims, near, prims, width, height)
-    seam = other_prim & ~other_object & dr.gather(mi.Bool, own_edge, near)
+    seam = (other_prim & ~other_object | _on_border(near, width, height)) \
+        & dr.gather(mi.Bool, own_edge, near)
     # per light: another shadow than an 8-neighbour's, where the light matters, at each hit
     # shaded (bounce 1's words are 0 where it has none)
     edges = [(bounce, j, _shadow_edges(w, near, width, height)
@@ -273,7 +276,8 @@ def reflections(tables, hits, pixels, width, height, nearest, out):
 
 def every_boundary(host, width, height):
     """Every ray at a boundary (numpy flat pixel indices): ``primary`` (an object other than a
-    4-neighbour's, or another triangle passing near an edge of its own: Tables.near_own_edge),
+    4-neighbour's, or another triangle or the image's border, passing near an edge of its own:
+    Tables.near_own_edge),
     ``shadows`` (per light: a shadow other than an 8-neighbour's, where the light matters)
     and ``reflections`` (the same for the first bounce's hit, or on the image's border);
     select keeps those it cannot call surely decided (without the pre-filter refine decides
@@ -284,13 +288,14 @@ def every_boundary(host, width, height):
     for k, b in enumerate(host.blocked):
         edge = boundary_pixels(b[every].view(np.uint8), width, height, diagonal=True)
         edges.append(edge[host.matters(k, edge) & lit[edge]])
-    seams = boundary_pixels(host.prims, width, height)
+    border = _border(width, height)
+    seams = index_sets.union(boundary_pixels(host.prims, width, height), border[lit[border]])
     primary = index_sets.union(boundary_pixels(host.object(host.prims), width, height),
                          seams[_near_own_edge(host, seams)])
     mirror = np.zeros(0, dtype=np.int64)
     if host.reflected is not None:
         ids = np.where(host.mirror(every), host.object(host.reflected), NONE)
-        mirror = index_sets.union(boundary_pixels(ids, width, height), _border(width, height))
+        mirror = index_sets.union(boundary_pixels(ids, width, height), border)
         seams = boundary_pixels(host.reflected, width, height)
         seams = seams[host.mirror(seams) & lit[seams]]
         mirror = index_sets.union(mirror, seams[_near_own_edge(host, seams, reflected=True)])

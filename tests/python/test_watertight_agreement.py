@@ -94,6 +94,25 @@ def test_an_unseen_aligned_scene_agrees(raytracer, tmp_path):
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
+@pytest.mark.parametrize("name", ["edge-along-the-border", "aligned-border-row"])
+def test_edges_along_the_image_border_agree(name, raytracer, tmp_path):
+    """Edges that run along the border's row (column) of pixel-centre rays, where the
+    triangle across the edge is first in the file and hit by no pixel's ray.
+    edge-along-the-border.txt (9x9, straight down): a floor inside the image and strips
+    beyond it, separate objects of another material listed first; the border's rays meet
+    both at the same t, native takes the strip. The host casts float32 rays through the
+    centres just outside the image for candidates (host_tests._beyond_border), and tries the
+    triangles sharing a vertex with every candidate (a strip's two triangles). 7 pixels off
+    before (column 0, up to 24 levels), 0 now. aligned-border-row.txt, a random scene
+    (random_scenes, seed 108), one grid: pixel (54, 0) and its neighbours all hit the same
+    triangle in float32, so it was no boundary pixel; the border's pixels whose ray passes
+    near an edge of their own are looked at now (near_edges.select). 1 pixel off before (148
+    levels), 0 now."""
+    scene = REPO / "tests" / "python" / "data" / f"{name}.txt"
+    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
+
+
 # 9x9 pixels looking straight down, epsilon 0: the centre pixel's ray meets the floor at the
 # first light, (0, 0, 0); a second light over the floor, a sphere above it.
 LIGHT_AT_A_HIT = """#BackgroundColor
