@@ -117,17 +117,25 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
     occluder[cast] = found
     occluder = occluder.reshape(L, R)
     ray_o, ray_d, ray_hits, ray_dist, leaving = [], [], [], [], []
+    # a light's own surfaces are every ray's candidates (no re-cast names them at the light)
+    at_lights = geometry.tables.at_lights()
+    widest = max(len(s) for s in at_lights)
     for k, mine in enumerate(mine_all):
         r = row[mine]
         candidates = np.where(present[mine], occluder[k][slot[mine]], occluder[k][r][:, None])  # (no hit: no say)
-        ray_hits.append(candidates)
+        surfaces = np.repeat(candidates[:, :1], widest, axis=1)  # (padded with the ray's own)
+        surfaces[:, :len(at_lights[k])] = at_lights[k]
+        ray_hits.append(np.concatenate([candidates, surfaces], axis=1))
         ray_o.append(origin[k][r]), ray_d.append(l[k][r]), ray_dist.append(dist[k][r])
         leaving.append(ring_prim[r])
     # where epsilon is rounding the surface the ray leaves is a candidate (no re-cast names it)
     leaving = np.concatenate(leaving) if geometry.self_test_unsure else None
-    chosen, nearest, kept = _decide_rays(geometry, scene, (np.concatenate(ray_o), np.concatenate(ray_d)),
-                                         np.concatenate(ray_hits), leaving)
-    answer = kept | ((chosen >= 0) & (nearest < np.concatenate(ray_dist)))
+    rays = np.concatenate(ray_o), np.concatenate(ray_d)
+    ray_hits, ray_dist = np.concatenate(ray_hits), np.concatenate(ray_dist)
+    chosen, nearest, kept = _decide_rays(geometry, scene, rays, ray_hits, leaving)
+    kept[kept] = _before_the_light(geometry, [x[kept] for x in rays], ray_hits[kept],
+                                   ray_dist[kept] - geometry.epsilon)
+    answer = kept | ((chosen >= 0) & (nearest < ray_dist))
     at = np.cumsum([0] + [int(m.sum()) for m in mine_all])
     for k, mine in enumerate(mine_all):
         decided[k, mine] = answer[at[k]:at[k + 1]]
@@ -147,7 +155,7 @@ def decide_bounce(geometry, scene, words, bounces, bounce, hits_at, extra, width
     for k in range(len(geometry.lights)):
         b = near_edges.Bit(words[k // LIGHTS_PER_WORD], k % LIGHTS_PER_WORD)
         matters = near_edges.Bit(words[k // LIGHTS_PER_WORD], LIGHTS_PER_WORD + k % LIGHTS_PER_WORD)
-        if geometry.self_test_unsure:
+        if geometry.self_test_unsure or len(geometry.tables.at_lights()[k]):
             edge = np.flatnonzero(matters[:])
         elif selected is not None:  # (near_edges.select's: those it cannot call surely decided)
             edge = selected[k]
@@ -163,3 +171,19 @@ def decide_bounce(geometry, scene, words, bounces, bounce, hits_at, extra, width
         changed |= light != was[pixels]
     return pixels[changed], decided[:, changed], len(pixels)
 
+
+
+def _before_the_light(geometry, rays, hits, light_t):
+    """Whether any of each ray's candidates (``hits``, (K, 9) file indices or -1) lies before
+    the light (at ``light_t`` along the ray): a triangle's plane or a sphere there. Float32's
+    rays to a light on a surface meet that surface at the light by rounding, which names no
+    occluder."""
+    rows, cols = np.nonzero(hits >= 0)
+    if not len(rows):
+        return np.zeros(len(hits), dtype=bool)
+    o, d = (x[rows] for x in rays)
+    kind, a, b, c = geometry.prims(hits[rows, cols])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(kind == 0, _moller_trumbore(o, d, a, b, c)[1], sphere_t(o, d, a, b[:, 0]))
+    before = (t > 0) & (t < light_t[rows] * (1 - 1e-9))
+    return np.bincount(rows[before], minlength=len(hits)) > 0

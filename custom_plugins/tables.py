@@ -70,6 +70,8 @@ class Tables:
         self.count = at
         self.last_entry = dr.opaque(mi.UInt32, at)
         self.light_table = mi.Float64(np.asarray(geometry.lights, dtype=np.float64).ravel())
+        self.lights = geometry.lights
+        self._at_lights = None
         self.epsilon = dr.opaque(mi.Float64, geometry.epsilon)
         self._camera(geometry)
 
@@ -154,6 +156,34 @@ class Tables:
             e = dr.dot(d, dr.cross(p - o, q - o))
             near |= dr.abs(e) <= reach * dr.norm(dr.cross(q - p, d))
         return kernel_outputs(hit & (radius == 0) & near)[0]
+
+    def at_lights(self):
+        """Per light, the file indices (numpy) of the primitives whose surface passes within
+        EDGE_ROUNDINGS float32 roundings of it: native's shadow rays to a light on a surface
+        meet that surface at the light, and which side of its edges they pass is rounding
+        (once per scene)."""
+        if self._at_lights is None and not dr.width(self.radius):  # (no primitives)
+            self._at_lights = [np.zeros(0, dtype=np.int64) for _ in self.lights]
+        if self._at_lights is None:
+            # (+ an opaque 0: gathers, not loads, whose code would carry the alignment of the
+            # numpy buffer an array came from, and so differ between runs)
+            every = dr.arange(mi.UInt32, dr.width(self.radius)) + dr.opaque(mi.UInt32, 0)
+            a, b, c, radius = self.primitive(every, True)
+            size = dr.maximum(_largest(a - self.shift), dr.maximum(_largest(b - self.shift),
+                                                                   _largest(c - self.shift)))
+            n = dr.cross(b - a, c - a)
+            near = []
+            for light in self.lights:
+                at = _point(light)
+                reach = EDGE_ROUNDINGS * 2.0 ** -24 * dr.maximum(size, _largest(at - self.shift))
+                plane = dr.abs(dr.dot(at - a, n)) <= reach * dr.norm(n)
+                box = dr.all((at >= dr.minimum(a, dr.minimum(b, c)) - reach)
+                             & (at <= dr.maximum(a, dr.maximum(b, c)) + reach))
+                ball = dr.abs(dr.norm(at - a) - radius) <= reach
+                near.append(dr.select(radius > 0, ball, plane & box))
+            dr.eval(near)
+            self._at_lights = [np.flatnonzero(np.asarray(x)) for x in near]
+        return self._at_lights
 
     def test(self, o, d, f, active):
         """Native's test of primitive ``f`` against o + t*d, with margins: (t, surely hit at

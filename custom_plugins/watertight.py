@@ -132,10 +132,12 @@ def refine(integrator, scene, image, hits, width, height):
     if not integrator.edge_prefilter:
         selected = near_edges.every_boundary(host, width, height)
     kinds = integrator.edge_decisions
-    if geometry.self_test_unsure:  # (every lit pixel's shadow rays: see formulas)
+    # every lit pixel's shadow rays to a light on a surface, or all where epsilon is rounding
+    everywhere = [geometry.self_test_unsure or len(s) > 0 for s in geometry.tables.at_lights()]
+    if any(everywhere):
         lit = np.flatnonzero(host.file_at(np.arange(width * height)) >= 0)
-        selected["shadows"] = [index_sets.union(edge, lit[host.matters(k, lit)])
-                               for k, edge in enumerate(selected["shadows"])]
+        selected["shadows"] = [index_sets.union(edge, lit[host.matters(k, lit)]) if everywhere[k]
+                               else edge for k, edge in enumerate(selected["shadows"])]
     if "primary" not in kinds:
         selected["primary"] = selected["primary"][:0]
     integrator.edge_counts = {"primary": len(selected["primary"]),

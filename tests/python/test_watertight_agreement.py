@@ -113,6 +113,19 @@ def test_edges_along_the_image_border_agree(name, raytracer, tmp_path):
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
+def test_a_light_on_a_surface_agrees(raytracer, tmp_path):
+    """tests/python/data/light-on-a-fan-vertex.txt, a random scene (random_scenes, seed 120):
+    light 2 is a vertex of a fan. Every shadow ray to it meets the fan at the light, and which
+    side of the fan's edges it passes there (blocked or not) is rounding, in float32 and in
+    native alike: its shadow rays are decided on the host at every lit pixel, with the fan's
+    triangles at the light as candidates (tables.Tables.at_lights), and float32's hits at the
+    light name no occluder (shadows._before_the_light). 636 pixels off before (up to 255
+    levels), 0 now."""
+    scene = REPO / "tests" / "python" / "data" / "light-on-a-fan-vertex.txt"
+    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
+
+
 # 9x9 pixels looking straight down, epsilon 0: the centre pixel's ray meets the floor at the
 # first light, (0, 0, 0); a second light over the floor, a sphere above it.
 LIGHT_AT_A_HIT = """#BackgroundColor
