@@ -133,7 +133,7 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
     rays = np.concatenate(ray_o), np.concatenate(ray_d)
     ray_hits, ray_dist = np.concatenate(ray_hits), np.concatenate(ray_dist)
     chosen, nearest, kept = _decide_rays(geometry, scene, rays, ray_hits, leaving)
-    kept[kept] = _before_the_light(geometry, [x[kept] for x in rays], ray_hits[kept],
+    kept[kept] = _before_the_light(geometry, [x[kept] for x in rays], ray_hits[kept, :9],
                                    ray_dist[kept] - geometry.epsilon)
     answer = kept | ((chosen >= 0) & (nearest < ray_dist))
     at = np.cumsum([0] + [int(m.sum()) for m in mine_all])
@@ -174,7 +174,8 @@ def decide_bounce(geometry, scene, words, bounces, bounce, hits_at, extra, width
 
 
 def _before_the_light(geometry, rays, hits, light_t):
-    """Whether any of each ray's candidates (``hits``, (K, 9) file indices or -1) lies before
+    """Whether any of each ray's re-cast candidates (``hits``, (K, 9) file indices or -1: what
+    float32's rays named, not the light's surfaces) lies before
     the light (at ``light_t`` along the ray): a triangle's plane or a sphere there. Float32's
     rays to a light on a surface meet that surface at the light by rounding, which names no
     occluder."""

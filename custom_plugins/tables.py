@@ -159,9 +159,10 @@ class Tables:
 
     def at_lights(self):
         """Per light, the file indices (numpy) of the primitives whose surface passes within
-        EDGE_ROUNDINGS float32 roundings of it: native's shadow rays to a light on a surface
-        meet that surface at the light, and which side of its edges they pass is rounding
-        (once per scene)."""
+        EDGE_ROUNDINGS float32 roundings of it, and of those touching the plane of such a
+        triangle (a vertex or an edge in it, not all three): native's shadow rays to a light
+        on a surface meet that surface at the light, those from its plane run along it, and
+        which side of an edge they pass there is rounding (once per scene)."""
         if self._at_lights is None and not dr.width(self.radius):  # (no primitives)
             self._at_lights = [np.zeros(0, dtype=np.int64) for _ in self.lights]
         if self._at_lights is None:
@@ -182,8 +183,42 @@ class Tables:
                 ball = dr.abs(dr.norm(at - a) - radius) <= reach
                 near.append(dr.select(radius > 0, ball, plane & box))
             dr.eval(near)
-            self._at_lights = [np.flatnonzero(np.asarray(x)) for x in near]
+            self._at_lights = []
+            for light, x in zip(self.lights, near):
+                through = np.flatnonzero(np.asarray(x))
+                touching = [self._touching(a, b, c, radius, size, plane)
+                            for plane in self._planes(through)]
+                self._at_lights.append(np.unique(np.concatenate([through] + touching)))
         return self._at_lights
+
+    def _planes(self, prims):
+        """The distinct planes (a point, a unit normal; numpy) of the triangles among ``prims``."""
+        if not len(prims):
+            return []
+        a, b, c, radius = self.primitive(mi.UInt32(prims.astype(np.uint32)), True)
+        a, b, c = (np.stack([np.asarray(v.x), np.asarray(v.y), np.asarray(v.z)], axis=1)
+                   for v in (a, b, c))
+        n = np.cross(b - a, c - a)
+        length = np.linalg.norm(n, axis=1)
+        keep = (np.asarray(radius) == 0) & (length > 0)
+        a, n = a[keep], n[keep] / length[keep, None]
+        # one sign per normal (its largest component positive), then one plane per (n, n.a)
+        n *= np.sign(n[np.arange(len(n)), np.abs(n).argmax(axis=1)])[:, None]
+        key = np.round(np.concatenate([n, (n * a).sum(1)[:, None]], axis=1), 9)
+        first = {}
+        for k, row in enumerate(map(tuple, key)):
+            first.setdefault(row, k)
+        return [(a[k], n[k]) for k in first.values()]
+
+    def _touching(self, a, b, c, radius, size, plane):
+        """File indices of the primitives with one or two vertices in ``plane`` (a sphere:
+        touching it), within EDGE_ROUNDINGS float32 roundings."""
+        point, normal = (_point(x) for x in plane)
+        reach = EDGE_ROUNDINGS * 2.0 ** -24 * dr.maximum(size, _largest(point - self.shift))
+        on = [dr.abs(dr.dot(v - point, normal)) <= reach for v in (a, b, c)]
+        count = sum(dr.select(x, 1, 0) for x in on)
+        ball = dr.abs(dr.abs(dr.dot(a - point, normal)) - radius) <= reach
+        return np.flatnonzero(np.asarray(dr.select(radius > 0, ball, (count > 0) & (count < 3))))
 
     def test(self, o, d, f, active):
         """Native's test of primitive ``f`` against o + t*d, with margins: (t, surely hit at

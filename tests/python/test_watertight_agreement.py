@@ -113,15 +113,20 @@ def test_edges_along_the_image_border_agree(name, raytracer, tmp_path):
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
-def test_a_light_on_a_surface_agrees(raytracer, tmp_path):
-    """tests/python/data/light-on-a-fan-vertex.txt, a random scene (random_scenes, seed 120):
-    light 2 is a vertex of a fan. Every shadow ray to it meets the fan at the light, and which
-    side of the fan's edges it passes there (blocked or not) is rounding, in float32 and in
-    native alike: its shadow rays are decided on the host at every lit pixel, with the fan's
-    triangles at the light as candidates (tables.Tables.at_lights), and float32's hits at the
-    light name no occluder (shadows._before_the_light). 636 pixels off before (up to 255
-    levels), 0 now."""
-    scene = REPO / "tests" / "python" / "data" / "light-on-a-fan-vertex.txt"
+@pytest.mark.parametrize("name", ["light-on-a-fan-vertex", "light-in-a-floor-plane"])
+def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
+    """Random scenes (random_scenes) with a light on a surface. light-on-a-fan-vertex.txt
+    (seed 120): light 2 is a vertex of a fan. Every shadow ray to it meets the fan at the
+    light, and which side of the fan's edges it passes there (blocked or not) is rounding, in
+    float32 and in native alike: its shadow rays are decided on the host at every lit pixel,
+    with the fan's triangles at the light as candidates (tables.Tables.at_lights), and
+    float32's hits at the light name no occluder (shadows._before_the_light). 636 pixels off
+    before (up to 255 levels), 0 now. light-in-a-floor-plane.txt (seed 258 at depth 0): light
+    2 lies in the floor's plane, so the floor's shadow rays to it run along that plane, and
+    meet a leaning grid exactly where its lowest edges stand on the floor; those triangles
+    are candidates too. 266 pixels off with the light's own surfaces alone as candidates, 0
+    now."""
+    scene = REPO / "tests" / "python" / "data" / f"{name}.txt"
     bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
