@@ -202,8 +202,11 @@ def test_round_trip_cli_is_byte_identical_and_folder_movable(ceng2mi_cmd, tmp_pa
 
 # Every scene both engines render: bundled, probes, torture (edges through pixel centres), the
 # valid corpus (precise mode among them: zero-epsilon-and-depth), and generated ones below.
+# (tests/python/data: random scenes with exact ties among them, where Embree's answer
+# follows the order the meshes were loaded in)
 ROUND_TRIP = SCENES + sorted((REPO / "scenes" / "probes").glob("*.txt")) \
-    + sorted((REPO / "scenes" / "torture").glob("*.txt"))
+    + sorted((REPO / "scenes" / "torture").glob("*.txt")) \
+    + sorted((REPO / "tests" / "python" / "data").glob("*.txt"))
 
 
 def assert_round_trip(scene, tmp_path, rendered):

@@ -135,6 +135,16 @@ def _replace_objects(d, write_mesh, object_node, path=()):
     return out
 
 
+def _meshes_reversed(d):
+    """``d`` with its in-memory meshes in the reverse order, each other entry where it was.
+    Mitsuba's XML loader adds a scene's meshes in the reverse of their order in the file,
+    load_dict in the dict's: so the XML loads them in the dict's order, and Embree builds the
+    same tree, whose answer on an exact tie (two triangles at one t) is then the same."""
+    meshes = [key for key, value in d.items() if isinstance(value, mi.Mesh)]
+    swap = dict(zip(meshes, reversed(meshes)))
+    return {swap.get(key, key): d[swap.get(key, key)] for key in d}
+
+
 def write_scene(scene_dict, xml_path, mesh_folder="meshes", mesh_prefix="", mesh_children=None,
                 object_node=None, variant=None):
     """Write ``scene_dict`` as ``xml_path`` and its in-memory meshes as PLY files beside it.
@@ -165,7 +175,7 @@ def write_scene(scene_dict, xml_path, mesh_folder="meshes", mesh_prefix="", mesh
         node.update(mesh_children(mesh, key_path[-1]))
         return node
 
-    plain = _replace_objects(scene_dict, write_mesh, object_node)
+    plain = _replace_objects(_meshes_reversed(scene_dict), write_mesh, object_node)
     config = mi.parser.ParserConfig(variant or mi.variant())
     state = mi.parser.parse_dict(config, plain)
     _set_python_plugin_types(state)
