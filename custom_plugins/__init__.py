@@ -5,7 +5,10 @@ Importing the package registers the plugins for the Mitsuba variant that is set 
     import mitsuba as mi
     mi.set_variant('llvm_ad_rgb')      # or scalar_rgb, cuda_ad_rgb
     import ceng2mi_plugins             # registers the plugins below
-    scene = mi.load_file('scene.xml')  # or mi.load_dict(...)
+    scene = mi.load_file('scene.xml', parallel=False)  # or mi.load_dict(...)
+
+(``parallel=False``: shapes loaded in parallel join the scene in the order their loads finish,
+and Embree's pick between two triangles at exactly one t follows that order.)
 
 Python plugin classes are bound to the variant they were defined under, so after switching
 variants call ``ceng2mi_plugins.register()`` again (it re-creates and re-registers them).

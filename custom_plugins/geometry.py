@@ -115,6 +115,54 @@ class Geometry:
         within = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
         return np.repeat(np.repeat(slots, 3), count), faces[first + within]
 
+    def overlapping(self, slots, prims, points):
+        """(slot, triangle) pairs: for answers ``prims`` (file indices) at ``points``, the
+        triangles of other flat objects in the same plane whose box holds the point. A tile
+        lying on a floor ties with it, nearer by a rounding or first in the file, and float32's
+        rays, the neighbours' too, may all have taken the floor."""
+        obj = np.searchsorted(self.starts, prims, "right") - 1
+        out = [(slots[:0], prims[:0])]
+        for k in set(obj.tolist()) & set(self._coplanar):
+            files, lo, hi = self._coplanar[k]
+            at = np.flatnonzero(obj == k)
+            pad = 1e-9 * (np.abs(points[at]).max(axis=1, keepdims=True) + 1.0)
+            inside = ((points[at, None] >= lo - pad[:, None]) & (points[at, None] <= hi + pad[:, None])).all(-1)
+            row, col = np.nonzero(inside)
+            out.append((slots[at[row]], files[col]))
+        return tuple(np.concatenate(x) for x in zip(*out))
+
+    @functools.cached_property
+    def _coplanar(self):
+        """Per flat object (every triangle of it in one plane) that shares its plane with
+        another: (the other ones' triangles (file indices), their boxes' low and high
+        corners). Only objects of up to 2,000 triangles count (a tile, a fan, a floor: the
+        box test is per answer and triangle)."""
+        planes = {}
+        for k, (what, *data) in enumerate(self.objects):
+            faces = np.asarray(data[0]).reshape(-1, 3) - self.base if what != "sphere" else []
+            if not 0 < len(faces) <= 2_000:
+                continue
+            a, b, c = (self.vertices[faces[:, j]] for j in range(3))
+            n = _cross(b - a, c - a)
+            size = np.linalg.norm(n, axis=1)
+            if not size.any():
+                continue
+            normal = n[size.argmax()] / size.max()
+            normal *= np.sign(normal[np.abs(normal).argmax()])
+            offset = np.concatenate([a, b, c]) @ normal
+            scale = np.abs(np.concatenate([a, b, c])).max() + 1.0
+            if np.ptp(offset) <= 1e-12 * scale:  # flat
+                key = tuple(np.round(np.append(normal, offset[0] / scale), 9))
+                planes.setdefault(key, []).append((k, np.arange(len(faces)) + self.starts[k],
+                                                   np.minimum(a, np.minimum(b, c)),
+                                                   np.maximum(a, np.maximum(b, c))))
+        out = {}
+        for group in planes.values():
+            for k, *_ in group if len(group) > 1 else ():
+                others = [x[1:] for x in group if x[0] != k]
+                out[k] = tuple(np.concatenate(x) for x in zip(*others))
+        return out
+
     def _by_vertex(self):
         """(triangles, start): the triangles (file indices) at vertex v are
         triangles[start[v]:start[v + 1]] (built once, at the first use)."""

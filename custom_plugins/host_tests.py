@@ -301,6 +301,14 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None):
             c3, t3, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list + [lost]),
                                                           np.concatenate(prim_list + [behind])))
             chosen[lost], best_t[lost] = c3[lost], t3[lost]
+    # a flat object in the plane of the answer's may hold native's triangle, hit by no ray
+    answered = np.flatnonzero(chosen >= 0)
+    slots, prims = geometry.overlapping(answered, chosen[answered],
+                                        rays[0][answered] + rays[1][answered] * best_t[answered, None])
+    if len(slots):
+        c4, t4, _ = _decide(geometry, rays, *_pairs(np.concatenate([answered, slots]),
+                                                     np.concatenate([chosen[answered], prims])))
+        chosen[answered], best_t[answered] = c4[answered], t4[answered]
     # native may miss only where a neighbour missed too (else keep Embree's pick)
     kept = (chosen < 0) & ~(hits < 0).any(axis=1)
     return np.where(kept, own, chosen), best_t, kept

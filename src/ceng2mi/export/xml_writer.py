@@ -137,9 +137,10 @@ def _replace_objects(d, write_mesh, object_node, path=()):
 
 def _meshes_reversed(d):
     """``d`` with its in-memory meshes in the reverse order, each other entry where it was.
-    Mitsuba's XML loader adds a scene's meshes in the reverse of their order in the file,
-    load_dict in the dict's: so the XML loads them in the dict's order, and Embree builds the
-    same tree, whose answer on an exact tie (two triangles at one t) is then the same."""
+    Mitsuba's XML loader (serial: render.engine loads so) adds a scene's meshes in the reverse
+    of their order in the file, load_dict in the dict's: so the XML loads them in the dict's
+    order, and Embree builds the same tree, whose answer on an exact tie (two triangles at one
+    t) is then the same."""
     meshes = [key for key, value in d.items() if isinstance(value, mi.Mesh)]
     swap = dict(zip(meshes, reversed(meshes)))
     return {swap.get(key, key): d[swap.get(key, key)] for key in d}

@@ -125,7 +125,9 @@ def load_scene(path, variant=DEFAULT_VARIANT, reflection_miss=None, threads=None
     t1 = time.perf_counter()
     if is_xml:
         try:
-            scene = mi.load_file(path)
+            # (serially: loaded in parallel, the shapes join the scene in the order their
+            # loads finish, and Embree's pick on an exact tie follows that order)
+            scene = mi.load_file(path, parallel=False)
         except Exception as e:
             message = str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__
             raise UserError(f"{path}: cannot load Mitsuba scene: {message}") from None
