@@ -125,10 +125,11 @@ class Geometry:
         for k in set(obj.tolist()) & set(self._coplanar):
             files, lo, hi = self._coplanar[k]
             at = np.flatnonzero(obj == k)
-            pad = 1e-9 * (np.abs(points[at]).max(axis=1, keepdims=True) + 1.0)
-            inside = ((points[at, None] >= lo - pad[:, None]) & (points[at, None] <= hi + pad[:, None])).all(-1)
-            row, col = np.nonzero(inside)
-            out.append((slots[at[row]], files[col]))
+            # the partners' common box first, then each triangle's, some rows at a time
+            at = at[_in_box(points[at], lo.min(axis=0), hi.max(axis=0))]
+            for rows in np.array_split(at, max(1, len(at) * len(files) // 2**20)):
+                row, col = np.nonzero(_in_box(points[rows, None], lo, hi))
+                out.append((slots[rows[row]], files[col]))
         return tuple(np.concatenate(x) for x in zip(*out))
 
     @functools.cached_property
@@ -174,6 +175,12 @@ class Geometry:
             start = np.searchsorted(v[order], np.arange(len(self.vertices) + 1))
             self._incident = (np.repeat(tri, 3)[order], start)
         return self._incident
+
+
+def _in_box(points, lo, hi):
+    """Whether ``points`` lie in the boxes lo..hi (broadcast), padded by 1e-9 of their size."""
+    pad = 1e-9 * (np.abs(points).max(axis=-1, keepdims=True) + 1.0)
+    return ((points >= lo - pad) & (points <= hi + pad)).all(-1)
 
 
 def _dot(x, y):

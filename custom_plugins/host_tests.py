@@ -303,8 +303,8 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None):
             chosen[lost], best_t[lost] = c3[lost], t3[lost]
     # a flat object in the plane of the answer's may hold native's triangle, hit by no ray
     answered = np.flatnonzero(chosen >= 0)
-    slots, prims = geometry.overlapping(answered, chosen[answered],
-                                        rays[0][answered] + rays[1][answered] * best_t[answered, None])
+    points = rays[0][answered] + rays[1][answered] * best_t[answered, None]
+    slots, prims = geometry.overlapping(answered, chosen[answered], points)
     if len(slots):
         c4, t4, _ = _decide(geometry, rays, *_pairs(np.concatenate([answered, slots]),
                                                      np.concatenate([chosen[answered], prims])))

@@ -120,9 +120,9 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     the first mirror bounce's hit), the boundary pixels of each kind (as every_boundary finds
     them) that near_edges cannot call surely decided. They are looked for among the pixels
     whose primary hit, shadows or first reflected hit differ from a neighbour's, and on the
-    image's border (a primary hit, or a mirror bounce). Bounces 2..D: deep_edges.select. The rays are
-    tested by the passes ``nearest`` and ``shadow_rays`` (edge_passes), which fill the
-    arrays in once run."""
+    image's border (a primary hit, or a mirror bounce). Bounces 2..D: deep_edges.select. The
+    rays are tested by the passes ``nearest`` and ``shadow_rays`` (edge_passes), which fill
+    the arrays in once run."""
     every = dr.arange(mi.UInt32, width * height)
     # the hits shaded, (bounce, shadow words per pixel): the primary hit's and bounce 1's
     shaded = [(0, hits.words)] + ([(1, hits.reflected_words)] if hits.reflected_words else [])

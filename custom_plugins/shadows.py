@@ -172,13 +172,11 @@ def decide_bounce(geometry, scene, words, bounces, bounce, hits_at, extra, width
     return pixels[changed], decided[:, changed], len(pixels)
 
 
-
 def _before_the_light(geometry, rays, hits, light_t):
     """Whether any of each ray's re-cast candidates (``hits``, (K, 9) file indices or -1: what
-    float32's rays named, not the light's surfaces) lies before
-    the light (at ``light_t`` along the ray): a triangle's plane or a sphere there. Float32's
-    rays to a light on a surface meet that surface at the light by rounding, which names no
-    occluder."""
+    float32's rays named, not the light's surfaces) lies before the light (at ``light_t``
+    along the ray): a triangle's plane or a sphere there. Float32's rays to a light on a
+    surface meet that surface at the light by rounding, which names no occluder."""
     rows, cols = np.nonzero(hits >= 0)
     if not len(rows):
         return np.zeros(len(hits), dtype=bool)

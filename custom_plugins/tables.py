@@ -14,6 +14,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from . import index_sets
 from .formulas import EDGE_ROUNDING, EDGES, MISS, NONE, edge_function, sheared, sphere_roots
 from .kernel_cuts import kernel_inputs, kernel_outputs
 
@@ -188,7 +189,7 @@ class Tables:
                 through = np.flatnonzero(np.asarray(x))
                 touching = [self._touching(a, b, c, radius, size, plane)
                             for plane in self._planes(through)]
-                self._at_lights.append(np.unique(np.concatenate([through] + touching)))
+                self._at_lights.append(index_sets.unique(np.concatenate([through] + touching)))
         return self._at_lights
 
     def _planes(self, prims):
