@@ -72,9 +72,9 @@ class ForcedInputs:
 
     def _force_hit(self, si, primary):
         """Native's hit (``force_hit``: the scene's shapes; per ray shape, primitive, t,
-        normal) in place of float32's at the primary rays. Only the re-trace's second pass has it, in a kernel of
-        its own: in the render's kernel, even as a branch the render skipped, it cost the demo's
-        main kernel 37 % (109 -> 149 ms at 800x800, one process, alternating)."""
+        normal) in place of float32's at the primary rays. Only the re-trace's second pass has
+        it, in a kernel of its own: in the render's kernel, even as a branch the render
+        skipped, it cost the demo's main kernel 37 % (109 -> 149 ms at 800x800, alternating)."""
         shapes, shape, prim, t_hit, n = self.force_hit
         lane = dr.arange(mi.UInt32, dr.width(si.t))
         si.t = dr.select(primary, dr.gather(mi.Float, t_hit, lane, primary), si.t)

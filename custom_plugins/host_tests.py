@@ -161,13 +161,13 @@ def boundary_pixels(shape_ids, width, height, diagonal=False):
 
 def _decide(geometry, rays, pair_pixel, pair_prim):
     """Native's nearest primitive per ray (``rays``: origins, directions, (K, 3) each) among
-    its candidate pairs (ray slot, file index): (chosen or -1, its t, the pairs of triangles
-    whose edge the ray passes within rounding of, in front of the answer or the answer
-    itself)."""
+    its candidate pairs (ray slot, file index): (chosen or -1, its t, (the slots and plane t of
+    the triangles whose edge the ray passes within rounding of, in front of the answer or the
+    answer itself))."""
     chosen = np.full(len(rays[0]), -1, dtype=np.int64)
     best_t = np.full(len(rays[0]), np.inf)
     if not len(pair_prim):
-        return chosen, best_t, (pair_pixel, pair_prim, np.zeros(0))
+        return chosen, best_t, (pair_pixel, np.zeros(0))
     o, d = rays[0][pair_pixel], rays[1][pair_pixel]
     kind, a, b, c = geometry.prims(pair_prim)
     t = np.full(len(pair_prim), -1.0)
@@ -187,7 +187,7 @@ def _decide(geometry, rays, pair_pixel, pair_prim):
     chosen[pair_pixel[win[hit]]] = pair_prim[win[hit]]
     best_t[pair_pixel[win[hit]]] = t[win[hit]]
     front = tri & (plane > 0) & (plane <= best_t[pair_pixel])
-    return chosen, best_t, (pair_pixel[front], pair_prim[front], plane[front])
+    return chosen, best_t, (pair_pixel[front], plane[front])
 
 
 def _pairs(slots, prims):
@@ -273,7 +273,7 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None):
         slots = np.concatenate([slots, np.arange(len(own)), fan_slots])
         prims = np.concatenate([prims, leaving, fan])
     pairs = _pairs(slots, prims)
-    chosen, best_t, (front_slot, _, front_plane) = _decide(geometry, rays, *pairs)
+    chosen, best_t, (front_slot, front_plane) = _decide(geometry, rays, *pairs)
     # Where the ray passes within rounding of an edge of the answer or of a triangle in front
     # of it, the primitive on the other side of that edge may be one no neighbour hit (many
     # triangles at a vertex, an edge along the image's border): try again with the triangles

@@ -21,7 +21,7 @@ import math
 import random
 
 from .scene_pieces import (Scene, add, add_box, add_fan, add_grid, add_knife, cross, dot, mul,
-                           norm, num, random_material, sub, vec)
+                           norm, random_material, rounded, rounded_vec, sub)
 
 EPSILONS = (0.0, 1e-6, 1e-3, 1e-2, 0.5)
 RESOLUTIONS = ((48, 36), (64, 48), (80, 60), (96, 72), (128, 96), (64, 64), (100, 60), (72, 54))
@@ -318,14 +318,11 @@ def generate(seed):
     background = [rng.choice((0, rng.randint(0, 90))) for _ in range(3)]
     ambient = [rng.choice((0.0, rng.uniform(0, 40)))] * 3
     d = sc.digits
-    head = ["#BackgroundColor", " ".join(str(x) for x in background), "",
-            "#MaxRecursionDepth", str(depth), "",
-            "#ShadowRayEpsilon", repr(eps), "",
-            "#Camera", vec(e, d), vec(gaze, None if d is None else 6),
-            vec(up, None if d is None else 6), vec(plane, None if d is None else 6),
-            num(near, d), "%d %d" % res, "",
-            "#AmbientLight", vec(ambient, 2), ""]
-    text = sc.write(head)
+    d6 = None if d is None else 6
+    text = sc.text(width=res[0], height=res[1], background=background, depth=depth, epsilon=eps,
+                   eye=rounded_vec(e, d), gaze=rounded_vec(gaze, d6), up=rounded_vec(up, d6),
+                   near_plane=rounded_vec(plane, d6), near_distance=rounded(near, d),
+                   ambient_light=rounded_vec(ambient, 2))
     feats.update({
         "eps": eps, "depth": depth, "res": "%dx%d" % res,
         "materials": len(sc.materials),

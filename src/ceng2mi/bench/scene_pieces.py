@@ -1,11 +1,15 @@
 """The pieces random_scenes builds its scenes from: a scene being written (``Scene``: vertices,
-objects, materials, lights, written as the homework's text), random materials, and the meshes a
-course's scenes hold: fans, quad grids, closed boxes and knife edges.
+objects, materials, lights, written as the homework's text by bench.scenes.SceneText), random
+materials, and the meshes a course's scenes hold: fans, quad grids, closed boxes and knife
+edges.
 
-Numbers are written with ``repr(float)``, so both engines read the very same doubles.
+Numbers are rounded for readability, then written with ``repr(float)``, so both engines read
+the very same doubles.
 """
 
 import math
+
+from .scenes import Material, SceneText
 
 PHONGS = (1, 2, 5, 10, 20, 50, 100, 300, 1000, 2000)
 
@@ -36,14 +40,14 @@ def norm(a):
     return mul(a, 1.0 / n)
 
 
-def num(x, digits=4):
-    """A number as the file holds it: rounded for readability, written with repr(float)."""
+def rounded(x, digits=4):
+    """A number as the file holds it: rounded to ``digits`` (None: as it is)."""
     x = float(round(x, digits)) if digits is not None else float(x)
-    return repr(x + 0.0)  # (+0.0 turns -0.0 into 0.0)
+    return x + 0.0  # (+0.0 turns -0.0 into 0.0)
 
 
-def vec(v, digits=4):
-    return " ".join(num(x, digits) for x in v)
+def rounded_vec(v, digits=4):
+    return tuple(rounded(x, digits) for x in v)
 
 
 # -- the scene being built ---------------------------------------------------------------------
@@ -67,23 +71,19 @@ class Scene:
         faces.append((a, b, c))
         faces.append((a, c, d))
 
-    def write(self, head):
+    def text(self, **camera):
+        """The homework's text of the scene (SceneText), its numbers rounded to ``digits``;
+        ``camera``: SceneText's other fields, rounded already."""
         d = self.digits
-        out = list(head)
-        for k, m in enumerate(self.materials, 1):
-            out += ["#Material", str(k), vec(m["ka"]), vec(m["kd"]), vec(m["ks"]),
-                    num(m["phong"]), vec(m["km"]), ""]
-        for k, (p, i) in enumerate(self.lights, 1):
-            out += ["#PointLight", str(k), vec(p, d), vec(i, 1), ""]
-        if self.vertices:
-            out += ["#VertexList"] + [vec(v, d) for v in self.vertices] + [""]
-        for k, (m, c, r) in enumerate(self.spheres, 1):
-            out += ["#Sphere", str(k), str(m), str(c), num(r, d), ""]
-        for k, (m, f) in enumerate(self.triangles, 1):
-            out += ["#Triangle", str(k), str(m), "%d %d %d" % f, ""]
-        for k, (m, faces) in enumerate(self.meshes, 1):
-            out += ["#Mesh", str(k), str(m)] + ["%d %d %d" % f for f in faces] + [""]
-        return "\n".join(out)
+        out = SceneText(**camera)
+        out.materials = [Material(*(rounded_vec(m[k]) for k in ("ka", "kd", "ks")),
+                                  rounded(m["phong"]), rounded_vec(m["km"]))
+                         for m in self.materials]
+        out.lights = [(rounded_vec(p, d), rounded_vec(i, 1)) for p, i in self.lights]
+        out.vertices = [rounded_vec(v, d) for v in self.vertices]
+        out.spheres = [(m, c, rounded(r, d)) for m, c, r in self.spheres]
+        out.triangles, out.meshes = self.triangles, self.meshes
+        return out.text()
 
 
 # -- pieces --------------------------------------------------------------------------------------
