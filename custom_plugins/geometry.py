@@ -138,28 +138,31 @@ class Geometry:
         another: (the other ones' triangles (file indices), their boxes' low and high
         corners). Only objects of up to 2,000 triangles count (a tile, a fan, a floor: the
         box test is per answer and triangle)."""
-        planes = {}
-        for k, (what, *data) in enumerate(self.objects):
-            faces = np.asarray(data[0]).reshape(-1, 3) - self.base if what != "sphere" else []
-            if not 0 < len(faces) <= 2_000:
-                continue
-            a, b, c = (self.vertices[faces[:, j]] for j in range(3))
-            n = _cross(b - a, c - a)
-            size = np.linalg.norm(n, axis=1)
-            if not size.any():
-                continue
-            normal = n[size.argmax()] / size.max()
-            normal *= np.sign(normal[np.abs(normal).argmax()])
-            offset = np.concatenate([a, b, c]) @ normal
-            scale = np.abs(np.concatenate([a, b, c])).max() + 1.0
-            if np.ptp(offset) <= 1e-12 * scale:  # flat
-                key = tuple(np.round(np.append(normal, offset[0] / scale), 9))
-                planes.setdefault(key, []).append((k, np.arange(len(faces)) + self.starts[k],
-                                                   np.minimum(a, np.minimum(b, c)),
-                                                   np.maximum(a, np.maximum(b, c))))
+        # (objects, their faces' corners (K, F, 3)): every single triangle at once, then the
+        # meshes one by one
+        singles = np.flatnonzero(self.kinds == 0)[:len(self.objects)]
+        batches = [(singles, self.single[singles][:, None])]
+        batches += [(np.array([k]), np.asarray(data[0])[None] - self.base)
+                    for k, (what, *data) in enumerate(self.objects)
+                    if what == "mesh" and 0 < len(data[0]) <= 2_000]
+        flat = [_flat_planes(*(self.vertices[corners[..., j]] for j in range(3)))
+                for _, corners in batches]
+        # the planes two flat objects or more share: only their objects' boxes are built
+        keys = [key for key, _, _ in flat]
+        count = {}
+        for key in keys:
+            for row in map(tuple, key):
+                count[row] = count.get(row, 0) + 1
+        members = {}
+        for (objects, corners), (key, rows, (lo, hi)) in zip(batches, flat):
+            for row, r in zip(map(tuple, key), rows):
+                if count[row] > 1:
+                    k = int(objects[r])
+                    files = np.arange(corners.shape[1]) + self.starts[k]
+                    members.setdefault(row, []).append((k, files, lo[r], hi[r]))
         out = {}
-        for group in planes.values():
-            for k, *_ in group if len(group) > 1 else ():
+        for group in members.values():
+            for k, *_ in group:
                 others = [x[1:] for x in group if x[0] != k]
                 out[k] = tuple(np.concatenate(x) for x in zip(*others))
         return out
@@ -175,6 +178,23 @@ class Geometry:
             start = np.searchsorted(v[order], np.arange(len(self.vertices) + 1))
             self._incident = (np.repeat(tri, 3)[order], start)
         return self._incident
+
+
+def _flat_planes(a, b, c):
+    """For objects of triangles a, b, c ((K, F, 3) each): (the planes (normal, offset; rounded
+    to 9 decimals) of the flat ones, their rows, every object's faces' boxes (low, high))."""
+    n = _cross(b - a, c - a)
+    size = np.linalg.norm(n, axis=-1)
+    rows = np.arange(len(a))
+    largest = size.argmax(axis=1) if size.size else np.zeros(0, dtype=np.int64)
+    normal = n[rows, largest] / np.maximum(size[rows, largest], 1e-300)[:, None]
+    normal *= np.sign(normal[rows, np.abs(normal).argmax(axis=1)])[:, None]
+    points = np.concatenate([a, b, c], axis=1)
+    offset = np.einsum("kfi,ki->kf", points, normal)
+    scale = np.abs(points).max(axis=(1, 2), initial=0.0) + 1.0
+    flat = (size[rows, largest] > 0) & (np.ptp(offset, axis=1) <= 1e-12 * scale)
+    key = np.round(np.concatenate([normal, offset[:, :1]], axis=1), 9)
+    return key[flat], rows[flat], (np.minimum(a, np.minimum(b, c)), np.maximum(a, np.maximum(b, c)))
 
 
 def _in_box(points, lo, hi):
