@@ -13,7 +13,7 @@ import numpy as np
 
 from . import index_sets, near_edges
 from .formulas import LIGHTS_PER_WORD
-from .geometry import _dot, native_rays
+from .geometry import _cross, _dot, native_rays
 from .host_tests import (_around, _decide_rays, _moller_trumbore, boundary_pixels, first_hits,
                          recast_offset, sphere_t)
 
@@ -173,16 +173,27 @@ def decide_bounce(geometry, scene, words, bounces, bounce, hits_at, extra, width
 
 
 def _before_the_light(geometry, rays, hits, light_t):
-    """Whether any of each ray's re-cast candidates (``hits``, (K, 9) file indices or -1: what
-    float32's rays named, not the light's surfaces) lies before the light (at ``light_t``
-    along the ray): a triangle's plane or a sphere there. Float32's rays to a light on a
-    surface meet that surface at the light by rounding, which names no occluder."""
+    """Whether every one of each ray's re-cast candidates (``hits``, (K, 9) file indices or
+    -1: what float32's rays of the pixel and its neighbours named, not the light's surfaces)
+    lies before the light (at ``light_t`` along the ray): a triangle's plane or a sphere
+    there. Float32's rays to a light on a surface meet that surface at the light by rounding,
+    which names no occluder: a neighbour whose ray did reached the light, as one that missed
+    would have (native may miss where a neighbour missed)."""
     rows, cols = np.nonzero(hits >= 0)
     if not len(rows):
         return np.zeros(len(hits), dtype=bool)
     o, d = (x[rows] for x in rays)
+    reach = light_t[rows]
     kind, a, b, c = geometry.prims(hits[rows, cols])
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where(kind == 0, _moller_trumbore(o, d, a, b, c)[1], sphere_t(o, d, a, b[:, 0]))
-    before = (t > 0) & (t < light_t[rows] * (1 - 1e-9))
-    return np.bincount(rows[before], minlength=len(hits)) > 0
+        # a plane that holds the whole ray (a light in a floor's plane) has no t to tell: native's
+        # own test of it decided already
+        n = _cross(b - a, c - a)
+        n = n / np.sqrt(_dot(n, n))[:, None]
+        tol = 1e-9 * reach
+        along = (kind == 0) & (np.abs(_dot(n, o - a)) <= tol) \
+            & (np.abs(_dot(n, o + d * reach[:, None] - a)) <= tol)
+    before = (t > 0) & (t < reach * (1 - 1e-9)) & ~along
+    named = np.bincount(rows, minlength=len(hits))
+    return (named > 0) & (np.bincount(rows[before], minlength=len(hits)) == named)

@@ -113,7 +113,8 @@ def test_edges_along_the_image_border_agree(name, raytracer, tmp_path):
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
-@pytest.mark.parametrize("name", ["light-on-a-fan-vertex", "light-in-a-floor-plane"])
+@pytest.mark.parametrize("name", ["light-on-a-fan-vertex", "light-in-a-floor-plane",
+                                  "light-in-a-floor-plane-at-a-shadow"])
 def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
     """Random scenes (random_scenes) with a light on a surface. light-on-a-fan-vertex.txt
     (seed 120): light 2 is a vertex of a fan. Every shadow ray to it meets the fan at the
@@ -125,7 +126,13 @@ def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
     2 lies in the floor's plane, so the floor's shadow rays to it run along that plane, and
     meet a leaning grid exactly where its lowest edges stand on the floor; those triangles
     are candidates too. 266 pixels off with the light's own surfaces alone as candidates, 0
-    now."""
+    now. light-in-a-floor-plane-at-a-shadow.txt (seed 257, epsilon 0.5): light 2 lies in the
+    floor's plane; at the edge of a triangle's shadow on the floor, native's rays pass the
+    triangle and reach the light, while every neighbour's float32 ray names the triangle or
+    the floor at the light. The floor's plane holds the whole ray (no plane t to tell), and
+    a ray stays blocked only where every neighbour's float32 ray named an occluder before
+    the light (shadows._before_the_light). 34 pixels off before (the light's highlight missing,
+    up to 8 levels), 0 now."""
     scene = REPO / "tests" / "python" / "data" / f"{name}.txt"
     bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
