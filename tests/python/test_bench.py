@@ -15,7 +15,7 @@ from ceng2mi.bench import scenes as gen
 from ceng2mi.bench.charts import pareto_front
 from ceng2mi.bench.scaling import fit_log
 from ceng2mi.bench.stability import first_failure, safe_limit
-from ceng2mi.render.exactness import check_float32_range, scene_radius
+from ceng2mi.render.exactness import check_float32_range, lights_on_surfaces, scene_radius
 from ceng2mi.scene.parser import parse_file
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -247,6 +247,35 @@ def test_exactness_check_flags_a_too_small_epsilon(tmp_path):
     dark = gen.base_scene(16)
     dark.lights, dark.depth = [], 0
     assert check_float32_range(_scene(tmp_path, gen.set_epsilon(dark.text(), 0.0))) == []
+
+
+def _lit_floor(light, faces="#Triangle\n1\n1\n1 2 3\n\n#Triangle\n2\n1\n1 3 4\n"):
+    """A 2 x 2 floor at y = 0 (two triangles), a sphere of radius 0.25 at (0, 0.5, 0), one
+    light at ``light``."""
+    return (f"#Camera\n0 2 3\n0 -0.5 -1\n0 1 0\n-1 1 -1 1\n1\n8 8\n\n"
+            f"#Material\n1\n0.1 0.1 0.1\n0.5 0.5 0.5\n0.2 0.2 0.2\n10\n0 0 0\n\n"
+            f"#PointLight\n1\n{light}\n1000 1000 1000\n\n"
+            f"#VertexList\n-1 0 -1\n1 0 -1\n1 0 1\n-1 0 1\n0 0.5 0\n\n"
+            f"{faces}\n#Sphere\n1\n1\n5\n0.25\n")
+
+
+def test_exactness_check_flags_a_light_on_a_surface(tmp_path):
+    """A point light on a surface: float32's hit points beside it lie a rounding off that
+    surface, and n.l there is that rounding over a tiny distance (render.exactness)."""
+    mesh = "#Mesh\n1\n1\n1 2 3\n1 3 4\n"
+    for light, faces, on in [("0.3 0 0.2", None, True),      # on the floor's second triangle
+                             ("0.3 0 0.2", mesh, True),      # the same floor as a mesh
+                             ("0 0.75 0", None, True),       # on top of the sphere
+                             ("0.3 0.001 0.2", None, False),  # a millimetre above the floor
+                             ("3 0 0", None, False),         # in the floor's plane, off it
+                             ("0 0.5 0", None, False)]:      # at the sphere's centre
+        args = (light,) if faces is None else (light, faces)
+        scene = _scene(tmp_path, _lit_floor(*args))
+        assert lights_on_surfaces(scene) == ([1] if on else []), light
+        warnings = check_float32_range(scene)
+        assert len(warnings) == on and all("point light 1 lies on a surface" in w
+                                           for w in warnings), (light, warnings)
+        assert check_float32_range(scene, precise=True) == []  # (precise mode shades in double)
 
 
 def test_render_warns_where_float32_is_not_exact(tmp_path, ceng2mi_cmd):

@@ -138,6 +138,25 @@ def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
+def test_a_light_on_a_surface_is_shaded_in_double(raytracer, tmp_path):
+    """tests/python/data/light-on-a-floor-beside-its-hits.txt, a random scene (random_scenes,
+    seed 132): the light lies on the floor, 0.009 from the hit point of pixel (20, 22). There
+    native's n.l is 1e-14 and the pixel black; float32's hit point lies a rounding off the
+    floor, and that rounding over 0.009, times the light's I/d^2 of 2e7, gave 59 levels. Such
+    a scene renders in precise mode (render.exactness.lights_on_surfaces): 4 pixels off in
+    float32, 0 in precise mode."""
+    from ceng2mi.imageio import to_8bit
+    from ceng2mi.render import render_file
+
+    scene = REPO / "tests" / "python" / "data" / "light-on-a-floor-beside-its-hits.txt"
+    reference = native_image(raytracer, scene, tmp_path)
+    result = render_file(scene)
+    assert result.precise
+    bad = bad_pixels(to_8bit(result.image), reference)
+    assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
+    assert bad_pixels(ours(scene, precise="off"), reference)[22, 20]  # (the cause, in float32)
+
+
 def test_a_flat_object_on_another_agrees(raytracer, tmp_path):
     """tests/python/data/aligned-fan-on-a-grid.txt, a random scene (random_scenes, seed 200):
     flat objects in one plane, overlapping. At pixel (48, 48) native's ray meets triangle 210

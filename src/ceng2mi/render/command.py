@@ -23,7 +23,8 @@ def add_arguments(p):
                    help="what a mirror ray that hits nothing adds (default: background)")
     p.add_argument("--precise", choices=("auto", "on", "off"), default="auto",
                    help="double-precision hit points (default auto: where float32 alone is "
-                        "not exact, a shadow epsilon tiny against the scene)")
+                        "not exact: a shadow epsilon tiny against the scene, a light on a "
+                        "surface)")
     p.add_argument("--cache-dir", metavar="DIR",
                    help="Dr.Jit kernel cache folder (default: $DRJIT_CACHE_DIR or ~/.drjit)")
     p.add_argument("-q", "--quiet", action="store_true", help="no summary line")

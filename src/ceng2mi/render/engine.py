@@ -89,9 +89,9 @@ def wants_precise(model, precise="auto"):
     """Whether a parsed scene is rendered in precise mode (double-precision hit points).
 
     'auto': exactly where float32 alone is not exact, i.e. where ceng2mi.render.exactness warns (a
-    shadow epsilon below the measured 2e-6 x the scene's size seen from the camera): precise
-    mode costs kernel time (about 1.3-1.8x) and 72 bytes per triangle, so scenes that do not
-    need it do not pay."""
+    shadow epsilon below the measured 2e-6 x the scene's size seen from the camera, a point
+    light on a surface): precise mode costs kernel time (about 1.3-1.8x) and 72 bytes per
+    triangle, so scenes that do not need it do not pay."""
     if isinstance(precise, bool):
         return precise
     if precise not in PRECISE:

@@ -41,6 +41,14 @@ PRECISE_EPSILON_PER_DISTANCE = 1e-7
 PIXEL_ANGLE_MIN = 100 * 2.0 ** -24 * 2  # 100 float32 steps of 1 (2^-23 each): 1.19e-5 rad
 
 
+# A point light on a surface (within this many float32 roundings of it, as the plugins'
+# Tables.at_lights finds them): float32's hit points beside it lie a rounding off the surface,
+# and n.l, tiny there, comes out as that rounding over a distance that is tiny too, times the
+# light's I/d^2. Random scenes with such a light (bench --unseen, seeds 132, 199, 236, 278) were
+# off by up to 121 levels in float32 and agree in precise mode (docs/render.md).
+LIGHT_ON_SURFACE_ROUNDINGS = 64
+
+
 def pixel_angle(scene):
     """The angle one pixel spans (radians, the smaller side): near-plane size over pixels over
     the near distance."""
@@ -102,7 +110,70 @@ def check_float32_range(scene, precise=False, epsilon_decided=False):
             f"({PIXEL_ANGLE_MIN:.2g}): float32 cannot place edges to the pixel in so narrow a "
             f"view, llvm_ad_rgb may differ from the double-precision tracer along edges; for an "
             f"exact image use ./Raytracer (double precision)")
+    if not precise and scene.lights:
+        on = lights_on_surfaces(scene)
+        if on:
+            warnings.append(
+                f"warning: point light {', '.join(map(str, on))} lies on a surface: float32 "
+                f"shades the points beside it from hit points a rounding off that surface, and "
+                f"llvm_ad_rgb may differ from the double-precision tracer around the light; "
+                f"precise mode (which --precise auto picks here) is exact")
     return warnings + ([] if epsilon_decided else _epsilon_warnings(scene, precise))
+
+
+def lights_on_surfaces(scene):
+    """The ids of the point lights that lie on a triangle or a sphere (within
+    LIGHT_ON_SURFACE_ROUNDINGS float32 roundings of its largest coordinate, the camera at the
+    origin)."""
+    eye = np.asarray(scene.camera.position, dtype=np.float64)
+    verts = np.asarray(scene.vertices, dtype=np.float64).reshape(-1, 3)
+    rounding = LIGHT_ON_SURFACE_ROUNDINGS * 2.0 ** -24
+    lights = [np.asarray(light.position, dtype=np.float64) for light in scene.lights]
+    on = [any(abs(np.linalg.norm(at - verts[s.center - 1]) - s.radius)
+              <= rounding * max(np.abs(at - eye).max(),
+                                np.abs(verts[s.center - 1] - eye).max() + s.radius)
+              for s in scene.spheres) for at in lights]
+    faces = [np.asarray(t.vertices, dtype=np.int64).reshape(1, 3) for t in scene.triangles]
+    faces = ([np.concatenate(faces)] if faces else []) + [m.faces for m in scene.meshes]
+    if faces and len(verts):
+        # (the vertices' cube first, from a flat min/max: per axis, strided, took 40 ms on 1M)
+        lo, hi = verts.min(), verts.max()
+        farthest = np.stack([lo - eye, hi - eye] + [at - eye for at in lights])
+        reach = rounding * np.abs(farthest).max()
+        inside = [k for k, at in enumerate(lights)
+                  if not on[k] and np.all(at >= lo - reach) and np.all(at <= hi + reach)]
+        columns = [np.ascontiguousarray(verts[:, axis]) for axis in range(3)] if inside else []
+        for k in inside:
+            near = [f[_boxes_around(lights[k], columns, f, reach)] - 1 for f in faces]
+            on[k] = any(_on_a_triangle(lights[k] - eye, verts[f] - eye, rounding)
+                        for f in near if len(f))
+    return [light.id for light, found in zip(scene.lights, on) if found]
+
+
+def _boxes_around(at, columns, faces, reach):
+    """Which ``faces`` (1-based vertex indices) have a box that holds the point ``at``, widened
+    by ``reach``: per vertex and axis (``columns``), whether it lies at or below ``at`` and at
+    or above it (6 bits), and per face the bits of its 3 vertices together (1-byte gathers)."""
+    bits = np.zeros(len(columns[0]) + 1, dtype=np.uint8)  # (bits[0]: no vertex, for 1-based)
+    for axis, column in enumerate(columns):
+        bits[1:] |= (column <= at[axis] + reach).view(np.uint8) << (2 * axis)
+        bits[1:] |= (column >= at[axis] - reach).view(np.uint8) << (2 * axis + 1)
+    around = bits[faces]
+    return (around[:, 0] | around[:, 1] | around[:, 2]) == 0b111111
+
+
+def _on_a_triangle(at, corners, rounding):
+    """Whether the point ``at`` lies within rounding x the largest coordinate of one of the
+    triangles' planes (``corners``: (F, 3, 3)) and inside its box widened as much (the camera
+    at the origin)."""
+    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
+    lo, hi = np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
+    reach = rounding * np.maximum(np.maximum(np.abs(lo), np.abs(hi)).max(axis=1),
+                                  np.abs(at).max())
+    n = np.cross(b - a, c - a)
+    plane = np.abs(((at - a) * n).sum(axis=1)) <= reach * np.linalg.norm(n, axis=1)
+    box = np.all((at >= lo - reach[:, None]) & (at <= hi + reach[:, None]), axis=1)
+    return bool(np.any(plane & box))
 
 
 def radius_bound(scene, triangles_only=False):
