@@ -172,6 +172,18 @@ def decide_bounce(geometry, scene, words, bounces, bounce, hits_at, extra, width
     return pixels[changed], decided[:, changed], len(pixels)
 
 
+def bounce_answers(geometry, scene, words, bounces, bounce, hits_at, pixels, width, height):
+    """Native's shadow rays at mirror bounce ``bounce``'s hit of ``pixels`` alone (as
+    decide_bounce decides its ``extra``): (those with a hit there, (L, K) whether each light is
+    blocked)."""
+    blocked = [near_edges.Bit(words[k // LIGHTS_PER_WORD], k % LIGHTS_PER_WORD)
+               for k in range(len(geometry.lights))]
+    none = [pixels[:0]] * len(blocked)
+    found, _, _, decided = decide(geometry, scene, blocked, none, hits_at, pixels, width, height,
+                                  bounce_points(geometry, bounces, hits_at, bounce))
+    return found, decided
+
+
 def _before_the_light(geometry, rays, hits, light_t):
     """Whether every one of each ray's re-cast candidates (``hits``, (K, 9) file indices or
     -1: what float32's rays of the pixel and its neighbours named, not the light's surfaces)

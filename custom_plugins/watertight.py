@@ -206,10 +206,21 @@ def refine(integrator, scene, image, hits, width, height):
         sp, sprim, st, decided = shadows.decide(geometry, scene, blocked, selected["shadows"],
                                                 hits_at, redo_px, width, height)
         again = index_sets.member(sp, redo_px)
+        added = ~again
         for light, was in zip(decided, blocked):
             again |= light != was[sp]
+        added = sp[added & again]
         redo_px, redo_prim, redo_t = sp[again], sprim[again], st[again]
         force = decided[:, again]
+        # the pixels re-traced for their primary shadows alone: their bounces' shadow rays,
+        # cast again from native's chain, are native's too
+        for k, (rp, decided_k) in (at_bounce.items() if len(added) else ()):
+            more, answers = shadows.bounce_answers(
+                geometry, scene, host.bounce_words(k, bounces.depth), bounces, k, hits_at, added,
+                width, height)
+            order = np.argsort(np.concatenate([rp, more]), kind="stable")
+            at_bounce[k] = (np.concatenate([rp, more])[order],
+                            np.concatenate([decided_k, answers], axis=1)[:, order])
     redo_px, first = np.unique(redo_px, return_index=True)
     redo_prim, redo_t = redo_prim[first], redo_t[first]
     if force is not None:

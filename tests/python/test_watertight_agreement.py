@@ -157,6 +157,22 @@ def test_a_light_on_a_surface_is_shaded_in_double(raytracer, tmp_path):
     assert bad_pixels(ours(scene, precise="off"), reference)[22, 20]  # (the cause, in float32)
 
 
+@pytest.mark.parametrize("precise", ["auto", "off"])
+def test_shadows_seen_in_a_mirror_agree_where_a_pixel_is_traced_again(precise, raytracer,
+                                                                     tmp_path):
+    """tests/python/data/shadows-in-a-mirror-retraced.txt, a random scene (random_scenes,
+    seed 207, depth 2): pixel (24, 36) is traced again because native's shadow at its primary
+    hit is not float32's. Its mirror bounce is native's ray from native's hit, and that ray's
+    own shadow rays, cast again in the re-trace from a point a rounding away from the first
+    render's, met an occluder that the first render's missed: light 4's share of the mirror
+    image went. A pixel re-traced for its primary shadows has its bounces' shadows decided
+    too (shadows.bounce_answers). 14 pixels off before in precise mode (which --precise
+    auto picks: a light lies on a surface), 18 in float32, up to 99 levels; 0 now."""
+    scene = REPO / "tests" / "python" / "data" / "shadows-in-a-mirror-retraced.txt"
+    bad = bad_pixels(ours(scene, precise=precise), native_image(raytracer, scene, tmp_path))
+    assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
+
+
 def test_a_flat_object_on_another_agrees(raytracer, tmp_path):
     """tests/python/data/aligned-fan-on-a-grid.txt, a random scene (random_scenes, seed 200):
     flat objects in one plane, overlapping. At pixel (48, 48) native's ray meets triangle 210
