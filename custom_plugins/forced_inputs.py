@@ -70,28 +70,30 @@ class ForcedInputs:
         use = self._nothing(count * self._depth(), "reflection") if use is None else _bools(use)
         return use, self.t.Float(fo), self.t.Float(fd), mi.Bool(to_miss)
 
-    def _force_hit(self, si, primary):
-        """Native's hit (``force_hit``: the scene's shapes; per ray shape, primitive, t,
-        normal) in place of float32's at the primary rays. Only the re-trace's second pass has
-        it, in a kernel of its own: in the render's kernel, even as a branch the render
-        skipped, it cost the demo's main kernel 37 % (109 -> 149 ms at 800x800, alternating)."""
-        shapes, shape, prim, t_hit, n = self.force_hit
-        lane = dr.arange(mi.UInt32, dr.width(si.t))
-        si.t = dr.select(primary, dr.gather(mi.Float, t_hit, lane, primary), si.t)
-        si.shape = dr.select(primary, dr.gather(mi.ShapePtr, shapes,
-                                                dr.gather(mi.UInt32, shape, lane, primary),
-                                                primary), si.shape)
-        si.prim_index = dr.select(primary, dr.gather(mi.UInt32, prim, lane, primary),
-                                  si.prim_index)
-        si.n = dr.select(primary, dr.gather(mi.Vector3f, n, lane, primary), si.n)
+    def _force_hit(self, si, active, depth):
+        """Native's hit (``force_hit``: the scene's shapes; per ray and bounce 0..D whether,
+        shape, primitive, t, normal) in place of float32's where forced. Only the re-trace's
+        second pass has it, in a kernel of its own: in the render's kernel, even as a branch
+        the render skipped, it cost the demo's main kernel 37 % (109 -> 149 ms at 800x800,
+        alternating)."""
+        shapes, use, shape, prim, t_hit, n = self.force_hit
+        entries = dr.opaque(mi.UInt32, self._depth() + 1)
+        slot = dr.arange(mi.UInt32, dr.width(si.t)) * entries + depth
+        on = dr.gather(mi.Bool, use, slot, active)
+        si.t = dr.select(on, dr.gather(mi.Float, t_hit, slot, on), si.t)
+        si.shape = dr.select(on, dr.gather(mi.ShapePtr, shapes,
+                                           dr.gather(mi.UInt32, shape, slot, on), on), si.shape)
+        si.prim_index = dr.select(on, dr.gather(mi.UInt32, prim, slot, on), si.prim_index)
+        si.n = dr.select(on, dr.gather(mi.Vector3f, n, slot, on), si.n)
 
     def forced_hits(self, scene, hits):
-        """``force_hit`` from native's primary ``hits`` (shape: its index in scene.shapes(),
-        primitive, t along the ray cast, float32 normal; numpy, one per ray)."""
-        shape, prim, t_hit, n = hits
-        return (scene.shapes_dr(), mi.UInt32(aligned(shape, np.uint32)),
-                mi.UInt32(aligned(prim, np.uint32)),
-                mi.Float(aligned(t_hit, np.float32)), mi.Float(aligned(np.ravel(n), np.float32)))
+        """``force_hit`` from native's ``hits`` per ray and bounce 0..D (whether, shape: its
+        index in scene.shapes(), primitive, t along the ray cast, normal; numpy)."""
+        use, shape, prim, t_hit, n = hits
+        return (scene.shapes_dr(), _bools(use), mi.UInt32(aligned(np.ravel(shape), np.uint32)),
+                mi.UInt32(aligned(np.ravel(prim), np.uint32)),
+                mi.Float(aligned(np.ravel(t_hit), np.float32)),
+                mi.Float(aligned(np.ravel(n), np.float32)))
 
     def _nothing(self, count, slot):
         """An input of ``count`` False for ``slot``, made once and kept: never written, and made

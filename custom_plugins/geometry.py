@@ -39,6 +39,7 @@ class Geometry:
         self.shift = np.asarray(shift, dtype=np.float64)
         self.tables = None  # near_edges.Tables, built at the first refine
         self._incident = None  # _by_vertex's
+        self.coplanar = None  # coplanar.Coplanar, built at the first use
         sizes = [1 if kind != "mesh" else len(data[0]) for kind, *data in objects]
         self.starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         # per object: 0 a triangle, 1 a sphere, 2 a mesh; a single primitive's corners, radius
@@ -115,58 +116,6 @@ class Geometry:
         within = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
         return np.repeat(np.repeat(slots, 3), count), faces[first + within]
 
-    def overlapping(self, slots, prims, points):
-        """(slot, triangle) pairs: for answers ``prims`` (file indices) at ``points``, the
-        triangles of other flat objects in the same plane whose box holds the point. A tile
-        lying on a floor ties with it, nearer by a rounding or first in the file, and float32's
-        rays, the neighbours' too, may all have taken the floor."""
-        obj = np.searchsorted(self.starts, prims, "right") - 1
-        out = [(slots[:0], prims[:0])]
-        for k in set(obj.tolist()) & set(self._coplanar):
-            files, lo, hi = self._coplanar[k]
-            at = np.flatnonzero(obj == k)
-            # the partners' common box first, then each triangle's, some rows at a time
-            at = at[_in_box(points[at], lo.min(axis=0), hi.max(axis=0))]
-            for rows in np.array_split(at, max(1, len(at) * len(files) // 2**20)):
-                row, col = np.nonzero(_in_box(points[rows, None], lo, hi))
-                out.append((slots[rows[row]], files[col]))
-        return tuple(np.concatenate(x) for x in zip(*out))
-
-    @functools.cached_property
-    def _coplanar(self):
-        """Per flat object (every triangle of it in one plane) that shares its plane with
-        another: (the other ones' triangles (file indices), their boxes' low and high
-        corners). Only objects of up to 2,000 triangles count (a tile, a fan, a floor: the
-        box test is per answer and triangle)."""
-        # (objects, their faces' corners (K, F, 3)): every single triangle at once, then the
-        # meshes one by one
-        singles = np.flatnonzero(self.kinds == 0)[:len(self.objects)]
-        batches = [(singles, self.single[singles][:, None])]
-        batches += [(np.array([k]), np.asarray(data[0])[None] - self.base)
-                    for k, (what, *data) in enumerate(self.objects)
-                    if what == "mesh" and 0 < len(data[0]) <= 2_000]
-        flat = [_flat_planes(*(self.vertices[corners[..., j]] for j in range(3)))
-                for _, corners in batches]
-        # the planes two flat objects or more share: only their objects' boxes are built
-        keys = [key for key, _, _ in flat]
-        count = {}
-        for key in keys:
-            for row in map(tuple, key):
-                count[row] = count.get(row, 0) + 1
-        members = {}
-        for (objects, corners), (key, rows, (lo, hi)) in zip(batches, flat):
-            for row, r in zip(map(tuple, key), rows):
-                if count[row] > 1:
-                    k = int(objects[r])
-                    files = np.arange(corners.shape[1]) + self.starts[k]
-                    members.setdefault(row, []).append((k, files, lo[r], hi[r]))
-        out = {}
-        for group in members.values():
-            for k, *_ in group:
-                others = [x[1:] for x in group if x[0] != k]
-                out[k] = tuple(np.concatenate(x) for x in zip(*others))
-        return out
-
     def _by_vertex(self):
         """(triangles, start): the triangles (file indices) at vertex v are
         triangles[start[v]:start[v + 1]] (built once, at the first use)."""
@@ -178,29 +127,6 @@ class Geometry:
             start = np.searchsorted(v[order], np.arange(len(self.vertices) + 1))
             self._incident = (np.repeat(tri, 3)[order], start)
         return self._incident
-
-
-def _flat_planes(a, b, c):
-    """For objects of triangles a, b, c ((K, F, 3) each): (the planes (normal, offset; rounded
-    to 9 decimals) of the flat ones, their rows, every object's faces' boxes (low, high))."""
-    n = _cross(b - a, c - a)
-    size = np.linalg.norm(n, axis=-1)
-    rows = np.arange(len(a))
-    largest = size.argmax(axis=1) if size.size else np.zeros(0, dtype=np.int64)
-    normal = n[rows, largest] / np.maximum(size[rows, largest], 1e-300)[:, None]
-    normal *= np.sign(normal[rows, np.abs(normal).argmax(axis=1)])[:, None]
-    points = np.concatenate([a, b, c], axis=1)
-    offset = np.einsum("kfi,ki->kf", points, normal)
-    scale = np.abs(points).max(axis=(1, 2), initial=0.0) + 1.0
-    flat = (size[rows, largest] > 0) & (np.ptp(offset, axis=1) <= 1e-12 * scale)
-    key = np.round(np.concatenate([normal, offset[:, :1]], axis=1), 9)
-    return key[flat], rows[flat], (np.minimum(a, np.minimum(b, c)), np.maximum(a, np.maximum(b, c)))
-
-
-def _in_box(points, lo, hi):
-    """Whether ``points`` lie in the boxes lo..hi (broadcast), padded by 1e-9 of their size."""
-    pad = 1e-9 * (np.abs(points).max(axis=-1, keepdims=True) + 1.0)
-    return ((points >= lo - pad) & (points <= hi + pad)).all(-1)
 
 
 def _dot(x, y):

@@ -9,7 +9,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from . import index_sets
+from . import coplanar, index_sets
 from .formulas import EDGES, edge_function, EDGE_ROUNDING, ray_offset, sheared, sphere_roots
 from .geometry import _cross, _dot, native_normals, native_rays, native_rays_at
 from .kernel_cuts import aligned
@@ -301,10 +301,10 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None):
             c3, t3, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list + [lost]),
                                                           np.concatenate(prim_list + [behind])))
             chosen[lost], best_t[lost] = c3[lost], t3[lost]
-    # a flat object in the plane of the answer's may hold native's triangle, hit by no ray
+    # another object's triangle in the answer's plane may be native's, hit by no ray
     answered = np.flatnonzero(chosen >= 0)
     points = rays[0][answered] + rays[1][answered] * best_t[answered, None]
-    slots, prims = geometry.overlapping(answered, chosen[answered], points)
+    slots, prims = coplanar.of(geometry).overlapping(answered, chosen[answered], points)
     if len(slots):
         c4, t4, _ = _decide(geometry, rays, *_pairs(np.concatenate([answered, slots]),
                                                      np.concatenate([chosen[answered], prims])))

@@ -274,7 +274,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         si = scene.ray_intersect(self._ray(o, d, mi.Float(maxt)), ray_flags=mi.RayFlags.Minimal,
                                  coherent=primary is True, active=active)
         if self.force_hit is not None:
-            self._force_hit(si, active & primary)
+            self._force_hit(si, active, depth)
         hit = active & si.is_valid()
         if record is not None:
             record.extend((si.shape, si.prim_index, hit))

@@ -16,7 +16,8 @@ blocked and whether the light adds half a level or more there (near_edges.Hits).
    border); deep_edges.select the same at bounces 2..D. edge_passes tests them all, one pass
    per kind of ray, against the primitives each and its neighbours hit with native's own test
    and a margin, and keeps only the rays it cannot call surely decided: on demo, 1 of about
-   15,000.
+   15,000. coplanar.on_overlaps adds the rays whose native hit lies where another object's
+   triangle overlaps its own in one plane (a tile on a floor), where no boundary shows.
 2. refine decides those on the host exactly as native does: the native ray, built in double in
    the file's own coordinates; the sheared edge test with exact signs; Moller-Trumbore's t; the
    smaller positive sphere root; ties to the first primitive in the file. The candidates are
@@ -26,28 +27,20 @@ blocked and whether the light adds half a level or more there (near_edges.Hits).
    Shadow rays are native's (shadows.py): from native's primary hit, and from each mirror
    bounce's hit where that bounce's shadows have an edge. The first mirror bounce is
    native's reflected ray among the neighbours' reflected hits.
-3. Every pixel whose answer changed is traced again along the same direction, from just before
-   native's hit point, nudged into the chosen primitive (or given the background); where
-   float32 still meets another (a face behind another at exactly native's t), native's hit
-   is forced on the ray (forced_inputs.forced_hits). It gets
-   native's shadow answers at the primary hit and at every bounce's, and native's reflected
-   ray at every bounce (deep_bounces decides bounces 2..D and makes the forced rays).
+3. Every pixel whose answer changed is traced again (retrace), with native's answers forced:
+   its hits, shadows and reflected rays at every bounce (deep_bounces decides bounces 2..D).
 
 ``Geometry`` (built by ceng2mi.render.engine from the scene model) holds what this needs: the
 primitives in double in file order, which Mitsuba shape and primitive each one is, the camera.
 """
 
-import functools
-
-import drjit as dr
-import mitsuba as mi
 import numpy as np
 
-from . import deep_bounces, deep_edges, edge_passes, index_sets, near_edges, shadows
+from . import coplanar, deep_bounces, deep_edges, edge_passes, index_sets, near_edges, shadows
 from .formulas import LIGHTS_PER_WORD, NONE
-from .geometry import _dot, native_normals, native_rays
-from .kernel_cuts import kernel_inputs, kernel_outputs
-from .host_tests import _around, _decide_pixels, _decide_rays, rows, vectors
+from .geometry import native_rays
+from .host_tests import _around, _decide_pixels, _decide_rays
+from .retrace import packed_hits, retrace, write_pixels
 from .tables import Tables
 
 ROUNDS = 4
@@ -59,15 +52,6 @@ def tables(integrator, scene):
     if geometry.tables is None:
         geometry.tables = Tables(geometry, scene)
     return geometry.tables
-
-
-def packed_hits(integrator):
-    """What the kernel recorded for refine while tracing (near_edges.Hits, not yet evaluated)."""
-    lights = len(integrator.watertight.lights)
-    return near_edges.Hits(integrator.primary_hit, integrator.first_hit,
-                           integrator.shadow_words if lights else [], lights, integrator.t.deep,
-                           integrator.reflected_words if lights else [],
-                           integrator.t.deep_words or [])
 
 
 class _HostHits:
@@ -131,6 +115,13 @@ def refine(integrator, scene, image, hits, width, height):
     host = _HostHits(geometry.tables, hits)
     if not integrator.edge_prefilter:
         selected = near_edges.every_boundary(host, width, height)
+    # and where another object's triangle lies in the hit's plane over it (no boundary shows)
+    overlaps = coplanar.on_overlaps(geometry, hits, width, height)
+    for kind in ("primary", "reflections"):
+        selected[kind] = index_sets.union(selected[kind], overlaps[kind])
+    for k, px in overlaps["bounces"].items():
+        if selected.get("bounces") is not None:
+            selected["bounces"][k] = index_sets.union(selected["bounces"].get(k, px[:0]), px)
     kinds = integrator.edge_decisions
     # every lit pixel's shadow rays to a light on a surface, or all where epsilon is rounding
     everywhere = [geometry.self_test_unsure or len(s) > 0 for s in geometry.tables.at_lights()]
@@ -149,12 +140,12 @@ def refine(integrator, scene, image, hits, width, height):
         decided = known[px]
         return np.where(decided != deep_bounces.UNDECIDED, decided, host.file_at(px))
 
-    pixels, chosen, best_t, own = _refine_primary(geometry, scene, hits_at, known,
+    pixels, chosen, best_t, own = _refine_primary(geometry, scene, hits_at, host.file_at, known,
                                                    selected["primary"], width, height)
     changed = chosen != own
     miss = pixels[changed & (chosen < 0)]
     if len(miss):
-        _write(image, miss, np.tile(np.asarray(integrator.background, dtype=np.float32), (len(miss), 1)))
+        write_pixels(image, miss, np.tile(np.asarray(integrator.background, dtype=np.float32), (len(miss), 1)))
     redo = changed & (chosen >= 0)
     redo_px, redo_prim, redo_t = pixels[redo], chosen[redo], best_t[redo]
     mirrored = None
@@ -233,7 +224,7 @@ def refine(integrator, scene, image, hits, width, height):
         force_deep = tuple(np.stack([at_bounce[k][j] for k in sorted(at_bounce)], axis=-1)
                            for j in (0, 1))
     if len(redo_px):
-        _retrace(integrator, scene, image, redo_px, redo_prim, redo_t, force, mirrored, force1,
+        retrace(integrator, scene, image, redo_px, redo_prim, redo_t, force, mirrored, force1,
                  force_deep)
     return image
 
@@ -248,21 +239,24 @@ def _per_pixel(pixels, decided_at, decided, lights):
     return use, decided[:, at] & use
 
 
-def _refine_primary(geometry, scene, hits_at, known, pixels, width, height):
+def _refine_primary(geometry, scene, hits_at, float32_at, known, pixels, width, height):
     """(pixels, native's file index or -1, its t, Embree's file index) of the primary rays
-    decided again: ``pixels``, then the neighbours of those that changed."""
-    all_pixels, all_chosen, all_t, all_own = [pixels[:0]], [pixels[:0]], [np.zeros(0)], [pixels[:0]]
+    decided again: ``pixels``, then the neighbours of those that changed, decided before or
+    not (a neighbour's new answer is a new candidate), each pixel's last decision."""
+    all_pixels, all_chosen, all_t = [pixels[:0]], [pixels[:0]], [np.zeros(0)]
     for _ in range(ROUNDS if len(pixels) else 0):
-        own = hits_at(pixels).copy()
+        before = hits_at(pixels).copy()
         chosen, best_t = _decide_pixels(geometry, scene, pixels, hits_at, width, height)
-        all_pixels.append(pixels), all_chosen.append(chosen), all_t.append(best_t), all_own.append(own)
+        all_pixels.append(pixels), all_chosen.append(chosen), all_t.append(best_t)
         known[pixels] = chosen  # neighbours decided later see native's answers
-        moved = pixels[chosen != own]
-        nxt = _around(moved, width, height)[:, 1:].ravel()
-        pixels = index_sets.difference(nxt, known.pixels)  # (not decided yet)
+        moved = pixels[chosen != before]
+        nxt = index_sets.unique(_around(moved, width, height)[:, 1:].ravel())
+        pixels = index_sets.difference(nxt, moved)
         if not len(pixels):
             break
-    return tuple(np.concatenate(x) for x in (all_pixels, all_chosen, all_t, all_own))
+    pixels, chosen, best_t = (np.concatenate(x)[::-1] for x in (all_pixels, all_chosen, all_t))
+    pixels, last = np.unique(pixels, return_index=True)
+    return pixels, chosen[last], best_t[last], float32_at(pixels)
 
 
 def _decide_reflections(geometry, scene, pixels, host, hits_at, width, height):
@@ -289,90 +283,3 @@ def _decide_reflections(geometry, scene, pixels, host, hits_at, width, height):
     moved = chosen != hits[:, 0]
     row = row[moved]
     return (pixels[moved], ring_prim[row], t[row], chosen[moved], nearest[moved], origin[row], r[row])
-
-
-def _retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored, force1=None,
-             force_deep=None):
-    """Trace ``pixels`` again from just before native's hit (file index ``prims`` at ``t_hit``
-    on native's primary ray), nudged into that primitive; ``force``: None, or (L, K) the
-    shadow of each light at that hit (native's answers); ``mirrored``: None, or (bounces,
-    hits_at), whose chains of reflected rays are native's; ``force1``: None, or (use (K,),
-    answers (L, K)) at bounce 1's hit; ``force_deep``: None, or the same at bounces 2..D
-    ((K, D - 1), (L, K, D - 1))."""
-    geometry = integrator.watertight
-    if len(pixels) == 1:  # (a kernel 1 wide reads its inputs as constants: another kernel)
-        pixels, prims, t_hit = (np.repeat(x, 2) for x in (pixels, prims, t_hit))
-        force = None if force is None else np.repeat(force, 2, axis=1)
-        force1 = None if force1 is None else (np.repeat(force1[0], 2),
-                                              np.repeat(force1[1], 2, axis=1))
-        force_deep = None if force_deep is None else (np.repeat(force_deep[0], 2, axis=0),
-                                                      np.repeat(force_deep[1], 2, axis=1))
-    o, d = native_rays(geometry.camera, pixels)
-    start = deep_bounces.nudged(geometry, o, d, prims, t_hit)
-    trace = functools.partial(_traced, integrator, scene, pixels, prims, start, d, force,
-                              mirrored, force1, force_deep)
-    colour, landed = trace()
-    if not landed.all():
-        # float32 met another primitive than native's (one behind another at exactly native's
-        # t, a tie native gives to the first in the file): there native's hit is forced
-        again, _ = trace(_native_hits(integrator, scene, o, d, start, prims, t_hit))
-        colour[~landed] = again[~landed]
-    _write(image, pixels, colour)
-
-
-def _traced(integrator, scene, pixels, prims, start, d, force, mirrored, force1, force_deep,
-            hits=None):
-    """The render's trace kernel on the rays start + t*d with refine's answers forced (see
-    _retrace; ``hits``: forced_hits's, None: float32's own): (colour (K, 3), whether the
-    primary hit is native's)."""
-    geometry, t = integrator.watertight, integrator.t
-    integrator.retracing = integrator.retrace_flag(len(pixels), True)
-    integrator.force_shadows = integrator.forced_shadows(len(pixels), force, force1,
-                                                         force_deep)
-    integrator.force_hit = None if hits is None else integrator.forced_hits(scene, hits)
-    if mirrored is not None:
-        bounces, hits_at = mirrored
-        use, fo, fd, to_miss = deep_bounces.forced(geometry, bounces, pixels, hits_at(pixels))
-        # (every re-traced chain is native's: from a moved start float32 would find its own)
-        integrator.force_reflection = integrator.forced_reflections(len(pixels),
-                                                                    (use, fo, fd, to_miss))
-    # The render's trace kernel again: the same inputs, and the same records, into a scratch
-    # copy of bounces 2..D's (the re-trace keeps none).
-    deep, deep_words = t.deep, t.deep_words
-    if deep is not None:
-        entries = len(pixels) * (integrator._depth() - 1)
-        t.deep = dr.full(mi.UInt32, NONE, entries)
-        if deep_words is not None:
-            t.deep_words = [dr.zeros(mi.UInt32, entries) for _ in deep_words]
-    try:
-        colour = mi.Color3f(integrator.trace(scene, *kernel_inputs(vectors(t.Point, start),
-                                                                   vectors(t.Vector, d))))
-        retraced = packed_hits(integrator)
-        kernel_outputs(colour, *retraced.arrays())
-    finally:
-        integrator.force_shadows = integrator.force_reflection = integrator.retracing = None
-        integrator.force_hit = None
-        t.deep, t.deep_words = deep, deep_words
-    tables = geometry.tables
-    found = tables.file_np[np.minimum(np.asarray(retraced.prims), tables.count)]
-    return rows(colour), found == prims
-
-
-def _native_hits(integrator, scene, o, d, start, prims, t_hit):
-    """forced_hits's ``hits`` for the rays start + t*d (native's o + t*d moved, in the
-    scene's coordinates, d unit) to native's hits (file indices ``prims`` at ``t_hit``): the
-    shape's index in scene.shapes(), the primitive there, t and the normal."""
-    geometry = integrator.watertight
-    position = {shape.id(): k for k, shape in enumerate(scene.shapes())}
-    order = np.array([position[name] for name in geometry.by_shape], dtype=np.int64)
-    number, local = geometry.shape_prims(prims)
-    kind, a, b, c = geometry.prims(prims)
-    p = o + d * t_hit[:, None]
-    return (order[number], local, _dot(p - geometry.shift - start, d),
-            native_normals(kind, a, b, c, p))
-
-
-def _write(image, pixels, rgb):
-    """image (mi.TensorXf, H x W x 3)[pixels] = rgb ((N, 3) numpy)."""
-    at = (pixels[:, None] * 3 + np.arange(3)).ravel().astype(np.uint32)
-    dr.scatter(image.array, mi.Float(rgb.astype(np.float32).ravel()), mi.UInt32(at))

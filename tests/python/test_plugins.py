@@ -143,3 +143,22 @@ def test_index_sets_are_numpys_set_routines(mi):
             assert np.array_equal(index_sets.union(a, b), np.union1d(a, b))
             assert np.array_equal(index_sets.member(a, b), np.isin(a, b))
             assert np.array_equal(index_sets.difference(a, b), np.setdiff1d(a, b))
+
+
+def test_coplanar_triangles_meet_only_where_their_insides_do(mi):
+    """coplanar._insides_meet, against pairs drawn by hand in the plane y = 0: two triangles
+    of a grid's square (sharing its diagonal) and two touching at a vertex do not meet; a
+    tile over the square, a copy of one triangle and a triangle inside another do."""
+    import numpy as np
+    from ceng2mi_plugins.coplanar import _insides_meet
+
+    def tri(*xz):
+        return [np.array([[x, 0.0, z]]) for x, z in xz]
+
+    lower, upper = tri((0, 0), (1, 0), (1, 1)), tri((0, 0), (1, 1), (0, 1))
+    pairs = [(lower, upper, False), (lower, tri((1, 1), (2, 1), (2, 2)), False),
+             (lower, tri((0.2, 0.1), (0.9, 0.1), (0.9, 0.8)), True), (lower, lower, True),
+             (upper, tri((-1, -1), (3, -1), (-1, 3)), True), (lower, tri((0.5, 0.6), (2, 2), (0, 2)), False)]
+    for first, second, meet in pairs:
+        found = _insides_meet([np.asarray(v) for v in first], [np.asarray(v) for v in second])
+        assert found.tolist() == [meet], (first, second)

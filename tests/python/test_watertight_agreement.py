@@ -173,6 +173,21 @@ def test_shadows_seen_in_a_mirror_agree_where_a_pixel_is_traced_again(precise, r
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
+@pytest.mark.parametrize("name", ["tile-on-a-floor", "tile-on-a-floor-in-a-mirror"])
+def test_a_tile_lying_on_a_floor_agrees(name, raytracer, tmp_path):
+    """A tile of two triangles lying on a floor of two, in its plane (z-fighting): native's
+    ray meets both at one t, nearer by a rounding or first in the file, pixel by pixel, with
+    no boundary to find. The rays whose native hit lies where another object's triangle
+    overlaps its own in one plane are decided (coplanar.on_overlaps), those overlapping
+    triangles among the candidates, and where float32 still takes the other, native's hit is
+    forced at that bounce (retrace). tile-on-a-floor.txt: 17 pixels off before (up to 158
+    levels); tile-on-a-floor-in-a-mirror.txt, the same seen in a mirror: 30 off before (up to
+    124), still 24 with those rays decided but no bounce's hit forced; 0 now."""
+    scene = REPO / "tests" / "python" / "data" / f"{name}.txt"
+    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
+
+
 def test_a_flat_object_on_another_agrees(raytracer, tmp_path):
     """tests/python/data/aligned-fan-on-a-grid.txt, a random scene (random_scenes, seed 200):
     flat objects in one plane, overlapping. At pixel (48, 48) native's ray meets triangle 210
