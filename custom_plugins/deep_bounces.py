@@ -1,4 +1,4 @@
-"""Native's mirror bounces from the second on, and the forced rays that re-trace them.
+"""Native's mirror bounces from the second on: the chains of rays refine's re-trace forces.
 
 The kernel records what every bounce hit (``Hits.deep``: per pixel and bounce 2..D the hit's
 id, NONE where no ray was cast). Bounce k is decided again, as native decides it, for the
@@ -11,8 +11,8 @@ pixel's and its neighbours' k-th rays hit, and what float32 finds along native's
 (host_tests.decide_rays). Where epsilon is rounding (formulas.self_test_unsure) a reflected ray
 starts on its own surface and native's test of that surface is rounding too: every mirror
 pixel's chain is decided, that surface among the candidates. A pixel whose chain changes is
-traced again with native's ray forced at every bounce (``forced``), each cast from just before
-native's hit, nudged into it.
+traced again with native's ray forced at every bounce (retrace), each cast from just before
+native's hit, nudged into it (``nudged``).
 """
 
 import numpy as np
@@ -192,20 +192,3 @@ def decide(geometry, scene, bounces, hits_at, moved, width, height, unsure=None)
         bounces.decided[k][px] = chosen
         changed = index_sets.union(changed, px[bounces.changed(k, px)])
     return changed
-
-
-def forced(geometry, bounces, px, primary):
-    """The re-trace's forced rays of ``px`` at every bounce (native's chain): (use, origin
-    nudged into native's hit, direction, to_miss), (K, D) and (K, D, 3) numpy."""
-    depth = bounces.depth
-    use = np.zeros((len(px), depth), dtype=bool)
-    to_miss = np.zeros((len(px), depth), dtype=bool)
-    fo, fd = np.zeros((len(px), depth, 3)), np.zeros((len(px), depth, 3))
-    for k, (has, origin, r, h, t) in enumerate(bounces.chain(geometry, px, primary, depth)):
-        use[:, k], to_miss[:, k] = has, has & (h < 0)
-        fd[:, k] = r
-        fo[:, k] = origin - geometry.shift
-        hit = has & (h >= 0)
-        if hit.any():
-            fo[hit, k] = nudged(geometry, origin[hit], r[hit], h[hit], t[hit])
-    return use, fo, fd, to_miss

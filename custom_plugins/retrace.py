@@ -90,11 +90,10 @@ def _traced(integrator, scene, pixels, start, d, force, mirrored, force1, force_
                                                          force_deep)
     integrator.force_hit = None if hits is None else integrator.forced_hits(scene, hits)
     if mirrored is not None:
-        bounces, hits_at = mirrored
-        use, fo, fd, to_miss = deep_bounces.forced(geometry, bounces, pixels, hits_at(pixels))
         # (every re-traced chain is native's: from a moved start float32 would find its own)
-        integrator.force_reflection = integrator.forced_reflections(len(pixels),
-                                                                    (use, fo, fd, to_miss))
+        has, fo, fd, native = (np.stack(x, axis=1) for x in list(zip(*chain[1:]))[:4])
+        integrator.force_reflection = integrator.forced_reflections(
+            len(pixels), (has, fo, fd, has & (native < 0)))
     # The render's trace kernel again: the same inputs, and the same records, into a scratch
     # copy of bounces 2..D's (the re-trace keeps none).
     deep, deep_words = t.deep, t.deep_words
