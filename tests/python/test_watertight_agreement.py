@@ -192,8 +192,8 @@ def test_a_flat_object_on_another_agrees(raytracer, tmp_path):
     """tests/python/data/aligned-fan-on-a-grid.txt, a random scene (random_scenes, seed 200):
     flat objects in one plane, overlapping. At pixel (48, 48) native's ray meets triangle 210
     (0-based, file order) and float32's, the neighbours' too, triangle 68 of another object
-    at the same t: the triangles of flat objects in the answer's plane whose box holds the
-    hit point are candidates too (geometry.Geometry.overlapping). 1 pixel off before (53
+    at the same t: the triangles of other objects in the answer's plane whose box holds the
+    hit point are candidates too (coplanar.Coplanar.overlapping). 1 pixel off before (53
     levels), 0 now."""
     scene = REPO / "tests" / "python" / "data" / "aligned-fan-on-a-grid.txt"
     bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
