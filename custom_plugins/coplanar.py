@@ -96,12 +96,12 @@ class Coplanar:
             i, j = i[meet], j[meet]
             found.append((tris[i], np.maximum(lo[i], lo[j]), np.minimum(hi[i], hi[j])))
         files, lo, hi = (np.concatenate(x) for x in zip(*found))
+        if not len(files):
+            return files, lo, hi
         # one box per triangle: the union of its partners'
         order = np.argsort(files, kind="stable")
         files, lo, hi = files[order], lo[order], hi[order]
-        starts = np.flatnonzero(np.concatenate([[True], files[1:] != files[:-1]]))[:len(files)]
-        if not len(files):
-            return files, lo, hi
+        starts = np.flatnonzero(np.concatenate([[True], files[1:] != files[:-1]]))
         return files[starts], np.minimum.reduceat(lo, starts), np.maximum.reduceat(hi, starts)
 
     def select(self, pixels, files, points_at):
@@ -189,8 +189,9 @@ def _insides_meet(first, second):
             e = tri[:, (k + 1) % 3] - tri[:, k]
             m = np.stack([-e[:, 1], e[:, 0]], axis=1)[:, None, :]
             s, t = ((x * m).sum(axis=2) for x in flat)  # (P, 3) each
-            tol = 1e-9 * scale * np.abs(m[:, 0]).max(axis=1) * scale
-            apart |= (s.max(axis=1) <= t.min(axis=1) + tol) | (t.max(axis=1) <= s.min(axis=1) + tol)
+            tol = 1e-9 * scale * np.abs(m[:, 0]).max(axis=1)  # (of the projections' size)
+            apart |= (s.max(axis=1) <= t.min(axis=1) + tol) \
+                | (t.max(axis=1) <= s.min(axis=1) + tol)
     return ~apart
 
 

@@ -34,7 +34,7 @@ decisions (watertight) and what they use below them.
 import drjit as dr
 import mitsuba as mi
 
-from . import geometry, watertight
+from . import geometry, retrace, watertight
 from .formulas import LIGHTS_PER_WORD, NONE, SHADOW_MATTERS
 from .forced_inputs import ForcedInputs
 from .kernel_cuts import kernel_inputs, kernel_outputs
@@ -352,7 +352,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 # Variant images (diagnose) keep Embree's edges: their rays are not the
                 # native tracer's, and a mistake changes far more pixels than an edge does.
                 if refining:
-                    hits = watertight.packed_hits(self)
+                    hits = retrace.packed_hits(self)
                     self.force_shadows = self.force_reflection = self.retracing = None
                     kernel_outputs(colour, *hits.arrays())
                 image = mi.TensorXf(dr.ravel(colour), shape=(height, width, 3))

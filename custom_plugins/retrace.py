@@ -39,7 +39,6 @@ def retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored, for
     hits_at), whose chains of reflected rays are native's; ``force1``: None, or (use (K,),
     answers (L, K)) at bounce 1's hit; ``force_deep``: None, or the same at bounces 2..D
     ((K, D - 1), (L, K, D - 1))."""
-    geometry = integrator.watertight
     if len(pixels) == 1:  # (a kernel 1 wide reads its inputs as constants: another kernel)
         pixels, prims, t_hit = (np.repeat(x, 2) for x in (pixels, prims, t_hit))
         force = None if force is None else np.repeat(force, 2, axis=1)
@@ -47,14 +46,14 @@ def retrace(integrator, scene, image, pixels, prims, t_hit, force, mirrored, for
                                               np.repeat(force1[1], 2, axis=1))
         force_deep = None if force_deep is None else (np.repeat(force_deep[0], 2, axis=0),
                                                       np.repeat(force_deep[1], 2, axis=1))
-    o, d = native_rays(geometry.camera, pixels)
-    start = deep_bounces.nudged(geometry, o, d, prims, t_hit)
     chain = _native_chain(integrator, pixels, prims, t_hit, mirrored)
-    trace = functools.partial(_traced, integrator, scene, pixels, start, d, force, mirrored,
-                              force1, force_deep, chain)
+    # (where float32 still met another primitive than native's at some bounce, a second pass
+    # forces native's hits)
+    trace = functools.partial(_traced, integrator, scene, pixels, force, mirrored, force1,
+                              force_deep, chain)
     colour, landed = trace()
     if not landed.all():
-        again, _ = trace(_native_hits(integrator, scene, o, d, start, chain))
+        again, _ = trace(_native_hits(integrator, scene, chain))
         colour[~landed] = again[~landed]
     write_pixels(image, pixels, colour)
 
@@ -79,12 +78,12 @@ def _native_chain(integrator, pixels, prims, t_hit, mirrored):
     return out
 
 
-def _traced(integrator, scene, pixels, start, d, force, mirrored, force1, force_deep, chain,
-            hits=None):
-    """The render's trace kernel on the rays start + t*d with refine's answers forced (see
-    retrace; ``hits``: forced_hits's, None: float32's own): (colour (K, 3), whether float32
-    met native's hit at every bounce, ``chain``: _native_chain's)."""
+def _traced(integrator, scene, pixels, force, mirrored, force1, force_deep, chain, hits=None):
+    """The render's trace kernel on the rays of ``chain`` (_native_chain's) with refine's
+    answers forced (see retrace; ``hits``: forced_hits's, None: float32's own): (colour (K, 3),
+    whether float32 met native's hit at every bounce)."""
     geometry, t = integrator.watertight, integrator.t
+    _, start, d, _, _, _ = chain[0]
     integrator.retracing = integrator.retrace_flag(len(pixels), True)
     integrator.force_shadows = integrator.forced_shadows(len(pixels), force, force1,
                                                          force_deep)
@@ -124,18 +123,17 @@ def _traced(integrator, scene, pixels, start, d, force, mirrored, force1, force_
     return rows(colour), landed
 
 
-def _native_hits(integrator, scene, o, d, start, chain):
+def _native_hits(integrator, scene, chain):
     """forced_hits's ``hits`` for the re-traced rays (``chain``: _native_chain's), per ray
     and bounce 0..D: whether to force it, the shape's index in scene.shapes(), the primitive
     there, t along the ray cast and the normal."""
     geometry = integrator.watertight
     position = {shape.id(): k for k, shape in enumerate(scene.shapes())}
     order = np.array([position[name] for name in geometry.by_shape], dtype=np.int64)
-    entries = integrator._depth() + 1
-    use = np.zeros((len(o), entries), dtype=bool)
-    shape, local = np.zeros((len(o), entries), dtype=np.int64), np.zeros((len(o), entries),
-                                                                          dtype=np.int64)
-    t_cast, n = np.zeros((len(o), entries)), np.zeros((len(o), entries, 3))
+    rays, entries = len(chain[0][0]), integrator._depth() + 1
+    use = np.zeros((rays, entries), dtype=bool)
+    shape, local = (np.zeros((rays, entries), dtype=np.int64) for _ in range(2))
+    t_cast, n = np.zeros((rays, entries)), np.zeros((rays, entries, 3))
     for k, (has, cast_from, r, native, t, origin) in enumerate(chain):
         hit = np.flatnonzero(has & (native >= 0))
         number, local[hit, k] = geometry.shape_prims(native[hit])

@@ -40,7 +40,7 @@ from . import coplanar, deep_bounces, deep_edges, edge_passes, index_sets, near_
 from .formulas import LIGHTS_PER_WORD, NONE
 from .geometry import native_rays
 from .host_tests import _around, _decide_pixels, _decide_rays
-from .retrace import packed_hits, retrace, write_pixels
+from .retrace import retrace, write_pixels
 from .tables import Tables
 
 ROUNDS = 4
@@ -96,9 +96,9 @@ class _HostHits:
 
 def refine(integrator, scene, image, hits, width, height):
     """``image`` (mi.TensorXf, H x W x 3, changed in place and returned) with the boundary
-    pixels decided as native does; ``hits``: the kernel's answers (packed_hits, evaluated).
-    Only the rays near_edges cannot call surely decided are decided here (all at a boundary
-    without ``integrator.edge_prefilter``). A pixel whose decision changes makes its
+    pixels decided as native does; ``hits``: the kernel's answers (retrace.packed_hits,
+    evaluated). Only the rays near_edges cannot call surely decided are decided here (all at a
+    boundary without ``integrator.edge_prefilter``). A pixel whose decision changes makes its
     neighbours boundary pixels too (up to ROUNDS times); then the shadow rays are decided,
     and every pixel whose answer changed is traced again."""
     geometry = integrator.watertight
