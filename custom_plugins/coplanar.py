@@ -20,7 +20,7 @@ from .geometry import _cross, _dot
 from .native_chain import bounce_points, files_at, native_points
 
 LARGEST_MESH = 2_000  # (the box tests are per answer and triangle of the plane)
-PAIRS_AT_ONCE = 2 ** 20
+PAIRS_AT_ONCE = 2 ** 18  # (pairs tested at once: some tens of MB)
 
 
 def of(geometry):
@@ -64,7 +64,8 @@ class Coplanar:
 
     def overlapping(self, slots, prims, points):
         """(slot, triangle) pairs: for answers ``prims`` (file indices) at ``points``, the
-        triangles of other objects in the answer's plane whose box holds the point."""
+        triangles of other objects in the answer's plane that hold the point (within 1e-9 of
+        the coordinates: native's test decides it)."""
         out = [(slots[:0], prims[:0])]
         if not self.planes:
             return out[0]
@@ -81,7 +82,8 @@ class Coplanar:
             for rows in np.array_split(at, max(1, len(at) * len(files) // PAIRS_AT_ONCE)):
                 inside = in_box(points[rows, None], lo, hi) & (objects != obj[rows, None])
                 row, col = np.nonzero(inside)
-                out.append((slots[rows[row]], files[col]))
+                holds = _contains(g.prims(files[col])[1:], points[rows[row]])
+                out.append((slots[rows[row[holds]]], files[col[holds]]))
         return tuple(np.concatenate(x) for x in zip(*out))
 
     @functools.cached_property
@@ -91,10 +93,11 @@ class Coplanar:
         box of where they may (the partners' boxes within its own)."""
         found = [(np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 3)))]
         for objects, tris, lo, hi in self.planes.values():
-            i, j = _box_pairs(objects, lo, hi)
-            meet = _insides_meet(*(self.geometry.prims(tris[k])[1:] for k in (i, j)))
-            i, j = i[meet], j[meet]
-            found.append((tris[i], np.maximum(lo[i], lo[j]), np.minimum(hi[i], hi[j])))
+            for i, j in _box_pairs(objects, lo, hi):
+                meet = _insides_meet(*(self.geometry.prims(tris[k])[1:] for k in (i, j)))
+                i, j = i[meet], j[meet]
+                i, j = np.concatenate([i, j]), np.concatenate([j, i])  # (each gets a box)
+                found.append((tris[i], np.maximum(lo[i], lo[j]), np.minimum(hi[i], hi[j])))
         files, lo, hi = (np.concatenate(x) for x in zip(*found))
         if not len(files):
             return files, lo, hi
@@ -157,42 +160,74 @@ def on_overlaps(geometry, hits, width, height):
 
 
 def _box_pairs(objects, lo, hi):
-    """Every pair (i, j) of rows of different objects whose boxes meet (padded as in_box):
-    the boxes in the order of their low x, each against those that start before it ends."""
+    """Every pair (i, j) of rows of different objects whose boxes meet (padded as in_box),
+    some at a time: the boxes in the order of their low x, each against those that start
+    before it ends."""
     pad = 1e-9 * (np.maximum(np.abs(lo).max(axis=1), np.abs(hi).max(axis=1)) + 1.0)
     order = np.argsort(lo[:, 0], kind="stable")
-    start = lo[order, 0]
-    ends = np.searchsorted(start, hi[order, 0] + pad[order], "right")
+    ends = np.searchsorted(lo[order, 0], hi[order, 0] + pad[order], "right")
     count = np.maximum(ends - np.arange(1, len(order) + 1), 0)
-    i = np.repeat(np.arange(len(order)), count)
-    j = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count) + i + 1
-    i, j = order[i], order[j]
-    meet = (objects[i] != objects[j]) & ((lo[i] <= hi[j] + pad[i, None])
-                                         & (lo[j] <= hi[i] + pad[i, None])).all(axis=1)
-    i, j = i[meet], j[meet]
-    return np.concatenate([i, j]), np.concatenate([j, i])
+    cuts = np.searchsorted(np.cumsum(count),
+                           np.arange(PAIRS_AT_ONCE, count.sum(), PAIRS_AT_ONCE))
+    for rows in np.split(np.arange(len(order)), cuts):
+        n = count[rows]
+        i = np.repeat(rows, n)
+        j = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n) + i + 1
+        i, j = order[i], order[j]
+        meet = (objects[i] != objects[j]) & ((lo[i] <= hi[j] + pad[i, None])
+                                             & (lo[j] <= hi[i] + pad[i, None])).all(axis=1)
+        yield i[meet], j[meet]
 
 
 def _insides_meet(first, second):
     """Whether the insides of coplanar triangles meet, pair by pair (``first``, ``second``:
     (a, b, c), (P, 3) each): no edge of either is a separating line (touching at an edge or
     a vertex is not meeting), in the plane's two axes besides its normal's largest."""
-    corners = [np.stack(t, axis=1) for t in (first, second)]  # (P, 3 corners, 3)
-    n = _cross(first[1] - first[0], first[2] - first[0])
-    drop = np.abs(n).argmax(axis=1)
-    keep = np.array([[1, 2], [0, 2], [0, 1]])[drop]  # (P, 2)
-    flat = [np.take_along_axis(c, keep[:, None, :], axis=2) for c in corners]  # (P, 3, 2)
-    scale = np.abs(np.concatenate(flat, axis=1)).max(axis=(1, 2)) + 1.0
-    apart = np.zeros(len(n), dtype=bool)
+    u, v = _plane_axes(first)
+    flat = [[(_pick(p, u), _pick(p, v)) for p in tri] for tri in (first, second)]
+    scale = 1.0 + np.max([np.abs(c) for tri in flat for p in tri for c in p], axis=0)
+    apart = np.zeros(len(u), dtype=bool)
     for tri in flat:
         for k in range(3):
-            e = tri[:, (k + 1) % 3] - tri[:, k]
-            m = np.stack([-e[:, 1], e[:, 0]], axis=1)[:, None, :]
-            s, t = ((x * m).sum(axis=2) for x in flat)  # (P, 3) each
-            tol = 1e-9 * scale * np.abs(m[:, 0]).max(axis=1)  # (of the projections' size)
-            apart |= (s.max(axis=1) <= t.min(axis=1) + tol) \
-                | (t.max(axis=1) <= s.min(axis=1) + tol)
+            (x0, y0), (x1, y1) = tri[k], tri[(k + 1) % 3]
+            mx, my = y0 - y1, x1 - x0  # (the edge's normal)
+            s, t = ([px * mx + py * my for px, py in side] for side in flat)
+            tol = 1e-9 * scale * np.maximum(np.abs(mx), np.abs(my))  # (of the projections')
+            (s_lo, s_hi), (t_lo, t_hi) = _span(s), _span(t)
+            apart |= (s_hi <= t_lo + tol) | (t_hi <= s_lo + tol)
     return ~apart
+
+
+def _span(values):
+    """(min, max) of three arrays, element by element."""
+    return (np.minimum(np.minimum(values[0], values[1]), values[2]),
+            np.maximum(np.maximum(values[0], values[1]), values[2]))
+
+
+def _contains(corners, points):
+    """Whether each triangle (``corners``: a, b, c, (P, 3) each) holds the point of its row
+    in its plane's two axes, its edges widened by 1e-9 of the coordinates."""
+    u, v = _plane_axes(corners)
+    (ax, ay), (bx, by), (cx, cy) = ((_pick(p, u), _pick(p, v)) for p in corners)
+    px, py = _pick(points, u), _pick(points, v)
+    scale = 1.0 + np.max(np.abs([ax, ay, bx, by, cx, cy, px, py]), axis=0)
+    sides = [(x1 - x0) * (py - y0) - (y1 - y0) * (px - x0)
+             for (x0, y0), (x1, y1) in (((ax, ay), (bx, by)), ((bx, by), (cx, cy)),
+                                        ((cx, cy), (ax, ay)))]
+    tol = 1e-9 * scale * scale  # (the sides are products of two coordinates)
+    return np.all([e >= -tol for e in sides], axis=0) | np.all([e <= tol for e in sides], axis=0)
+
+
+def _plane_axes(corners):
+    """The two axes (per row) besides the largest of the triangles' normal."""
+    a, b, c = corners
+    drop = np.abs(_cross(b - a, c - a)).argmax(axis=1)
+    return np.where(drop == 0, 1, 0), np.where(drop == 2, 1, 2)
+
+
+def _pick(values, axis):
+    """values[row, axis[row]]."""
+    return np.take_along_axis(values, axis[:, None], axis=1)[:, 0]
 
 
 def plane_keys(a, b, c):

@@ -148,9 +148,10 @@ def test_index_sets_are_numpys_set_routines(mi):
 def test_coplanar_triangles_meet_only_where_their_insides_do(mi):
     """coplanar._insides_meet, against pairs drawn by hand in the plane y = 0: two triangles
     of a grid's square (sharing its diagonal) and two touching at a vertex do not meet; a
-    tile over the square, a copy of one triangle and a triangle inside another do."""
+    tile over the square, a copy of one triangle and a triangle inside another do. And
+    coplanar._contains: which points a triangle holds."""
     import numpy as np
-    from ceng2mi_plugins.coplanar import _insides_meet
+    from ceng2mi_plugins.coplanar import _contains, _insides_meet
 
     def tri(*xz):
         return [np.array([[x, 0.0, z]]) for x, z in xz]
@@ -162,3 +163,8 @@ def test_coplanar_triangles_meet_only_where_their_insides_do(mi):
     for first, second, meet in pairs:
         found = _insides_meet([np.asarray(v) for v in first], [np.asarray(v) for v in second])
         assert found.tolist() == [meet], (first, second)
+    # a triangle holds the points inside it and on its edges, either winding, and no other
+    points = np.array([[0.6, 0.0, 0.3], [1.0, 0.0, 1.0], [0.5, 0.0, 0.5], [0.3, 0.0, 0.6]])
+    for triangle in (lower, lower[::-1]):
+        corners = [np.repeat(v, len(points), axis=0) for v in triangle]
+        assert _contains(corners, points).tolist() == [True, True, True, False]
