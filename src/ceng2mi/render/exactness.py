@@ -116,7 +116,7 @@ def check_float32_range(scene, precise=False, epsilon_decided=False):
             warnings.append(
                 f"warning: point light {', '.join(map(str, on))} lies on a surface: float32 "
                 f"shades the points beside it from hit points a rounding off that surface, and "
-                f"llvm_ad_rgb may differ from the double-precision tracer around the light; "
+                f"may differ from the double-precision tracer around the light; llvm_ad_rgb's "
                 f"precise mode (which --precise auto picks here) is exact")
     return warnings + ([] if epsilon_decided else _epsilon_warnings(scene, precise))
 
