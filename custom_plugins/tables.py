@@ -73,6 +73,7 @@ class Tables:
         self.light_table = mi.Float64(np.asarray(geometry.lights, dtype=np.float64).ravel())
         self.lights = geometry.lights
         self._at_lights = None
+        self._plane_flags = {}  # on_light_planes' tables, per light
         self.epsilon = dr.opaque(mi.Float64, geometry.epsilon)
         self._camera(geometry)
 
@@ -166,6 +167,7 @@ class Tables:
         which side of an edge they pass there is rounding (once per scene)."""
         if self._at_lights is None and not dr.width(self.radius):  # (no primitives)
             self._at_lights = [np.zeros(0, dtype=np.int64) for _ in self.lights]
+            self._in_light_planes = list(self._at_lights)
         if self._at_lights is None:
             # (+ an opaque 0: gathers, not loads, whose code would carry the alignment of the
             # numpy buffer an array came from, and so differ between runs)
@@ -174,7 +176,7 @@ class Tables:
             size = dr.maximum(_largest(a - self.shift), dr.maximum(_largest(b - self.shift),
                                                                    _largest(c - self.shift)))
             n = dr.cross(b - a, c - a)
-            near = []
+            near, planes = [], []
             for light in self.lights:
                 at = _point(light)
                 reach = EDGE_ROUNDINGS * 2.0 ** -24 * dr.maximum(size, _largest(at - self.shift))
@@ -183,14 +185,37 @@ class Tables:
                              & (at <= dr.maximum(a, dr.maximum(b, c)) + reach))
                 ball = dr.abs(dr.norm(at - a) - radius) <= reach
                 near.append(dr.select(radius > 0, ball, plane & box))
-            dr.eval(near)
-            self._at_lights = []
-            for light, x in zip(self.lights, near):
+                planes.append(plane & (radius == 0))
+            dr.eval(near, planes)
+            self._at_lights, self._in_light_planes = [], []
+            for light, x, y in zip(self.lights, near, planes):
                 through = np.flatnonzero(np.asarray(x))
                 touching = [self._touching(a, b, c, radius, size, plane)
                             for plane in self._planes(through)]
                 self._at_lights.append(index_sets.unique(np.concatenate([through] + touching)))
+                self._in_light_planes.append(np.flatnonzero(np.asarray(y)))
         return self._at_lights
+
+    def in_light_planes(self):
+        """Per light, the file indices (numpy) of the triangles whose plane holds it (within
+        EDGE_ROUNDINGS float32 roundings), on them or not: the shadow rays from such a
+        triangle to that light run along its plane, and float32's meet it by rounding."""
+        self.at_lights()
+        return self._in_light_planes
+
+    def on_light_planes(self, prims):
+        """Per light, the pixels (numpy) whose recorded primary hit (``prims``: hit ids, per
+        image pixel) is one of its in_light_planes triangles."""
+        out = []
+        for k, tris in enumerate(self.in_light_planes()):
+            if k not in self._plane_flags:  # (a table over hit ids; a last entry for a miss)
+                on_file = np.zeros(int(self.file_np.max()) + 2, dtype=bool)
+                on_file[tris] = True
+                self._plane_flags[k] = mi.Bool(on_file[self.file_np]) if len(tris) else None
+            flag = self._plane_flags[k]
+            out.append(np.zeros(0, dtype=np.int64) if flag is None else np.asarray(
+                dr.compress(dr.gather(mi.Bool, flag, self._entry(prims))), dtype=np.int64))
+        return out
 
     def _planes(self, prims):
         """The distinct planes (a point, a unit normal; numpy) of the triangles among ``prims``."""

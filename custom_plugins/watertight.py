@@ -123,12 +123,18 @@ def refine(integrator, scene, image, hits, width, height):
         if selected.get("bounces") is not None:
             selected["bounces"][k] = index_sets.union(selected["bounces"].get(k, px[:0]), px)
     kinds = integrator.edge_decisions
-    # every lit pixel's shadow rays to a light on a surface, or all where epsilon is rounding
-    everywhere = [geometry.self_test_unsure or len(s) > 0 for s in geometry.tables.at_lights()]
+    # every lit pixel's shadow rays to a light on a surface, or all where epsilon is rounding;
+    # to a light in a triangle's plane, those of the pixels on that triangle
+    tables = geometry.tables
+    everywhere = [geometry.self_test_unsure or len(s) > 0 for s in tables.at_lights()]
+    on_planes = tables.on_light_planes(hits.prims) \
+        if any(len(p) for p in tables.in_light_planes()) else None
     if any(everywhere):
         lit = np.flatnonzero(host.file_at(np.arange(width * height)) >= 0)
-        selected["shadows"] = [index_sets.union(edge, lit[host.matters(k, lit)]) if everywhere[k]
-                               else edge for k, edge in enumerate(selected["shadows"])]
+    for k, edge in enumerate(selected["shadows"]):
+        more = lit if everywhere[k] else None if on_planes is None else on_planes[k]
+        if more is not None and len(more):
+            selected["shadows"][k] = index_sets.union(edge, more[host.matters(k, more)])
     if "primary" not in kinds:
         selected["primary"] = selected["primary"][:0]
     integrator.edge_counts = {"primary": len(selected["primary"]),

@@ -114,7 +114,7 @@ def test_edges_along_the_image_border_agree(name, raytracer, tmp_path):
 
 
 @pytest.mark.parametrize("name", ["light-on-a-fan-vertex", "light-in-a-floor-plane",
-                                  "light-in-a-floor-plane-at-a-shadow"])
+                                  "light-in-a-floor-plane-at-a-shadow", "light-in-a-fans-plane"])
 def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
     """Random scenes (random_scenes) with a light on a surface. light-on-a-fan-vertex.txt
     (seed 120): light 2 is a vertex of a fan. Every shadow ray to it meets the fan at the
@@ -132,7 +132,11 @@ def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
     the floor at the light. The floor's plane holds the whole ray (no plane t to tell), and
     a ray stays blocked only where every neighbour's float32 ray named an occluder before
     the light (shadows._before_the_light). 34 pixels off before (the light's highlight missing,
-    up to 8 levels), 0 now."""
+    up to 8 levels), 0 now. light-in-a-fans-plane.txt (seed 585): light 1 lies in a fan's
+    plane, off the fan, so the fan's shadow rays to it run along that plane and float32's
+    meet the fan by rounding; those rays are decided too, at the pixels on the triangles whose
+    plane holds the light (tables.Tables.in_light_planes). 5 pixels off before (the light's
+    highlight missing, up to 3 levels), 0 now."""
     scene = REPO / "tests" / "python" / "data" / f"{name}.txt"
     bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
