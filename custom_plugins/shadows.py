@@ -117,14 +117,23 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
     occluder[cast] = found
     occluder = occluder.reshape(L, R)
     ray_o, ray_d, ray_hits, ray_dist, leaving = [], [], [], [], []
-    # a light's own surfaces are every ray's candidates (no re-cast names them at the light)
-    at_lights = geometry.tables.at_lights()
-    widest = max(len(s) for s in at_lights)
+    # a light's own surfaces are every ray's candidates (no re-cast names them at the light),
+    # and, for a ray leaving a triangle whose plane holds the light, what touches that plane
+    # between it and the light (Tables.plane_candidates)
+    tables = geometry.tables
+    at_lights, planes = tables.at_lights(), tables.in_light_planes()
+    extra = [np.zeros(0, dtype=np.int64) if not len(planes[k]) or not
+             index_sets.member(ring_prim[row[mine]], planes[k]).any()
+             else tables.plane_candidates(k) for k, mine in enumerate(mine_all)]
+    widest = max(len(s) + len(x) for s, x in zip(at_lights, extra))
     for k, mine in enumerate(mine_all):
         r = row[mine]
         candidates = np.where(present[mine], occluder[k][slot[mine]], occluder[k][r][:, None])  # (no hit: no say)
         surfaces = np.repeat(candidates[:, :1], widest, axis=1)  # (padded with the ray's own)
         surfaces[:, :len(at_lights[k])] = at_lights[k]
+        along = index_sets.member(ring_prim[r], planes[k]) if len(extra[k]) else None
+        if along is not None:
+            surfaces[along, len(at_lights[k]):len(at_lights[k]) + len(extra[k])] = extra[k]
         ray_hits.append(np.concatenate([candidates, surfaces], axis=1))
         ray_o.append(origin[k][r]), ray_d.append(l[k][r]), ray_dist.append(dist[k][r])
         leaving.append(ring_prim[r])

@@ -114,7 +114,8 @@ def test_edges_along_the_image_border_agree(name, raytracer, tmp_path):
 
 
 @pytest.mark.parametrize("name", ["light-on-a-fan-vertex", "light-in-a-floor-plane",
-                                  "light-in-a-floor-plane-at-a-shadow", "light-in-a-fans-plane"])
+                                  "light-in-a-floor-plane-at-a-shadow", "light-in-a-fans-plane",
+                                  "light-in-a-knifes-plane"])
 def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
     """Random scenes (random_scenes) with a light on a surface. light-on-a-fan-vertex.txt
     (seed 120): light 2 is a vertex of a fan. Every shadow ray to it meets the fan at the
@@ -136,7 +137,12 @@ def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
     plane, off the fan, so the fan's shadow rays to it run along that plane and float32's
     meet the fan by rounding; those rays are decided too, at the pixels on the triangles whose
     plane holds the light (tables.Tables.in_light_planes). 5 pixels off before (the light's
-    highlight missing, up to 3 levels), 0 now."""
+    highlight missing, up to 3 levels), 0 now. light-in-a-knifes-plane.txt (seed 511, aligned):
+    the light lies in the plane of floor triangles and of a knife's ridge; those triangles'
+    shadow rays run along the ridge, which native's test meets where float32's rays slip
+    through it. The triangles touching a plane that holds the light, between its triangles
+    and the light, are candidates of the rays along it (tables.Tables.plane_candidates). 28
+    pixels off before (lit where native is in shadow, up to 254 levels), 0 now."""
     scene = REPO / "tests" / "python" / "data" / f"{name}.txt"
     bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
