@@ -11,7 +11,7 @@ one too.
 
 import numpy as np
 
-from . import index_sets, near_edges
+from . import index_sets, lights_on_surfaces, near_edges
 from .formulas import LIGHTS_PER_WORD
 from .geometry import _cross, _dot, native_rays
 from .host_tests import (_around, _decide_rays, _moller_trumbore, boundary_pixels, first_hits,
@@ -119,8 +119,8 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
     ray_o, ray_d, ray_hits, ray_dist, leaving = [], [], [], [], []
     # a light's own surfaces are every ray's candidates (no re-cast names them at the light),
     # and, for a ray leaving a triangle whose plane holds the light, what touches that plane
-    # between it and the light (Tables.plane_candidates)
-    tables = geometry.tables
+    # between it and the light (LightSurfaces.plane_candidates)
+    tables = lights_on_surfaces.of(geometry.tables)
     at_lights, planes = tables.at_lights(), tables.in_light_planes()
     extra = [np.zeros(0, dtype=np.int64) if not len(planes[k]) or not
              index_sets.member(ring_prim[row[mine]], planes[k]).any()
@@ -161,10 +161,11 @@ def decide_bounce(geometry, scene, words, bounces, bounce, hits_at, extra, width
     blocked), only where that differs from the kernel's answer or the pixel is in ``extra``;
     and how many pixels were decided."""
     blocked, edges = [], []
+    at_lights = lights_on_surfaces.of(geometry.tables).at_lights()
     for k in range(len(geometry.lights)):
         b = near_edges.Bit(words[k // LIGHTS_PER_WORD], k % LIGHTS_PER_WORD)
         matters = near_edges.Bit(words[k // LIGHTS_PER_WORD], LIGHTS_PER_WORD + k % LIGHTS_PER_WORD)
-        if geometry.self_test_unsure or len(geometry.tables.at_lights()[k]):
+        if geometry.self_test_unsure or len(at_lights[k]):
             edge = np.flatnonzero(matters[:])
         elif selected is not None:  # (near_edges.select's: those it cannot call surely decided)
             edge = selected[k]

@@ -14,7 +14,6 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from . import index_sets
 from .formulas import EDGE_ROUNDING, EDGES, MISS, NONE, edge_function, sheared, sphere_roots
 from .kernel_cuts import kernel_inputs, kernel_outputs
 
@@ -72,9 +71,7 @@ class Tables:
         self.last_entry = dr.opaque(mi.UInt32, at)
         self.light_table = mi.Float64(np.asarray(geometry.lights, dtype=np.float64).ravel())
         self.lights = geometry.lights
-        self._at_lights = None
-        self._plane_flags = {}  # on_light_planes' tables, per light
-        self._plane_candidates = {}  # plane_candidates', per light
+        self.light_surfaces = None  # lights_on_surfaces.LightSurfaces, built at the first use
         self.epsilon = dr.opaque(mi.Float64, geometry.epsilon)
         self._camera(geometry)
 
@@ -159,122 +156,6 @@ class Tables:
             e = dr.dot(d, dr.cross(p - o, q - o))
             near |= dr.abs(e) <= reach * dr.norm(dr.cross(q - p, d))
         return kernel_outputs(hit & (radius == 0) & near)[0]
-
-    def at_lights(self):
-        """Per light, the file indices (numpy) of the primitives whose surface passes within
-        EDGE_ROUNDINGS float32 roundings of it, and of those touching the plane of such a
-        triangle (a vertex or an edge in it, not all three): native's shadow rays to a light
-        on a surface meet that surface at the light, those from its plane run along it, and
-        which side of an edge they pass there is rounding (once per scene)."""
-        if self._at_lights is None and not dr.width(self.radius):  # (no primitives)
-            self._at_lights = [np.zeros(0, dtype=np.int64) for _ in self.lights]
-            self._in_light_planes = list(self._at_lights)
-        if self._at_lights is None:
-            # (+ an opaque 0: gathers, not loads, whose code would carry the alignment of the
-            # numpy buffer an array came from, and so differ between runs)
-            every = dr.arange(mi.UInt32, dr.width(self.radius)) + dr.opaque(mi.UInt32, 0)
-            a, b, c, radius = self.primitive(every, True)
-            size = dr.maximum(_largest(a - self.shift), dr.maximum(_largest(b - self.shift),
-                                                                   _largest(c - self.shift)))
-            n = dr.cross(b - a, c - a)
-            near, planes = [], []
-            for light in self.lights:
-                at = _point(light)
-                reach = EDGE_ROUNDINGS * 2.0 ** -24 * dr.maximum(size, _largest(at - self.shift))
-                plane = dr.abs(dr.dot(at - a, n)) <= reach * dr.norm(n)
-                box = dr.all((at >= dr.minimum(a, dr.minimum(b, c)) - reach)
-                             & (at <= dr.maximum(a, dr.maximum(b, c)) + reach))
-                ball = dr.abs(dr.norm(at - a) - radius) <= reach
-                near.append(dr.select(radius > 0, ball, plane & box))
-                planes.append(plane & (radius == 0))
-            dr.eval(near, planes)
-            self._at_lights, self._in_light_planes = [], []
-            for light, x, y in zip(self.lights, near, planes):
-                through = np.flatnonzero(np.asarray(x))
-                touching = self._touching(a, b, c, radius, size, self._planes(through))
-                self._at_lights.append(index_sets.unique(np.concatenate([through] + touching)))
-                self._in_light_planes.append(np.flatnonzero(np.asarray(y)))
-        return self._at_lights
-
-    def plane_candidates(self, k):
-        """The primitives touching a plane that holds light ``k`` (an edge or a vertex in it)
-        between that plane's triangles (in_light_planes) and the light, as numpy file
-        indices: the shadow rays along that plane may meet one by rounding (a kernel over
-        every primitive, at the first call per light)."""
-        if k not in self._plane_candidates:
-            every = dr.arange(mi.UInt32, dr.width(self.radius)) + dr.opaque(mi.UInt32, 0)
-            a, b, c, radius = self.primitive(every, True)
-            size = dr.maximum(_largest(a - self.shift), dr.maximum(_largest(b - self.shift),
-                                                                   _largest(c - self.shift)))
-            planes = self._planes(self.in_light_planes()[k], self.lights[k])
-            self._plane_candidates[k] = index_sets.unique(np.concatenate(
-                [np.zeros(0, dtype=np.int64)] + self._touching(a, b, c, radius, size, planes)))
-        return self._plane_candidates[k]
-
-    def in_light_planes(self):
-        """Per light, the file indices (numpy) of the triangles whose plane holds it (within
-        EDGE_ROUNDINGS float32 roundings), on them or not: the shadow rays from such a
-        triangle to that light run along its plane, and float32's meet it by rounding."""
-        self.at_lights()
-        return self._in_light_planes
-
-    def on_light_planes(self, prims):
-        """Per light, the pixels (numpy) whose recorded primary hit (``prims``: hit ids, per
-        image pixel) is one of its in_light_planes triangles."""
-        out = []
-        for k, tris in enumerate(self.in_light_planes()):
-            if k not in self._plane_flags:  # (a table over hit ids; a last entry for a miss)
-                on_file = np.zeros(int(self.file_np.max()) + 2, dtype=bool)
-                on_file[tris] = True
-                self._plane_flags[k] = mi.Bool(on_file[self.file_np]) if len(tris) else None
-            flag = self._plane_flags[k]
-            out.append(np.zeros(0, dtype=np.int64) if flag is None else np.asarray(
-                dr.compress(dr.gather(mi.Bool, flag, self._entry(prims))), dtype=np.int64))
-        return out
-
-    def _planes(self, prims, light=None):
-        """The distinct planes (a point, a unit normal; numpy) of the triangles among ``prims``;
-        with ``light``, each with the box of its triangles and the light (low, high)."""
-        if not len(prims):
-            return []
-        a, b, c, radius = self.primitive(mi.UInt32(prims.astype(np.uint32)), True)
-        a, b, c = (np.stack([np.asarray(v.x), np.asarray(v.y), np.asarray(v.z)], axis=1)
-                   for v in (a, b, c))
-        n = np.cross(b - a, c - a)
-        length = np.linalg.norm(n, axis=1)
-        keep = (np.asarray(radius) == 0) & (length > 0)
-        a, b, c, n = a[keep], b[keep], c[keep], n[keep] / length[keep, None]
-        # one sign per normal (its largest component positive), then one plane per (n, n.a)
-        n *= np.sign(n[np.arange(len(n)), np.abs(n).argmax(axis=1)])[:, None]
-        key = np.round(np.concatenate([n, (n * a).sum(1)[:, None]], axis=1), 9)
-        rows = {}
-        for k, row in enumerate(map(tuple, key)):
-            rows.setdefault(row, []).append(k)
-        if light is None:
-            return [(a[k[0]], n[k[0]]) for k in rows.values()]
-        corners = [np.concatenate([a[k], b[k], c[k], [light]]) for k in rows.values()]
-        return [(a[k[0]], n[k[0]], x.min(axis=0), x.max(axis=0))
-                for k, x in zip(rows.values(), corners)]
-
-    def _touching(self, a, b, c, radius, size, planes):
-        """Per plane of ``planes`` (_planes'), the file indices of the primitives with one or
-        two vertices in it (a sphere: touching it), within EDGE_ROUNDINGS float32 roundings,
-        and where the plane has a box, whose own box meets it (one kernel for them all)."""
-        masks = []
-        for plane in planes:
-            point, normal = (_point(x) for x in plane[:2])
-            reach = EDGE_ROUNDINGS * 2.0 ** -24 * dr.maximum(size, _largest(point - self.shift))
-            on = [dr.abs(dr.dot(v - point, normal)) <= reach for v in (a, b, c)]
-            count = sum(dr.select(x, 1, 0) for x in on)
-            ball = dr.abs(dr.abs(dr.dot(a - point, normal)) - radius) <= reach
-            mask = dr.select(radius > 0, ball, (count > 0) & (count < 3))
-            if len(plane) > 2:
-                lo, hi = (_point(x) for x in plane[2:])
-                mask &= dr.all((dr.maximum(a, dr.maximum(b, c)) + radius >= lo - reach)
-                               & (dr.minimum(a, dr.minimum(b, c)) - radius <= hi + reach))
-            masks.append(mask)
-        dr.eval(masks)
-        return [np.flatnonzero(np.asarray(m)) for m in masks]
 
     def test(self, o, d, f, active):
         """Native's test of primitive ``f`` against o + t*d, with margins: (t, surely hit at

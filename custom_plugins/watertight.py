@@ -36,7 +36,8 @@ primitives in double in file order, which Mitsuba shape and primitive each one i
 
 import numpy as np
 
-from . import coplanar, deep_bounces, deep_edges, edge_passes, index_sets, near_edges, shadows
+from . import (coplanar, deep_bounces, deep_edges, edge_passes, index_sets, lights_on_surfaces,
+               near_edges, shadows)
 from .formulas import LIGHTS_PER_WORD, NONE
 from .geometry import native_rays
 from .host_tests import _around, _decide_pixels, _decide_rays
@@ -125,10 +126,10 @@ def refine(integrator, scene, image, hits, width, height):
     kinds = integrator.edge_decisions
     # every lit pixel's shadow rays to a light on a surface, or all where epsilon is rounding;
     # to a light in a triangle's plane, those of the pixels on that triangle
-    tables = geometry.tables
-    everywhere = [geometry.self_test_unsure or len(s) > 0 for s in tables.at_lights()]
-    on_planes = tables.on_light_planes(hits.prims) \
-        if any(len(p) for p in tables.in_light_planes()) else None
+    lights = lights_on_surfaces.of(geometry.tables)
+    everywhere = [geometry.self_test_unsure or len(s) > 0 for s in lights.at_lights()]
+    on_planes = lights.on_light_planes(hits.prims) \
+        if any(len(p) for p in lights.in_light_planes()) else None
     if any(everywhere):
         lit = np.flatnonzero(host.file_at(np.arange(width * height)) >= 0)
     for k, edge in enumerate(selected["shadows"]):

@@ -121,7 +121,7 @@ def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
     (seed 120): light 2 is a vertex of a fan. Every shadow ray to it meets the fan at the
     light, and which side of the fan's edges it passes there (blocked or not) is rounding, in
     float32 and in native alike: its shadow rays are decided on the host at every lit pixel,
-    with the fan's triangles at the light as candidates (tables.Tables.at_lights), and
+    with the fan's triangles at the light as candidates (LightSurfaces.at_lights), and
     float32's hits at the light name no occluder (shadows._before_the_light). 636 pixels off
     before (up to 255 levels), 0 now. light-in-a-floor-plane.txt (seed 258 at depth 0): light
     2 lies in the floor's plane, so the floor's shadow rays to it run along that plane, and
@@ -136,12 +136,12 @@ def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
     up to 8 levels), 0 now. light-in-a-fans-plane.txt (seed 585): light 1 lies in a fan's
     plane, off the fan, so the fan's shadow rays to it run along that plane and float32's
     meet the fan by rounding; those rays are decided too, at the pixels on the triangles whose
-    plane holds the light (tables.Tables.in_light_planes). 5 pixels off before (the light's
+    plane holds the light (LightSurfaces.in_light_planes). 5 pixels off before (the light's
     highlight missing, up to 3 levels), 0 now. light-in-a-knifes-plane.txt (seed 511, aligned):
     the light lies in the plane of floor triangles and of a knife's ridge; those triangles'
     shadow rays run along the ridge, which native's test meets where float32's rays slip
     through it. The triangles touching a plane that holds the light, between its triangles
-    and the light, are candidates of the rays along it (tables.Tables.plane_candidates). 28
+    and the light, are candidates of the rays along it (LightSurfaces.plane_candidates). 28
     pixels off before (lit where native is in shadow, up to 254 levels), 0 now."""
     scene = REPO / "tests" / "python" / "data" / f"{name}.txt"
     bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))

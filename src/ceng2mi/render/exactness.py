@@ -42,10 +42,10 @@ PIXEL_ANGLE_MIN = 100 * 2.0 ** -24 * 2  # 100 float32 steps of 1 (2^-23 each): 1
 
 
 # A point light on a surface (within this many float32 roundings of it, as the plugins'
-# Tables.at_lights finds them): float32's hit points beside it lie a rounding off the surface,
-# and n.l, tiny there, comes out as that rounding over a distance that is tiny too, times the
-# light's I/d^2. Random scenes with such a light (bench --unseen, seeds 132, 199, 236, 278) were
-# off by up to 121 levels in float32 and agree in precise mode (docs/render.md).
+# LightSurfaces.at_lights finds them): float32's hit points beside it lie a rounding off the
+# surface, and n.l, tiny there, comes out as that rounding over a distance that is tiny too,
+# times the light's I/d^2. Random scenes with such a light (bench --unseen, seeds 132, 199, 236,
+# 278) were off by up to 121 levels in float32 and agree in precise mode (docs/render.md).
 LIGHT_ON_SURFACE_ROUNDINGS = 64
 
 
