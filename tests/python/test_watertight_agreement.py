@@ -115,7 +115,7 @@ def test_edges_along_the_image_border_agree(name, raytracer, tmp_path):
 
 @pytest.mark.parametrize("name", ["light-on-a-fan-vertex", "light-in-a-floor-plane",
                                   "light-in-a-floor-plane-at-a-shadow", "light-in-a-fans-plane",
-                                  "light-in-a-knifes-plane"])
+                                  "aligned-light-in-a-knifes-plane"])
 def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
     """Random scenes (random_scenes) with a light on a surface. light-on-a-fan-vertex.txt
     (seed 120): light 2 is a vertex of a fan. Every shadow ray to it meets the fan at the
@@ -137,7 +137,7 @@ def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
     plane, off the fan, so the fan's shadow rays to it run along that plane and float32's
     meet the fan by rounding; those rays are decided too, at the pixels on the triangles whose
     plane holds the light (LightSurfaces.in_light_planes). 5 pixels off before (the light's
-    highlight missing, up to 3 levels), 0 now. light-in-a-knifes-plane.txt (seed 511, aligned):
+    highlight missing, up to 3 levels), 0 now. aligned-light-in-a-knifes-plane.txt (seed 511):
     the light lies in the plane of floor triangles and of a knife's ridge; those triangles'
     shadow rays run along the ridge, which native's test meets where float32's rays slip
     through it. The triangles touching a plane that holds the light, between its triangles
