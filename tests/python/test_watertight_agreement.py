@@ -114,8 +114,11 @@ def test_edges_along_the_image_border_agree(name, raytracer, tmp_path):
 
 
 @pytest.mark.parametrize("name", ["light-on-a-fan-vertex", "light-in-a-floor-plane",
-                                  "light-in-a-floor-plane-at-a-shadow", "light-in-a-fans-plane",
-                                  "aligned-light-in-a-knifes-plane"])
+                                  "light-in-a-floor-plane-at-a-shadow",
+                                  # (2.5-3 s each: `make test` only)
+                                  pytest.param("light-in-a-fans-plane", marks=pytest.mark.slow),
+                                  pytest.param("aligned-light-in-a-knifes-plane",
+                                               marks=pytest.mark.slow)])
 def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
     """Random scenes (random_scenes) with a light on a surface. light-on-a-fan-vertex.txt
     (seed 120): light 2 is a vertex of a fan. Every shadow ray to it meets the fan at the
