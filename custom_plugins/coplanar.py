@@ -231,15 +231,21 @@ def _pick(values, axis):
 
 
 def plane_keys(a, b, c):
-    """Per triangle a, b, c ((T, 3) each): its plane as (unit normal, its largest component
-    positive; offset), rounded to 9 decimals (NaN: a degenerate triangle)."""
+    """Per triangle a, b, c ((T, 3) each): its plane as (unit normal, as unit_normals; offset),
+    rounded to 9 decimals (NaN: a degenerate triangle)."""
+    normal = unit_normals(a, b, c)
+    return np.round(np.concatenate([normal, _dot(a, normal)[:, None]], axis=1), 9)
+
+
+def unit_normals(a, b, c):
+    """Per triangle a, b, c ((T, 3) each): its unit normal, the largest component positive
+    (one sign per plane; NaN: a degenerate triangle)."""
     n = _cross(b - a, c - a)
     size = np.sqrt(_dot(n, n))
     with np.errstate(divide="ignore", invalid="ignore"):
         normal = n / np.where(size > 0, size, np.nan)[:, None]
     rows = np.arange(len(n))
-    normal *= np.sign(normal[rows, np.abs(np.nan_to_num(normal)).argmax(axis=1)])[:, None]
-    return np.round(np.concatenate([normal, _dot(a, normal)[:, None]], axis=1), 9)
+    return normal * np.sign(normal[rows, np.abs(np.nan_to_num(normal)).argmax(axis=1)])[:, None]
 
 
 def in_box(points, lo, hi):

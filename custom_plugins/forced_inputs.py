@@ -63,7 +63,8 @@ class ForcedInputs:
 
     def forced_reflections(self, count, answers=None):
         """``force_reflection`` for ``count`` rays: refine's (use, origin, direction, to_miss)
-        per ray and bounce (retrace's, from native's chain) or none used, as the loop's inputs either way."""
+        per ray and bounce (retrace's, from native's chain) or none used, as the loop's inputs
+        either way."""
         if answers is None:  # (the origins and directions: never read, any table of 2 or more)
             answers = (None, np.zeros(6), np.zeros(6), np.zeros(2, dtype=bool))
         use, fo, fd, to_miss = (None if a is None else aligned(np.ravel(a)) for a in answers)

@@ -10,6 +10,7 @@ import mitsuba as mi
 import numpy as np
 
 from . import index_sets
+from .coplanar import plane_keys, unit_normals
 from .tables import EDGE_ROUNDINGS, _largest, _point
 
 
@@ -111,13 +112,10 @@ class LightSurfaces:
         a, b, c, radius = self.tables.primitive(mi.UInt32(prims.astype(np.uint32)), True)
         a, b, c = (np.stack([np.asarray(v.x), np.asarray(v.y), np.asarray(v.z)], axis=1)
                    for v in (a, b, c))
-        n = np.cross(b - a, c - a)
-        length = np.linalg.norm(n, axis=1)
-        keep = (np.asarray(radius) == 0) & (length > 0)
-        a, b, c, n = a[keep], b[keep], c[keep], n[keep] / length[keep, None]
-        # one sign per normal (its largest component positive), then one plane per (n, n.a)
-        n *= np.sign(n[np.arange(len(n)), np.abs(n).argmax(axis=1)])[:, None]
-        key = np.round(np.concatenate([n, (n * a).sum(1)[:, None]], axis=1), 9)
+        n = unit_normals(a, b, c)
+        keep = (np.asarray(radius) == 0) & np.isfinite(n[:, 0])
+        a, b, c, n = a[keep], b[keep], c[keep], n[keep]
+        key = plane_keys(a, b, c)  # (one plane per key)
         rows = {}
         for k, row in enumerate(map(tuple, key)):
             rows.setdefault(row, []).append(k)

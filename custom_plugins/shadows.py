@@ -120,11 +120,11 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
     # a light's own surfaces are every ray's candidates (no re-cast names them at the light),
     # and, for a ray leaving a triangle whose plane holds the light, what touches that plane
     # between it and the light (LightSurfaces.plane_candidates)
-    tables = lights_on_surfaces.of(geometry.tables)
-    at_lights, planes = tables.at_lights(), tables.in_light_planes()
+    lights = lights_on_surfaces.of(geometry.tables)
+    at_lights, planes = lights.at_lights(), lights.in_light_planes()
     extra = [np.zeros(0, dtype=np.int64) if not len(planes[k]) or not
              index_sets.member(ring_prim[row[mine]], planes[k]).any()
-             else tables.plane_candidates(k) for k, mine in enumerate(mine_all)]
+             else lights.plane_candidates(k) for k, mine in enumerate(mine_all)]
     widest = max(len(s) + len(x) for s, x in zip(at_lights, extra))
     for k, mine in enumerate(mine_all):
         r = row[mine]
