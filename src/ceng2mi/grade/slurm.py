@@ -20,7 +20,9 @@ from ..scene.errors import UserError
 
 DEFAULT_WALLTIME = "02:00:00"
 WORKER_MEMORY_EXTRA = 1 << 30  # the worker process itself, over a run's sandbox limit
-DEATH_TIMEOUT_S = 30  # a worker whose grader is gone leaves (and ends its Slurm job) after this
+# A worker whose grader is gone leaves (and ends its Slurm job) after this: long enough for a
+# grader started again to cancel it first (at 30 s, one on a loaded machine left before that).
+DEATH_TIMEOUT_S = 120
 
 
 def add_arguments(parser):
