@@ -134,12 +134,6 @@ def vectors(cls, xyz):
                  for k in range(3)))
 
 
-def rows(vector):
-    """(N, 3) numpy of a Dr.Jit 3-vector, component by component (as ``vectors``: a 3-vector
-    read whole is scattered with N as a literal)."""
-    return np.stack([np.asarray(vector[k]) for k in range(3)], axis=1)
-
-
 def boundary_pixels(shape_ids, width, height, diagonal=False):
     """Flat indices of the pixels whose primary hit is another shape than a 4-neighbour's
     (``shape_ids``: numpy, one per pixel; ``diagonal``: or than a diagonal neighbour's)."""

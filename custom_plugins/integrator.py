@@ -348,14 +348,15 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 # floor(c + 0.5) once truncated; the 8-bit cast of an int wraps modulo 256
                 colour = self._pick("round-not-truncate", colour + 0.5, colour)
                 colour = self._pick("no-clamp", colour - 256.0 * dr.floor(colour / 256.0), colour)
-                colour = mi.Color3f(colour)
+                # (raveled in the trace kernel, not in a full-image kernel after it)
+                flat = dr.ravel(mi.Color3f(colour))
                 # Variant images (diagnose) keep Embree's edges: their rays are not the
                 # native tracer's, and a mistake changes far more pixels than an edge does.
                 if refining:
                     hits = retrace.packed_hits(self)
                     self.force_shadows = self.force_reflection = self.retracing = None
-                    kernel_outputs(colour, *hits.arrays())
-                image = mi.TensorXf(dr.ravel(colour), shape=(height, width, 3))
+                    kernel_outputs(flat, *hits.arrays())
+                image = mi.TensorXf(flat, shape=(height, width, 3))
                 if refining:
                     image = watertight.refine(self, scene, image, hits, width, height)
                 if evaluate:

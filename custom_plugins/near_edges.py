@@ -130,17 +130,14 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     width, height = dr.opaque(mi.UInt32, width), dr.opaque(mi.UInt32, height)
     out = {"primary": NO_PIXELS, "shadows": [NO_PIXELS] * hits.lights, "reflections": NO_PIXELS,
            "bounce shadows": {1: [NO_PIXELS] * hits.lights} if hits.reflected_words else {}}
-    boundary = dr.zeros(mi.Bool, dr.width(every))
-    for _, words in shaded:
-        for w in words:
-            boundary |= _differs(w & BLOCKED_BITS, every, width, height, AROUND8)
-    if hits.reflected is not None:
-        boundary |= (hits.reflected != NONE) & (
-            _on_border(every, width, height) | _differs(hits.reflected, every, width, height))
     # Another primitive than a 4-neighbour's counts where it is another object of the file, and
     # a seam alone (another triangle of the same mesh) only where the ray passes near an edge
     # of its own. On a dense mesh nearly every pixel is a seam: those are looked at apart, after.
-    other_prim = _differs(hits.prims, every, width, height)
+    boundary, reflected, other_prim = _boundaries(
+        [w for _, words in shaded for w in words], hits.reflected, hits.prims, every, width,
+        height)
+    if hits.reflected is not None:
+        boundary |= (hits.reflected != NONE) & (_on_border(every, width, height) | reflected)
     # the image's border too: the triangle across an edge there may be hit by no pixel's ray
     border = _on_border(every, width, height) & (tables.file_index(hits.prims) != NONE)
     dr.eval(boundary, other_prim, border)  # (one kernel; the scatters below read them evaluated)
@@ -207,6 +204,58 @@ def select(tables, hits, width, height, nearest, shadow_rays):
         tables.file_index(dr.gather(mi.UInt32, reflected, at))))
     reflections(tables, hits, among(edge | seam), width, height, nearest, out)
     return out
+
+
+# Half of a pixel's 8 (4) neighbours: the other half have it among theirs, so a difference
+# between two pixels is found once, at the first of them, and read back at the other.
+FORWARD8 = ((1, 0), (0, 1), (1, 1), (-1, 1))
+FORWARD4 = FORWARD8[:2]
+SHADOW, REFLECTED, PRIM = 0, 4, 6  # where each field's bits start in _boundaries' word
+
+
+def _boundaries(shadow_words, reflected, prims, every, width, height):
+    """Over the whole image (``every``): whether a pixel's shadows (``shadow_words``: the
+    blocked bits) differ from an 8-neighbour's, and its ``reflected`` hit (None: none) and
+    ``prims`` from a 4-neighbour's (three masks): _differs's answers, in two kernels that read
+    each neighbour half as often."""
+    fields = [(w, BLOCKED_BITS, FORWARD8, SHADOW) for w in shadow_words] \
+        + [(prims, None, FORWARD4, PRIM)] \
+        + ([(reflected, None, FORWARD4, REFLECTED)] if reflected is not None else [])
+    row = every // width
+    col = every - row * width
+    found = mi.UInt32(0)
+    for values, mask, forward, at in fields:
+        for i, (di, dj) in enumerate(forward):
+            there, index = _neighbour(every, row, col, di, dj, width, height)
+            other = dr.gather(mi.UInt32, values, index, there)
+            differs = other != values if mask is None else ((other ^ values) & mask) != 0
+            found |= dr.select(there & differs, mi.UInt32(1 << (at + i)), 0)
+    dr.eval(found)
+    # and what the neighbours found that have this pixel as their forward[i]
+    back = found
+    for i, (di, dj) in enumerate(FORWARD8):
+        mine = 1 << (SHADOW + i)
+        if i < len(FORWARD4):
+            mine |= 1 << (PRIM + i) | 1 << (REFLECTED + i)
+        there, index = _neighbour(every, row, col, -di, -dj, width, height)
+        # (not |=: that would change ``found`` itself, which the later gathers read)
+        back = back | dr.gather(mi.UInt32, found, index, there) & mine
+    return (back & (15 << SHADOW)) != 0, (back & (3 << REFLECTED)) != 0, \
+        (back & (3 << PRIM)) != 0
+
+
+def _neighbour(every, row, col, di, dj, width, height):
+    """(whether the pixel (di, dj) away is in the image, its flat index) for each of ``every``
+    (at ``row``, ``col``)."""
+    there = mi.Bool(True)
+    if dj:
+        there = row < height - 1 if dj > 0 else row > 0
+    if di:
+        there &= col < width - 1 if di > 0 else col > 0
+    index = every + di if di >= 0 else every - (-di)
+    if dj:
+        index = index + width if dj > 0 else index - width
+    return there, index
 
 
 def _shadow_edges(words, pixels, width, height):

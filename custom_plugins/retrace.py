@@ -18,7 +18,7 @@ import numpy as np
 from . import deep_bounces, near_edges
 from .formulas import NONE
 from .geometry import _dot, native_normals, native_rays
-from .host_tests import rows, vectors
+from .host_tests import vectors
 from .kernel_cuts import kernel_inputs, kernel_outputs
 
 
@@ -105,6 +105,8 @@ def _traced(integrator, scene, pixels, force, mirrored, force1, force_deep, chai
     try:
         colour = mi.Color3f(integrator.trace(scene, *kernel_inputs(vectors(t.Point, start),
                                                                    vectors(t.Vector, d))))
+        # (raveled as the render's: the same kernel)
+        colour = dr.ravel(colour)
         retraced = packed_hits(integrator)
         kernel_outputs(colour, *retraced.arrays())
         found = [retraced.prims, retraced.reflected]
@@ -120,7 +122,7 @@ def _traced(integrator, scene, pixels, force, mirrored, force1, force_deep, chai
         if ids is not None:
             file = tables.file_np[np.minimum(np.asarray(ids), tables.count)]
             landed &= ~has | (native < 0) | (file == native)
-    return rows(colour), landed
+    return np.asarray(colour).reshape(-1, 3), landed
 
 
 def _native_hits(integrator, scene, chain):
