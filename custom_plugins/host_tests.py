@@ -15,17 +15,28 @@ from .geometry import _cross, _dot, native_normals, native_rays, native_rays_at
 from .kernel_cuts import aligned
 
 
-def _exact_edge_sign(p, q, o, d):
-    """The exact sign of d.((p - o) x (q - o)) (every double is an integer times 2^-1074)."""
-    def big(x):
-        n, den = float(x).as_integer_ratio()
-        return n << (1075 - den.bit_length())
-    p, q, o, d = ([big(c) for c in v] for v in (p, q, o, d))
-    a = [p[k] - o[k] for k in range(3)]
-    b = [q[k] - o[k] for k in range(3)]
-    value = (d[0] * (a[1] * b[2] - a[2] * b[1]) + d[1] * (a[2] * b[0] - a[0] * b[2])
-             + d[2] * (a[0] * b[1] - a[1] * b[0]))
-    return (value > 0) - (value < 0)
+def exact_edge_signs(p, q, o, d):
+    """The exact signs of d.((p - o) x (q - o)) for rows of (N, 3) doubles, in integers (numpy
+    object arrays of Python ints): per row, d over its own smallest power of two and p, q, o
+    over theirs. A positive scale changes no sign, and the integers stay a few words long
+    (over 2^-1074, the unit of every double, they were 70 words, and a ray took 50 us)."""
+    (p, q, o), (d,) = _integers(p, q, o), _integers(d)
+    a, b = p - o, q - o
+    value = (d[:, 0] * (a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1])
+             + d[:, 1] * (a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2])
+             + d[:, 2] * (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]))
+    return (value > 0).astype(np.int64) - (value < 0).astype(np.int64)
+
+
+def _integers(*vectors):
+    """``vectors`` ((N, 3) doubles each) as exact integers (object arrays): each double is a
+    53-bit integer times a power of two, here over the row's smallest power among them all."""
+    mantissa, exponent = np.frexp(np.stack(vectors))  # (V, N, 3): mantissa in [0.5, 1)
+    whole = (mantissa * 2.0 ** 53).astype(np.int64)
+    exponent = np.where(whole != 0, exponent, np.iinfo(np.int32).max)
+    low = exponent.min(axis=(0, 2), keepdims=True)
+    shift = np.where(whole != 0, exponent - low, 0)
+    return list(whole.astype(object) << shift.astype(object))
 
 
 def triangle_t(o, d, a, b, c, plane=False):
@@ -64,8 +75,9 @@ def triangle_t(o, d, a, b, c, plane=False):
     finite = np.isfinite(o).all(axis=1) & np.isfinite(d).all(axis=1)
     undecided = ~((sure > 0).any(axis=0) & (sure < 0).any(axis=0)) & finite
     for k, (i, j) in enumerate(EDGES):
-        for r in np.flatnonzero((signs[k] == 0) & undecided):
-            signs[k][r] = _exact_edge_sign(verts[j][r], verts[i][r], o[r], d[r])
+        tie = np.flatnonzero((signs[k] == 0) & undecided)
+        if len(tie):
+            signs[k][tie] = exact_edge_signs(verts[j][tie], verts[i][tie], o[tie], d[tie])
     sw, su, sv = signs
     inside = ((sw >= 0) & (su >= 0) & (sv >= 0)) | ((sw <= 0) & (su <= 0) & (sv <= 0))
     inside &= ((sw != 0) | (su != 0) | (sv != 0)) & finite

@@ -145,6 +145,36 @@ def test_index_sets_are_numpys_set_routines(mi):
             assert np.array_equal(index_sets.difference(a, b), np.setdiff1d(a, b))
 
 
+def test_exact_edge_signs_are_the_signs_of_the_rational_values(mi):
+    """host_tests.exact_edge_signs against Fractions: rays through an edge within rounding,
+    exact zeros (a zero direction, an edge of no length), a zero coordinate, and rows whose values span 1e-200 to
+    1e4 (the integers are scaled per row)."""
+    from fractions import Fraction
+
+    import numpy as np
+
+    from ceng2mi_plugins.host_tests import exact_edge_signs
+
+    rng = np.random.default_rng(11)
+    n = 400
+    p, q, o = (rng.normal(size=(n, 3)) * rng.choice([1e-200, 1e-3, 1.0, 1e4], size=(n, 1))
+               for _ in range(3))
+    d = (p + q) / 2 - o + rng.normal(size=(n, 3)) * 1e-15
+    d[::9], p[::5, 1], q[::7] = 0.0, 0.0, p[::7]  # (an edge of no length: exactly 0)
+
+    def exact(p, q, o, d):
+        p, q, o, d = ([Fraction(c) for c in v] for v in (p, q, o, d))
+        a = [p[k] - o[k] for k in range(3)]
+        b = [q[k] - o[k] for k in range(3)]
+        value = sum(d[k] * (a[(k + 1) % 3] * b[(k + 2) % 3] - a[(k + 2) % 3] * b[(k + 1) % 3])
+                    for k in range(3))
+        return (value > 0) - (value < 0)
+
+    expected = [exact(*(v[r] for v in (p, q, o, d))) for r in range(n)]
+    assert exact_edge_signs(p, q, o, d).tolist() == expected
+    assert {-1, 0, 1} <= set(expected)
+
+
 def test_coplanar_triangles_meet_only_where_their_insides_do(mi):
     """coplanar._insides_meet, against pairs drawn by hand in the plane y = 0: two triangles
     of a grid's square (sharing its diagonal) and two touching at a vertex do not meet; a
