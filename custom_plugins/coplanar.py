@@ -79,11 +79,12 @@ class Coplanar:
             at = np.flatnonzero((keys == key).all(axis=1))
             # the plane's common box first, then each triangle's, some rows at a time
             at = at[in_box(points[at], lo.min(axis=0), hi.max(axis=0))]
-            for rows in np.array_split(at, max(1, len(at) * len(files) // PAIRS_AT_ONCE)):
-                inside = in_box(points[rows, None], lo, hi) & (objects != obj[rows, None])
-                row, col = np.nonzero(inside)
-                holds = _contains(g.prims(files[col])[1:], points[rows[row]])
-                out.append((slots[rows[row[holds]]], files[col[holds]]))
+            for row, col in _points_in_boxes(points[at], lo, hi):
+                row = at[row]
+                other = objects[col] != obj[row]
+                row, col = row[other], col[other]
+                holds = _contains(g.prims(files[col])[1:], points[row])
+                out.append((slots[row[holds]], files[col[holds]]))
         return tuple(np.concatenate(x) for x in zip(*out))
 
     @functools.cached_property
@@ -177,6 +178,29 @@ def _box_pairs(objects, lo, hi):
         meet = (objects[i] != objects[j]) & ((lo[i] <= hi[j] + pad[i, None])
                                              & (lo[j] <= hi[i] + pad[i, None])).all(axis=1)
         yield i[meet], j[meet]
+
+
+def _points_in_boxes(points, lo, hi):
+    """Every pair (i, j) of a point and a box that holds it (in_box), some at a time: the
+    boxes in the order of their low end along the axis they spread most, each point against
+    those whose low end lies within the widest box's length below it (a superset, then
+    in_box)."""
+    axis = np.argmax(hi.max(axis=0) - lo.min(axis=0))
+    order = np.argsort(lo[:, axis], kind="stable")
+    low = lo[order, axis]
+    widest = (hi[:, axis] - lo[:, axis]).max()
+    x = points[:, axis]
+    pad = 2e-9 * (np.abs(points).max(axis=1) + 1.0)  # (twice in_box's: rounding within it)
+    first = np.searchsorted(low, x - pad - 2 * widest, "left")
+    count = np.searchsorted(low, x + pad, "right") - first
+    cuts = np.searchsorted(np.cumsum(count),
+                           np.arange(PAIRS_AT_ONCE, count.sum(), PAIRS_AT_ONCE))
+    for rows in np.split(np.arange(len(points)), cuts):
+        n = count[rows]
+        i = np.repeat(rows, n)
+        j = order[np.repeat(first[rows], n) + np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)]
+        inside = in_box(points[i], lo[j], hi[j])
+        yield i[inside], j[inside]
 
 
 def _insides_meet(first, second):
