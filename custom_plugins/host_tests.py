@@ -18,8 +18,7 @@ from .kernel_cuts import aligned
 def exact_edge_signs(p, q, o, d):
     """The exact signs of d.((p - o) x (q - o)) for rows of (N, 3) doubles, in integers (numpy
     object arrays of Python ints): per row, d over its own smallest power of two and p, q, o
-    over theirs. A positive scale changes no sign, and the integers stay a few words long
-    (over 2^-1074, the unit of every double, they were 70 words, and a ray took 50 us)."""
+    over theirs: a positive scale changes no sign, and the integers stay a few words long."""
     (p, q, o), (d,) = _integers(p, q, o), _integers(d)
     a, b = p - o, q - o
     value = (d[:, 0] * (a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1])
