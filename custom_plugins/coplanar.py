@@ -15,12 +15,12 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from .boxes import PAIRS_AT_ONCE, in_box, points_in_boxes
 from .formulas import NONE
 from .geometry import _cross, _dot
 from .native_chain import bounce_points, files_at, native_points
 
 LARGEST_MESH = 2_000  # (the box tests are per answer and triangle of the plane)
-PAIRS_AT_ONCE = 2 ** 18  # (pairs tested at once: some tens of MB)
 
 
 def of(geometry):
@@ -79,7 +79,7 @@ class Coplanar:
             at = np.flatnonzero((keys == key).all(axis=1))
             # the plane's common box first, then each triangle's, some rows at a time
             at = at[in_box(points[at], lo.min(axis=0), hi.max(axis=0))]
-            for row, col in _points_in_boxes(points[at], lo, hi):
+            for row, col in points_in_boxes(points[at], lo, hi):
                 row = at[row]
                 other = objects[col] != obj[row]
                 row, col = row[other], col[other]
@@ -180,29 +180,6 @@ def _box_pairs(objects, lo, hi):
         yield i[meet], j[meet]
 
 
-def _points_in_boxes(points, lo, hi):
-    """Every pair (i, j) of a point and a box that holds it (in_box), some at a time: the
-    boxes in the order of their low end along the axis they spread most, each point against
-    those whose low end lies within the widest box's length below it (a superset, then
-    in_box)."""
-    axis = np.argmax(hi.max(axis=0) - lo.min(axis=0))
-    order = np.argsort(lo[:, axis], kind="stable")
-    low = lo[order, axis]
-    widest = (hi[:, axis] - lo[:, axis]).max()
-    x = points[:, axis]
-    pad = 2e-9 * (np.abs(points).max(axis=1) + 1.0)  # (twice in_box's: rounding within it)
-    first = np.searchsorted(low, x - pad - 2 * widest, "left")
-    count = np.searchsorted(low, x + pad, "right") - first
-    cuts = np.searchsorted(np.cumsum(count),
-                           np.arange(PAIRS_AT_ONCE, count.sum(), PAIRS_AT_ONCE))
-    for rows in np.split(np.arange(len(points)), cuts):
-        n = count[rows]
-        i = np.repeat(rows, n)
-        j = order[np.repeat(first[rows], n) + np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)]
-        inside = in_box(points[i], lo[j], hi[j])
-        yield i[inside], j[inside]
-
-
 def _insides_meet(first, second):
     """Whether the insides of coplanar triangles meet, pair by pair (``first``, ``second``:
     (a, b, c), (P, 3) each): no edge of either is a separating line (touching at an edge or
@@ -270,9 +247,3 @@ def unit_normals(a, b, c):
         normal = n / np.where(size > 0, size, np.nan)[:, None]
     rows = np.arange(len(n))
     return normal * np.sign(normal[rows, np.abs(np.nan_to_num(normal)).argmax(axis=1)])[:, None]
-
-
-def in_box(points, lo, hi):
-    """Whether ``points`` lie in the boxes lo..hi (broadcast), padded by 1e-9 of their size."""
-    pad = 1e-9 * (np.abs(points).max(axis=-1, keepdims=True) + 1.0)
-    return ((points >= lo - pad) & (points <= hi + pad)).all(-1)

@@ -265,18 +265,20 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None):
     """Native's answer (file index or -1, t, whether Embree's own pick was kept) for ``rays``
     (origins, directions in the file's coordinates), whose candidates are ``hits`` ((K, 5) or
     (K, 9) file indices or -1: what the ray itself, then what its neighbours' rays hit) and,
-    where given, ``leaving`` (K,): the surface each ray leaves and the triangles sharing a
-    vertex with it, for an epsilon that is rounding (a ray leaving its triangle within
-    rounding of an edge, as native's points on an edge do, may hit the one across it at
-    t ~ 1e-15)."""
+    where given, ``leaving`` (K,): the surface each ray leaves, the triangles sharing a
+    vertex with it and the primitives whose box holds the ray's origin, for an epsilon that is
+    rounding (a ray leaving its triangle within rounding of an edge, as native's points on an
+    edge do, may hit the one across it at t ~ 1e-15)."""
     own = hits[:, 0]
     slots = np.repeat(np.arange(len(own)), hits.shape[1])
     prims = hits.ravel()
     if leaving is not None:
         edge = np.flatnonzero(_on_an_edge(geometry, leaving, rays[0]))
         fan_slots, fan = geometry.sharing(edge, leaving[edge])
-        slots = np.concatenate([slots, np.arange(len(own)), fan_slots])
-        prims = np.concatenate([prims, leaving, fan])
+        # and whatever touches the ray's origin (a box's face standing on the floor left)
+        touch_slots, touch = geometry.touching(np.arange(len(own)), rays[0])
+        slots = np.concatenate([slots, np.arange(len(own)), fan_slots, touch_slots])
+        prims = np.concatenate([prims, leaving, fan, touch])
     pairs = _pairs(slots, prims)
     chosen, best_t, (front_slot, front_plane) = _decide(geometry, rays, *pairs)
     # Where the ray passes within rounding of an edge of the answer or of a triangle in front

@@ -176,12 +176,13 @@ def test_exact_edge_signs_are_the_signs_of_the_rational_values(mi):
 
 
 def test_points_are_paired_with_every_box_that_holds_them(mi):
-    """coplanar._points_in_boxes (a sweep along one axis) finds the pairs that testing every
-    point against every box finds: small boxes of a floor grid, one box as wide as the floor,
-    boxes of no width, and points on their faces, in several chunks."""
+    """boxes.points_in_boxes (a sweep along one axis, the far longer boxes apart) finds the
+    pairs that testing every point against every box finds: small boxes of a floor grid, one
+    box as wide as the floor, boxes of no width, and points on their faces, in several
+    chunks."""
     import numpy as np
 
-    from ceng2mi_plugins import coplanar
+    from ceng2mi_plugins import boxes
 
     rng = np.random.default_rng(5)
     lo = rng.uniform(-10, 10, (300, 3)) * [1, 0, 1]
@@ -189,8 +190,8 @@ def test_points_are_paired_with_every_box_that_holds_them(mi):
     lo[0], hi[0] = [-10, 0, -10], [10.5, 0, 10.5]  # (the widest)
     hi[1:20] = lo[1:20]
     points = np.concatenate([rng.uniform(-11, 11, (2000, 3)) * [1, 0, 1], lo[:50], hi[:50]])
-    every = coplanar.in_box(points[:, None], lo, hi)
-    pairs = [np.stack(p) for p in coplanar._points_in_boxes(points, lo, hi)]
+    every = boxes.in_box(points[:, None], lo, hi)
+    pairs = [np.stack(p) for p in boxes.points_in_boxes(points, lo, hi)]
     assert len(pairs) > 1
     found = np.concatenate(pairs, axis=1)
     assert sorted(map(tuple, found.T)) == sorted(map(tuple, np.argwhere(every)))

@@ -151,6 +151,19 @@ def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
+def test_a_ray_at_epsilon_0_meets_what_touches_its_origin(raytracer, tmp_path):
+    """tests/python/data/zero-epsilon-grid-standing-on-a-floor.txt, a random scene
+    (random_scenes, seed 258): epsilon 0, depth 6, a leaning grid whose lowest edge stands on
+    the floor. A ray leaving a point of that edge starts on the grid and on the floor at once,
+    and native's test meets the grid at t ~ 1e-15, though the grid shares no vertex with the
+    floor triangle the ray leaves. The primitives whose box holds a ray's origin are its
+    candidates too, where epsilon is rounding (Geometry.touching). 1 pixel off before (46
+    levels at (15, 38)), 0 now; seeds 32 and 239 went to 0 with it."""
+    scene = REPO / "tests" / "python" / "data" / "zero-epsilon-grid-standing-on-a-floor.txt"
+    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
+
+
 def test_a_light_on_a_surface_is_shaded_in_double(raytracer, tmp_path):
     """tests/python/data/light-on-a-floor-beside-its-hits.txt, a random scene (random_scenes,
     seed 132): the light lies on the floor, 0.009 from the hit point of pixel (20, 22). There
