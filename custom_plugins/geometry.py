@@ -122,7 +122,7 @@ class Geometry:
         coordinates): what a ray leaving ``points`` at an epsilon that is rounding may meet
         at t ~ 1e-15, whether or not it shares a vertex with the surface left."""
         lo, hi = self._boxes
-        found = [(i, j) for i, j in points_in_boxes(points, lo, hi)]
+        found = list(points_in_boxes(points, lo, hi))
         rows, prims = (np.concatenate(x) for x in zip(*found)) if found else (slots[:0],) * 2
         return slots[rows], prims
 

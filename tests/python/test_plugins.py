@@ -197,6 +197,40 @@ def test_points_are_paired_with_every_box_that_holds_them(mi):
     assert sorted(map(tuple, found.T)) == sorted(map(tuple, np.argwhere(every)))
 
 
+def test_boundaries_in_two_kernels_are_each_pixels_own_neighbour_tests(mi):
+    """near_edges._boundaries (each pair of neighbours compared once, then read back) gives
+    what _differs gives, pixel by pixel: random shadow words (only their blocked bits count),
+    reflected hits and primitives, on images of 1, 5 and 13 rows and columns."""
+    import drjit as dr
+    import numpy as np
+
+    from ceng2mi_plugins import near_edges
+    from ceng2mi_plugins.formulas import BLOCKED_BITS
+
+    rng = np.random.default_rng(23)
+    seen = [set(), set(), set()]  # (each mask true somewhere and false somewhere)
+    for width, height in ((13, 11), (5, 1), (1, 5), (7, 5)):
+        n = width * height
+
+        def field(values):
+            return mi.UInt32(rng.choice(np.array(values, dtype=np.uint32), n))
+
+        words = [field([0, 1, 1 << 16, 3]), field([0, 2 << 16])]  # (bit 16 up: no say)
+        reflected, prims = field([7, 8, 0xFFFFFFFF]), field([1, 2, 3])
+        every = dr.arange(mi.UInt32, n)
+        w, h = dr.opaque(mi.UInt32, width), dr.opaque(mi.UInt32, height)
+        got = near_edges._boundaries(words, reflected, prims, every, w, h)
+        shadow = mi.Bool(False)
+        for x in words:
+            shadow |= near_edges._differs(x & BLOCKED_BITS, every, w, h, near_edges.AROUND8)
+        expected = [shadow, near_edges._differs(reflected, every, w, h),
+                    near_edges._differs(prims, every, w, h)]
+        for k, (a, b) in enumerate(zip(got, expected)):
+            assert np.array_equal(np.asarray(a), np.asarray(b)), (width, height)
+            seen[k] |= set(np.asarray(b).tolist())
+    assert seen == [{False, True}] * 3
+
+
 def test_coplanar_triangles_meet_only_where_their_insides_do(mi):
     """coplanar._insides_meet, against pairs drawn by hand in the plane y = 0: two triangles
     of a grid's square (sharing its diagonal) and two touching at a vertex do not meet; a
