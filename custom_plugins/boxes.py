@@ -15,25 +15,28 @@ def in_box(points, lo, hi):
     return ((points >= lo - pad) & (points <= hi + pad)).all(-1)
 
 
-def points_in_boxes(points, lo, hi):
-    """Every pair (i, j) of a point and a box that holds it (in_box), some at a time. Along
-    the axis the boxes spread most, each point meets the boxes whose low end lies within the
-    longest box's length below it (a sweep over them sorted); the few boxes far longer than
-    most (a floor under a mesh) are tested against every point instead."""
+def points_in_boxes(points, lo, hi, reach=None):
+    """Every pair (i, j) of a point and a box that holds it (in_box; ``reach``: (N, 3), the
+    box grown by that much for that point), some at a time. Along the axis the boxes spread
+    most, each point meets the boxes whose low end lies within the longest box's length below
+    it (a sweep over them sorted); the few boxes far longer than most (a floor under a mesh)
+    are tested against every point instead."""
     if not len(points) or not len(lo):
         return
+    reach = np.zeros_like(points) if reach is None else reach
     axis = np.argmax(hi.max(axis=0) - lo.min(axis=0))
     length = hi[:, axis] - lo[:, axis]
     wide = length > WIDE * np.median(length)
-    yield from _swept(points, lo, hi, np.flatnonzero(~wide), axis)
+    yield from _swept(points, reach, lo, hi, np.flatnonzero(~wide), axis)
     wide = np.flatnonzero(wide)
     for rows in np.array_split(np.arange(len(points)),
                                max(1, len(points) * len(wide) // PAIRS_AT_ONCE)):
-        i, j = np.nonzero(in_box(points[rows, None], lo[wide], hi[wide]))
+        grow = reach[rows, None]
+        i, j = np.nonzero(in_box(points[rows, None], lo[wide] - grow, hi[wide] + grow))
         yield rows[i], wide[j]
 
 
-def _swept(points, lo, hi, boxes, axis):
+def _swept(points, reach, lo, hi, boxes, axis):
     """points_in_boxes's sweep over the boxes ``boxes`` (indices): a superset, then in_box."""
     if not len(boxes):
         return
@@ -41,7 +44,8 @@ def _swept(points, lo, hi, boxes, axis):
     low = lo[order, axis]
     longest = (hi[boxes, axis] - lo[boxes, axis]).max()
     x = points[:, axis]
-    pad = 2e-9 * (np.abs(points).max(axis=1) + 1.0)  # (twice in_box's: rounding within it)
+    # (twice in_box's pad and the reach: rounding within them)
+    pad = 2e-9 * (np.abs(points).max(axis=1) + 1.0) + 2 * reach[:, axis]
     first = np.searchsorted(low, x - pad - 2 * longest, "left")
     count = np.searchsorted(low, x + pad, "right") - first
     cuts = np.searchsorted(np.cumsum(count),
@@ -50,5 +54,5 @@ def _swept(points, lo, hi, boxes, axis):
         n = count[rows]
         i = np.repeat(rows, n)
         j = order[np.repeat(first[rows], n) + np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)]
-        inside = in_box(points[i], lo[j], hi[j])
+        inside = in_box(points[i], lo[j] - reach[i], hi[j] + reach[i])
         yield i[inside], j[inside]

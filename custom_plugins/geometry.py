@@ -117,12 +117,13 @@ class Geometry:
         within = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
         return np.repeat(np.repeat(slots, 3), count), faces[first + within]
 
-    def touching(self, slots, points):
+    def touching(self, slots, points, reach=None):
         """Every (slot, primitive) pair whose box holds the point (within 1e-9 of its
-        coordinates): what a ray leaving ``points`` at an epsilon that is rounding may meet
-        at t ~ 1e-15, whether or not it shares a vertex with the surface left."""
+        coordinates; ``reach``: (N, 3), or within that much): what a ray leaving ``points`` at
+        an epsilon that is rounding may meet at t ~ 1e-15, whether or not it shares a vertex
+        with the surface left; with ``reach``, what lies in a box around a piece of ray."""
         lo, hi = self._boxes
-        found = list(points_in_boxes(points, lo, hi))
+        found = list(points_in_boxes(points, lo, hi, reach))
         rows, prims = (np.concatenate(x) for x in zip(*found)) if found else (slots[:0],) * 2
         return slots[rows], prims
 

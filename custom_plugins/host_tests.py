@@ -261,14 +261,16 @@ def _on_an_edge(geometry, prims, points):
     return near & (kind == 0)
 
 
-def _decide_rays(geometry, scene, rays, hits, leaving=None):
+def _decide_rays(geometry, scene, rays, hits, leaving=None, skipped=None):
     """Native's answer (file index or -1, t, whether Embree's own pick was kept) for ``rays``
     (origins, directions in the file's coordinates), whose candidates are ``hits`` ((K, 5) or
     (K, 9) file indices or -1: what the ray itself, then what its neighbours' rays hit) and,
     where given, ``leaving`` (K,): the surface each ray leaves, the triangles sharing a
     vertex with it and the primitives whose box holds the ray's origin, for an epsilon that is
     rounding (a ray leaving its triangle within rounding of an edge, as native's points on an
-    edge do, may hit the one across it at t ~ 1e-15)."""
+    edge do, may hit the one across it at t ~ 1e-15); where given, ``skipped`` (K,): how much
+    of the ray a float32 re-cast of it skipped, starting further off its surface than
+    epsilon (the primitives in a box around that piece are candidates too)."""
     own = hits[:, 0]
     slots = np.repeat(np.arange(len(own)), hits.shape[1])
     prims = hits.ravel()
@@ -279,6 +281,12 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None):
         touch_slots, touch = geometry.touching(np.arange(len(own)), rays[0])
         slots = np.concatenate([slots, np.arange(len(own)), fan_slots, touch_slots])
         prims = np.concatenate([prims, leaving, fan, touch])
+    if skipped is not None:
+        # (a flat piece a rounding of a huge floor above it: float32's ray starts beyond it)
+        along = np.flatnonzero(skipped > 0)
+        half = rays[1][along] * (skipped[along, None] / 2)
+        near_slots, near = geometry.touching(along, rays[0][along] + half, np.abs(half))
+        slots, prims = np.concatenate([slots, near_slots]), np.concatenate([prims, near])
     pairs = _pairs(slots, prims)
     chosen, best_t, (front_slot, front_plane) = _decide(geometry, rays, *pairs)
     # Where the ray passes within rounding of an edge of the answer or of a triangle in front

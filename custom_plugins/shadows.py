@@ -105,10 +105,10 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
     origin = p[None] + l * geometry.epsilon
     # the re-cast starts off the surface (only the candidates come from it; the decision is
     # native's ray)
-    offset = np.zeros((L, R))
-    offset[:, need] = recast_offset(geometry, ring_prim[need], p[need], l[:, need])
+    offsets = np.zeros((L, R))
+    offsets[:, need] = recast_offset(geometry, ring_prim[need], p[need], l[:, need])
     cast = np.flatnonzero(cast_all.ravel())
-    offset = offset.ravel()[cast]
+    offset = offsets.ravel()[cast]
     ray_l = l.reshape(-1, 3)[cast]
     start = p[np.tile(np.arange(R), L)[cast]] + ray_l * offset[:, None] - geometry.shift
     reach = dist.ravel()[cast] - (offset - geometry.epsilon)
@@ -116,7 +116,7 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
     occluder = np.full(L * R, -1, dtype=np.int64)
     occluder[cast] = found
     occluder = occluder.reshape(L, R)
-    ray_o, ray_d, ray_hits, ray_dist, leaving = [], [], [], [], []
+    ray_o, ray_d, ray_hits, ray_dist, leaving, skipped = [], [], [], [], [], []
     # a light's own surfaces are every ray's candidates (no re-cast names them at the light),
     # and, for a ray leaving a triangle whose plane holds the light, what touches that plane
     # between it and the light (LightSurfaces.plane_candidates)
@@ -137,11 +137,13 @@ def decide(geometry, scene, blocked, edges, hits_at, extra, width, height, leave
         ray_hits.append(np.concatenate([candidates, surfaces], axis=1))
         ray_o.append(origin[k][r]), ray_d.append(l[k][r]), ray_dist.append(dist[k][r])
         leaving.append(ring_prim[r])
+        skipped.append(offsets[k][r] - geometry.epsilon)
     # where epsilon is rounding the surface the ray leaves is a candidate (no re-cast names it)
     leaving = np.concatenate(leaving) if geometry.self_test_unsure else None
     rays = np.concatenate(ray_o), np.concatenate(ray_d)
     ray_hits, ray_dist = np.concatenate(ray_hits), np.concatenate(ray_dist)
-    chosen, nearest, kept = _decide_rays(geometry, scene, rays, ray_hits, leaving)
+    chosen, nearest, kept = _decide_rays(geometry, scene, rays, ray_hits, leaving,
+                                         np.concatenate(skipped))
     kept[kept] = _before_the_light(geometry, [x[kept] for x in rays], ray_hits[kept, :9],
                                    ray_dist[kept] - geometry.epsilon)
     answer = kept | ((chosen >= 0) & (nearest < ray_dist))

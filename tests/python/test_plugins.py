@@ -179,7 +179,7 @@ def test_points_are_paired_with_every_box_that_holds_them(mi):
     """boxes.points_in_boxes (a sweep along one axis, the far longer boxes apart) finds the
     pairs that testing every point against every box finds: small boxes of a floor grid, one
     box as wide as the floor, boxes of no width, and points on their faces, in several
-    chunks."""
+    chunks; and with the boxes grown by a reach of each point's own."""
     import numpy as np
 
     from ceng2mi_plugins import boxes
@@ -195,6 +195,13 @@ def test_points_are_paired_with_every_box_that_holds_them(mi):
     assert len(pairs) > 1
     found = np.concatenate(pairs, axis=1)
     assert sorted(map(tuple, found.T)) == sorted(map(tuple, np.argwhere(every)))
+    # boxes grown by a reach of each point's own (a piece of ray around it)
+    reach = rng.uniform(0, 0.3, points.shape) * (rng.uniform(size=(len(points), 1)) < 0.5)
+    every = boxes.in_box(points[:, None], lo - reach[:, None], hi + reach[:, None])
+    found = np.concatenate([np.stack(p) for p in boxes.points_in_boxes(points, lo, hi, reach)],
+                           axis=1)
+    assert sorted(map(tuple, found.T)) == sorted(map(tuple, np.argwhere(every)))
+    assert every.sum() > boxes.in_box(points[:, None], lo, hi).sum()
 
 
 def test_boundaries_in_two_kernels_are_each_pixels_own_neighbour_tests(mi):

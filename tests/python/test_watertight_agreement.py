@@ -151,15 +151,21 @@ def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
-def test_a_ray_at_epsilon_0_meets_what_touches_its_origin(raytracer, tmp_path):
-    """tests/python/data/zero-epsilon-grid-standing-on-a-floor.txt, a random scene
-    (random_scenes, seed 258): epsilon 0, depth 6, a leaning grid whose lowest edge stands on
-    the floor. A ray leaving a point of that edge starts on the grid and on the floor at once,
-    and native's test meets the grid at t ~ 1e-15, though the grid shares no vertex with the
-    floor triangle the ray leaves. The primitives whose box holds a ray's origin are its
-    candidates too, where epsilon is rounding (Geometry.touching). 1 pixel off before (46
-    levels at (15, 38)), 0 now; seeds 32 and 239 went to 0 with it."""
-    scene = REPO / "tests" / "python" / "data" / "zero-epsilon-grid-standing-on-a-floor.txt"
+@pytest.mark.parametrize("name", ["zero-epsilon-grid-standing-on-a-floor",
+                                  "zero-epsilon-flat-piece-above-a-huge-sphere"])
+def test_a_ray_at_epsilon_0_meets_what_lies_by_its_origin(name, raytracer, tmp_path):
+    """Random scenes (random_scenes) at epsilon 0. zero-epsilon-grid-standing-on-a-floor.txt
+    (seed 258, depth 6): a leaning grid whose lowest edge stands on the floor. A ray leaving a
+    point of that edge starts on the grid and on the floor at once, and native's test meets
+    the grid at t ~ 1e-15, though the grid shares no vertex with the floor triangle the ray
+    leaves: the primitives whose box holds a ray's origin are its candidates too
+    (Geometry.touching). 1 pixel off before (46 levels at (15, 38)), 0 now; seeds 32 and 239
+    went to 0 with it. zero-epsilon-flat-piece-above-a-huge-sphere.txt (seed 276): a flat
+    triangle 1 mm above a sphere of radius 5000. float32's shadow rays start 3.5 mm off the
+    sphere (its roundings), beyond the triangle, and no re-cast names it; native's, at
+    epsilon 0, meet it at t = 0.003. What lies in a box around the piece of ray a re-cast
+    skips is a candidate too. 2 pixels off before (2 levels), 0 now."""
+    scene = REPO / "tests" / "python" / "data" / f"{name}.txt"
     bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
