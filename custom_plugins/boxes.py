@@ -6,7 +6,6 @@ hold the hit; geometry for the primitives that may touch a ray's origin.
 import numpy as np
 
 PAIRS_AT_ONCE = 2 ** 18  # (pairs tested at once: some tens of MB)
-WIDE = 8  # a box this many times longer than the median one is tested against every point
 
 
 def in_box(points, lo, hi):
@@ -19,21 +18,17 @@ def points_in_boxes(points, lo, hi, reach=None):
     """Every pair (i, j) of a point and a box that holds it (in_box; ``reach``: (N, 3), the
     box grown by that much for that point), some at a time. Along the axis the boxes spread
     most, each point meets the boxes whose low end lies within the longest box's length below
-    it (a sweep over them sorted); the few boxes far longer than most (a floor under a mesh)
-    are tested against every point instead."""
+    it (a sweep over them sorted), the boxes taken in groups of like length (within 4x), so
+    that a floor under a mesh widens no mesh triangle's sweep."""
     if not len(points) or not len(lo):
         return
     reach = np.zeros_like(points) if reach is None else reach
     axis = np.argmax(hi.max(axis=0) - lo.min(axis=0))
-    length = hi[:, axis] - lo[:, axis]
-    wide = length > WIDE * np.median(length)
-    yield from _swept(points, reach, lo, hi, np.flatnonzero(~wide), axis)
-    wide = np.flatnonzero(wide)
-    for rows in np.array_split(np.arange(len(points)),
-                               max(1, len(points) * len(wide) // PAIRS_AT_ONCE)):
-        grow = reach[rows, None]
-        i, j = np.nonzero(in_box(points[rows, None], lo[wide] - grow, hi[wide] + grow))
-        yield rows[i], wide[j]
+    group = np.frexp(hi[:, axis] - lo[:, axis])[1] // 2
+    order = np.argsort(group, kind="stable")
+    starts = np.flatnonzero(np.diff(group[order], prepend=group[order][0] - 1))
+    for boxes in np.split(order, starts[1:]):
+        yield from _swept(points, reach, lo, hi, boxes, axis)
 
 
 def _swept(points, reach, lo, hi, boxes, axis):
