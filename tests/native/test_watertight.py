@@ -18,7 +18,8 @@ TORTURE = REPO / "scenes" / "torture"
 # ground-quad has a sphere (the oracle takes triangles only): it is held to the reference
 # (test_reference.py) and to ceng2mi (tests/python/test_render_agreement.py).
 ORACLE_SCENES = ["floor-grid", "fan", "closed-box", "shadow-occluder", "mirror-grid", "knife-edge"]
-SLOW_ORACLES = {"shadow-occluder", "mirror-grid"}  # the oracle's exact arithmetic: 11-16 s
+# the oracle's exact arithmetic, 9-16 s each (floor-grid's is needed by the next test anyway)
+SLOW_ORACLES = {"shadow-occluder", "mirror-grid", "closed-box"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=[pytest.mark.slow] * (n in SLOW_ORACLES))
