@@ -282,7 +282,8 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None, skipped=None):
         slots = np.concatenate([slots, np.arange(len(own)), fan_slots, touch_slots])
         prims = np.concatenate([prims, leaving, fan, touch])
     if skipped is not None:
-        # (a flat piece a rounding of a huge floor above it: float32's ray starts beyond it)
+        # (a flat piece within a huge surface's float32 rounding above it: the re-cast
+        # starts beyond it)
         along = np.flatnonzero(skipped > 0)
         half = rays[1][along] * (skipped[along, None] / 2)
         near_slots, near = geometry.touching(along, rays[0][along] + half, np.abs(half))
