@@ -1,6 +1,6 @@
 """Points against axis-aligned boxes, on the host (numpy): which boxes hold which points, padded
 by 1e-9 of the coordinates' size. coplanar asks it for the triangles in a hit's plane that may
-hold the hit; geometry for the primitives that may touch a ray's origin.
+hold the hit; host_tests for the primitives that may touch a ray's origin.
 """
 
 import numpy as np

@@ -17,7 +17,6 @@ from types import SimpleNamespace
 import numpy as np
 
 from . import index_sets
-from .boxes import points_in_boxes
 from .formulas import self_test_unsure
 
 
@@ -116,25 +115,6 @@ class Geometry:
         first = np.repeat(start[v], count)
         within = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
         return np.repeat(np.repeat(slots, 3), count), faces[first + within]
-
-    def touching(self, slots, points, reach=None):
-        """Every (slot, primitive) pair whose box holds the point (within 1e-9 of its
-        coordinates; ``reach``: (N, 3), or within that much): what a ray leaving ``points`` at
-        an epsilon that is rounding may meet at t ~ 1e-15, whether or not it shares a vertex
-        with the surface left; with ``reach``, what lies in a box around a piece of ray."""
-        lo, hi = self._boxes
-        found = list(points_in_boxes(points, lo, hi, reach))
-        rows, prims = (np.concatenate(x) for x in zip(*found)) if found else (slots[:0],) * 2
-        return slots[rows], prims
-
-    @functools.cached_property
-    def _boxes(self):
-        """(low, high) corners of every primitive's box, in file order."""
-        kind, a, b, c = self.prims(np.arange(self.starts[-1], dtype=np.int64))
-        lo, hi = np.minimum(a, np.minimum(b, c)), np.maximum(a, np.maximum(b, c))
-        sphere = kind == 1
-        lo[sphere], hi[sphere] = (a[sphere] + s * b[sphere, :1] for s in (-1, 1))
-        return lo, hi
 
     def _by_vertex(self):
         """(triangles, start): the triangles (file indices) at vertex v are

@@ -10,6 +10,7 @@ import mitsuba as mi
 import numpy as np
 
 from . import coplanar, index_sets
+from .boxes import points_in_boxes
 from .formulas import EDGES, edge_function, EDGE_ROUNDING, ray_offset, sheared, sphere_roots
 from .geometry import _cross, _dot, native_normals, native_rays, native_rays_at
 from .kernel_cuts import aligned
@@ -261,6 +262,18 @@ def _on_an_edge(geometry, prims, points):
     return near & (kind == 0)
 
 
+def _touching(geometry, slots, points, reach=None):
+    """Every (slot, primitive) pair whose box (Tables.boxes) holds the point (within 1e-9 of
+    its coordinates; ``reach``: (N, 3), or within that much): what a ray leaving ``points`` at
+    an epsilon that is rounding may meet at t ~ 1e-15, whether or not it shares a vertex with
+    the surface left; with ``reach``, what lies in a box around a piece of ray."""
+    if not len(points):  # (the boxes: built only when asked)
+        return slots[:0], slots[:0]
+    found = list(points_in_boxes(points, *geometry.tables.boxes, reach))
+    rows, prims = (np.concatenate(x) for x in zip(*found)) if found else (slots[:0],) * 2
+    return slots[rows], prims
+
+
 def _decide_rays(geometry, scene, rays, hits, leaving=None, skipped=None):
     """Native's answer (file index or -1, t, whether Embree's own pick was kept) for ``rays``
     (origins, directions in the file's coordinates), whose candidates are ``hits`` ((K, 5) or
@@ -278,7 +291,7 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None, skipped=None):
         edge = np.flatnonzero(_on_an_edge(geometry, leaving, rays[0]))
         fan_slots, fan = geometry.sharing(edge, leaving[edge])
         # and whatever touches the ray's origin (a box's face standing on the floor left)
-        touch_slots, touch = geometry.touching(np.arange(len(own)), rays[0])
+        touch_slots, touch = _touching(geometry, np.arange(len(own)), rays[0])
         slots = np.concatenate([slots, np.arange(len(own)), fan_slots, touch_slots])
         prims = np.concatenate([prims, leaving, fan, touch])
     if skipped is not None:
@@ -286,7 +299,7 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None, skipped=None):
         # starts beyond it)
         along = np.flatnonzero(skipped > 0)
         half = rays[1][along] * (skipped[along, None] / 2)
-        near_slots, near = geometry.touching(along, rays[0][along] + half, np.abs(half))
+        near_slots, near = _touching(geometry, along, rays[0][along] + half, np.abs(half))
         slots, prims = np.concatenate([slots, near_slots]), np.concatenate([prims, near])
     pairs = _pairs(slots, prims)
     chosen, best_t, (front_slot, front_plane) = _decide(geometry, rays, *pairs)

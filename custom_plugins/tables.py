@@ -10,6 +10,8 @@ native's rounding bound (the host, host_tests, looks near edges only within 1e6 
 t beyond CLEAR_T of the sizes it is computed from.
 """
 
+import functools
+
 import drjit as dr
 import mitsuba as mi
 import numpy as np
@@ -119,6 +121,17 @@ class Tables:
         corner = [dr.gather(mi.UInt32, self.corner, 3 * f + k, active) for k in range(3)]
         a, b, c = (dr.gather(mi.Point3d, self.vertices, i, active) for i in corner)
         return a, b, c, dr.gather(mi.Float64, self.radius, f, active)
+
+    @functools.cached_property
+    def boxes(self):
+        """(low, high) corners of every primitive's box in file order ((N, 3) numpy each), in
+        one kernel at the first use."""
+        every = dr.arange(mi.UInt32, dr.width(self.radius)) + dr.opaque(mi.UInt32, 0)
+        a, b, c, radius = self.primitive(every, True)
+        lo = dr.minimum(a, dr.minimum(b, c)) - radius
+        hi = dr.maximum(a, dr.maximum(b, c)) + radius
+        dr.eval(lo, hi)
+        return tuple(np.stack([np.asarray(v[k]) for k in range(3)], axis=1) for v in (lo, hi))
 
     def surface(self, o, d, f, active):
         """(t, p, n, scale) of native's hit of primitive ``f`` along o + t*d: Moller-Trumbore's

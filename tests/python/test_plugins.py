@@ -176,7 +176,7 @@ def test_exact_edge_signs_are_the_signs_of_the_rational_values(mi):
 
 
 def test_points_are_paired_with_every_box_that_holds_them(mi):
-    """boxes.points_in_boxes (a sweep along one axis, the far longer boxes apart) finds the
+    """boxes.points_in_boxes (a sweep along one axis, by groups of like length) finds the
     pairs that testing every point against every box finds: small boxes of a floor grid, one
     box as wide as the floor, boxes of no width, and points on their faces, in several
     chunks; and with the boxes grown by a reach of each point's own."""

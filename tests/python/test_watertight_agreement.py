@@ -159,7 +159,7 @@ def test_a_ray_at_epsilon_0_meets_what_lies_by_its_origin(name, raytracer, tmp_p
     point of that edge starts on the grid and on the floor at once, and native's test meets
     the grid at t ~ 1e-15, though the grid shares no vertex with the floor triangle the ray
     leaves: the primitives whose box holds a ray's origin are its candidates too
-    (Geometry.touching). 1 pixel off before (46 levels at (15, 38)), 0 now; seeds 32 and 239
+    (host_tests._touching). 1 pixel off before (46 levels at (15, 38)), 0 now; seeds 32 and 239
     went to 0 with it. zero-epsilon-flat-piece-above-a-huge-sphere.txt (seed 276): a flat
     triangle 1 mm above a sphere of radius 5000. float32's shadow rays start 3.5 mm off the
     sphere (its roundings), beyond the triangle, and no re-cast names it; native's, at
