@@ -1,7 +1,7 @@
 """What watertight.refine's re-trace forces on the trace kernel: native's shadow answers,
-native's mirror rays and native's primary hit, per ray, as kernel inputs. The render passes
-the same inputs with nothing used, so that both run one compiled kernel. A piece of
-HomeworkIntegrator (copied into it).
+native's mirror rays, native's hit points and native's primary hit, per ray, as kernel inputs.
+The render passes the same inputs with nothing used, so that both run one compiled kernel. A
+piece of HomeworkIntegrator (copied into it).
 """
 
 import drjit as dr
@@ -70,6 +70,38 @@ class ForcedInputs:
         use, fo, fd, to_miss = (None if a is None else aligned(np.ravel(a)) for a in answers)
         use = self._nothing(count * self._depth(), "reflection") if use is None else _bools(use)
         return use, self.t.Float(fo), self.t.Float(fd), mi.Bool(to_miss)
+
+    def forced_surfaces(self, count, surfaces=None):
+        """``force_surface`` for ``count`` rays: native's (use, point, normal) per ray and bounce
+        0..D (numpy; retrace's, in the scene's coordinates) or none used, as the trace kernel's
+        inputs either way."""
+        if surfaces is None:  # (the points and normals: never read, any table of 2 or more)
+            entries = count * (self._depth() + 1)
+            return self._nothing(entries, "surface"), self.t.Float(np.zeros(6)), \
+                self.t.Float(np.zeros(6))
+        use, points, normals = surfaces
+        return (_bools(use), self.t.Float(aligned(np.ravel(points))),
+                self.t.Float(aligned(np.ravel(normals))))
+
+    def _native_surface(self, p, n, hit, depth):
+        """(p, n) of a hit, or native's hit point and normal where the re-trace forces them
+        (``force_surface``): its ray starts moved into the chosen primitive, so that float32
+        meets it, and that ray's own hit lies as far off native's (1e-5 of the distance: a
+        phong exponent of 1000 sees it)."""
+        if self.force_surface is None:
+            return p, n
+        use, points, normals = self.force_surface
+        t = self.t
+
+        def forced(p, n):
+            entries = dr.opaque(mi.UInt32, self._depth() + 1)
+            slot = dr.arange(mi.UInt32, dr.width(hit)) * entries + depth
+            on = dr.gather(mi.Bool, use, slot, hit)
+            return (dr.select(on, dr.gather(t.Point, points, slot, on), p),
+                    dr.select(on, dr.gather(t.Vector, normals, slot, on), n))
+
+        # (symbolic: the render skips it, in the same kernel)
+        return dr.if_stmt((p, n), self.retracing, forced, lambda p, n: (p, n))
 
     def _force_hit(self, si, active, depth):
         """Native's hit (``force_hit``: the scene's shapes; per ray and bounce 0..D whether,

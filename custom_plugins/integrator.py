@@ -86,11 +86,12 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
         self.edge_decisions = frozenset(("primary", "shadow", "mirror"))
         # How many rays of each kind the last render's refine decided on the host.
         self.edge_counts = {}
-        # While refining (forced_inputs): whether the rays are refine's re-trace, and what it
-        # forces where ``use``: per light (use, blocked) native's shadow answers; per pixel and
-        # bounce (use, origin, direction, to_miss) native's mirror rays; and in a second pass
-        # per ray (shape, primitive, t, normal) native's primary hit. None: the rays' own.
+        # While refining (forced_inputs): whether the rays are refine's re-trace, and native's
+        # answers it forces where ``use``: per light (use, blocked) shadows; per pixel and bounce
+        # (use, origin, direction, to_miss) mirror rays and (use, point, normal) hits; in a
+        # second pass per ray (shape, primitive, t, normal) the primary hit. None: the rays' own.
         self.retracing = self.force_shadows = self.force_reflection = self.force_hit = None
+        self.force_surface = None
         # An exact XML's geometry file (geometry.write_file), read at the first render or by
         # load_geometry: ``watertight`` and, with ``precise``, ``precise_geometry``, as for a
         # .txt. Resolved now, while Mitsuba's file resolver knows the XML's folder.
@@ -283,6 +284,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
             ka = self._pick("ambient-missing-in-reflections", t.Color(0.0), mat[0])
             mat = (ka if primary is False else dr.select(primary, mat[0], ka),) + mat[1:]
         p, n, scale = self._surface(o, d, si, hit)
+        p, n = self._native_surface(p, n, hit, depth)  # (where refine's re-trace forces it)
         local = self._shade(scene, d, p, n, scale, mat, hit, shadows, depth)
         miss = t.background if self.reflection_miss == "background" else t.Color(0.0)
         miss = self._pick("reflection-miss-black", t.Color(0.0), miss)
@@ -342,6 +344,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                     o, d = kernel_inputs(o, d)
                     self.retracing = self.retrace_flag(width * height, False)
                     self.force_shadows = self.forced_shadows(width * height)
+                    self.force_surface = self.forced_surfaces(width * height)
                     if self.t.mirrors and self._depth() > 0 and "mirror" in self.edge_decisions:
                         self.force_reflection = self.forced_reflections(width * height)
                 colour = self.trace(scene, o, d)
@@ -355,6 +358,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 if refining:
                     hits = retrace.packed_hits(self)
                     self.force_shadows = self.force_reflection = self.retracing = None
+                    self.force_surface = None
                     kernel_outputs(flat, *hits.arrays())
                 image = mi.TensorXf(flat, shape=(height, width, 3))
                 if refining:

@@ -2,8 +2,9 @@
 render's own kernel, with native's answers forced on it.
 
 The ray starts just before native's hit on native's primary ray, nudged into the chosen
-primitive (or is given the background); it gets native's shadow answers at the primary hit and
-at every bounce's, and native's reflected ray at every bounce (deep_bounces). Where float32
+primitive (or is given the background); it gets native's hit point and normal, native's shadow
+answers at the primary hit and at every bounce's, and native's reflected ray at every bounce
+(deep_bounces). Where float32
 still meets another primitive than native's at some bounce (a face behind another at exactly
 native's t, a tile lying on a floor: ties native gives to the first in the file), a second
 pass forces native's hits themselves at every bounce (forced_inputs.forced_hits).
@@ -88,6 +89,8 @@ def _traced(integrator, scene, pixels, force, mirrored, force1, force_deep, chai
     integrator.force_shadows = integrator.forced_shadows(len(pixels), force, force1,
                                                          force_deep)
     integrator.force_hit = None if hits is None else integrator.forced_hits(scene, hits)
+    integrator.force_surface = integrator.forced_surfaces(
+        len(pixels), _native_surfaces(geometry, chain, integrator._depth() + 1))
     if mirrored is not None:
         # (every re-traced chain is native's: from a moved start float32 would find its own)
         has, fo, fd, native = (np.stack(x, axis=1) for x in list(zip(*chain[1:]))[:4])
@@ -114,7 +117,7 @@ def _traced(integrator, scene, pixels, force, mirrored, force1, force_deep, chai
             found += list(np.asarray(retraced.deep).reshape(len(pixels), depth - 1).T)
     finally:
         integrator.force_shadows = integrator.force_reflection = integrator.retracing = None
-        integrator.force_hit = None
+        integrator.force_hit = integrator.force_surface = None
         t.deep, t.deep_words = deep, deep_words
     tables = geometry.tables
     landed = np.ones(len(pixels), dtype=bool)
@@ -125,6 +128,21 @@ def _traced(integrator, scene, pixels, force, mirrored, force1, force_deep, chai
     return np.asarray(colour).reshape(-1, 3), landed
 
 
+def _native_surfaces(geometry, chain, entries):
+    """Native's hits along the re-traced rays (``chain``: _native_chain's) per ray and bounce
+    0..``entries`` - 1: (whether a hit, its point (the scene's coordinates), its normal)."""
+    rays = len(chain[0][0])
+    use = np.zeros((rays, entries), dtype=bool)
+    p, n = np.zeros((rays, entries, 3)), np.zeros((rays, entries, 3))
+    for k, (has, _, r, native, t, origin) in enumerate(chain):
+        hit = np.flatnonzero(has & (native >= 0))
+        kind, a, b, c = geometry.prims(native[hit])
+        at = origin[hit] + r[hit] * t[hit, None]
+        use[hit, k], p[hit, k], n[hit, k] = True, at - geometry.shift, \
+            native_normals(kind, a, b, c, at)
+    return use, p, n
+
+
 def _native_hits(integrator, scene, chain):
     """forced_hits's ``hits`` for the re-traced rays (``chain``: _native_chain's), per ray
     and bounce 0..D: whether to force it, the shape's index in scene.shapes(), the primitive
@@ -132,18 +150,14 @@ def _native_hits(integrator, scene, chain):
     geometry = integrator.watertight
     position = {shape.id(): k for k, shape in enumerate(scene.shapes())}
     order = np.array([position[name] for name in geometry.by_shape], dtype=np.int64)
-    rays, entries = len(chain[0][0]), integrator._depth() + 1
-    use = np.zeros((rays, entries), dtype=bool)
-    shape, local = (np.zeros((rays, entries), dtype=np.int64) for _ in range(2))
-    t_cast, n = np.zeros((rays, entries)), np.zeros((rays, entries, 3))
-    for k, (has, cast_from, r, native, t, origin) in enumerate(chain):
-        hit = np.flatnonzero(has & (native >= 0))
+    use, p, n = _native_surfaces(geometry, chain, integrator._depth() + 1)
+    shape, local = (np.zeros(use.shape, dtype=np.int64) for _ in range(2))
+    t_cast = np.zeros(use.shape)
+    for k, (has, cast_from, r, native, _, _) in enumerate(chain):
+        hit = np.flatnonzero(use[:, k])
         number, local[hit, k] = geometry.shape_prims(native[hit])
-        shape[hit, k], use[hit, k] = order[number], True
-        kind, a, b, c = geometry.prims(native[hit])
-        p = origin[hit] + r[hit] * t[hit, None]
-        t_cast[hit, k] = _dot(p - geometry.shift - cast_from[hit], r[hit])
-        n[hit, k] = native_normals(kind, a, b, c, p)
+        shape[hit, k] = order[number]
+        t_cast[hit, k] = _dot(p[hit, k] - cast_from[hit], r[hit])
     return use, shape, local, t_cast, n
 
 

@@ -205,6 +205,21 @@ def test_shadows_seen_in_a_mirror_agree_where_a_pixel_is_traced_again(precise, r
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
+@pytest.mark.parametrize("precise", ["auto", "off"])
+def test_a_retraced_pixel_is_shaded_at_natives_hit_point(precise, raytracer, tmp_path):
+    """tests/python/data/highlight-at-a-retraced-hit.txt, a random scene (random_scenes, seed
+    299): pixel (49, 42) is traced again because native's shadow of light 2 at its primary hit
+    is not float32's. The re-traced ray starts moved into the sphere by 1e-5 of the distance
+    (deep_bounces.nudged), so that float32 meets it, and its hit point was that ray's own:
+    light 3's highlight (phong 1000) lost 1.5 levels of blue there, 2 levels off in all.
+    Now the re-traced hits are shaded at native's point with native's normal
+    (forced_inputs._native_surface). Over seeds 0..599: 579 -> 590 scenes agree, 37 -> 16
+    pixels off."""
+    scene = REPO / "tests" / "python" / "data" / "highlight-at-a-retraced-hit.txt"
+    bad = bad_pixels(ours(scene, precise=precise), native_image(raytracer, scene, tmp_path))
+    assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
+
+
 @pytest.mark.parametrize("name", ["tile-on-a-floor", "tile-on-a-floor-in-a-mirror"])
 def test_a_tile_lying_on_a_floor_agrees(name, raytracer, tmp_path):
     """A tile of two triangles lying on a floor of two, in its plane (z-fighting): native's
@@ -297,16 +312,17 @@ def test_a_light_at_a_hit_point_renders(raytracer, tmp_path):
     """A light at (0, 0, 0) on the floor, which the centre pixel's ray (straight down) hits
     exactly: native's shadow ray there is 0/0, NaN, and misses every box of its BVH. At
     epsilon 0 the host decides every lit pixel's shadow rays and stopped on that NaN with a
-    traceback; now it takes it as native does (host_tests.triangle_t), and every pixel but
-    that one agrees. That one is native's NaN (0 in the image) against float32's hit point
-    1e-8 from the light (white): an exact coincidence float32 cannot see."""
+    traceback; now it takes it as native does (host_tests.triangle_t). That pixel was still
+    off (native's NaN, 0 in the image, against float32's hit point 1e-8 from the light,
+    white) until the re-traced pixels were shaded at native's own hit point
+    (forced_inputs._native_surface): there the light lies exactly, and the NaN is native's."""
     from ceng2mi.imageio import to_8bit
     from ceng2mi.render import render_file
 
     scene = tmp_path / "light-at-a-hit.txt"
     scene.write_text(LIGHT_AT_A_HIT)
     bad = bad_pixels(to_8bit(render_file(scene).image), native_image(raytracer, scene, tmp_path))
-    assert [tuple(x) for x in np.argwhere(bad)] == [(4, 4)]
+    assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
 def test_a_ray_of_nan_misses_as_natives_does():
