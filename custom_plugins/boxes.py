@@ -51,3 +51,67 @@ def _swept(points, reach, lo, hi, boxes, axis):
         j = order[np.repeat(first[rows], n) + np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)]
         inside = in_box(points[i], lo[j] - reach[i], hi[j] + reach[i])
         yield i[inside], j[inside]
+
+
+class BoxGrid:
+    """The boxes lo..hi ((N, 3) numpy) in a uniform grid of cells about as large as the median
+    box, for many point queries against one scene's boxes (``pairs``: what points_in_boxes
+    gives without a reach). A box spanning more than CELLS_PER_BOX cells (a floor under a mesh)
+    is swept instead (points_in_boxes): a sweep along one axis meets every box of a grid's
+    strip, and on a grid of 40,000 triangles that was 4.4 s of a render."""
+
+    CELLS_PER_BOX = 64
+
+    def __init__(self, lo, hi):
+        self.lo, self.hi = lo, hi
+        # (registered padded by twice any point's in_box pad within the boxes' range)
+        pad = 2e-9 * (max(np.abs(lo).max(initial=0.0), np.abs(hi).max(initial=0.0)) + 1.0)
+        extent = (hi - lo).max(axis=1)
+        self.cell = max(float(np.median(extent)) if len(extent) else 1.0, pad, 1e-300)
+        first, last = self._cells(lo - pad), self._cells(hi + pad)
+        span = last - first + 1
+        small = span.prod(axis=1) <= self.CELLS_PER_BOX
+        self.big = np.flatnonzero(~small)
+        boxes = np.flatnonzero(small)
+        first, span = first[boxes], span[boxes]
+        count = span.prod(axis=1)
+        box = np.repeat(boxes, count)
+        k = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+        sx, sy = np.repeat(span[:, 0], count), np.repeat(span[:, 1], count)
+        cells = np.repeat(first, count, axis=0) + np.stack([k % sx, (k // sx) % sy,
+                                                            k // (sx * sy)], axis=1)
+        keys = self._keys(cells)
+        order = np.lexsort((box, keys))
+        keys, box = keys[order], box[order]
+        once = np.ones(len(keys), dtype=bool)  # (two cells of one box may share a hash)
+        once[1:] = (keys[1:] != keys[:-1]) | (box[1:] != box[:-1])
+        self.keys, self.boxes = keys[once], box[once]
+
+    def _cells(self, points):
+        return np.floor(points / self.cell).astype(np.int64)
+
+    @staticmethod
+    def _keys(cells):
+        """One int64 per cell (a hash: cells that collide only add candidates, in_box decides)."""
+        return (cells[:, 0] * 73856093) ^ (cells[:, 1] * 19349663) ^ (cells[:, 2] * 83492791)
+
+    def pairs(self, points):
+        """Every pair (i, j) of a point and a box that holds it (in_box), some at a time."""
+        if not len(points):
+            return
+        finite = np.isfinite(points).all(axis=1)  # (a NaN point lies in no box)
+        keys = self._keys(self._cells(np.where(finite[:, None], points, 0.0)))
+        first = np.searchsorted(self.keys, keys, "left")
+        count = np.where(finite, np.searchsorted(self.keys, keys, "right") - first, 0)
+        cuts = np.searchsorted(np.cumsum(count),
+                               np.arange(PAIRS_AT_ONCE, count.sum(), PAIRS_AT_ONCE))
+        for rows in np.split(np.arange(len(points)), cuts):
+            n = count[rows]
+            i = np.repeat(rows, n)
+            j = self.boxes[np.repeat(first[rows], n) + np.arange(n.sum())
+                           - np.repeat(np.cumsum(n) - n, n)]
+            inside = in_box(points[i], self.lo[j], self.hi[j])
+            yield i[inside], j[inside]
+        if len(self.big):
+            for i, j in points_in_boxes(points, self.lo[self.big], self.hi[self.big]):
+                yield i, self.big[j]

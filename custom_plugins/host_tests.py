@@ -269,7 +269,8 @@ def _touching(geometry, slots, points, reach=None):
     the surface left; with ``reach``, what lies in a box around a piece of ray."""
     if not len(points):  # (the boxes: built only when asked)
         return slots[:0], slots[:0]
-    found = list(points_in_boxes(points, *geometry.tables.boxes, reach))
+    found = list(geometry.tables.box_grid.pairs(points) if reach is None else
+                 points_in_boxes(points, *geometry.tables.boxes, reach))
     rows, prims = (np.concatenate(x) for x in zip(*found)) if found else (slots[:0],) * 2
     return slots[rows], prims
 
@@ -320,16 +321,34 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None, skipped=None):
         c2, t2, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list), np.concatenate(prim_list)))
         chosen[again], best_t[again] = c2[again], t2[again]
         slot_list, prim_list = slot_list + [again], prim_list + [chosen[again]]
-        # still nothing, though the ray passed an edge: what lies behind that edge's plane
-        lost = again[(chosen[again] < 0) & index_sets.member(again, front_slot)]
+        # nothing, or an answer beyond the plane of a triangle whose edge the ray passed: what
+        # lies just behind that plane (no neighbour's ray need have met it)
+        plane = np.full(len(own), -np.inf)
+        np.maximum.at(plane, front_slot, front_plane)
+        beyond = plane[again] * (1 + 1e-3)
+        lost = again[(beyond > 0) & ((chosen[again] < 0) | (best_t[again] > beyond))]
         if len(lost):
             o, d = rays[0][lost], rays[1][lost]
-            beyond = np.array([front_plane[front_slot == k].max() for k in lost.tolist()])
-            start = o + d * (beyond * (1 + 1e-3))[:, None] - geometry.shift
+            start = o + d * (plane[lost] * (1 + 1e-3))[:, None] - geometry.shift
             behind = first_hits(geometry, scene, start, d)
-            c3, t3, _ = _decide(geometry, rays, *_pairs(np.concatenate(slot_list + [lost]),
-                                                          np.concatenate(prim_list + [behind])))
+            slots = np.concatenate(slot_list + [lost])
+            mine = index_sets.member(slots, lost)  # (those rays' candidates alone)
+            c3, t3, _ = _decide(geometry, rays, *_pairs(
+                slots[mine], np.concatenate(prim_list + [behind])[mine]))
             chosen[lost], best_t[lost] = c3[lost], t3[lost]
+    # through an edge of the answer another object's primitive may pass, a neighbour of no
+    # candidate (a knife's edge lying on a box's top): what touches the hit point there
+    edged = index_sets.unique(front_slot)
+    edged = edged[chosen[edged] >= 0]
+    points = rays[0][edged] + rays[1][edged] * best_t[edged, None]
+    touch_slots, touch = _touching(geometry, edged, points)
+    other = np.searchsorted(geometry.starts, touch, "right") \
+        != np.searchsorted(geometry.starts, chosen[touch_slots], "right")
+    touch_slots, touch = touch_slots[other], touch[other]  # (its own object's: widened above)
+    if len(touch):
+        c5, t5, _ = _decide(geometry, rays, *_pairs(np.concatenate([edged, touch_slots]),
+                                                     np.concatenate([chosen[edged], touch])))
+        chosen[edged], best_t[edged] = c5[edged], t5[edged]
     # another object's triangle in the answer's plane may be native's, hit by no ray
     answered = np.flatnonzero(chosen >= 0)
     points = rays[0][answered] + rays[1][answered] * best_t[answered, None]

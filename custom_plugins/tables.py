@@ -16,6 +16,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from .boxes import BoxGrid
 from .formulas import EDGE_ROUNDING, EDGES, MISS, NONE, edge_function, sheared, sphere_roots
 from .kernel_cuts import kernel_inputs, kernel_outputs
 
@@ -132,6 +133,11 @@ class Tables:
         hi = dr.maximum(a, dr.maximum(b, c)) + radius
         dr.eval(lo, hi)
         return tuple(np.stack([np.asarray(v[k]) for k in range(3)], axis=1) for v in (lo, hi))
+
+    @functools.cached_property
+    def box_grid(self):
+        """The boxes in a grid (boxes.BoxGrid), for the points' queries (host_tests._touching)."""
+        return BoxGrid(*self.boxes)
 
     def surface(self, o, d, f, active):
         """(t, p, n, scale) of native's hit of primitive ``f`` along o + t*d: Moller-Trumbore's

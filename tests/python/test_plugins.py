@@ -176,10 +176,11 @@ def test_exact_edge_signs_are_the_signs_of_the_rational_values(mi):
 
 
 def test_points_are_paired_with_every_box_that_holds_them(mi):
-    """boxes.points_in_boxes (a sweep along one axis, by groups of like length) finds the
-    pairs that testing every point against every box finds: small boxes of a floor grid, one
-    box as wide as the floor, boxes of no width, and points on their faces, in several
-    chunks; and with the boxes grown by a reach of each point's own."""
+    """boxes.points_in_boxes (a sweep along one axis, by groups of like length) and
+    boxes.BoxGrid (a grid of cells) find the pairs that testing every point against every box
+    finds: small boxes of a floor grid, one box as wide as the floor, boxes of no width, and
+    points on their faces, in several chunks; and with the boxes grown by a reach of each
+    point's own."""
     import numpy as np
 
     from ceng2mi_plugins import boxes
@@ -194,6 +195,13 @@ def test_points_are_paired_with_every_box_that_holds_them(mi):
     pairs = [np.stack(p) for p in boxes.points_in_boxes(points, lo, hi)]
     assert len(pairs) > 1
     found = np.concatenate(pairs, axis=1)
+    assert sorted(map(tuple, found.T)) == sorted(map(tuple, np.argwhere(every)))
+    # the same from boxes.BoxGrid (cells as large as the median box; the widest swept), and
+    # none for a point of NaN
+    grid = boxes.BoxGrid(lo, hi)
+    assert grid.big.tolist() == [0]
+    with_nan = np.concatenate([points, [[np.nan, 0.0, 0.0]]])
+    found = np.concatenate([np.stack(p) for p in grid.pairs(with_nan)], axis=1)
     assert sorted(map(tuple, found.T)) == sorted(map(tuple, np.argwhere(every)))
     # boxes grown by a reach of each point's own (a piece of ray around it)
     reach = rng.uniform(0, 0.3, points.shape) * (rng.uniform(size=(len(points), 1)) < 0.5)

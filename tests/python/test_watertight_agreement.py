@@ -220,6 +220,21 @@ def test_a_retraced_pixel_is_shaded_at_natives_hit_point(precise, raytracer, tmp
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
+def test_a_knife_standing_on_a_box_agrees(raytracer, tmp_path):
+    """tests/python/data/knife-on-a-box-top.txt, a random scene (random_scenes, seed 453): a
+    knife's lower edge lies on a box's top, and pixels (14..16, 9) see that edge. There
+    native's rays meet the knife and the top at one t and take the knife, first in the file;
+    float32's meet the top, and no neighbour's met the knife: the primitives of other
+    objects whose box holds the hit point near an edge of the answer are candidates too
+    (host_tests._decide_rays). Pixel (16, 10)'s native ray passes just outside the top and
+    meets the knife under it; the host took a triangle further back until what lies just
+    behind the plane of a triangle whose edge the ray passed was cast for, found or not
+    before. 4 pixels off before (up to 228 levels), 0 now."""
+    scene = REPO / "tests" / "python" / "data" / "knife-on-a-box-top.txt"
+    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
+
+
 @pytest.mark.parametrize("name", ["tile-on-a-floor", "tile-on-a-floor-in-a-mirror"])
 def test_a_tile_lying_on_a_floor_agrees(name, raytracer, tmp_path):
     """A tile of two triangles lying on a floor of two, in its plane (z-fighting): native's
