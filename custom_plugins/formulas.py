@@ -15,6 +15,15 @@ BLOCKED_BITS = (1 << LIGHTS_PER_WORD) - 1
 # watertight.refine decides a pixel's shadow ray again only where its light adds at least this
 # much (0..255 scale): a smaller term, lit or not, moves the 8-bit value by at most 1 level.
 SHADOW_MATTERS = 0.5
+# ... and wherever p lies within this share of its coordinates of the light: at native's point
+# on the light the term is 0/0, NaN, which shows only at native's own point (the re-trace's).
+AT_LIGHT = 2.0 ** -20
+
+
+def light_matters(largest_term, dist, largest_p):
+    """Whether refine decides a shadow ray again (SHADOW_MATTERS, AT_LIGHT), from the term's
+    largest channel, the distance to the light and p's largest coordinate."""
+    return (largest_term >= SHADOW_MATTERS) | (dist <= AT_LIGHT * (largest_p + 1.0))
 
 # Precise mode (integrator._offset): how far a ray origin must be off the surface for float32 to
 # see it on the right side, in float32 roundings (2^-24) of the hit point's size (the origin's own

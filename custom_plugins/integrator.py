@@ -35,7 +35,7 @@ import drjit as dr
 import mitsuba as mi
 
 from . import geometry, retrace, watertight
-from .formulas import LIGHTS_PER_WORD, NONE, SHADOW_MATTERS
+from .formulas import LIGHTS_PER_WORD, NONE, light_matters
 from .forced_inputs import ForcedInputs
 from .kernel_cuts import kernel_inputs, kernel_outputs
 from .mirror_loop import MirrorLoop
@@ -252,8 +252,9 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                     * (kd * n_dot_l + ks * spec))
             term = pick("clamp-per-light", dr.minimum(term, 255.0), term)
             colour = dr.select(lit, colour + term, colour)
-            if shadows is not None:  # blocked, and whether the light adds half a level or more
-                shadows.extend((active & blocked, active & (dr.max(term) >= SHADOW_MATTERS)))
+            if shadows is not None:  # blocked, and whether it matters (formulas.light_matters)
+                matters = light_matters(dr.max(term), dist, dr.max(dr.abs(p)))
+                shadows.extend((active & blocked, active & matters))
         return pick("one-shadow-all-lights", dr.select(blocked_any, ambient, colour), colour)
 
     def _reflect(self, d, p, n, scale):
@@ -351,8 +352,7 @@ class HomeworkIntegrator(mi.SamplingIntegrator):
                 # floor(c + 0.5) once truncated; the 8-bit cast of an int wraps modulo 256
                 colour = self._pick("round-not-truncate", colour + 0.5, colour)
                 colour = self._pick("no-clamp", colour - 256.0 * dr.floor(colour / 256.0), colour)
-                # (raveled in the trace kernel, not in a full-image kernel after it)
-                flat = dr.ravel(mi.Color3f(colour))
+                flat = dr.ravel(mi.Color3f(colour))  # (in the trace kernel, not one after it)
                 # Variant images (diagnose) keep Embree's edges: their rays are not the
                 # native tracer's, and a mistake changes far more pixels than an edge does.
                 if refining:

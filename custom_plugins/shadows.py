@@ -196,6 +196,15 @@ def bounce_answers(geometry, scene, words, bounces, bounce, hits_at, pixels, wid
     return found, decided
 
 
+def at_a_light(geometry, pixels, t):
+    """Whether native's primary hit of each of ``pixels`` (at native's ``t``) is exactly a
+    light's position: native's shading there is 0/0, NaN, and only native's own point shows
+    it (the re-trace shades there)."""
+    o, d = native_rays(geometry.camera, pixels)
+    p = o + d * t[:, None]
+    return np.any([(p == light).all(axis=1) for light in geometry.lights], axis=0)
+
+
 def _before_the_light(geometry, rays, hits, light_t):
     """Whether every one of each ray's re-cast candidates (``hits``, (K, 9) file indices or
     -1: what float32's rays of the pixel and its neighbours named, not the light's surfaces)

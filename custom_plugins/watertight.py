@@ -203,7 +203,7 @@ def refine(integrator, scene, image, hits, width, height):
         # the re-traced pixels' kernel shadows may belong to another hit: always decided
         sp, sprim, st, decided = shadows.decide(geometry, scene, blocked, selected["shadows"],
                                                 hits_at, redo_px, width, height)
-        again = index_sets.member(sp, redo_px)
+        again = index_sets.member(sp, redo_px) | shadows.at_a_light(geometry, sp, st)
         added = ~again
         for light, was in zip(decided, blocked):
             again |= light != was[sp]

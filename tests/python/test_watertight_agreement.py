@@ -340,6 +340,20 @@ def test_a_light_at_a_hit_point_renders(raytracer, tmp_path):
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
+def test_a_light_exactly_at_a_hit_point_that_its_term_misses_renders_as_native(raytracer,
+                                                                              tmp_path):
+    """tests/python/data/light-on-the-floor-at-a-hit.txt, a random scene (random_scenes, seed
+    485): light 2 lies on the floor, exactly at native's hit point of pixel (20, 58). There
+    native's term is 0/0 and the pixel black; float32's point is a rounding away, in the
+    floor's plane as the light, so its term was 0.3 levels and the pixel went undecided
+    (white). A ray whose point lies within AT_LIGHT of a light is decided and, native's point
+    on the light, re-traced (formulas.light_matters, shadows.at_a_light). 1 pixel off
+    before, 0 now."""
+    scene = REPO / "tests" / "python" / "data" / "light-on-the-floor-at-a-hit.txt"
+    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
+
+
 def test_a_ray_of_nan_misses_as_natives_does():
     """native/bvh.cpp tests no primitive against a NaN ray (every box test is false)."""
     from ceng2mi_plugins.host_tests import triangle_t
