@@ -227,7 +227,8 @@ def assert_round_trip(scene, tmp_path, rendered):
     imageio.write_ppm(tmp_path / "txt.ppm", imageio.to_8bit(txt_image))
     imageio.write_ppm(tmp_path / "xml.ppm", imageio.to_8bit(xml.image))
     assert (tmp_path / "txt.ppm").read_bytes() == (tmp_path / "xml.ppm").read_bytes()
-    assert np.array_equal(txt_image, xml.image)  # the unclamped floats too
+    # the unclamped floats too (a NaN where native has one: a light at its hit point)
+    assert np.array_equal(txt_image, xml.image, equal_nan=True)
 
 
 @pytest.mark.parametrize("scene", ROUND_TRIP, ids=lambda p: f"{p.parent.name}/{p.name}")
