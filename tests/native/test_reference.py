@@ -18,6 +18,9 @@ VALID = REPO / "tests" / "corpus" / "valid"
 CORPUS_VALID = sorted(VALID / name for name in json.loads((VALID / "manifest.json").read_text()))
 # The sanitizer build renders the small scenes only (the demo is big for -O1 + ASan).
 SANITIZER_SCENES = [s for s in SCENES if s.name != "demo.txt"]
+# The reference's slowest torture scenes (4-6 s each) run in `make test` only; native's agreement
+# with ceng2mi on them stays in `make check` (test_watertight_agreement).
+SLOW_TORTURE = {"mirror-corridor", "twice-mirrored-shadow-occluder"}
 
 
 @functools.lru_cache(maxsize=None)
@@ -44,7 +47,9 @@ def test_scene_matches_reference(release, scene, tmp_path):
     assert_same(release.render(scene, tmp_path), reference(scene), scene.name)
 
 
-@pytest.mark.parametrize("scene", TORTURE, ids=lambda p: p.stem)
+@pytest.mark.parametrize("scene", [
+    pytest.param(s, marks=[pytest.mark.slow] * (s.stem in SLOW_TORTURE)) for s in TORTURE],
+    ids=lambda p: p.stem)
 def test_torture_scene_matches_reference(release, scene, tmp_path):
     assert_same(release.render(scene, tmp_path), reference(scene), scene.name)
 
