@@ -4,10 +4,10 @@ render's own kernel, with native's answers forced on it.
 The ray starts just before native's hit on native's primary ray, nudged into the chosen
 primitive (or is given the background); it gets native's hit point and normal, native's shadow
 answers at the primary hit and at every bounce's, and native's reflected ray at every bounce
-(deep_bounces). Where float32
-still meets another primitive than native's at some bounce (a face behind another at exactly
-native's t, a tile lying on a floor: ties native gives to the first in the file), a second
-pass forces native's hits themselves at every bounce (forced_inputs.forced_hits).
+(deep_bounces). Where float32 still meets another primitive than native's at some bounce (a
+face behind another at exactly native's t, a tile lying on a floor: ties native gives to the
+first in the file), a second pass forces native's hits themselves at every bounce
+(forced_inputs.forced_hits).
 """
 
 import functools
