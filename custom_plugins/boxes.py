@@ -1,6 +1,7 @@
 """Points against axis-aligned boxes, on the host (numpy): which boxes hold which points, padded
 by 1e-9 of the coordinates' size. coplanar asks it for the triangles in a hit's plane that may
-hold the hit; host_tests for the primitives that may touch a ray's origin.
+hold the hit; host_tests for the primitives that may touch a ray's origin or a hit point
+(BoxGrid) and those near a piece of ray (BoxSweep, with a reach), each built once per scene.
 """
 
 import numpy as np
@@ -16,33 +17,48 @@ def in_box(points, lo, hi):
 
 def points_in_boxes(points, lo, hi, reach=None):
     """Every pair (i, j) of a point and a box that holds it (in_box; ``reach``: (N, 3), the
-    box grown by that much for that point), some at a time. Along the axis the boxes spread
-    most, each point meets the boxes whose low end lies within the longest box's length below
-    it (a sweep over them sorted), the boxes taken in groups of like length (within 4x), so
-    that a floor under a mesh widens no mesh triangle's sweep."""
-    if not len(points) or not len(lo):
-        return
-    reach = np.zeros_like(points) if reach is None else reach
-    axis = np.argmax(hi.max(axis=0) - lo.min(axis=0))
-    group = np.frexp(hi[:, axis] - lo[:, axis])[1] // 2
-    order = np.argsort(group, kind="stable")
-    starts = np.flatnonzero(np.diff(group[order], prepend=group[order][0] - 1))
-    for boxes in np.split(order, starts[1:]):
-        yield from _swept(points, reach, lo, hi, boxes, axis)
+    box grown by that much for that point), some at a time (BoxSweep's, built for this call)."""
+    if len(points) and len(lo):
+        yield from BoxSweep(lo, hi).pairs(points, reach)
 
 
-def _swept(points, reach, lo, hi, boxes, axis):
-    """points_in_boxes's sweep over the boxes ``boxes`` (indices): a superset, then in_box."""
-    if not len(boxes):
-        return
-    order = boxes[np.argsort(lo[boxes, axis], kind="stable")]
-    low = lo[order, axis]
-    longest = (hi[boxes, axis] - lo[boxes, axis]).max()
-    x = points[:, axis]
-    # (twice in_box's pad and the reach: rounding within them)
-    pad = 2e-9 * (np.abs(points).max(axis=1) + 1.0) + 2 * reach[:, axis]
-    first = np.searchsorted(low, x - pad - 2 * longest, "left")
-    count = np.searchsorted(low, x + pad, "right") - first
+class BoxSweep:
+    """The boxes lo..hi sorted for points_in_boxes, once for many queries (a scene's boxes:
+    sorting a million of them was 6 ms a query). Along the axis the boxes spread most, each
+    point meets the boxes whose low end lies within the longest box's length below it (a
+    sweep over them sorted), the boxes taken in groups of like length (within 4x), so that a
+    floor under a mesh widens no mesh triangle's sweep."""
+
+    def __init__(self, lo, hi):
+        self.lo, self.hi = lo, hi
+        self.groups = []  # (box indices sorted by their low end along axis, those ends, longest)
+        if not len(lo):
+            return
+        self.axis = axis = np.argmax(hi.max(axis=0) - lo.min(axis=0))
+        group = np.frexp(hi[:, axis] - lo[:, axis])[1] // 2
+        order = np.argsort(group, kind="stable")
+        starts = np.flatnonzero(np.diff(group[order], prepend=group[order][0] - 1))
+        for boxes in np.split(order, starts[1:]):
+            boxes = boxes[np.argsort(lo[boxes, axis], kind="stable")]
+            self.groups.append((boxes, lo[boxes, axis], (hi[boxes, axis] - lo[boxes, axis]).max()))
+
+    def pairs(self, points, reach=None):
+        """Every pair (i, j) of a point and a box that holds it (points_in_boxes's)."""
+        if not len(points) or not self.groups:
+            return
+        reach = np.zeros_like(points) if reach is None else reach
+        x = points[:, self.axis]
+        # (twice in_box's pad and the reach: rounding within them)
+        pad = 2e-9 * (np.abs(points).max(axis=1) + 1.0) + 2 * reach[:, self.axis]
+        for order, low, longest in self.groups:
+            first = np.searchsorted(low, x - pad - 2 * longest, "left")
+            count = np.searchsorted(low, x + pad, "right") - first
+            yield from _expanded(points, reach, self.lo, self.hi, order, first, count)
+
+
+def _expanded(points, reach, lo, hi, order, first, count):
+    """The pairs of each point i with order[first[i]:first[i] + count[i]] that in_box keeps
+    (the box grown by the point's reach), some at a time."""
     cuts = np.searchsorted(np.cumsum(count),
                            np.arange(PAIRS_AT_ONCE, count.sum(), PAIRS_AT_ONCE))
     for rows in np.split(np.arange(len(points)), cuts):
@@ -57,7 +73,7 @@ class BoxGrid:
     """The boxes lo..hi ((N, 3) numpy) in a uniform grid of cells about as large as the median
     box, for many point queries against one scene's boxes (``pairs``: what points_in_boxes
     gives without a reach). A box spanning more than CELLS_PER_BOX cells (a floor under a mesh)
-    is swept instead (points_in_boxes): a sweep along one axis meets every box of a grid's
+    is swept instead (BoxSweep): a sweep along one axis meets every box of a grid's
     strip, and on a grid of 40,000 triangles that was 4.4 s of a render."""
 
     CELLS_PER_BOX = 64
@@ -72,6 +88,7 @@ class BoxGrid:
         span = last - first + 1
         small = span.prod(axis=1) <= self.CELLS_PER_BOX
         self.big = np.flatnonzero(~small)
+        self.swept = BoxSweep(lo[self.big], hi[self.big])
         boxes = np.flatnonzero(small)
         first, span = first[boxes], span[boxes]
         count = span.prod(axis=1)
@@ -103,15 +120,7 @@ class BoxGrid:
         keys = self._keys(self._cells(np.where(finite[:, None], points, 0.0)))
         first = np.searchsorted(self.keys, keys, "left")
         count = np.where(finite, np.searchsorted(self.keys, keys, "right") - first, 0)
-        cuts = np.searchsorted(np.cumsum(count),
-                               np.arange(PAIRS_AT_ONCE, count.sum(), PAIRS_AT_ONCE))
-        for rows in np.split(np.arange(len(points)), cuts):
-            n = count[rows]
-            i = np.repeat(rows, n)
-            j = self.boxes[np.repeat(first[rows], n) + np.arange(n.sum())
-                           - np.repeat(np.cumsum(n) - n, n)]
-            inside = in_box(points[i], self.lo[j], self.hi[j])
-            yield i[inside], j[inside]
-        if len(self.big):
-            for i, j in points_in_boxes(points, self.lo[self.big], self.hi[self.big]):
-                yield i, self.big[j]
+        yield from _expanded(points, np.zeros_like(points), self.lo, self.hi, self.boxes, first,
+                             count)
+        for i, j in self.swept.pairs(points):
+            yield i, self.big[j]

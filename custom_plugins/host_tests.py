@@ -10,7 +10,6 @@ import mitsuba as mi
 import numpy as np
 
 from . import coplanar, index_sets
-from .boxes import points_in_boxes
 from .formulas import EDGES, edge_function, EDGE_ROUNDING, ray_offset, sheared, sphere_roots
 from .geometry import _cross, _dot, native_normals, native_rays, native_rays_at
 from .kernel_cuts import aligned
@@ -269,8 +268,9 @@ def _touching(geometry, slots, points, reach=None):
     the surface left; with ``reach``, what lies in a box around a piece of ray."""
     if not len(points):  # (the boxes: built only when asked)
         return slots[:0], slots[:0]
-    found = list(geometry.tables.box_grid.pairs(points) if reach is None else
-                 points_in_boxes(points, *geometry.tables.boxes, reach))
+    tables = geometry.tables
+    found = list(tables.box_grid.pairs(points) if reach is None else
+                 tables.box_sweep.pairs(points, reach))
     rows, prims = (np.concatenate(x) for x in zip(*found)) if found else (slots[:0],) * 2
     return slots[rows], prims
 

@@ -16,7 +16,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .boxes import BoxGrid
+from .boxes import BoxGrid, BoxSweep
 from .formulas import EDGE_ROUNDING, EDGES, MISS, NONE, edge_function, sheared, sphere_roots
 from .kernel_cuts import kernel_inputs, kernel_outputs
 
@@ -138,6 +138,11 @@ class Tables:
     def box_grid(self):
         """The boxes in a grid (boxes.BoxGrid), for the points' queries (host_tests._touching)."""
         return BoxGrid(*self.boxes)
+
+    @functools.cached_property
+    def box_sweep(self):
+        """The boxes sorted (boxes.BoxSweep), for the queries with a reach (_touching's)."""
+        return BoxSweep(*self.boxes)
 
     def surface(self, o, d, f, active):
         """(t, p, n, scale) of native's hit of primitive ``f`` along o + t*d: Moller-Trumbore's
