@@ -18,14 +18,9 @@ order; ``oracle.closest(o, d)`` -> (index or -1, tied indices) per ray;
 of a torture scene may be (below).
 """
 
-import concurrent.futures
-import multiprocessing
-import os
 from fractions import Fraction
 
 import numpy as np
-
-RAYS_PER_PROCESS = 4000  # (fewer: one process; a process costs about 0.3 s to start)
 
 
 def _exact_edge(p, q, o, d):
@@ -123,12 +118,7 @@ class Oracle:
         return kept
 
     def closest(self, o, d):
-        """(nearest triangle index per ray or -1, list of the indices tied at that distance),
-        the rays split over the machine's cores (the exact arithmetic is pure Python)."""
-        parts = _in_processes(self._closest, o, d)
-        return np.concatenate([b for b, _ in parts]), [t for _, tied in parts for t in tied]
-
-    def _closest(self, o, d):
+        """(nearest triangle index per ray or -1, list of the indices tied at that distance)."""
         hits = self._per_ray_hits(o, d)
         best = np.full(len(o), -1)
         tied = [[] for _ in range(len(o))]
@@ -159,19 +149,6 @@ class Oracle:
                         blocked[r] = True
                         break
         return blocked
-
-
-def _in_processes(method, *arrays):
-    """[method(*chunk)] over chunks of the rays ``arrays``, one process per core where there
-    are rays enough (spawned: the test process has Dr.Jit's threads running)."""
-    count = len(arrays[0])
-    workers = max(1, min(os.cpu_count() or 1, count // RAYS_PER_PROCESS))
-    if workers == 1:
-        return [method(*arrays)]
-    chunks = np.array_split(np.arange(count), workers)
-    context = multiprocessing.get_context("spawn")
-    with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
-        return list(pool.map(method, *([a[c] for c in chunks] for a in arrays)))
 
 
 def _scene_rays(path):
