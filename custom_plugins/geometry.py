@@ -84,10 +84,14 @@ class Geometry:
         run = np.searchsorted(first, files, "right") - 1
         return number[run], local[run] + (files - first[run])
 
+    def object_of(self, prims):
+        """The file's object (0-based: its #Sphere, #Triangle or #Mesh) of file indices."""
+        return np.searchsorted(self.starts, prims, "right") - 1
+
     def corners(self, prims):
         """(kind: 0 triangle, 1 sphere; (K, 3) 0-based vertex indices, a sphere's centre 3
         times; the object of each) of file indices ``prims``."""
-        obj = np.searchsorted(self.starts, prims, "right") - 1
+        obj = self.object_of(prims)
         kind = (self.kinds[obj] == 1).astype(np.int64)
         corners = self.single[obj]
         meshes = self.kinds[obj] == 2
@@ -303,7 +307,7 @@ def precise_tables(geometry):
     same arrays ceng2mi.render.translate.scene_dict makes from the scene model."""
     g, out = geometry, {}
     for name, (local, first) in g.by_shape.items():
-        obj = np.searchsorted(g.starts, first, "right") - 1
+        obj = g.object_of(first)
         sizes = g.starts[obj + 1] - g.starts[obj]
         prims = np.concatenate([np.arange(f, f + n) for f, n in zip(first.tolist(), sizes.tolist())])
         kind, corners, _ = g.corners(prims)

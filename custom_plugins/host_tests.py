@@ -342,8 +342,7 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None, skipped=None):
     edged = edged[chosen[edged] >= 0]
     points = rays[0][edged] + rays[1][edged] * best_t[edged, None]
     touch_slots, touch = _touching(geometry, edged, points)
-    other = np.searchsorted(geometry.starts, touch, "right") \
-        != np.searchsorted(geometry.starts, chosen[touch_slots], "right")
+    other = geometry.object_of(touch) != geometry.object_of(chosen[touch_slots])
     touch_slots, touch = touch_slots[other], touch[other]  # (its own object's: widened above)
     if len(touch):
         c5, t5, _ = _decide(geometry, rays, *_pairs(np.concatenate([edged, touch_slots]),
