@@ -13,7 +13,7 @@ MAKEFLAGS += -j$(shell nproc 2>/dev/null || echo 2)
 PYTEST_WORKERS ?= 2
 PYTEST   := $(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile
 
-.PHONY: all demo test check test-python test-native-sanitizers bench-native bench venv bytecode llvm sandbox chromium slurm clean mistake-variants bench-grade bench-diagnose
+.PHONY: all demo test check test-python test-native-sanitizers bench-native bench venv bytecode llvm sandbox chromium slurm clean mistake-variants bench-grade bench-diagnose bench-startup
 
 all: Raytracer
 
@@ -97,6 +97,12 @@ bench: Raytracer venv bytecode llvm
 # workers, into docs/bench/grade/ (about 13 minutes on 2 cores).
 bench-grade: Raytracer venv llvm
 	$(PY) -m ceng2mi.grade.bench -o $(BENCH_OUT)/grade
+
+# `make bench-startup`: the whole `ceng2mi render` of the course bunny against the floor (a bare
+# Mitsuba import), numpy's import and stock Mitsuba's own renders, into docs/bench/startup.*
+# (about a minute).
+bench-startup: venv bytecode llvm
+	$(PY) -m ceng2mi.bench.startup --out $(BENCH_OUT)
 
 # `make bench-diagnose`: the catalogue sweep, 50 seeded combinations of 2 and 3 mistakes built
 # into native tracers and diagnosed on the probes, into docs/bench/diagnose-combinations.md

@@ -83,7 +83,10 @@ class BoxGrid:
         # (registered padded by twice any point's in_box pad within the boxes' range)
         pad = 2e-9 * (max(np.abs(lo).max(initial=0.0), np.abs(hi).max(initial=0.0)) + 1.0)
         extent = (hi - lo).max(axis=1)
-        self.cell = max(float(np.median(extent)) if len(extent) else 1.0, pad, 1e-300)
+        # the middle extent by np.partition: np.median imports numpy.ma (23 ms a process)
+        middle = float(np.partition(extent, len(extent) // 2)[len(extent) // 2]) \
+            if len(extent) else 1.0
+        self.cell = max(middle, pad, 1e-300)
         first, last = self._cells(lo - pad), self._cells(hi + pad)
         span = last - first + 1
         small = span.prod(axis=1) <= self.CELLS_PER_BOX

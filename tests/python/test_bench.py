@@ -187,6 +187,20 @@ def test_pareto_front_keeps_only_undominated_points():
     assert pareto_front(points) == [(0.5, 9.0), (1.0, 5.0), (2.0, 3.0), (4.0, 0.0)]
 
 
+def test_startup_reads_each_command_against_the_floor_of_its_own_round(tmp_path):
+    """A slow round moves every command alike; the per-round difference cancels it, where a
+    difference of medians would not (hand numbers)."""
+    from ceng2mi.bench.startup import chart, summary
+
+    walls = {"floor": [0.50, 0.90, 0.52], "ceng2mi render": [0.70, 1.15, 0.73]}
+    rows = summary(walls)
+    assert rows["floor"]["above_floor_s"] == 0.0
+    assert math.isclose(rows["ceng2mi render"]["above_floor_s"], 0.21)  # 0.20, 0.25, 0.21
+    assert math.isclose(rows["ceng2mi render"]["median_s"], 0.73)
+    chart(tmp_path / "startup.png", rows, "bunny.txt")
+    assert (tmp_path / "startup.png").read_bytes().startswith(PNG)
+
+
 def test_safe_limit_walks_from_the_safe_end():
     pts = [{"value": v, "passes": ok} for v, ok in
            [(1e-8, False), (1e-6, False), (1e-5, True), (1e-3, True), (1e-2, False),

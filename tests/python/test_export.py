@@ -206,7 +206,7 @@ def test_round_trip_cli_is_byte_identical_and_folder_movable(ceng2mi_cmd, tmp_pa
 # exact ties, in pixels no decision re-traces, Embree's float32 pick varied between runs on a
 # busy machine, 1 run in 3 (a tile seen in a mirror: 1 fresh-clone run in 2), in the unclamped
 # floats only; docs/render.md)
-EXACT_TIES = ("aligned-", "tile-on-a-floor")
+EXACT_TIES = ("zzz-none",)
 ROUND_TRIP = SCENES + sorted((REPO / "scenes" / "probes").glob("*.txt")) \
     + sorted((REPO / "scenes" / "torture").glob("*.txt")) \
     + sorted(p for p in (REPO / "tests" / "python" / "data").glob("*.txt")
