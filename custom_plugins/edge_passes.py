@@ -17,15 +17,15 @@ import mitsuba as mi
 import numpy as np
 
 from . import index_sets
-from .formulas import ray_offset
+from .formulas import NONE, ray_offset
 from .kernel_cuts import kernel_inputs
 from .near_edges import AROUND8, _bit, _pairs, reader
 from .tables import _largest
 
 
 class NearestRays:
-    def __init__(self, tables):
-        self.tables, self.parts = tables, []
+    def __init__(self, geometry):
+        self.geometry, self.tables, self.parts = geometry, geometry.tables, []
 
     def add(self, pixels, o, d, own, slot, other, into, key):
         """The rays of ``pixels`` (o + t*d; float32's hit ``own``, a file index) and their
@@ -45,6 +45,7 @@ class NearestRays:
         pixels, o, d, own = _joined([p[0] for p in self.parts], rays)
         slot, other = _joined([(p[1] + dr.opaque(mi.UInt32, int(at)), p[2])
                                for p, at in zip(self.parts, starts)], candidates)
+        slot, other = self._across_others(own, slot, other)
         unsure = self.tables.nearest_unsure(o, d, own, slot, other)
         at = dr.compress(unsure)
         if not dr.width(at):
@@ -53,6 +54,46 @@ class NearestRays:
         part = np.searchsorted(starts, np.asarray(at, dtype=np.int64), side="right") - 1
         for k, (_, _, _, (into, key)) in enumerate(self.parts):
             into[key] = found[part == k]
+
+
+    def _across_others(self, own, slot, other):
+        """The candidates (``slot``, ``other``), and the triangles across the edges of those of
+        another object than the ray's own hit: a sliver between two triangles that the
+        neighbours' rays hit (a fan's thin spoke) may be hit by no neighbour's ray."""
+        tables = self.tables
+        mine = tables.object_of_file(dr.gather(mi.UInt32, own, slot))
+        at = dr.compress((other != NONE) & (tables.object_of_file(other) != mine))
+        if not dr.width(at):
+            return slot, other
+        if tables.across is None:
+            tables.across = AcrossEdges(self.geometry)
+        ray, of = dr.gather(mi.UInt32, slot, at), dr.gather(mi.UInt32, other, at)
+        more = tables.across.of(of)
+        return dr.concat([slot, ray, ray, ray]), dr.concat([other, *more])
+
+
+class AcrossEdges:
+    """Geometry.across in Dr.Jit, per file index, filled in where asked (the triangles of
+    another object beside a ray, a few thousand: the whole table took 0.5 s on 1M
+    triangles)."""
+
+    def __init__(self, geometry):
+        self.geometry, count = geometry, int(geometry.starts[-1])
+        self.table = dr.full(mi.UInt32, NONE, 3 * count)
+        self.known = dr.zeros(mi.Bool, count)
+
+    def of(self, prims):
+        """The three triangles (NONE: none) across the edges of ``prims`` (file indices)."""
+        new = dr.compress(~dr.gather(mi.Bool, self.known, prims))
+        if dr.width(new):
+            tri = index_sets.unique(np.asarray(dr.gather(mi.UInt32, prims, new), dtype=np.int64))
+            rows = self.geometry.across(tri).astype(np.uint32)  # (-1: NONE)
+            at = mi.UInt32(tri.astype(np.uint32))
+            for k in range(3):
+                dr.scatter(self.table, mi.UInt32(rows[:, k]), 3 * at + k)
+            dr.scatter(self.known, True, at)
+            dr.eval(self.table, self.known)
+        return [dr.gather(mi.UInt32, self.table, 3 * prims + k) for k in range(3)]
 
 
 class ShadowRays:

@@ -120,6 +120,26 @@ class Geometry:
         within = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
         return np.repeat(np.repeat(slots, 3), count), faces[first + within]
 
+    def across(self, prims):
+        """(K, 3) file indices: the triangles sharing an edge (two vertices) with each of the
+        triangles ``prims`` (numpy), -1 where fewer and for a sphere (where more than two
+        triangles share an edge, the first three found)."""
+        out = np.full((len(prims), 3), -1, dtype=np.int64)
+        tri = np.flatnonzero(self.corners(prims)[0] == 0)
+        at, faces = self.sharing(tri, prims[tri])
+        # sharing names a triangle once per vertex shared: twice, an edge (three times: itself)
+        count = int(self.starts[-1])
+        key = np.sort(at * count + faces)
+        if not len(key):
+            return out
+        first = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
+        runs = np.diff(np.concatenate([first, [len(key)]]))
+        row, face = np.divmod(key[first[runs == 2]], count)
+        rank = np.arange(len(row)) - np.searchsorted(row, row)  # (rows sorted: k-th of its row)
+        keep = rank < 3
+        out[row[keep], rank[keep]] = face[keep]
+        return out
+
     def _by_vertex(self):
         """(triangles, start): the triangles (file indices) at vertex v are
         triangles[start[v]:start[v + 1]] (built once, at the first use)."""
@@ -127,8 +147,15 @@ class Geometry:
             kind, corners, _ = self.corners(np.arange(self.starts[-1], dtype=np.int64))
             tri = np.flatnonzero(kind == 0)
             v = corners[tri].ravel()
-            order = np.argsort(v, kind="stable")
-            start = np.searchsorted(v[order], np.arange(len(self.vertices) + 1))
+            bits = len(v).bit_length()
+            if (len(self.vertices) + 1).bit_length() + bits <= 63:
+                # (np.sort of (vertex, position) packed: 4x faster than argsort, same order)
+                packed = np.sort(v << bits | np.arange(len(v)))
+                order, v = packed & ((1 << bits) - 1), packed >> bits
+            else:
+                order = np.argsort(v, kind="stable")
+                v = v[order]
+            start = np.searchsorted(v, np.arange(len(self.vertices) + 1))
             self._incident = (np.repeat(tri, 3)[order], start)
         return self._incident
 

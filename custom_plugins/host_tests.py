@@ -288,6 +288,11 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None, skipped=None):
     own = hits[:, 0]
     slots = np.repeat(np.arange(len(own)), hits.shape[1])
     prims = hits.ravel()
+    # and across the edges of another object's candidates (as edge_passes.NearestRays tests)
+    foreign = np.flatnonzero((prims >= 0)
+                             & (geometry.object_of(prims) != geometry.object_of(own[slots])))
+    slots = np.concatenate([slots, np.repeat(slots[foreign], 3)])
+    prims = np.concatenate([prims, geometry.across(prims[foreign]).ravel()])
     if leaving is not None:
         edge = np.flatnonzero(_on_an_edge(geometry, leaving, rays[0]))
         fan_slots, fan = geometry.sharing(edge, leaving[edge])

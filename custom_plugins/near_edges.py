@@ -130,7 +130,7 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     width, height = dr.opaque(mi.UInt32, width), dr.opaque(mi.UInt32, height)
     out = {"primary": NO_PIXELS, "shadows": [NO_PIXELS] * hits.lights, "reflections": NO_PIXELS,
            "bounce shadows": {1: [NO_PIXELS] * hits.lights} if hits.reflected_words else {}}
-    # Another primitive than a 4-neighbour's counts where it is another object of the file, and
+    # Another primitive than an 8-neighbour's counts where it is another object of the file, and
     # a seam alone (another triangle of the same mesh) only where the ray passes near an edge
     # of its own. On a dense mesh nearly every pixel is a seam: those are looked at apart, after.
     boundary, reflected, other_prim = _boundaries(
@@ -145,7 +145,7 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     own_edge = dr.zeros(mi.Bool, dr.width(every))  # (Tables.near_own_edge, where looked at)
     if dr.width(apart):
         ids = dr.gather(mi.UInt32, hits.prims, apart)
-        other_object, _ = _others(tables, hits.prims, apart, ids, width, height)
+        other_object, _ = _others(tables, hits.prims, apart, ids, width, height, AROUND8)
         near_edge = tables.near_own_edge(*tables.primary_rays(apart), tables.file_index(ids))
         dr.scatter(own_edge, near_edge, apart)
         dr.scatter(boundary, True, apart, other_object | near_edge)
@@ -157,8 +157,8 @@ def select(tables, hits, width, height, nearest, shadow_rays):
     lit = files != NONE
     # Every test of the pixels of ``near`` first, evaluated together: one kernel (each mask
     # evaluated where it is used was a kernel of its own, recomputing the neighbours' objects).
-    # primary: another object than a 4-neighbour's; or another triangle, near an edge of its own
-    other_object, other_prim = _others(tables, hits.prims, near, prims, width, height)
+    # primary: another object than an 8-neighbour's; or another triangle, near an edge of its own
+    other_object, other_prim = _others(tables, hits.prims, near, prims, width, height, AROUND8)
     seam = (other_prim & ~other_object | _on_border(near, width, height)) \
         & dr.gather(mi.Bool, own_edge, near)
     # per light: another shadow than an 8-neighbour's, where the light matters, at each hit
@@ -216,10 +216,11 @@ SHADOW, REFLECTED, PRIM = 0, 4, 6  # where each field's bits start in _boundarie
 def _boundaries(shadow_words, reflected, prims, every, width, height):
     """Over the whole image (``every``): whether a pixel's shadows (``shadow_words``: the
     blocked bits) differ from an 8-neighbour's, and its ``reflected`` hit (None: none) and
-    ``prims`` from a 4-neighbour's (three masks): _differs's answers, in two kernels that read
-    each neighbour half as often."""
+    ``prims`` (8: a sliver between two triangles that diagonal neighbours' rays hit) and its
+    ``reflected`` hit from a 4-neighbour's (three masks): _differs's answers, in two kernels
+    that read each neighbour half as often."""
     fields = [(w, BLOCKED_BITS, FORWARD8, SHADOW) for w in shadow_words] \
-        + [(prims, None, FORWARD4, PRIM)] \
+        + [(prims, None, FORWARD8, PRIM)] \
         + ([(reflected, None, FORWARD4, REFLECTED)] if reflected is not None else [])
     row = every // width
     col = every - row * width
@@ -235,13 +236,12 @@ def _boundaries(shadow_words, reflected, prims, every, width, height):
     back = found
     for i, (di, dj) in enumerate(FORWARD8):
         mine = 1 << (SHADOW + i)
-        if i < len(FORWARD4):
-            mine |= 1 << (PRIM + i) | 1 << (REFLECTED + i)
+        mine |= 1 << (PRIM + i) | (1 << (REFLECTED + i) if i < len(FORWARD4) else 0)
         there, index = _neighbour(every, row, col, -di, -dj, width, height)
         # (not |=: that would change ``found`` itself, which the later gathers read)
         back = back | dr.gather(mi.UInt32, found, index, there) & mine
     return (back & (15 << SHADOW)) != 0, (back & (3 << REFLECTED)) != 0, \
-        (back & (3 << PRIM)) != 0
+        (back & (15 << PRIM)) != 0
 
 
 def _neighbour(every, row, col, di, dj, width, height):
@@ -275,13 +275,13 @@ def _lights(hits, word):
     return list(range(LIGHTS_PER_WORD * word, min(LIGHTS_PER_WORD * (word + 1), hits.lights)))
 
 
-def _others(tables, ids, pixels, own, width, height):
-    """Per pixel of ``pixels`` (recorded hits ``own``): whether a 4-neighbour's hit (``ids``,
-    per image pixel) is on another object of the file (or none where it has one, or the other
-    way round), and whether it is another primitive."""
+def _others(tables, ids, pixels, own, width, height, around=AROUND4):
+    """Per pixel of ``pixels`` (recorded hits ``own``): whether a neighbour's hit (``ids``,
+    per image pixel; ``around``) is on another object of the file (or none where it has one,
+    or the other way round), and whether it is another primitive."""
     own_object = tables.object(own)
     other_object, other_prim = mi.Bool(False), mi.Bool(False)
-    for di, dj in AROUND4[1:]:
+    for di, dj in around[1:]:
         nb = dr.gather(mi.UInt32, ids, _step(pixels, di, dj, width, height))
         other_object |= (tables.object(nb) != own_object) | ((nb == NONE) != (own == NONE))
         other_prim |= nb != own
@@ -324,8 +324,8 @@ def reflections(tables, hits, pixels, width, height, nearest, out):
 
 
 def every_boundary(host, width, height):
-    """Every ray at a boundary (numpy flat pixel indices): ``primary`` (an object other than a
-    4-neighbour's, or another triangle or the image's border, passing near an edge of its own:
+    """Every ray at a boundary (numpy flat pixel indices): ``primary`` (an object other than an
+    8-neighbour's, or another triangle or the image's border, passing near an edge of its own:
     Tables.near_own_edge),
     ``shadows`` (per light: a shadow other than an 8-neighbour's, where the light matters)
     and ``reflections`` (the same for the first bounce's hit, or on the image's border);
@@ -338,9 +338,11 @@ def every_boundary(host, width, height):
         edge = boundary_pixels(b[every].view(np.uint8), width, height, diagonal=True)
         edges.append(edge[host.matters(k, edge) & lit[edge]])
     border = _border(width, height)
-    seams = index_sets.union(boundary_pixels(host.prims, width, height), border[lit[border]])
-    primary = index_sets.union(boundary_pixels(host.object(host.prims), width, height),
-                         seams[_near_own_edge(host, seams)])
+    seams = index_sets.union(boundary_pixels(host.prims, width, height, diagonal=True),
+                             border[lit[border]])
+    primary = index_sets.union(boundary_pixels(host.object(host.prims), width, height,
+                                               diagonal=True),
+                               seams[_near_own_edge(host, seams)])
     mirror = np.zeros(0, dtype=np.int64)
     if host.reflected is not None:
         ids = np.where(host.mirror(every), host.object(host.reflected), NONE)

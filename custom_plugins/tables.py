@@ -71,10 +71,15 @@ class Tables:
         self.object_np = np.concatenate([objects, [0]]).astype(np.uint32)
         self.object_of = mi.UInt32(self.object_np)
         self.count = at
+        # per file index its object, as object_of per id (a last entry, object 0, for NONE)
+        self.file_object = mi.UInt32(np.concatenate([np.searchsorted(
+            geometry.starts, np.arange(count), "right"), [0]]).astype(np.uint32))
+        self.file_count = dr.opaque(mi.UInt32, count)
         self.last_entry = dr.opaque(mi.UInt32, at)
         self.light_table = mi.Float64(np.asarray(geometry.lights, dtype=np.float64).ravel())
         self.lights = geometry.lights
         self.light_surfaces = None  # lights_on_surfaces.LightSurfaces, built at the first use
+        self.across = None  # edge_passes.AcrossEdges, built at the first use
         self.epsilon = dr.opaque(mi.Float64, geometry.epsilon)
         self._camera(geometry)
 
@@ -105,6 +110,10 @@ class Tables:
     def object(self, ids):
         """The file's object (1, 2, ...; 0: a miss) of recorded hits."""
         return dr.gather(mi.UInt32, self.object_of, self._entry(ids))
+
+    def object_of_file(self, f):
+        """The file's object (1, 2, ...; 0: NONE) of file indices."""
+        return dr.gather(mi.UInt32, self.file_object, dr.minimum(f, self.file_count))
 
     def primary_rays(self, pixels):
         """native_rays in Dr.Jit: (origin, direction) of flat pixel indices."""

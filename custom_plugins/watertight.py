@@ -105,7 +105,7 @@ def refine(integrator, scene, image, hits, width, height):
     geometry = integrator.watertight
     if integrator.edge_prefilter:
         # every bounce's rays picked, then each kind tested in one pass
-        passes = edge_passes.NearestRays(geometry.tables), \
+        passes = edge_passes.NearestRays(geometry), \
             edge_passes.ShadowRays(geometry.tables, scene)
         selected = near_edges.select(geometry.tables, hits, width, height, *passes)
         selected["bounces"], deep_shadows = deep_edges.select(geometry.tables, hits, width,

@@ -201,16 +201,11 @@ def test_round_trip_cli_is_byte_identical_and_folder_movable(ceng2mi_cmd, tmp_pa
 
 
 # Every scene both engines render: bundled, probes, torture (edges through pixel centres), the
-# valid corpus (precise mode among them: zero-epsilon-and-depth), and generated ones below.
-# (tests/python/data too, but not its aligned scenes nor its tiles lying on a floor: at their
-# exact ties, in pixels no decision re-traces, Embree's float32 pick varied between runs on a
-# busy machine, 1 run in 3 (a tile seen in a mirror: 1 fresh-clone run in 2), in the unclamped
-# floats only; docs/render.md)
-EXACT_TIES = ("zzz-none",)
+# valid corpus (precise mode among them: zero-epsilon-and-depth), tests/python/data (its exact
+# ties too: aligned scenes, tiles on a floor; docs/render.md) and generated ones below.
 ROUND_TRIP = SCENES + sorted((REPO / "scenes" / "probes").glob("*.txt")) \
     + sorted((REPO / "scenes" / "torture").glob("*.txt")) \
-    + sorted(p for p in (REPO / "tests" / "python" / "data").glob("*.txt")
-             if not p.name.startswith(EXACT_TIES))
+    + sorted((REPO / "tests" / "python" / "data").glob("*.txt"))
 
 
 def assert_round_trip(scene, tmp_path, rendered):

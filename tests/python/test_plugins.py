@@ -214,8 +214,8 @@ def test_points_are_paired_with_every_box_that_holds_them(mi):
 
 def test_boundaries_in_two_kernels_are_each_pixels_own_neighbour_tests(mi):
     """near_edges._boundaries (each pair of neighbours compared once, then read back) gives
-    what _differs gives, pixel by pixel: random shadow words (only their blocked bits count),
-    reflected hits and primitives, on images of 1, 5 and 13 rows and columns."""
+    what _differs gives, pixel by pixel: random shadow words (only their blocked bits count)
+    and primitives against 8 neighbours, reflected hits against 4, on images of 1, 5 and 13 rows and columns."""
     import drjit as dr
     import numpy as np
 
@@ -239,7 +239,7 @@ def test_boundaries_in_two_kernels_are_each_pixels_own_neighbour_tests(mi):
         for x in words:
             shadow |= near_edges._differs(x & BLOCKED_BITS, every, w, h, near_edges.AROUND8)
         expected = [shadow, near_edges._differs(reflected, every, w, h),
-                    near_edges._differs(prims, every, w, h)]
+                    near_edges._differs(prims, every, w, h, near_edges.AROUND8)]
         for k, (a, b) in enumerate(zip(got, expected)):
             assert np.array_equal(np.asarray(a), np.asarray(b)), (width, height)
             seen[k] |= set(np.asarray(b).tolist())

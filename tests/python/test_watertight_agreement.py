@@ -235,6 +235,20 @@ def test_a_knife_standing_on_a_box_agrees(raytracer, tmp_path):
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
+@pytest.mark.parametrize("name", ["sliver-in-a-fan", "sliver-between-diagonal-neighbours"])
+def test_a_sliver_that_no_neighbours_ray_hits_agrees(name, raytracer, tmp_path):
+    """Random scenes (random_scenes, seeds 113 and 332): a fan's thin triangle in front of
+    the floor, which native's ray at a pixel meets and float32's slips past; the neighbours'
+    rays hit the fan's triangles on either side of it, or one diagonal neighbour's does, and
+    none hits the sliver. The triangles across the edges of another object's candidates are
+    candidates too (edge_passes.NearestRays, host_tests._decide_rays), and a primitive other
+    than a diagonal neighbour's makes a boundary (near_edges._boundaries). 2 and 1 pixels off
+    before (up to 150 levels), 0 now."""
+    scene = REPO / "tests" / "python" / "data" / f"{name}.txt"
+    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
+
+
 @pytest.mark.parametrize("name", ["tile-on-a-floor", "tile-on-a-floor-in-a-mirror"])
 def test_a_tile_lying_on_a_floor_agrees(name, raytracer, tmp_path):
     """A tile of two triangles lying on a floor of two, in its plane (z-fighting): native's
