@@ -45,8 +45,13 @@ class NearestRays:
         pixels, o, d, own = _joined([p[0] for p in self.parts], rays)
         slot, other = _joined([(p[1] + dr.opaque(mi.UInt32, int(at)), p[2])
                                for p, at in zip(self.parts, starts)], candidates)
-        slot, other = self._across_others(own, slot, other)
-        unsure = self.tables.nearest_unsure(o, d, own, slot, other)
+        unsure, (ray, passed) = self.tables.nearest_unsure(o, d, own, slot, other)
+        if dr.width(ray):  # what lies across the edges of a triangle passed in front
+            if self.tables.across is None:
+                self.tables.across = AcrossEdges(self.geometry)
+            across = self.tables.across.of(passed)
+            unsure |= self.tables.nearest_unsure(o, d, own, dr.concat([ray] * 3),
+                                                 dr.concat(across))[0]
         at = dr.compress(unsure)
         if not dr.width(at):
             return
@@ -55,21 +60,6 @@ class NearestRays:
         for k, (_, _, _, (into, key)) in enumerate(self.parts):
             into[key] = found[part == k]
 
-
-    def _across_others(self, own, slot, other):
-        """The candidates (``slot``, ``other``), and the triangles across the edges of those of
-        another object than the ray's own hit: a sliver between two triangles that the
-        neighbours' rays hit (a fan's thin spoke) may be hit by no neighbour's ray."""
-        tables = self.tables
-        mine = tables.object_of_file(dr.gather(mi.UInt32, own, slot))
-        at = dr.compress((other != NONE) & (tables.object_of_file(other) != mine))
-        if not dr.width(at):
-            return slot, other
-        if tables.across is None:
-            tables.across = AcrossEdges(self.geometry)
-        ray, of = dr.gather(mi.UInt32, slot, at), dr.gather(mi.UInt32, other, at)
-        more = tables.across.of(of)
-        return dr.concat([slot, ray, ray, ray]), dr.concat([other, *more])
 
 
 class AcrossEdges:

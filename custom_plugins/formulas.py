@@ -91,3 +91,12 @@ def edge_function(p, q):
 
 
 EDGES = ((0, 1), (1, 2), (2, 0))
+
+
+def beside(dot, maximum, p, a, b, c):
+    """Whether ``p``, a point in triangle abc's plane, lies within twice the triangle's reach
+    from its centroid: where a ray crossing that plane outside the triangle may meet one across
+    its edges (a sliver, edge_passes.NearestRays and host_tests._passed_in_front)."""
+    m = (a + b + c) / 3
+    reach = maximum(dot(a - m, a - m), maximum(dot(b - m, b - m), dot(c - m, c - m)))
+    return dot(p - m, p - m) <= 4 * reach

@@ -10,7 +10,8 @@ import mitsuba as mi
 import numpy as np
 
 from . import coplanar, index_sets
-from .formulas import EDGES, edge_function, EDGE_ROUNDING, ray_offset, sheared, sphere_roots
+from .formulas import (EDGES, EDGE_ROUNDING, beside, edge_function, ray_offset, sheared,
+                       sphere_roots)
 from .geometry import _cross, _dot, native_normals, native_rays, native_rays_at
 from .kernel_cuts import aligned
 
@@ -275,6 +276,24 @@ def _touching(geometry, slots, points, reach=None):
     return slots[rows], prims
 
 
+def _passed_in_front(geometry, rays, pairs, own, best_t):
+    """The (slot, triangle) pairs of ``pairs`` whose triangle is of another object than the
+    ray's own hit and whose plane the ray crosses before its answer (at ``best_t``; inf:
+    none), by more than rounding, beside the triangle (formulas.beside): the ray passed just
+    outside it."""
+    slots, prims = pairs
+    kind, a, b, c = geometry.prims(prims)
+    o, d = rays[0][slots], rays[1][slots]
+    n = _cross(b - a, c - a)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        plane = _dot(n, a - o) / _dot(n, d)
+    foreign = geometry.object_of(prims) != geometry.object_of(own[slots])
+    before = (kind == 0) & foreign & (plane > 0) & (plane < best_t[slots] * (1 - 1e-9))
+    before[before] = beside(_dot, np.maximum, o[before] + d[before] * plane[before, None],
+                            a[before], b[before], c[before])
+    return slots[before], prims[before]
+
+
 def _decide_rays(geometry, scene, rays, hits, leaving=None, skipped=None):
     """Native's answer (file index or -1, t, whether Embree's own pick was kept) for ``rays``
     (origins, directions in the file's coordinates), whose candidates are ``hits`` ((K, 5) or
@@ -288,11 +307,6 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None, skipped=None):
     own = hits[:, 0]
     slots = np.repeat(np.arange(len(own)), hits.shape[1])
     prims = hits.ravel()
-    # and across the edges of another object's candidates (as edge_passes.NearestRays tests)
-    foreign = np.flatnonzero((prims >= 0)
-                             & (geometry.object_of(prims) != geometry.object_of(own[slots])))
-    slots = np.concatenate([slots, np.repeat(slots[foreign], 3)])
-    prims = np.concatenate([prims, geometry.across(prims[foreign]).ravel()])
     if leaving is not None:
         edge = np.flatnonzero(_on_an_edge(geometry, leaving, rays[0]))
         fan_slots, fan = geometry.sharing(edge, leaving[edge])
@@ -309,6 +323,17 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None, skipped=None):
         slots, prims = np.concatenate([slots, near_slots]), np.concatenate([prims, near])
     pairs = _pairs(slots, prims)
     chosen, best_t, (front_slot, front_plane) = _decide(geometry, rays, *pairs)
+    # a triangle of another object passed in front of the answer: across its edges may lie a
+    # sliver that no candidate names (as edge_passes.NearestRays tests)
+    passed_slots, passed = _passed_in_front(geometry, rays, pairs, own, best_t)
+    if len(passed):  # (the nearest of the answer and those: the nearest of all)
+        redone = index_sets.unique(passed_slots)
+        more = _pairs(np.concatenate([redone, np.repeat(passed_slots, 3)]),
+                      np.concatenate([chosen[redone], geometry.across(passed).ravel()]))
+        c6, t6, (f6, p6) = _decide(geometry, rays, *more)
+        chosen[redone], best_t[redone] = c6[redone], t6[redone]
+        pairs = tuple(np.concatenate(x) for x in zip(pairs, more))
+        front_slot, front_plane = np.concatenate([front_slot, f6]), np.concatenate([front_plane, p6])
     # Where the ray passes within rounding of an edge of the answer or of a triangle in front
     # of it, the primitive on the other side of that edge may be one no neighbour hit (many
     # triangles at a vertex, an edge along the image's border): try again with the triangles

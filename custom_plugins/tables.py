@@ -17,7 +17,8 @@ import mitsuba as mi
 import numpy as np
 
 from .boxes import BoxGrid, BoxSweep
-from .formulas import EDGE_ROUNDING, EDGES, MISS, NONE, edge_function, sheared, sphere_roots
+from .formulas import (EDGE_ROUNDING, EDGES, MISS, NONE, beside, edge_function, sheared,
+                       sphere_roots)
 from .kernel_cuts import kernel_inputs, kernel_outputs
 
 # Just outside refine's own band (1e6 roundings: it looks for triangles across an edge there):
@@ -208,20 +209,31 @@ class Tables:
         nearest hit of it might not be ``own`` for what its candidates know: ``own`` not surely
         hit, or a candidate (``other``, of the ray ``slot``; NONE: no say) not surely missed
         nor surely farther. Only the candidates that say anything are tested (a fifth of
-        them at a boundary: most neighbours hit the same primitive)."""
+        them at a boundary: most neighbours hit the same primitive). Also the (ray, candidate)
+        pairs where the ray surely passes outside a triangle of another object than its own
+        hit, whose plane it crosses surely before that hit and beside the triangle
+        (formulas.beside): what lies across that triangle's edges may be a sliver no candidate
+        names (edge_passes.NearestRays)."""
         has_own = own != NONE
         t0, hit0, _, err0 = self.test(o, d, own, has_own)
         unsure = has_own & ~hit0
         says = dr.compress((other != NONE) & (other != dr.gather(mi.UInt32, own, slot)))
         if not dr.width(says):
-            return unsure
-        ray = dr.gather(mi.UInt32, slot, says)
-        t, hit, miss, err = self.test(dr.gather(type(o), o, ray), dr.gather(type(d), d, ray),
-                                      dr.gather(mi.UInt32, other, says), mi.Bool(True))
-        farther = dr.gather(mi.Bool, has_own, ray) & hit \
-            & (t > dr.gather(mi.Float64, t0, ray) + dr.gather(mi.Float64, err0, ray) + err)
+            return unsure, (says, says)
+        ray, of = dr.gather(mi.UInt32, slot, says), dr.gather(mi.UInt32, other, says)
+        ray_o, ray_d = dr.gather(type(o), o, ray), dr.gather(type(d), d, ray)
+        t, hit, miss, err = self.test(ray_o, ray_d, of, mi.Bool(True))
+        own_t, own_err = dr.gather(mi.Float64, t0, ray), dr.gather(mi.Float64, err0, ray)
+        ray_has_own = dr.gather(mi.Bool, has_own, ray)
+        farther = ray_has_own & hit & (t > own_t + own_err + err)
         dr.scatter(unsure, True, ray, ~(miss | farther))
-        return unsure
+        mine = self.object_of_file(dr.gather(mi.UInt32, own, ray))
+        a, b, c, radius = self.primitive(of, True)
+        before = miss & (t > err) & (~ray_has_own | (t < own_t - own_err - err)) \
+            & (self.object_of_file(of) != mine) & (radius == 0) \
+            & beside(dr.dot, dr.maximum, ray_o + ray_d * t, a, b, c)
+        passed = dr.compress(before)
+        return unsure, (dr.gather(mi.UInt32, ray, passed), dr.gather(mi.UInt32, of, passed))
 
     def blocked_unsure(self, o, d, reach, blocked, other, own):
         """Per (shadow ray, candidate) pair: whether native's answer (blocked by a hit at
