@@ -84,8 +84,8 @@ def test_a_stock_path_tracer_renders_while_a_ceng2mi_scene_is_alive(mi):
 
 
 def test_shared_formulas_agree_on_both_sides(mi):
-    """formulas' one home for the sphere root, the shear frame's edge functions and the ray
-    offset, run on Dr.Jit Float64 arrays (the kernels) and on numpy (the host): the same
+    """formulas' one home for the sphere root, the shear frame's edge functions, the ray
+    offset and ``beside``, run on Dr.Jit Float64 arrays (the kernels) and on numpy (the host): the same
     doubles, bit for bit, except where Dr.Jit's dot product fuses its multiply-adds (the
     sphere's coefficients: within a few roundings; the kernels' margins cover that, and
     the host decides with numpy's)."""
@@ -123,6 +123,15 @@ def test_shared_formulas_agree_on_both_sides(mi):
     kernel = formulas.ray_offset(dr.maximum, F(eps), F(largest), F(scale), F(cosine))
     assert np.array_equal(host, np.asarray(kernel))
     assert (host > eps).any() and (host == eps).any()
+
+    # beside: by hand, a triangle of reach 2 about the origin (the centroid), then random
+    a, b, c = np.array([[2.0, 0, 0]]), np.array([[-1.0, 3 ** 0.5, 0]]), np.array([[-1.0, -3 ** 0.5, 0]])
+    points = np.array([[3.9, 0, 0], [0, -4.1, 0], [0, 0, 0]])
+    assert formulas.beside(_dot, np.maximum, points, a, b, c).tolist() == [True, False, True]
+    a, b, c, points = (rng.normal(size=(n, 3)) for _ in range(4))
+    host = formulas.beside(_dot, np.maximum, points, a, b, c)
+    kernel = formulas.beside(dr.dot, dr.maximum, V(points), V(a), V(b), V(c))
+    assert np.array_equal(host, np.asarray(kernel)) and host.any() and not host.all()
 
 
 def test_index_sets_are_numpys_set_routines(mi):
@@ -173,6 +182,78 @@ def test_exact_edge_signs_are_the_signs_of_the_rational_values(mi):
     expected = [exact(*(v[r] for v in (p, q, o, d))) for r in range(n)]
     assert exact_edge_signs(p, q, o, d).tolist() == expected
     assert {-1, 0, 1} <= set(expected)
+
+
+FAN_AND_A_TRIANGLE = """#BackgroundColor
+0 0 0
+#MaxRecursionDepth
+0
+#ShadowRayEpsilon
+0.001
+#Camera
+0 0 5
+0 0 -1
+0 1 0
+-1 1 -1 1
+1
+8 8
+#Material
+1
+0 0 0
+1 1 1
+0 0 0
+1
+0 0 0
+#AmbientLight
+0 0 0
+#VertexList
+0 0 0
+1 0 0
+1 1 0
+0 1 0
+-1 1 0
+2 1 0
+
+#Mesh
+1
+1
+1 2 3
+1 3 4
+1 4 5
+
+#Triangle
+2
+1
+2 3 6
+
+#Sphere
+3
+1
+1
+0.5
+"""
+
+
+def test_triangles_across_edges_share_two_vertices(mi, tmp_path):
+    """Geometry.across, against a fan of three triangles and a #Triangle sharing the fan's
+    edge 2-3, drawn by hand; and Geometry._by_vertex (a packed np.sort) against a stable
+    argsort of the corners."""
+    import numpy as np
+
+    from ceng2mi.render.translate import watertight_geometry
+    from ceng2mi.scene.parser import parse_file
+
+    path = tmp_path / "fan.txt"
+    path.write_text(FAN_AND_A_TRIANGLE)
+    geometry = watertight_geometry(parse_file(path))
+    across = geometry.across(np.arange(5))
+    expected = [{3, 1}, {0, 2}, {1}, {0}, set()]  # (file order: the fan, the #Triangle, the sphere)
+    assert [set(row[row >= 0].tolist()) for row in across] == expected
+    faces, start = geometry._by_vertex()
+    corners = geometry.corners(np.arange(4))[1].ravel()
+    order = np.argsort(corners, kind="stable")
+    assert faces.tolist() == (order // 3).tolist()
+    assert start.tolist() == np.searchsorted(corners[order], np.arange(7)).tolist()
 
 
 def test_points_are_paired_with_every_box_that_holds_them(mi):
