@@ -45,13 +45,13 @@ class NearestRays:
         pixels, o, d, own = _joined([p[0] for p in self.parts], rays)
         slot, other = _joined([(p[1] + dr.opaque(mi.UInt32, int(at)), p[2])
                                for p, at in zip(self.parts, starts)], candidates)
-        unsure, (ray, passed) = self.tables.nearest_unsure(o, d, own, slot, other)
+        unsure, (ray, passed), own_test = self.tables.nearest_unsure(o, d, own, slot, other)
         if dr.width(ray):  # what lies across the edges of a triangle passed in front
             if self.tables.across is None:
                 self.tables.across = AcrossEdges(self.geometry)
-            across = self.tables.across.of(passed)
-            unsure |= self.tables.nearest_unsure(o, d, own, dr.concat([ray] * 3),
-                                                 dr.concat(across))[0]
+            width = [dr.width(ray)] * 3
+            ray, across = _joined([(ray, c) for c in self.tables.across.of(passed)], width)
+            unsure |= self.tables.nearest_unsure(o, d, own, ray, across, own_test)[0]
         at = dr.compress(unsure)
         if not dr.width(at):
             return

@@ -204,7 +204,7 @@ class Tables:
                                ~active | dr.select(sphere, miss_sph, miss_tri),
                                dr.select(sphere, err_sph, err_tri))
 
-    def nearest_unsure(self, o, d, own, slot, other):
+    def nearest_unsure(self, o, d, own, slot, other, own_test=None):
         """Per ray o + t*d (float32's hit ``own``, a file index; NONE: none): whether native's
         nearest hit of it might not be ``own`` for what its candidates know: ``own`` not surely
         hit, or a candidate (``other``, of the ray ``slot``; NONE: no say) not surely missed
@@ -213,13 +213,16 @@ class Tables:
         pairs where the ray surely passes outside a triangle of another object than its own
         hit, whose plane it crosses surely before that hit and beside the triangle
         (formulas.beside): what lies across that triangle's edges may be a sliver no candidate
-        names (edge_passes.NearestRays)."""
+        names (edge_passes.NearestRays); and ``own``'s test, for another call on the same rays
+        (``own_test``)."""
         has_own = own != NONE
-        t0, hit0, _, err0 = self.test(o, d, own, has_own)
+        if own_test is None:
+            own_test = self.test(o, d, own, has_own)
+        t0, hit0, _, err0 = own_test
         unsure = has_own & ~hit0
         says = dr.compress((other != NONE) & (other != dr.gather(mi.UInt32, own, slot)))
         if not dr.width(says):
-            return unsure, (says, says)
+            return unsure, (says, says), own_test
         ray, of = dr.gather(mi.UInt32, slot, says), dr.gather(mi.UInt32, other, says)
         ray_o, ray_d = dr.gather(type(o), o, ray), dr.gather(type(d), d, ray)
         t, hit, miss, err = self.test(ray_o, ray_d, of, mi.Bool(True))
@@ -233,7 +236,8 @@ class Tables:
             & (self.object_of_file(of) != mine) & (radius == 0) \
             & beside(dr.dot, dr.maximum, ray_o + ray_d * t, a, b, c)
         passed = dr.compress(before)
-        return unsure, (dr.gather(mi.UInt32, ray, passed), dr.gather(mi.UInt32, of, passed))
+        return unsure, (dr.gather(mi.UInt32, ray, passed), dr.gather(mi.UInt32, of, passed)), \
+            own_test
 
     def blocked_unsure(self, o, d, reach, blocked, other, own):
         """Per (shadow ray, candidate) pair: whether native's answer (blocked by a hit at

@@ -201,11 +201,19 @@ def test_round_trip_cli_is_byte_identical_and_folder_movable(ceng2mi_cmd, tmp_pa
 
 
 # Every scene both engines render: bundled, probes, torture (edges through pixel centres), the
-# valid corpus (precise mode among them: zero-epsilon-and-depth), tests/python/data (its exact
-# ties too: aligned scenes, tiles on a floor; docs/render.md) and generated ones below.
+# valid corpus (precise mode among them: zero-epsilon-and-depth), tests/python/data and
+# generated ones below. `make check` runs a sample: all but the two largest torture scenes
+# and, of tests/python/data, the exact ties (aligned scenes, tiles on a floor); `make test` all.
 ROUND_TRIP = SCENES + sorted((REPO / "scenes" / "probes").glob("*.txt")) \
     + sorted((REPO / "scenes" / "torture").glob("*.txt")) \
     + sorted((REPO / "tests" / "python" / "data").glob("*.txt"))
+SLOW_ROUND_TRIPS = {"mirror-corridor.txt", "mirror-grid.txt"}
+
+
+def _round_trip_is_slow(scene):
+    in_data = scene.parent.name == "data" and scene.parent.parent.name == "python"
+    return scene.name in SLOW_ROUND_TRIPS or \
+        (in_data and not scene.name.startswith(("aligned-", "tile-on-a-floor")))
 
 
 def assert_round_trip(scene, tmp_path, rendered):
@@ -226,7 +234,9 @@ def assert_round_trip(scene, tmp_path, rendered):
     assert np.array_equal(txt_image, xml.image, equal_nan=True)
 
 
-@pytest.mark.parametrize("scene", ROUND_TRIP, ids=lambda p: f"{p.parent.name}/{p.name}")
+@pytest.mark.parametrize("scene", [
+    pytest.param(s, marks=[pytest.mark.slow] * _round_trip_is_slow(s)) for s in ROUND_TRIP],
+    ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_round_trip_of_every_scene_is_byte_identical(mi, tmp_path, scene, rendered):
     assert_round_trip(scene, tmp_path, rendered)
 

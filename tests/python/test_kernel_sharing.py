@@ -84,9 +84,10 @@ def test_a_scene_of_the_same_structure_runs_the_same_kernels(kernel_history, tmp
 
 def test_each_kind_of_ray_is_tested_in_one_pass_whatever_the_depth(kernel_history, tmp_path):
     """Every bounce's boundary rays are gathered and tested together (edge_passes): native's
-    edge test (tables.Tables.test) runs three times a render, for the nearest hits' own and
-    other candidates and for the shadow rays, at depth 1 as at the demo's depth 4 (where one
-    pass per bounce and kind ran it 15 times)."""
+    edge test (tables.Tables.test) runs four times a render, for the nearest hits' own and
+    other candidates, for the triangles across the edges of those passed in front (the demo
+    has some), and for the shadow rays, at depth 1 as at the demo's depth 4 (where one pass
+    per bounce and kind ran it 15 times)."""
     from ceng2mi.render.engine import load_scene, render_loaded
 
     demo = REPO / "scenes" / "demo.txt"
@@ -104,4 +105,4 @@ def test_each_kind_of_ray_is_tested_in_one_pass_whatever_the_depth(kernel_histor
     tables.test(o, d, dr.zeros(type(tables.corner), 2), dr.full(dr.mask_t(tables.corner), True, 2))
     test = max((k for k in kernel_history() if k["type"] == dr.KernelType.JIT),
                key=lambda k: k["operation_count"])["hash"]
-    assert launches[demo].count(test) == launches[shallow].count(test) == 3
+    assert launches[demo].count(test) == launches[shallow].count(test) == 4

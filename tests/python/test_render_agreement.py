@@ -125,7 +125,8 @@ GENERATED = {
 }
 
 
-@pytest.mark.parametrize("name", sorted(GENERATED))
+@pytest.mark.parametrize("name", [  # (the 1M blob in `make test` only: 8.7 s)
+    pytest.param(n, marks=[pytest.mark.slow] * (n == "blob-1m-256")) for n in sorted(GENERATED)])
 def test_generated_scene_agrees(name, raytracer, tmp_path):
     procedural = pytest.importorskip("ceng2mi.scene.procedural")
     scene = tmp_path / f"{name}.txt"
