@@ -20,11 +20,13 @@ SCENES = sorted(p for p in (REPO / "scenes").rglob("*.txt") if "torture" not in 
 FEATURE_SCENES = sorted(DATA.glob("*.txt"))
 
 
-def ours(scene, **kw):
+def ours(scene, rendered=None, **kw):
+    """ceng2mi's 8-bit image of ``scene``: conftest's shared render (``rendered``) where given
+    and no option is (a scene the export and watertight tests render too: once a run)."""
     from ceng2mi.imageio import to_8bit
     from ceng2mi.render import render_file
 
-    return to_8bit(render_file(scene, **kw).image)
+    return to_8bit(rendered(scene)[0] if rendered and not kw else render_file(scene, **kw).image)
 
 
 @pytest.mark.parametrize("scene", SCENES + FEATURE_SCENES,
@@ -37,12 +39,12 @@ def test_agrees_with_native(scene, raytracer, tmp_path, rendered):
 
 @pytest.mark.parametrize("scene", [DATA / "mirrors.txt", DATA / "camera_asym.txt"],
                          ids=["mirrors", "camera_asym"])
-def test_black_reflection_miss_agrees(scene, raytracer, tmp_path):
+def test_black_reflection_miss_agrees(scene, raytracer, tmp_path, rendered):
     native = native_image(raytracer, scene, tmp_path, "--reflection-miss", "black")
     mine = ours(scene, reflection_miss="black")
     assert_agree(mine, native, scene, "black")
     # ...and the option changes the image where mirrors see the background.
-    assert bad_pixels(mine, ours(scene)).sum() > 100
+    assert bad_pixels(mine, ours(scene, rendered)).sum() > 100
 
 
 def map_values(scene_text, change):
@@ -70,22 +72,22 @@ def shifted(scene_text, offset):
 
 
 @pytest.mark.parametrize("offset", [1e3, 1e5])
-def test_big_coordinates_agree(offset, raytracer, tmp_path):
+def test_big_coordinates_agree(offset, raytracer, tmp_path, rendered):
     # float32 has ~1e-2 absolute resolution at 1e5, far coarser than the shadow epsilon; the
     # translator recentres on the camera in double precision before Mitsuba rounds to float32.
     scene = tmp_path / "mirrors_shifted.txt"
     scene.write_text(shifted((DATA / "mirrors.txt").read_text(), offset))
     native = native_image(raytracer, scene, tmp_path)
-    assert_agree(ours(scene), native, scene)
+    assert_agree(ours(scene, rendered), native, scene)
     # the shift really leaves the image as it was
     assert bad_pixels(native, native_image(raytracer, DATA / "mirrors.txt", tmp_path)).sum() < 5
 
 
-def test_identical_material_params_stay_apart(raytracer, tmp_path):
+def test_identical_material_params_stay_apart(raytracer, tmp_path, rendered):
     # Materials 1 and 3 have identical parameters (Mitsuba would merge identical BSDF dicts);
     # each sphere must still find a red material, the third its green one.
     scene = DATA / "same_params.txt"
-    img = ours(scene)
+    img = ours(scene, rendered)
     assert_agree(img, native_image(raytracer, scene, tmp_path), scene)
     row = img[25]
     left, middle, right = row[35], row[50], row[65]
@@ -106,13 +108,13 @@ def test_scalar_variant_matches_native(raytracer, tmp_path):
     assert_agree(read_ppm(out), native_image(raytracer, scene, tmp_path), scene)
 
 
-def test_thread_count_does_not_change_the_image():
+def test_thread_count_does_not_change_the_image(rendered):
     scene = DATA / "mirrors.txt"
     a = ours(scene, threads=1)
     import drjit as dr
 
     dr.set_thread_count(os.cpu_count() or 2)
-    b = ours(scene)
+    b = ours(scene, rendered)
     assert (a == b).all()
 
 
@@ -127,11 +129,11 @@ GENERATED = {
 
 @pytest.mark.parametrize("name", [  # (the 1M blob in `make test` only: 8.7 s)
     pytest.param(n, marks=[pytest.mark.slow] * (n == "blob-1m-256")) for n in sorted(GENERATED)])
-def test_generated_scene_agrees(name, raytracer, tmp_path):
+def test_generated_scene_agrees(name, raytracer, tmp_path, rendered):
     procedural = pytest.importorskip("ceng2mi.scene.procedural")
     scene = tmp_path / f"{name}.txt"
     GENERATED[name](scene, procedural)
-    assert_agree(ours(scene), native_image(raytracer, scene, tmp_path), scene)
+    assert_agree(ours(scene, rendered), native_image(raytracer, scene, tmp_path), scene)
 
 
 def with_epsilon(scene_text, epsilon):
@@ -179,7 +181,7 @@ ZERO_EPSILON = [REPO / "tests" / "corpus" / "valid" / "zero-epsilon-and-depth.tx
 
 
 @pytest.mark.parametrize("scene", ZERO_EPSILON, ids=[p.stem for p in ZERO_EPSILON])
-def test_zero_epsilon_shadows_are_natives(scene, raytracer, tmp_path):
+def test_zero_epsilon_shadows_are_natives(scene, raytracer, tmp_path, rendered):
     """At epsilon 0 a shadow ray starts on its own surface and native's test of that surface
     is rounding (acne on 5-60 % of the pixels, as a student's tracer shows it): every lit
     pixel's shadow rays are decided as native decides them (mirrors off: depth 0)."""
@@ -188,7 +190,7 @@ def test_zero_epsilon_shadows_are_natives(scene, raytracer, tmp_path):
     at_zero = tmp_path / f"{scene.stem}-eps0.txt"
     at_zero.write_text(text)
     native = native_image(raytracer, at_zero, tmp_path)
-    assert_agree(ours(at_zero), native, at_zero)
+    assert_agree(ours(at_zero, rendered), native, at_zero)
     # native's image has the acne that the test is about
     (tmp_path / "eps.txt").write_text(with_epsilon(text, "0.001"))
     assert bad_pixels(native, native_image(raytracer, tmp_path / "eps.txt", tmp_path)).mean() > 0.03
@@ -204,7 +206,7 @@ ZERO_EPSILON_MIRRORS = [(REPO / "scenes" / "demo.txt", "160 120"),
 
 @pytest.mark.parametrize("scene, size", ZERO_EPSILON_MIRRORS,
                          ids=[p.stem for p, _ in ZERO_EPSILON_MIRRORS])
-def test_zero_epsilon_mirrors_are_natives(scene, size, raytracer, tmp_path):
+def test_zero_epsilon_mirrors_are_natives(scene, size, raytracer, tmp_path, rendered):
     """At epsilon 0 a reflected ray starts on its mirror too, and native's test of that
     surface is rounding: where it says hit (t ~ 1e-16), native shades the mirror again and
     reflects back through it. Every mirror pixel's chain is decided as native decides it,
@@ -217,7 +219,7 @@ def test_zero_epsilon_mirrors_are_natives(scene, size, raytracer, tmp_path):
     at_zero = tmp_path / f"{scene.stem}-eps0.txt"
     at_zero.write_text(map_values(with_epsilon(scene.read_text(), "0"), resize))
     native = native_image(raytracer, at_zero, tmp_path)
-    assert_agree(ours(at_zero), native, at_zero)
+    assert_agree(ours(at_zero, rendered), native, at_zero)
     # what deciding the mirrors fixes: without it the chains are float32's (no self-hits)
     mi_scene = load_scene(at_zero)[0]
     mi_scene.integrator().edge_decisions = mi_scene.integrator().edge_decisions - {"mirror"}

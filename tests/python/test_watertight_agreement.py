@@ -22,11 +22,14 @@ TORTURE_SCENES = ["floor-grid", "ground-quad", "fan", "closed-box", "knife-edge"
                   "mirrored-shadow-occluder", "twice-mirrored-shadow-occluder"]
 
 
-def ours(scene, **kw):
+def ours(scene, rendered=None, **kw):
+    """ceng2mi's 8-bit image of ``scene``: conftest's shared render (``rendered``) where given
+    and no option is, so that a scene the other agreement and export tests render is rendered
+    once a run."""
     from ceng2mi.imageio import to_8bit
     from ceng2mi.render import render_file
 
-    return to_8bit(render_file(scene, **kw).image)
+    return to_8bit(rendered(scene)[0] if rendered and not kw else render_file(scene, **kw).image)
 
 
 @pytest.mark.parametrize("name", TORTURE_SCENES)
@@ -39,7 +42,7 @@ def test_edges_agree_exactly(name, raytracer, tmp_path, rendered):
 
 
 @pytest.mark.slow  # about 8 s: 40,000 triangles, every mirror pixel's chain on the host
-def test_the_mirror_corridor_agrees_at_zero_epsilon(raytracer, tmp_path):
+def test_the_mirror_corridor_agrees_at_zero_epsilon(raytracer, tmp_path, rendered):
     """At epsilon 0 every reflected ray leaves its mirror by rounding, and here native's points
     lie on the grid's edges: a ray may leave its triangle a rounding outside it and hit the
     one across the edge at t ~ 2e-15 (pixel (70, 0)), so the triangles sharing a vertex with
@@ -50,7 +53,7 @@ def test_the_mirror_corridor_agrees_at_zero_epsilon(raytracer, tmp_path):
     text[text.index("#ShadowRayEpsilon") + 1] = "0"
     scene = tmp_path / "mirror-corridor-eps0.txt"
     scene.write_text("\n".join(text) + "\n")
-    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    bad = bad_pixels(ours(scene, rendered), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
@@ -66,7 +69,7 @@ def test_without_the_refinement_the_edges_disagree(raytracer, tmp_path):
     assert bad_pixels(plain, native_image(raytracer, scene, tmp_path)).sum() > 1000
 
 
-def test_mesh_inner_edges_agree_exactly(raytracer, tmp_path):
+def test_mesh_inner_edges_agree_exactly(raytracer, tmp_path, rendered):
     """Inside one shape (the bunny's mesh: one material) the triangles' flat normals show their
     shared edges too: pixel (287, 322) passes 4e-8 * t from the edge of triangles 1691 and 635
     (0-based, file order); native takes 635, Embree 1691 (7 levels brighter). Decided again as
@@ -75,11 +78,11 @@ def test_mesh_inner_edges_agree_exactly(raytracer, tmp_path):
 
     scene = tmp_path / "bunny-5k.txt"
     write_bunny_scene(scene)
-    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    bad = bad_pixels(ours(scene, rendered), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
-def test_an_unseen_aligned_scene_agrees(raytracer, tmp_path):
+def test_an_unseen_aligned_scene_agrees(raytracer, tmp_path, rendered):
     """tests/python/data/aligned-tile-and-knife.txt, a random scene (random_scenes, seed 308):
     a floor grid, a tile and a knife edge whose edges run through pixel-centre rays, one shape
     per material. Pixel (49, 3)'s ray passes 5e-17 inside the tile's border, float32's through
@@ -90,12 +93,12 @@ def test_an_unseen_aligned_scene_agrees(raytracer, tmp_path):
     can reach: there native's hit is forced (forced_inputs.forced_hits). 2 pixels off before
     (up to 169 levels), 0 now."""
     scene = REPO / "tests" / "python" / "data" / "aligned-tile-and-knife.txt"
-    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    bad = bad_pixels(ours(scene, rendered), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
 @pytest.mark.parametrize("name", ["edge-along-the-border", "aligned-border-row"])
-def test_edges_along_the_image_border_agree(name, raytracer, tmp_path):
+def test_edges_along_the_image_border_agree(name, raytracer, tmp_path, rendered):
     """Edges that run along the border's row (column) of pixel-centre rays, where the
     triangle across the edge is first in the file and hit by no pixel's ray.
     edge-along-the-border.txt (9x9, straight down): a floor inside the image and strips
@@ -109,7 +112,7 @@ def test_edges_along_the_image_border_agree(name, raytracer, tmp_path):
     near an edge of their own are looked at now (near_edges.select). 1 pixel off before (148
     levels), 0 now."""
     scene = REPO / "tests" / "python" / "data" / f"{name}.txt"
-    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    bad = bad_pixels(ours(scene, rendered), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
@@ -119,7 +122,7 @@ def test_edges_along_the_image_border_agree(name, raytracer, tmp_path):
                                   pytest.param("light-in-a-fans-plane", marks=pytest.mark.slow),
                                   pytest.param("aligned-light-in-a-knifes-plane",
                                                marks=pytest.mark.slow)])
-def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
+def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path, rendered):
     """Random scenes (random_scenes) with a light on a surface. light-on-a-fan-vertex.txt
     (seed 120): light 2 is a vertex of a fan. Every shadow ray to it meets the fan at the
     light, and which side of the fan's edges it passes there (blocked or not) is rounding, in
@@ -147,13 +150,13 @@ def test_a_light_on_a_surface_agrees(name, raytracer, tmp_path):
     and the light, are candidates of the rays along it (LightSurfaces.plane_candidates). 28
     pixels off before (lit where native is in shadow, up to 254 levels), 0 now."""
     scene = REPO / "tests" / "python" / "data" / f"{name}.txt"
-    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    bad = bad_pixels(ours(scene, rendered), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
 @pytest.mark.parametrize("name", ["zero-epsilon-grid-standing-on-a-floor",
                                   "zero-epsilon-flat-piece-above-a-huge-sphere"])
-def test_a_ray_at_epsilon_0_meets_what_lies_by_its_origin(name, raytracer, tmp_path):
+def test_a_ray_at_epsilon_0_meets_what_lies_by_its_origin(name, raytracer, tmp_path, rendered):
     """Random scenes (random_scenes) at epsilon 0. zero-epsilon-grid-standing-on-a-floor.txt
     (seed 258, depth 6): a leaning grid whose lowest edge stands on the floor. A ray leaving a
     point of that edge starts on the grid and on the floor at once, and native's test meets
@@ -166,7 +169,7 @@ def test_a_ray_at_epsilon_0_meets_what_lies_by_its_origin(name, raytracer, tmp_p
     epsilon 0, meet it at t = 0.003. What lies in a box around the piece of ray a re-cast
     skips is a candidate too. 2 pixels off before (2 levels), 0 now."""
     scene = REPO / "tests" / "python" / "data" / f"{name}.txt"
-    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    bad = bad_pixels(ours(scene, rendered), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
@@ -220,7 +223,7 @@ def test_a_retraced_pixel_is_shaded_at_natives_hit_point(precise, raytracer, tmp
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
-def test_a_knife_standing_on_a_box_agrees(raytracer, tmp_path):
+def test_a_knife_standing_on_a_box_agrees(raytracer, tmp_path, rendered):
     """tests/python/data/knife-on-a-box-top.txt, a random scene (random_scenes, seed 453): a
     knife's lower edge lies on a box's top, and pixels (14..16, 9) see that edge. There
     native's rays meet the knife and the top at one t and take the knife, first in the file;
@@ -231,12 +234,12 @@ def test_a_knife_standing_on_a_box_agrees(raytracer, tmp_path):
     behind the plane of a triangle whose edge the ray passed was cast for, found or not
     before. 4 pixels off before (up to 228 levels), 0 now."""
     scene = REPO / "tests" / "python" / "data" / "knife-on-a-box-top.txt"
-    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    bad = bad_pixels(ours(scene, rendered), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
 @pytest.mark.parametrize("name", ["sliver-in-a-fan", "sliver-between-diagonal-neighbours"])
-def test_a_sliver_that_no_neighbours_ray_hits_agrees(name, raytracer, tmp_path):
+def test_a_sliver_that_no_neighbours_ray_hits_agrees(name, raytracer, tmp_path, rendered):
     """Random scenes (random_scenes, seeds 113 and 332): a fan's thin triangle in front of
     the floor, which native's ray at a pixel meets and float32's slips past; the neighbours'
     rays hit the fan's triangles on either side of it, or one diagonal neighbour's does, and
@@ -245,12 +248,12 @@ def test_a_sliver_that_no_neighbours_ray_hits_agrees(name, raytracer, tmp_path):
     than a diagonal neighbour's makes a boundary (near_edges._boundaries). 2 and 1 pixels off
     before (up to 150 levels), 0 now."""
     scene = REPO / "tests" / "python" / "data" / f"{name}.txt"
-    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    bad = bad_pixels(ours(scene, rendered), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
 @pytest.mark.parametrize("name", ["tile-on-a-floor", "tile-on-a-floor-in-a-mirror"])
-def test_a_tile_lying_on_a_floor_agrees(name, raytracer, tmp_path):
+def test_a_tile_lying_on_a_floor_agrees(name, raytracer, tmp_path, rendered):
     """A tile of two triangles lying on a floor of two, in its plane (z-fighting): native's
     ray meets both at one t, nearer by a rounding or first in the file, pixel by pixel, with
     no boundary to find. The rays whose native hit lies where another object's triangle
@@ -260,11 +263,11 @@ def test_a_tile_lying_on_a_floor_agrees(name, raytracer, tmp_path):
     levels); tile-on-a-floor-in-a-mirror.txt, the same seen in a mirror: 30 off before (up to
     124), still 24 with those rays decided but no bounce's hit forced; 0 now."""
     scene = REPO / "tests" / "python" / "data" / f"{name}.txt"
-    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    bad = bad_pixels(ours(scene, rendered), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
-def test_a_flat_object_on_another_agrees(raytracer, tmp_path):
+def test_a_flat_object_on_another_agrees(raytracer, tmp_path, rendered):
     """tests/python/data/aligned-fan-on-a-grid.txt, a random scene (random_scenes, seed 200):
     flat objects in one plane, overlapping. At pixel (48, 48) native's ray meets triangle 210
     (0-based, file order) and float32's, the neighbours' too, triangle 68 of another object
@@ -272,7 +275,7 @@ def test_a_flat_object_on_another_agrees(raytracer, tmp_path):
     hit point are candidates too (coplanar.Coplanar.overlapping). 1 pixel off before (53
     levels), 0 now."""
     scene = REPO / "tests" / "python" / "data" / "aligned-fan-on-a-grid.txt"
-    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    bad = bad_pixels(ours(scene, rendered), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
@@ -355,7 +358,7 @@ def test_a_light_at_a_hit_point_renders(raytracer, tmp_path):
 
 
 def test_a_light_exactly_at_a_hit_point_that_its_term_misses_renders_as_native(raytracer,
-                                                                              tmp_path):
+                                                                              tmp_path, rendered):
     """tests/python/data/light-on-the-floor-at-a-hit.txt, a random scene (random_scenes, seed
     485): light 2 lies on the floor, exactly at native's hit point of pixel (20, 58). There
     native's term is 0/0 and the pixel black; float32's point is a rounding away, in the
@@ -364,7 +367,7 @@ def test_a_light_exactly_at_a_hit_point_that_its_term_misses_renders_as_native(r
     on the light, re-traced (formulas.light_matters, shadows.at_a_light). 1 pixel off
     before, 0 now."""
     scene = REPO / "tests" / "python" / "data" / "light-on-the-floor-at-a-hit.txt"
-    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    bad = bad_pixels(ours(scene, rendered), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
@@ -379,7 +382,7 @@ def test_a_ray_of_nan_misses_as_natives_does():
 
 
 @pytest.mark.slow  # the bench's 1M-triangle mesh at 1024x1024: about 6 s
-def test_the_million_triangle_mesh_agrees(raytracer, tmp_path):
+def test_the_million_triangle_mesh_agrees(raytracer, tmp_path, rendered):
     """Its triangles are about a pixel. Pixel (890, 381)'s first reflected ray hits, in
     float32, a triangle that native's ray passes just outside: beyond native's own rounding
     band, within float32's. Native hits the one across that edge, which no neighbour's
@@ -390,7 +393,7 @@ def test_the_million_triangle_mesh_agrees(raytracer, tmp_path):
     writer, kwargs, _ = BENCH_SCENES["mesh-1m"]
     scene = tmp_path / "mesh-1m.txt"
     writer(scene, **kwargs)
-    bad = bad_pixels(ours(scene), native_image(raytracer, scene, tmp_path))
+    bad = bad_pixels(ours(scene, rendered), native_image(raytracer, scene, tmp_path))
     assert bad.sum() == 0, f"{int(bad.sum())} pixels more than 1 level off, first (row, column) {np.argwhere(bad)[0]}"
 
 
@@ -427,11 +430,11 @@ def test_prefilter_hands_few_rays_to_the_host():
 
 
 @pytest.mark.slow  # 200x200 probes, decided exactly (12-18 s cold)
-def test_mirror_shows_no_crack(exact_colours):
+def test_mirror_shows_no_crack(exact_colours, rendered):
     """Every mirror pixel whose reflected ray the oracle sends into the grid shows the grid,
     never the background (robust Embree: no ray slips through the grid's shared edges)."""
     allowed = exact_colours("mirror-grid")
-    image = ours(TORTURE / "mirror-grid.txt").reshape(-1, 3)
+    image = ours(TORTURE / "mirror-grid.txt", rendered).reshape(-1, 3)
     grid_colours = {c for a in allowed for c in a if c != (0, 0, 0)}
     through = [k for k, a in enumerate(allowed) if a and a <= grid_colours
                and tuple(int(x) for x in image[k]) == (0, 0, 0)]
@@ -439,7 +442,7 @@ def test_mirror_shows_no_crack(exact_colours):
 
 
 @pytest.mark.slow  # 200x200 probes, decided exactly (12-18 s cold)
-def test_shadow_shows_no_crack(exact_colours):
+def test_shadow_shows_no_crack(exact_colours, rendered):
     """Every floor pixel that the oracle puts in shadow, with all its 8 neighbours in shadow
     too (away from the occluder's silhouette), is in shadow in ceng2mi: no light through the
     occluder's shared edges."""
@@ -456,7 +459,7 @@ def test_shadow_shows_no_crack(exact_colours):
             inner[1:-1, 1:-1] &= dark[1 + dj:199 + dj, 1 + di:199 + di]
     inner[0, :] = inner[-1, :] = inner[:, 0] = inner[:, -1] = False
     assert inner.sum() > 10000
-    image = ours(TORTURE / "shadow-occluder.txt")
+    image = ours(TORTURE / "shadow-occluder.txt", rendered)
     shadow = tuple(next(iter(allowed[int(np.flatnonzero(inner.ravel())[0])])))
     lit = [(j, i) for j, i in zip(*np.nonzero(inner)) if tuple(int(x) for x in image[j, i]) != shadow]
     assert not lit, f"{len(lit)} pixels lit through the occluder, first (row, column) {lit[0]}"
