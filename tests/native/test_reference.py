@@ -42,7 +42,9 @@ def test_there_are_scenes():
     assert len(TORTURE) >= 7
 
 
-@pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.stem)
+# (the demo's reference, 7 s, in `make test` only; its agreement with ceng2mi stays in check)
+@pytest.mark.parametrize("scene", [pytest.param(s, marks=[pytest.mark.slow] * (s.stem == "demo"))
+                                   for s in SCENES], ids=lambda p: p.stem)
 def test_scene_matches_reference(release, scene, tmp_path):
     assert_same(release.render(scene, tmp_path), reference(scene), scene.name)
 

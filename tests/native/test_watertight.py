@@ -18,8 +18,8 @@ TORTURE = REPO / "scenes" / "torture"
 # ground-quad has a sphere (the oracle takes triangles only): it is held to the reference
 # (test_reference.py) and to ceng2mi (tests/python/test_render_agreement.py).
 ORACLE_SCENES = ["floor-grid", "fan", "closed-box", "shadow-occluder", "mirror-grid", "knife-edge"]
-# the oracle's exact arithmetic, 9-16 s each (floor-grid's is needed by the next test anyway)
-SLOW_ORACLES = {"shadow-occluder", "mirror-grid", "closed-box"}
+# the oracle's exact arithmetic, 9-16 s each, in `make test` only (fan and knife-edge: 2-4 s)
+SLOW_ORACLES = {"floor-grid", "shadow-occluder", "mirror-grid", "closed-box"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=[pytest.mark.slow] * (n in SLOW_ORACLES))
@@ -34,6 +34,7 @@ def test_native_matches_exact_oracle(release, name, tmp_path, exact_colours):
                     f"native {tuple(int(c) for c in image[j, i])}, allowed {allowed[j * image.shape[1] + i]}")
 
 
+@pytest.mark.slow  # (floor-grid's oracle, as its own test above)
 def test_torture_scenes_put_rays_on_edges(exact_colours):
     """The scenes do what they are for: many pixels are exact ties between triangles (a ray
     exactly through a shared edge or vertex) or lie on an edge a rounding could decide."""

@@ -97,8 +97,11 @@ def test_identical_material_params_stay_apart(raytracer, tmp_path, rendered):
 
 
 def test_scalar_variant_matches_native(raytracer, tmp_path):
-    # In a child process: the test session keeps llvm_ad_rgb.
-    scene = DATA / "camera_asym.txt"
+    # In a child process: the test session keeps llvm_ad_rgb. At a quarter of its pixels (the
+    # scalar variant is a Python loop over them: 7 s at 200x90).
+    from ceng2mi.bench.kernel import _with_resolution
+
+    scene = _with_resolution(DATA / "camera_asym.txt", tmp_path / "camera_asym.txt", 100, 45)
     out = tmp_path / "scalar.ppm"
     proc = subprocess.run([sys.executable, "-m", "ceng2mi", "render", str(scene), "-o", str(out),
                            "--variant", "scalar_rgb", "-q"], capture_output=True, text=True)
