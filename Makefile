@@ -7,10 +7,12 @@ HDRS     := $(wildcard native/*.h)
 VENV     := .venv
 PY       := $(VENV)/bin/python
 # The set-up steps (tracer builds, the mistake switches, the venv, apt installs) run side by
-# side, and pytest runs in two processes (pytest-xdist; a test file stays in one process, so
-# its module fixtures are built once: loadfile, as loadgroup's groups are lost on pytest 9).
+# side, and pytest runs in one process more than the cores (pytest-xdist: many tests wait on
+# a child, a sandbox or a compiler; on 2 cores 3 workers took make check 182 -> 165 s). A test
+# file stays in one process, so its module fixtures are built once (loadfile, as loadgroup's
+# groups are lost on pytest 9).
 MAKEFLAGS += -j$(shell nproc 2>/dev/null || echo 2)
-PYTEST_WORKERS ?= 2
+PYTEST_WORKERS ?= $(shell echo $$(( $$(nproc 2>/dev/null || echo 2) + 1 )))
 PYTEST   := $(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile
 
 .PHONY: all demo test check test-python test-native-sanitizers bench-native bench venv bytecode llvm sandbox chromium slurm clean mistake-variants bench-grade bench-diagnose bench-startup
