@@ -24,6 +24,7 @@ from .. import REPO
 from .charts import _figure, _save
 
 FLOOR = "import mitsuba; mitsuba.set_variant('llvm_ad_rgb')"
+TARGET_S = 0.1  # issue 17: ceng2mi render within 0.1 s of the floor
 # stock Mitsuba on an XML file: argv[1] the XML, argv[2] "depth" or "own" (its integrator)
 STOCK = ("import sys, mitsuba as mi; mi.set_variant('llvm_ad_rgb'); "
          "s = mi.load_file(sys.argv[1], parallel=False); "
@@ -84,6 +85,8 @@ def chart(path, rows, scene):
                                              "#7f7f7f" for n in names[::-1]])
     for y, v in enumerate(above[::-1]):
         ax.text(v, y, f" {v:.0f} ms", va="center")
+    ax.axvline(1e3 * TARGET_S, color="#1f77b4", linestyle="--", linewidth=1)
+    ax.text(1e3 * TARGET_S, len(names) - 0.5, " issue 17's target", color="#1f77b4", va="top")
     ax.set_xlabel(f"whole process above the floor ({1e3 * rows['floor']['median_s']:.0f} ms), "
                   "ms: medians of per-round differences")
     ax.set_title(f"{Path(scene).name}: one fresh process each, warm kernel cache")
@@ -110,7 +113,8 @@ def main(argv=None):
     for name, row in rows.items():
         print(f"  {name:24s} {row['median_s']:.3f} s, above the floor "
               f"{1e3 * row['above_floor_s']:+.0f} ms")
-    result = {"scene": str(scene), "rounds": args.rounds, "cpus": os.cpu_count(),
+    label = args.scene or "the course bunny (scene.procedural.write_bunny_scene, 512x512)"
+    result = {"scene": label, "rounds": args.rounds, "cpus": os.cpu_count(),
               "load_average": os.getloadavg(), "commands": rows}
     (args.out / "startup.json").write_text(json.dumps(result, indent=2))
     chart(args.out / "startup.png", rows, scene)
