@@ -61,7 +61,6 @@ class NearestRays:
             into[key] = found[part == k]
 
 
-
 class AcrossEdges:
     """Geometry.across in Dr.Jit, per file index, filled in where asked (the triangles of
     another object beside a ray, a few thousand: the whole table took 0.5 s on 1M

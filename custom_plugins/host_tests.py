@@ -333,7 +333,8 @@ def _decide_rays(geometry, scene, rays, hits, leaving=None, skipped=None):
         c6, t6, (f6, p6) = _decide(geometry, rays, *more)
         chosen[redone], best_t[redone] = c6[redone], t6[redone]
         pairs = tuple(np.concatenate(x) for x in zip(pairs, more))
-        front_slot, front_plane = np.concatenate([front_slot, f6]), np.concatenate([front_plane, p6])
+        front_slot = np.concatenate([front_slot, f6])
+        front_plane = np.concatenate([front_plane, p6])
     # Where the ray passes within rounding of an edge of the answer or of a triangle in front
     # of it, the primitive on the other side of that edge may be one no neighbour hit (many
     # triangles at a vertex, an edge along the image's border): try again with the triangles

@@ -85,10 +85,10 @@ def test_a_stock_path_tracer_renders_while_a_ceng2mi_scene_is_alive(mi):
 
 def test_shared_formulas_agree_on_both_sides(mi):
     """formulas' one home for the sphere root, the shear frame's edge functions, the ray
-    offset and ``beside``, run on Dr.Jit Float64 arrays (the kernels) and on numpy (the host): the same
-    doubles, bit for bit, except where Dr.Jit's dot product fuses its multiply-adds (the
-    sphere's coefficients: within a few roundings; the kernels' margins cover that, and
-    the host decides with numpy's)."""
+    offset and ``beside``, run on Dr.Jit Float64 arrays (the kernels) and on numpy (the
+    host): the same doubles, bit for bit, except where Dr.Jit's dot product fuses its
+    multiply-adds (the sphere's coefficients: within a few roundings; the kernels' margins
+    cover that, and the host decides with numpy's)."""
     import drjit as dr
     import numpy as np
 
@@ -125,7 +125,7 @@ def test_shared_formulas_agree_on_both_sides(mi):
     assert (host > eps).any() and (host == eps).any()
 
     # beside: by hand, a triangle of reach 2 about the origin (the centroid), then random
-    a, b, c = np.array([[2.0, 0, 0]]), np.array([[-1.0, 3 ** 0.5, 0]]), np.array([[-1.0, -3 ** 0.5, 0]])
+    a, b, c = (np.array([v]) for v in ([2.0, 0, 0], [-1.0, 3 ** 0.5, 0], [-1.0, -3 ** 0.5, 0]))
     points = np.array([[3.9, 0, 0], [0, -4.1, 0], [0, 0, 0]])
     assert formulas.beside(_dot, np.maximum, points, a, b, c).tolist() == [True, False, True]
     a, b, c, points = (rng.normal(size=(n, 3)) for _ in range(4))
@@ -296,7 +296,8 @@ def test_points_are_paired_with_every_box_that_holds_them(mi):
 def test_boundaries_in_two_kernels_are_each_pixels_own_neighbour_tests(mi):
     """near_edges._boundaries (each pair of neighbours compared once, then read back) gives
     what _differs gives, pixel by pixel: random shadow words (only their blocked bits count)
-    and primitives against 8 neighbours, reflected hits against 4, on images of 1, 5 and 13 rows and columns."""
+    and primitives against 8 neighbours, reflected hits against 4, on images of 1, 5 and 13
+    rows and columns."""
     import drjit as dr
     import numpy as np
 
