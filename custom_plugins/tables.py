@@ -68,13 +68,13 @@ class Tables:
         # (a last entry for MISS and NONE, clamped there: no file index, object 0)
         self.file_np = np.concatenate(file_of + [[-1]]).astype(np.int32)
         self.file_of = mi.UInt32(self.file_np.view(np.uint32))
-        objects = np.searchsorted(geometry.starts, self.file_np[:-1], "right")
+        objects = geometry.object_of(self.file_np[:-1]) + 1
         self.object_np = np.concatenate([objects, [0]]).astype(np.uint32)
         self.object_of = mi.UInt32(self.object_np)
         self.count = at
         # per file index its object, as object_of per id (a last entry, object 0, for NONE)
-        self.file_object = mi.UInt32(np.concatenate([np.searchsorted(
-            geometry.starts, np.arange(count), "right"), [0]]).astype(np.uint32))
+        self.file_object = mi.UInt32(np.concatenate(
+            [geometry.object_of(np.arange(count)) + 1, [0]]).astype(np.uint32))
         self.file_count = dr.opaque(mi.UInt32, count)
         self.last_entry = dr.opaque(mi.UInt32, at)
         self.light_table = mi.Float64(np.asarray(geometry.lights, dtype=np.float64).ravel())

@@ -28,6 +28,16 @@ PARSER_TEST_HEAD = """#Camera
 MAX_BAD_FRACTION = 1e-6
 
 
+def ours(scene, rendered=None, **kw):
+    """ceng2mi's 8-bit image of ``scene``: conftest's shared render (``rendered``) where given
+    and no option is, so that a scene the agreement, watertight and export tests all render
+    is rendered once a run."""
+    from ceng2mi.imageio import to_8bit
+    from ceng2mi.render import render_file
+
+    return to_8bit(rendered(scene)[0] if rendered and not kw else render_file(scene, **kw).image)
+
+
 def native_image(raytracer, scene, out_dir, *extra):
     """Render ``scene`` with ./Raytracer; the (H, W, 3) uint8 image."""
     from ceng2mi.imageio import read_ppm

@@ -13,20 +13,11 @@ from pathlib import Path
 
 import pytest
 
-from render_helpers import REPO, assert_agree, bad_pixels, native_image
+from render_helpers import REPO, assert_agree, bad_pixels, native_image, ours
 
 DATA = Path(__file__).parent / "data"
 SCENES = sorted(p for p in (REPO / "scenes").rglob("*.txt") if "torture" not in p.parts)
 FEATURE_SCENES = sorted(DATA.glob("*.txt"))
-
-
-def ours(scene, rendered=None, **kw):
-    """ceng2mi's 8-bit image of ``scene``: conftest's shared render (``rendered``) where given
-    and no option is (a scene the export and watertight tests render too: once a run)."""
-    from ceng2mi.imageio import to_8bit
-    from ceng2mi.render import render_file
-
-    return to_8bit(rendered(scene)[0] if rendered and not kw else render_file(scene, **kw).image)
 
 
 @pytest.mark.parametrize("scene", SCENES + FEATURE_SCENES,

@@ -14,22 +14,12 @@ import sys
 import numpy as np
 import pytest
 
-from render_helpers import REPO, bad_pixels, native_image
+from render_helpers import REPO, bad_pixels, native_image, ours
 
 TORTURE = REPO / "scenes" / "torture"
 TORTURE_SCENES = ["floor-grid", "ground-quad", "fan", "closed-box", "knife-edge",
                   "shadow-occluder", "mirror-grid", "mirror-corridor", "mirror-backface-knife",
                   "mirrored-shadow-occluder", "twice-mirrored-shadow-occluder"]
-
-
-def ours(scene, rendered=None, **kw):
-    """ceng2mi's 8-bit image of ``scene``: conftest's shared render (``rendered``) where given
-    and no option is, so that a scene the other agreement and export tests render is rendered
-    once a run."""
-    from ceng2mi.imageio import to_8bit
-    from ceng2mi.render import render_file
-
-    return to_8bit(rendered(scene)[0] if rendered and not kw else render_file(scene, **kw).image)
 
 
 @pytest.mark.parametrize("name", TORTURE_SCENES)
